@@ -1,0 +1,87 @@
+"""The ideal kinematic model (2) as a plant of the sampled-data closed loop."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from carsim.errors import ConfigurationError, SimulationError
+from carsim.kinematics import CarParams, CarState
+from carsim.plant import Command, Measurement
+
+#: Largest RK4 substep [s]. The kinematic model is smooth and slow (time constants of
+#: seconds), so the O(h^4) local error at 1 ms is below 1e-12 m per period.
+MAX_SUBSTEP = 1e-3
+
+
+@dataclass
+class KinematicPlant:
+    """Model (2) with ideal actuators: the car follows the command profile exactly.
+
+    Over a period the steering is the commanded ``psi(tau) = M tanh(w + mu2 tau)`` and the
+    speed the commanded ``u1(tau)``; ``(x, y, theta)`` is integrated with classical RK4 on a
+    uniform substep no longer than :data:`MAX_SUBSTEP`.
+
+    Parameters
+    ----------
+    params : CarParams
+        Wheelbase and steering limit.
+    """
+
+    params: CarParams
+    _q: list[float] = field(init=False, default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
+    _t: float = field(init=False, default=0.0)
+    _speed: float = field(init=False, default=0.0)
+
+    def reset(self, state: CarState, speed: float) -> Measurement:
+        if not abs(state.psi) < self.params.M:
+            raise ConfigurationError(
+                f"initial steering psi = {state.psi:.6g} rad must satisfy |psi| < M ="
+                f" {self.params.M:.6g}"
+            )
+        self._q = [state.x, state.y, state.theta, state.psi]
+        self._t = 0.0
+        self._speed = speed
+        return self._measure()
+
+    def advance(self, command: Command, duration: float) -> Measurement:
+        n = max(1, math.ceil(duration / MAX_SUBSTEP - 1e-9))
+        h = duration / n
+        x, y, th, _ = self._q
+        inv_L = 1.0 / self.params.L
+        cos, sin, tan = math.cos, math.sin, math.tan
+        speed, steering = command.speed, command.steering
+        tau = 0.0
+        for _ in range(n):
+            u_a, p_a = speed(tau), steering(tau)
+            u_m, p_m = speed(tau + 0.5 * h), steering(tau + 0.5 * h)
+            u_b, p_b = speed(tau + h), steering(tau + h)
+            k1t = tan(p_a) * u_a * inv_L
+            th2 = th + 0.5 * h * k1t
+            k2t = tan(p_m) * u_m * inv_L
+            th3 = th + 0.5 * h * k2t
+            k3t = k2t  # theta' does not depend on theta
+            th4 = th + h * k3t
+            k4t = tan(p_b) * u_b * inv_L
+            x += h / 6.0 * (cos(th) * u_a + 2.0 * cos(th2) * u_m + 2.0 * cos(th3) * u_m
+                            + cos(th4) * u_b)
+            y += h / 6.0 * (sin(th) * u_a + 2.0 * sin(th2) * u_m + 2.0 * sin(th3) * u_m
+                            + sin(th4) * u_b)
+            th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t)
+            tau += h
+        self._q = [x, y, th, steering(duration)]
+        self._speed = speed(duration)
+        self._t = command.t + duration
+        if not all(math.isfinite(v) for v in self._q):
+            raise SimulationError(self._t, f"kinematic state became non-finite: {self._q}")
+        return self._measure()
+
+    def true_state(self) -> CarState:
+        return CarState(*self._q)
+
+    def diagnostics(self) -> dict[str, float]:
+        return {"speed": self._speed}
+
+    def _measure(self) -> Measurement:
+        x, y, th, psi = self._q
+        return Measurement(self._t, x, y, th, psi)

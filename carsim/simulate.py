@@ -1,0 +1,218 @@
+"""The closed loop: one controller, a plant, a time grid.
+
+Two forms:
+
+* :func:`run_continuous` — the ideal model (11) with the compensator and the law (27)
+  evaluated continuously, integrated by scipy's DOP853 at tight tolerances; the paper's
+  setting.
+* :func:`run_sampled` — a sampled-data loop: the controller reads a measurement every
+  control period and its command profile is applied until the next one (see
+  :mod:`carsim.plant`). The same function drives the kinematic plant and the MuJoCo car, so
+  that sampling effects are told apart from physics effects.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from carsim.controller import DFLController, coast_inputs, tracking_inputs
+from carsim.errors import ConfigurationError, ControllerSingularityError, SimulationError
+from carsim.flatness import extended_rhs
+from carsim.kinematics import CarState, steering_from_w, w_from_steering
+from carsim.plant import Measurement, Plant
+from carsim.trajectory import Trajectory
+
+#: Relative / absolute tolerance of the continuous-time integration. The paper's checks
+#: (error within 1e-6 of the closed form of (28)) need the integrator far below that.
+CONTINUOUS_RTOL = 1e-11
+CONTINUOUS_ATOL = 1e-12
+
+ProgressFn = Callable[[float, float], None]
+
+
+def time_grid(horizon: float, period: float) -> np.ndarray:
+    """Control instants ``0, T, 2T, ..., horizon`` [s], shape (N + 1,).
+
+    Raises
+    ------
+    ConfigurationError
+        If ``horizon`` is not a positive integer multiple of ``period``.
+    """
+    if not (math.isfinite(horizon) and math.isfinite(period)) or period <= 0 or horizon <= 0:
+        raise ConfigurationError(
+            f"horizon {horizon!r} s and control period {period!r} s must be positive and finite"
+        )
+    n = round(horizon / period)
+    if abs(n * period - horizon) > 1e-9 * horizon:
+        raise ConfigurationError(
+            f"horizon {horizon} s is not an integer multiple of the control period {period} s;"
+            f" use {n * period:g} s"
+        )
+    return np.arange(n + 1) * period
+
+
+def _check_initial(controller: DFLController, initial: CarState, u1: float) -> None:
+    w_from_steering(initial.psi, controller.params.M)  # raises outside (-M, M)
+    if not math.isfinite(u1):
+        raise ConfigurationError(f"initial speed u1(0) = {u1!r} is not finite")
+
+
+def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: float,
+                p1: float, horizon: float, period: float, label: str,
+                progress: ProgressFn | None = None) -> Trajectory:
+    """Run the sampled-data closed loop.
+
+    Parameters
+    ----------
+    controller : DFLController
+        The tracking controller; reset here.
+    plant : Plant
+        Kinematic or physics plant; reset here at ``initial`` moving at ``u1``.
+    initial : CarState
+        Initial configuration.
+    u1, p1 : float
+        Initial compensator state: drive speed [m/s], acceleration [m/s^2].
+    horizon, period : float
+        Length of the run and control period [s]; ``horizon / period`` an integer.
+    label : str
+        Name of the run in its :class:`Trajectory`.
+    progress : callable(t, horizon), optional
+        Called now and then with the simulated time.
+
+    Returns
+    -------
+    Trajectory
+        Logged at every control instant, ``N + 1`` samples.
+
+    Raises
+    ------
+    ControllerSingularityError, SimulationError
+        As raised by the controller's policy or the plant's checks.
+    """
+    _check_initial(controller, initial, u1)
+    t = time_grid(horizon, period)
+    n = len(t)
+    meas = plant.reset(initial, u1)
+    controller.reset(meas, u1, p1)
+    state = np.empty((n, 4))
+    measured = np.empty((n, 4))
+    comp = np.empty((n, 3))
+    inputs = np.empty((n, 2))
+    signals: dict[str, np.ndarray] = {}
+    report_every = max(1, n // 100)
+    for k in range(n):
+        truth = plant.true_state()
+        state[k] = (truth.x, truth.y, truth.theta, truth.psi)
+        measured[k] = (meas.x, meas.y, meas.theta, meas.psi)
+        for name, value in plant.diagnostics().items():
+            if name not in signals:
+                signals[name] = np.full(n, np.nan)
+            signals[name][k] = value
+        cmd = controller.update(meas, period)
+        comp[k] = (cmd.u1, cmd.p1, cmd.w)
+        inputs[k] = (cmd.mu1, cmd.mu2)
+        if k + 1 < n:
+            meas = plant.advance(cmd, period)
+            # The controller's clock is the grid: a delayed measurement is still used at
+            # the current instant, as a real controller would.
+            meas = Measurement(float(t[k + 1]), meas.x, meas.y, meas.theta, meas.psi)
+        if progress is not None and k % report_every == 0:
+            progress(float(t[k]), horizon)
+    ref = controller.reference.sample_array(t)
+    return Trajectory(label, t, state, measured, comp, inputs, ref, controller.params.M,
+                      period, signals, tuple(controller.events))
+
+
+def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: float,
+                   horizon: float, period: float,
+                   label: str = "kinematic-continuous") -> Trajectory:
+    """Integrate the ideal closed loop (11)+(17)+(27) in continuous time.
+
+    The law is evaluated at every integrator stage; the result is sampled (dense output) at
+    the grid ``0, period, ..., horizon``. The singularity policy acts at the instant
+    ``|u1|`` reaches ``min_speed`` (an integration event): parked runs stay put afterwards,
+    coasting runs integrate the coasting law until ``|u1|`` is back above ``min_speed``.
+
+    Parameters and returns as :func:`run_sampled` (``period`` only sets the output grid).
+    """
+    _check_initial(controller, initial, u1)
+    t_grid = time_grid(horizon, period)
+    params = controller.params
+    w0 = w_from_steering(initial.psi, params.M)
+    controller.reset(Measurement(0.0, initial.x, initial.y, initial.theta, initial.psi), u1, p1)
+    min_speed = controller.policy.min_speed
+
+    def rhs_track(t: float, s: np.ndarray) -> tuple[float, ...]:
+        b1, b2 = controller.demanded(t, s[0], s[1], s[2], s[3], s[4], s[5])
+        mu1, mu2 = tracking_inputs(s[2], s[3], s[4], b1, b2, params)
+        return extended_rhs(s, mu1, mu2, params)
+
+    def rhs_coast(t: float, s: np.ndarray) -> tuple[float, ...]:
+        b1, b2 = controller.demanded(t, s[0], s[1], s[2], s[3], s[4], s[5])
+        return extended_rhs(s, *coast_inputs(s[2], b1, b2), params)
+
+    def speed_event(t: float, s: np.ndarray) -> float:
+        return abs(s[4]) - min_speed
+
+    speed_event.terminal = True  # type: ignore[attr-defined]
+
+    segments: list[tuple[float, float, object]] = []  # (t_start, t_end, dense or const)
+    s0 = np.array([initial.x, initial.y, initial.theta, w0, u1, p1])
+    t0, mode = 0.0, "track"
+    while t0 < horizon:
+        if mode == "stopped":
+            segments.append((t0, horizon, s0.copy()))
+            break
+        rhs = rhs_track if mode == "track" else rhs_coast
+        speed_event.direction = -1.0 if mode == "track" else 1.0  # type: ignore[attr-defined]
+        sol = solve_ivp(rhs, (t0, horizon), s0, method="DOP853", rtol=CONTINUOUS_RTOL,
+                        atol=CONTINUOUS_ATOL, dense_output=True, events=speed_event)
+        if sol.status < 0:
+            raise SimulationError(t0, f"continuous integration failed: {sol.message}")
+        segments.append((t0, float(sol.t[-1]), sol.sol))
+        if sol.status == 0:
+            break
+        t0, s0 = float(sol.t[-1]), sol.y[:, -1].copy()
+        if mode == "coast":
+            mode = "track"
+            controller.law(t0, *s0)  # records the coast_end event
+            continue
+        controller.law(t0, *s0)  # applies the policy: parks, raises, or starts coasting
+        if controller.stopped:
+            s0[4] = s0[5] = 0.0
+            mode = "stopped"
+        else:
+            mode = "coast"
+
+    states = np.empty((len(t_grid), 6))
+    for i, ti in enumerate(t_grid):
+        seg_end, seg = next(((end, seg) for _, end, seg in segments if ti <= end + 1e-12),
+                            segments[-1][1:])
+        states[i] = seg if isinstance(seg, np.ndarray) else seg(min(ti, seg_end))
+    if not np.all(np.isfinite(states)):
+        raise SimulationError(horizon, "continuous closed loop produced non-finite states")
+
+    inputs = np.empty((len(t_grid), 2))
+    stopped_from = next((s for s, _, seg in segments if isinstance(seg, np.ndarray)), math.inf)
+    for i, ti in enumerate(t_grid):
+        s = states[i]
+        if ti >= stopped_from:
+            inputs[i] = (0.0, 0.0)
+            continue
+        b1, b2 = controller.demanded(ti, *s)
+        if abs(s[4]) < min_speed:
+            inputs[i] = coast_inputs(s[2], b1, b2)
+        else:
+            inputs[i] = tracking_inputs(s[2], s[3], s[4], b1, b2, params)
+    psi = np.array([steering_from_w(w, params.M) for w in states[:, 3]])
+    state = np.column_stack([states[:, :3], psi])
+    ref = controller.reference.sample_array(t_grid)
+    return Trajectory(label, t_grid, state, state.copy(), states[:, 3:6][:, [1, 2, 0]],
+                      inputs, ref, params.M, None, {}, tuple(controller.events))
+
+
+__all__ = ["ControllerSingularityError", "run_continuous", "run_sampled", "time_grid"]
