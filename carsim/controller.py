@@ -45,7 +45,7 @@ from carsim.errors import ConfigurationError, ControllerSingularityError, check_
 from carsim.flatness import decoupling_matrix, drift_terms, z_coordinates
 from carsim.kinematics import CarParams, beta, steering_from_w, w_from_steering
 from carsim.plant import Command, Measurement
-from carsim.references import RefSample, Reference
+from carsim.references import Reference, RefSample
 
 WSource = Literal["integrator", "measured"]
 
@@ -299,7 +299,7 @@ class DFLController:
         """
         if self.stopped:
             return 0.0, 0.0
-        params, policy = self.params, self.policy
+        policy = self.policy
         if abs(math.tanh(w)) >= 1.0 - policy.steering_margin:
             self._singular(t, x, y, theta, w, u1, p1, "steering_limit",
                            "steering pressed against its limit |psi| -> M, so beta -> 0;"
