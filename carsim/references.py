@@ -687,8 +687,8 @@ class WaypointReference(Reference):
         if not np.all(steps > 0.0):
             i = int(np.flatnonzero(steps <= 0.0)[0])
             raise ConfigurationError(
-                f"{owner}: times must be strictly increasing, but times[{i}] = {t[i]!r} s and"
-                f" times[{i + 1}] = {t[i + 1]!r} s"
+                f"{owner}: times must be strictly increasing, but times[{i}] ="
+                f" {float(t[i])!r} s and times[{i + 1}] = {float(t[i + 1])!r} s"
             )
         for which in ("start", "end"):
             value = getattr(self, which)
