@@ -365,7 +365,7 @@ class FigureEightReference(Reference):
         x_d = cx + a sin(phi)
         y_d = cy + (a / 2) sin(2 phi)        (= a sin(phi) cos(phi))
 
-    It starts at the crossing point ``(cx, cy)`` heading at 45 degrees, spans
+    It starts at the crossing point ``(cx, cy)`` moving along ``sign(omega) (1, 1)``, spans
     ``[cx - a, cx + a]`` by ``[cy - a/2, cy + a/2]``, and repeats every ``2 pi / |omega|``.
 
     The speed never vanishes: ``|v|^2 = a^2 omega^2 (cos^2 phi + cos^2 2phi)``, and with
