@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 
 class CarsimError(Exception):
@@ -49,10 +50,8 @@ def check_finite(owner: str, **values: float) -> None:
     """Raise :class:`ConfigurationError` naming every non-finite or non-numeric value."""
     bad = []
     for name, value in values.items():
-        try:
-            ok = math.isfinite(float(value))
-        except (TypeError, ValueError):
-            ok = False
+        ok = (isinstance(value, numbers.Real) and not isinstance(value, bool)
+              and math.isfinite(value))
         if not ok:
             bad.append(f"{name}={value!r}")
     if bad:

@@ -1,0 +1,257 @@
+"""Scenarios: everything a closed-loop run needs, and the registry of built-in ones."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from carsim.controller import (
+    PAPER_CIRCLE_GAINS,
+    PAPER_PARKING_GAINS,
+    DFLController,
+    Gains,
+    SingularityPolicy,
+    WSource,
+    check_reference,
+)
+from carsim.errors import ConfigurationError, check_finite
+from carsim.kinematics import CarParams, CarState, w_from_steering
+from carsim.references import (
+    CircleReference,
+    FigureEightReference,
+    LaneChangeReference,
+    ParkingReference,
+    Reference,
+    ShuttleReference,
+    WaypointReference,
+)
+
+
+@dataclass(frozen=True)
+class PhysicsOptions:
+    """Options of the MuJoCo plant that a scenario may set.
+
+    Attributes
+    ----------
+    timestep : float
+        Physics timestep [s]; the control period must be an integer multiple of it.
+    noise_std : tuple of 4 floats
+        Standard deviation of Gaussian measurement noise on (x, y, theta, psi)
+        [m, m, rad, rad].
+    latency : float
+        Measurement latency [s], an integer multiple of the timestep.
+    seed : int
+        Seed of the noise generator.
+    """
+
+    timestep: float = 1e-3
+    noise_std: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    latency: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_finite("PhysicsOptions", timestep=self.timestep, latency=self.latency,
+                     **{f"noise_std[{i}]": v for i, v in enumerate(self.noise_std)})
+        if self.timestep <= 0:
+            raise ConfigurationError(f"physics timestep {self.timestep} s must be > 0")
+        if len(self.noise_std) != 4 or any(v < 0 for v in self.noise_std):
+            raise ConfigurationError(
+                f"noise_std must be 4 non-negative numbers (x, y, theta, psi), got"
+                f" {self.noise_std}"
+            )
+        if self.latency < 0:
+            raise ConfigurationError(f"latency {self.latency} s must be >= 0")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop experiment, run the same way through every plant.
+
+    Attributes
+    ----------
+    name, description : str
+        Identifier and one-line description.
+    reference : Reference
+        Desired trajectory of the rear-axle midpoint.
+    gains : Gains
+        Hurwitz coefficients of the error dynamics.
+    initial : CarState
+        Initial configuration ``(x, y, theta, psi)``.
+    u1, p1 : float
+        Initial compensator state: speed [m/s] (nonzero) and acceleration [m/s^2].
+    horizon : float
+        Length of the run [s].
+    control_period : float
+        Sampled-data control period [s].
+    params : CarParams
+        Wheelbase and steering limit.
+    policy : SingularityPolicy
+        Behaviour where the decoupling matrix is singular.
+    w_source : {"integrator", "measured"}
+        Where the controller's steering coordinate comes from (see DFLController).
+    physics : PhysicsOptions
+        MuJoCo plant options.
+    tolerances : dict[str, float]
+        Upper bounds on metrics that ``carsim validate`` checks, by metric name.
+    """
+
+    name: str
+    description: str
+    reference: Reference
+    gains: Gains
+    initial: CarState
+    u1: float
+    horizon: float
+    p1: float = 0.0
+    control_period: float = 0.01
+    params: CarParams = field(default_factory=CarParams)
+    policy: SingularityPolicy = field(default_factory=SingularityPolicy)
+    w_source: WSource = "integrator"
+    physics: PhysicsOptions = field(default_factory=PhysicsOptions)
+    tolerances: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_reference(self.reference)
+        check_finite(f"scenario {self.name!r}", u1=self.u1, p1=self.p1, horizon=self.horizon,
+                     control_period=self.control_period)
+        w_from_steering(self.initial.psi, self.params.M)
+        if abs(self.u1) < self.policy.min_speed:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: initial speed u1(0) = {self.u1} m/s makes the"
+                " decoupling matrix singular (det rho = beta*u1^2 = 0). Start moving: set a"
+                " nonzero u1, e.g. 0.1 m/s (negative to start backing up)."
+            )
+        if self.horizon <= 0 or self.control_period <= 0:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: horizon and control_period must be > 0"
+            )
+        t0, t1 = self.reference.t_range
+        if t0 > 0.0 or t1 < self.horizon:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: reference is defined on [{t0}, {t1}] s but the run"
+                f" needs [0, {self.horizon}] s; shorten the horizon or extend the reference"
+            )
+        steps = self.control_period / self.physics.timestep
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+            lo = max(1, math.floor(steps)) * self.physics.timestep
+            hi = max(1, math.ceil(steps)) * self.physics.timestep
+            raise ConfigurationError(
+                f"scenario {self.name!r}: control period {self.control_period} s is not an"
+                f" integer multiple of the physics timestep {self.physics.timestep} s;"
+                f" use {lo:g} or {hi:g}"
+            )
+
+    def controller(self) -> DFLController:
+        """A fresh controller for this scenario."""
+        return DFLController(self.params, self.gains, self.reference, self.policy,
+                             self.w_source)
+
+    def with_(self, **changes: object) -> Scenario:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+
+# -- built-in scenarios -----------------------------------------------------------------
+
+def paper_parking() -> Scenario:
+    """Simulation 4.1 of the paper, parameters (30)."""
+    return Scenario(
+        name="parking",
+        description="paper Sim. 4.1: point-to-point parking from (1, 10) to the origin, 100 s",
+        reference=ParkingReference(x0=1.0, y0=10.0, x_goal=0.0, y_goal=0.0, r1=0.15, r2=0.20),
+        gains=PAPER_PARKING_GAINS,
+        initial=CarState(1.0, 10.0, 0.0, 0.0), u1=0.4, p1=0.0, horizon=100.0,
+        tolerances={"physics_final_goal_distance": 0.01, "max_error_difference": 0.02},
+    )
+
+
+def paper_circle() -> Scenario:
+    """Simulation 4.2 of the paper, parameters (32)."""
+    return Scenario(
+        name="circle",
+        description="paper Sim. 4.2: circle R = 15 m at 0.017 rad/s from (2, 3), 400 s",
+        reference=CircleReference(R=15.0, omega=0.017),
+        gains=PAPER_CIRCLE_GAINS,
+        initial=CarState(2.0, 3.0, 0.0, 0.0), u1=0.5, p1=0.0, horizon=400.0,
+        tolerances={"physics_steady_error": 0.01, "max_error_difference": 0.02},
+    )
+
+
+_FAST_GAINS = Gains.from_poles((-0.5, -0.6, -0.7), (-0.5, -0.6, -0.7))
+
+
+def figure_eight() -> Scenario:
+    """A lemniscate at walking pace, with a start off the path."""
+    ref = FigureEightReference(a=6.0, omega=0.05)
+    s0 = ref.sample(0.0)
+    return Scenario(
+        name="figure_eight",
+        description="figure-eight (lemniscate) of half-width 6 m, one lap in 126 s",
+        reference=ref, gains=_FAST_GAINS,
+        initial=CarState(s0.x - 0.5, s0.y - 0.5, math.atan2(s0.vy, s0.vx), 0.0),
+        u1=0.3, horizon=130.0,
+        tolerances={"physics_steady_error": 0.02, "max_error_difference": 0.02},
+    )
+
+
+def lane_change() -> Scenario:
+    """A 3 m lane change at 1 m/s."""
+    return Scenario(
+        name="lane_change",
+        description="lane change: 3 m sideways at 1 m/s, centred at t = 20 s",
+        reference=LaneChangeReference(speed=1.0, offset=3.0, t_change=20.0, duration=8.0),
+        gains=_FAST_GAINS,
+        initial=CarState(-1.0, 0.3, 0.0, 0.0), u1=0.8, horizon=40.0,
+        tolerances={"physics_steady_error": 0.02, "max_error_difference": 0.02},
+    )
+
+
+def waypoints() -> Scenario:
+    """A quintic spline through user waypoints."""
+    pts = [(0.0, 0.0), (4.0, 1.0), (8.0, 4.0), (10.0, 8.0), (8.0, 12.0), (4.0, 13.0),
+           (0.0, 12.0)]
+    ref = WaypointReference.from_waypoints(pts, speed=0.5)
+    return Scenario(
+        name="waypoints",
+        description="quintic spline through 7 waypoints at about 0.5 m/s",
+        reference=ref, gains=_FAST_GAINS,
+        initial=CarState(-0.3, 0.2, 0.2, 0.0), u1=0.4,
+        horizon=math.floor(ref.t_range[1]),
+        tolerances={"physics_steady_error": 0.02, "max_error_difference": 0.02},
+    )
+
+
+def shuttle() -> Scenario:
+    """Forward, stop, reverse: crosses u1 = 0 on purpose, under the coasting policy."""
+    ref = ShuttleReference()
+    s0 = ref.sample(0.0)
+    return Scenario(
+        name="shuttle",
+        description="reverse manoeuvre: drive forward, stop, back up (u1 = 0 crossed, coast)",
+        reference=ref, gains=_FAST_GAINS,
+        initial=CarState(s0.x, s0.y + 0.2, math.atan2(s0.vy, s0.vx), 0.0),
+        u1=math.hypot(s0.vx, s0.vy), horizon=60.0,
+        policy=SingularityPolicy(min_speed=0.02, on_zero_speed="coast"),
+        tolerances={"max_error_difference": 0.05},
+    )
+
+
+SCENARIOS: dict[str, Callable[[], Scenario]] = {
+    "parking": paper_parking,
+    "circle": paper_circle,
+    "figure_eight": figure_eight,
+    "lane_change": lane_change,
+    "waypoints": waypoints,
+    "shuttle": shuttle,
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """The built-in scenario ``name``; the error lists the known ones."""
+    try:
+        return SCENARIOS[name]()
+    except KeyError:
+        raise ConfigurationError(
+            f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}"
+        ) from None

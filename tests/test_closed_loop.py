@@ -1,0 +1,99 @@
+"""The ideal closed loop: the paper's two simulations, eq. (28), and the sampled-data form."""
+
+import math
+
+import numpy as np
+import pytest
+
+from carsim.flatness import z_coordinates
+from carsim.kinematic_plant import KinematicPlant
+from carsim.scenario import get_scenario
+from carsim.simulate import run_continuous, run_sampled
+from carsim.trajectory import Trajectory
+
+#: Paper parking, issue target: end within 1 mm of the goal at t = 100 s.
+PARKING_GOAL_TOL = 1e-3
+#: ... with heading within 0.01 rad of -pi.
+PARKING_HEADING_TOL = 0.01
+#: Paper circle, issue target: tracking error below 0.1 mm after t = 200 s.
+CIRCLE_ERROR_TOL = 1e-4
+#: Speed on the circle must settle at R*omega; the slowest error mode has decayed by
+#: exp(-0.1*200) ~ 2e-9 at 200 s, so 1e-6 m/s leaves room for the initial transient.
+CIRCLE_SPEED_TOL = 1e-6
+#: Closed-loop errors vs the closed form of (28), relative to the largest error of the run
+#: (parking starts with zero position error but a 2 m/s velocity error). The integrator
+#: runs at rtol 1e-11; 1e-6 is the paper-level claim we check.
+ERROR_DYNAMICS_RTOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def parking() -> Trajectory:
+    sc = get_scenario("parking")
+    return run_continuous(sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon,
+                          sc.control_period)
+
+
+@pytest.fixture(scope="module")
+def circle() -> Trajectory:
+    sc = get_scenario("circle")
+    return run_continuous(sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon,
+                          sc.control_period)
+
+
+def test_parking_reaches_the_goal_facing_minus_pi(parking: Trajectory) -> None:
+    assert parking.t[-1] == 100.0
+    assert math.hypot(parking.x[-1], parking.y[-1]) < PARKING_GOAL_TOL
+    assert abs(parking.theta[-1] - (-math.pi)) < PARKING_HEADING_TOL
+
+
+def test_circle_tracks_after_200_s_at_speed_R_omega(circle: Trajectory) -> None:
+    late = circle.t >= 200.0
+    assert circle.error_norm[late].max() < CIRCLE_ERROR_TOL
+    assert np.abs(circle.u1[late] - 15.0 * 0.017).max() < CIRCLE_SPEED_TOL
+
+
+@pytest.mark.parametrize("name", ["parking", "circle"])
+def test_errors_follow_the_closed_form_of_eq_28(name: str, request) -> None:
+    traj: Trajectory = request.getfixturevalue(name)
+    sc = get_scenario(name)
+    ref0 = sc.reference.sample(0.0)
+    w0 = math.atanh(sc.initial.psi / sc.params.M)
+    vx, ax, vy, ay = z_coordinates(sc.initial.theta, w0, sc.u1, sc.p1, sc.params)
+    e0 = np.array([[sc.initial.x - ref0.x, vx - ref0.vx, ax - ref0.ax],
+                   [sc.initial.y - ref0.y, vy - ref0.vy, ay - ref0.ay]])
+    expected = sc.gains.error_response(e0, traj.t)
+    scale = np.abs(expected).max()
+    assert np.abs(traj.error - expected).max() / scale < ERROR_DYNAMICS_RTOL
+
+
+@pytest.mark.parametrize("name", ["parking", "circle"])
+def test_steering_stays_strictly_inside_the_limit(name: str, request) -> None:
+    traj: Trajectory = request.getfixturevalue(name)
+    assert np.all(np.abs(traj.psi) < math.pi / 3)
+
+
+def test_sampled_loop_converges_to_the_continuous_one_at_first_order(parking) -> None:
+    """Sampling is an effect of its own: it shrinks ~linearly with the control period."""
+    sc = get_scenario("parking").with_(horizon=30.0)
+    cont = parking
+    n = round(30.0 / sc.control_period) + 1
+    dists = []
+    for period in (0.02, 0.01):
+        s = sc.with_(control_period=period)
+        tr = run_sampled(s.controller(), KinematicPlant(s.params), s.initial, s.u1, s.p1,
+                         s.horizon, period, "kinematic-sampled")
+        step = round(0.01 / period) if period < 0.01 else 1
+        cx, cy = cont.x[:n], cont.y[:n]
+        k = round(period / 0.01)
+        dists.append(np.hypot(tr.x[::step] - cx[::k], tr.y[::step] - cy[::k]).max())
+    ratio = dists[0] / dists[1]
+    assert 1.7 < ratio < 2.3, f"halving the period divided the sampling error by {ratio:.2f}"
+
+
+def test_same_scenario_gives_bit_identical_results() -> None:
+    sc = get_scenario("circle").with_(horizon=20.0)
+    runs = [run_sampled(sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1,
+                        sc.p1, sc.horizon, sc.control_period, "kinematic-sampled")
+            for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].state, runs[1].state)
+    np.testing.assert_array_equal(runs[0].inputs, runs[1].inputs)
