@@ -105,3 +105,6 @@ class Plant(Protocol):
     def diagnostics(self) -> dict[str, float]:
         """Extra ground-truth signals for logging (e.g. lateral slip speed) [SI units]."""
         ...
+
+# A physics plant may also offer ``qpos() -> ndarray of shape (nq,)``, the generalized
+# positions of its model, which the closed loop then logs for rendering.

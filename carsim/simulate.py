@@ -103,11 +103,16 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
     comp = np.empty((n, 3))
     inputs = np.empty((n, 2))
     signals: dict[str, np.ndarray] = {}
+    # A physics plant exposes its generalized positions for rendering; the ideal one does not.
+    qpos_of = getattr(plant, "qpos", None)
+    qpos = np.empty((n, len(qpos_of()))) if callable(qpos_of) else None
     report_every = max(1, n // 100)
     for k in range(n):
         truth = plant.true_state()
         state[k] = (truth.x, truth.y, truth.theta, truth.psi)
         measured[k] = (meas.x, meas.y, meas.theta, meas.psi)
+        if qpos is not None:
+            qpos[k] = qpos_of()
         for name, value in plant.diagnostics().items():
             if name not in signals:
                 signals[name] = np.full(n, np.nan)
@@ -124,7 +129,7 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
             progress(float(t[k]), horizon)
     ref = controller.reference.sample_array(t)
     return Trajectory(label, t, state, measured, comp, inputs, ref, controller.params.M,
-                      period, signals, tuple(controller.events))
+                      period, signals, tuple(controller.events), qpos)
 
 
 def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: float,

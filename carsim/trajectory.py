@@ -43,6 +43,9 @@ class Trajectory:
         Plant diagnostics (ground truth), e.g. ``lateral_slip`` [m/s].
     events : tuple of PolicyEvent
         Singularity-policy events during the run.
+    qpos : ndarray, shape (N, nq), optional
+        The physics model's generalized positions at each instant (for rendering); None
+        for the ideal plant.
     """
 
     label: str
@@ -56,6 +59,7 @@ class Trajectory:
     control_period: float | None
     signals: dict[str, np.ndarray] = field(default_factory=dict)
     events: tuple[PolicyEvent, ...] = ()
+    qpos: np.ndarray | None = None
 
     @property
     def x(self) -> np.ndarray:

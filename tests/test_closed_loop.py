@@ -46,7 +46,7 @@ def test_parking_reaches_the_goal_facing_minus_pi(parking: Trajectory) -> None:
     assert abs(parking.theta[-1] - (-math.pi)) < PARKING_HEADING_TOL
 
 
-def test_circle_tracks_after_200_s_at_speed_R_omega(circle: Trajectory) -> None:
+def test_circle_tracks_after_200_s_at_speed_r_omega(circle: Trajectory) -> None:
     late = circle.t >= 200.0
     assert circle.error_norm[late].max() < CIRCLE_ERROR_TOL
     assert np.abs(circle.u1[late] - 15.0 * 0.017).max() < CIRCLE_SPEED_TOL

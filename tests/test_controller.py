@@ -16,7 +16,7 @@ from carsim.errors import ConfigurationError, ControllerSingularityError
 from carsim.flatness import third_derivatives, z_coordinates
 from carsim.kinematics import CarParams
 from carsim.plant import Measurement
-from carsim.references import CircleReference, ParkingReference, RefSample, Reference
+from carsim.references import CircleReference, ParkingReference, Reference, RefSample
 
 #: Coefficients computed from poles in floating point: a few ulps.
 POLES_RTOL = 1e-12

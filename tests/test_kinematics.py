@@ -23,7 +23,7 @@ ROUNDTRIP_ATOL = 1e-12
 def test_defaults_are_the_papers() -> None:
     p = CarParams()
     assert p.L == 1.0
-    assert p.M == math.pi / 3
+    assert math.pi / 3 == p.M
 
 
 @pytest.mark.parametrize("psi", np.linspace(-0.999, 0.999, 21) * math.pi / 3)
