@@ -68,8 +68,8 @@ def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
         ax_x.plot(run.t, run.x, **st)
         ax_y.plot(run.t, run.y, **st)
         st_nolabel = {k: v for k, v in st.items() if k != "label"}
-        ax_e.plot(run.t, run.error[:, 0], **st)
-        ax_e.plot(run.t, run.error[:, 1], **{**st_nolabel, "alpha": 0.55})
+        ax_e.plot(run.t, run.error[:, 0], **st_nolabel)
+        ax_e.plot(run.t, run.error[:, 1], **{**st_nolabel, "ls": "-.", "alpha": 0.8})
         ax_path.plot(run.x, run.y, **st)
         ax_u1.plot(run.t, run.u1, **st)
         ax_u2.plot(run.t, run.u2, **st)
@@ -78,8 +78,10 @@ def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
 
     ax_x.set(xlabel="t [s]", ylabel="x [m]", title="x and $x_d$")
     ax_y.set(xlabel="t [s]", ylabel="y [m]", title="y and $y_d$")
-    ax_e.set(xlabel="t [s]", ylabel="error [m]",
-             title="tracking errors $x-x_d$ (solid), $y-y_d$ (faded)")
+    ax_e.plot([], [], color="0.3", lw=1.2, label="$x - x_d$")
+    ax_e.plot([], [], color="0.3", lw=1.2, ls="-.", label="$y - y_d$")
+    ax_e.legend(loc="best", fontsize=8)
+    ax_e.set(xlabel="t [s]", ylabel="error [m]", title="tracking errors")
     ax_e.axhline(0.0, color="0.6", lw=0.6)
     ax_path.set(xlabel="x [m]", ylabel="y [m]", title="path in the plane")
     ax_u1.set(xlabel="t [s]", ylabel="$u_1$ [m/s]", title="drive speed $u_1$")

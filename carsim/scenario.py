@@ -94,6 +94,9 @@ class Scenario:
         MuJoCo plant options.
     tolerances : dict[str, float]
         Upper bounds on metrics that ``carsim validate`` checks, by metric name.
+    steady_window : float or None
+        Length of the final window over which the steady-state error is taken [s]; None
+        means the last quarter of the horizon.
     """
 
     name: str
@@ -110,6 +113,12 @@ class Scenario:
     w_source: WSource = "integrator"
     physics: PhysicsOptions = field(default_factory=PhysicsOptions)
     tolerances: dict[str, float] = field(default_factory=dict)
+    steady_window: float | None = None
+
+    @property
+    def steady_seconds(self) -> float:
+        """Length of the steady-state window [s]."""
+        return self.horizon / 4 if self.steady_window is None else self.steady_window
 
     def __post_init__(self) -> None:
         check_reference(self.reference)
@@ -121,6 +130,11 @@ class Scenario:
                 f"scenario {self.name!r}: initial speed u1(0) = {self.u1} m/s makes the"
                 " decoupling matrix singular (det rho = beta*u1^2 = 0). Start moving: set a"
                 " nonzero u1, e.g. 0.1 m/s (negative to start backing up)."
+            )
+        if self.steady_window is not None and not 0 < self.steady_window <= self.horizon:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: steady_window {self.steady_window} s must lie in"
+                f" (0, horizon = {self.horizon}]"
             )
         if self.horizon <= 0 or self.control_period <= 0:
             raise ConfigurationError(
@@ -174,6 +188,7 @@ def paper_circle() -> Scenario:
         reference=CircleReference(R=15.0, omega=0.017),
         gains=PAPER_CIRCLE_GAINS,
         initial=CarState(2.0, 3.0, 0.0, 0.0), u1=0.5, p1=0.0, horizon=400.0,
+        steady_window=100.0,
         tolerances={"physics_steady_error": 0.01, "max_error_difference": 0.02},
     )
 

@@ -1,0 +1,132 @@
+"""One scenario through every plant on the same time grid, with its metrics."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+from carsim.errors import ConfigurationError
+from carsim.kinematic_plant import KinematicPlant
+from carsim.metrics import (
+    Metric,
+    agreement_metrics,
+    physics_metrics,
+    sampling_metrics,
+    tracking_metrics,
+)
+from carsim.plant import Plant
+from carsim.scenario import Scenario
+from carsim.simulate import ProgressFn, run_continuous, run_sampled
+from carsim.trajectory import Trajectory
+
+PlantChoice = Literal["kinematic", "physics", "both"]
+PLANT_CHOICES: tuple[str, ...] = ("kinematic", "physics", "both")
+
+
+def make_physics_plant(scenario: Scenario) -> Plant:
+    """The MuJoCo plant configured by the scenario's physics options."""
+    from carsim.physics import MujocoPlant, PhysicsConfig  # imports mujoco: only when needed
+
+    opts = scenario.physics
+    config = PhysicsConfig(timestep=opts.timestep, noise_std=opts.noise_std,
+                           latency=opts.latency, seed=opts.seed)
+    return MujocoPlant(scenario.params, config)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Everything one scenario run produced.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        What was run.
+    runs : dict[str, Trajectory]
+        By label: ``"kinematic-continuous"``, ``"kinematic-sampled"``, ``"physics"``.
+    metrics : dict[str, Metric]
+        By metric name.
+    wall_time : dict[str, float]
+        Wall-clock seconds spent on each run, by label.
+    """
+
+    scenario: Scenario
+    runs: dict[str, Trajectory]
+    metrics: dict[str, Metric]
+    wall_time: dict[str, float] = field(default_factory=dict)
+
+    def value(self, name: str) -> float:
+        """The value of metric ``name``; the error lists the metrics there are."""
+        try:
+            return self.metrics[name].value
+        except KeyError:
+            raise ConfigurationError(
+                f"no metric {name!r} in this run; there are: {', '.join(self.metrics)}"
+            ) from None
+
+
+def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
+                 progress: Callable[[str], ProgressFn | None] | None = None,
+                 physics_factory: Callable[[Scenario], Plant] = make_physics_plant,
+                 ) -> RunResult:
+    """Run ``scenario`` through the chosen plants on one time grid and compute metrics.
+
+    The kinematic side is run twice: in continuous time (the paper) and in the same
+    sampled-data form as the physics car, so that the physics-vs-kinematic comparison does
+    not book sampling as physics error; sampling is reported on its own.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The experiment.
+    plant : {"kinematic", "physics", "both"}
+        Which plants to run.
+    progress : callable(label) -> progress function, optional
+        Gives a progress callback for each run.
+    physics_factory : callable(Scenario) -> Plant
+        Builds the physics plant (tests substitute variants here).
+
+    Returns
+    -------
+    RunResult
+    """
+    if plant not in PLANT_CHOICES:
+        raise ConfigurationError(f"plant={plant!r}; choose one of {', '.join(PLANT_CHOICES)}")
+    sc = scenario
+    runs: dict[str, Trajectory] = {}
+    wall: dict[str, float] = {}
+
+    def timed(label: str, fn: Callable[[], Trajectory]) -> None:
+        t0 = time.perf_counter()
+        runs[label] = fn()
+        wall[label] = time.perf_counter() - t0
+
+    def cb(label: str) -> ProgressFn | None:
+        return progress(label) if progress is not None else None
+
+    if plant in ("kinematic", "both"):
+        timed("kinematic-continuous", lambda: run_continuous(
+            sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period))
+        timed("kinematic-sampled", lambda: run_sampled(
+            sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1, sc.horizon,
+            sc.control_period, "kinematic-sampled", cb("kinematic-sampled")))
+    if plant in ("physics", "both"):
+        phys_plant = physics_factory(sc)
+        timed("physics", lambda: run_sampled(
+            sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+            sc.control_period, "physics", cb("physics")))
+
+    metrics: list[Metric] = []
+    goal = sc.reference.goal
+    for label, prefix in (("kinematic-continuous", "continuous"),
+                          ("kinematic-sampled", "kinematic"), ("physics", "physics")):
+        if label in runs:
+            metrics += tracking_metrics(runs[label], prefix, sc.steady_seconds, goal)
+    if "kinematic-sampled" in runs:
+        metrics += sampling_metrics(runs["kinematic-sampled"], runs["kinematic-continuous"])
+    if "physics" in runs:
+        metrics += physics_metrics(runs["physics"])
+        if "kinematic-sampled" in runs:
+            metrics += agreement_metrics(runs["physics"], runs["kinematic-sampled"])
+    return RunResult(sc, runs, {m.name: m for m in metrics}, wall)

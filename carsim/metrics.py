@@ -1,0 +1,150 @@
+"""Tracking metrics of one run, and the agreement between the physics and kinematic runs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from carsim.trajectory import Trajectory
+
+
+@dataclass(frozen=True, slots=True)
+class Metric:
+    """One named number of a report.
+
+    Attributes
+    ----------
+    name : str
+        Identifier, e.g. ``"physics_steady_error"``.
+    value : float
+        The number, in ``unit``.
+    unit : str
+        SI unit (``"m"``, ``"m/s"``, ``"rad"``, ``"-"``).
+    description : str
+        What it measures, in one line.
+    """
+
+    name: str
+    value: float
+    unit: str
+    description: str
+
+    def as_dict(self) -> dict[str, object]:
+        return {"value": self.value, "unit": self.unit, "description": self.description}
+
+
+def _window(traj: Trajectory, seconds: float) -> np.ndarray:
+    """Boolean mask of the last ``seconds`` of the run, shape (N,)."""
+    return traj.t >= traj.t[-1] - seconds - 1e-9
+
+
+def tracking_metrics(traj: Trajectory, prefix: str, steady_window: float,
+                     goal: tuple[float, float] | None) -> list[Metric]:
+    """RMS, max, final and steady-state tracking error of one run (and goal distance)."""
+    e = traj.error_norm
+    win = _window(traj, steady_window)
+    out = [
+        Metric(f"{prefix}_rms_error", float(np.sqrt(np.mean(e * e))), "m",
+               "RMS distance to the reference point over the run"),
+        Metric(f"{prefix}_max_error", float(e.max()), "m",
+               "largest distance to the reference point"),
+        Metric(f"{prefix}_final_error", float(e[-1]), "m",
+               "distance to the reference point at the end"),
+        Metric(f"{prefix}_steady_error", float(e[win].max()), "m",
+               f"largest distance to the reference point over the last {steady_window:g} s"),
+    ]
+    if goal is not None:
+        out.append(Metric(f"{prefix}_final_goal_distance",
+                          float(math.hypot(traj.x[-1] - goal[0], traj.y[-1] - goal[1])), "m",
+                          f"distance from the goal {goal} at the end"))
+    return out
+
+
+def agreement_metrics(physics: Trajectory, kinematic: Trajectory) -> list[Metric]:
+    """How far the physics run is from the kinematic run of the same sampled-data loop."""
+    if not np.array_equal(physics.t, kinematic.t):
+        raise ValueError("agreement_metrics needs two runs on the same time grid")
+    de = np.abs(physics.error_norm - kinematic.error_norm)
+    dist = np.hypot(physics.x - kinematic.x, physics.y - kinematic.y)
+    dtheta = np.abs(physics.theta - kinematic.theta)
+    return [
+        Metric("max_error_difference", float(de.max()), "m",
+               "max over time of | |e_phys(t)| - |e_kin(t)| |, tracking-error magnitudes"),
+        Metric("max_trajectory_distance", float(dist.max()), "m",
+               "max over time of the distance between the two cars (= |e_phys - e_kin|)"),
+        Metric("final_trajectory_distance", float(dist[-1]), "m",
+               "distance between the two cars at the end"),
+        Metric("max_heading_difference", float(dtheta.max()), "rad",
+               "max over time of |theta_phys - theta_kin|"),
+    ]
+
+
+def physics_metrics(physics: Trajectory) -> list[Metric]:
+    """Slip and actuator tracking of the physics run (ground truth from the plant)."""
+    out: list[Metric] = []
+    s = physics.signals
+    if "lateral_slip" in s:
+        slip = s["lateral_slip"]
+        out += [
+            Metric("lateral_slip_rms", float(np.sqrt(np.mean(slip * slip))), "m/s",
+                   "RMS sideways speed of the rear-axle midpoint (constraint (1) violated)"),
+            Metric("lateral_slip_max", float(np.abs(slip).max()), "m/s",
+                   "largest sideways speed of the rear-axle midpoint"),
+        ]
+    dpsi = physics.psi_command - physics.psi
+    out += [
+        Metric("steering_error_rms", float(np.sqrt(np.mean(dpsi * dpsi))), "rad",
+               "RMS of commanded minus achieved steering angle"),
+        Metric("steering_error_max", float(np.abs(dpsi).max()), "rad",
+               "largest |commanded - achieved steering angle|"),
+        Metric("steering_max_abs", float(np.abs(physics.psi).max()), "rad",
+               "largest |achieved steering angle| (limit pi/3 = 1.0472)"),
+    ]
+    if "speed" in s:
+        dv = physics.u1 - s["speed"]
+        out += [
+            Metric("speed_error_rms", float(np.sqrt(np.mean(dv * dv))), "m/s",
+                   "RMS of commanded minus achieved rear-axle speed"),
+            Metric("speed_error_max", float(np.abs(dv).max()), "m/s",
+                   "largest |commanded - achieved rear-axle speed|"),
+        ]
+    return out
+
+
+def sampling_metrics(sampled: Trajectory, continuous: Trajectory) -> list[Metric]:
+    """The effect of sampling alone: sampled vs continuous-time ideal loop."""
+    dist = np.hypot(sampled.x - continuous.x, sampled.y - continuous.y)
+    return [
+        Metric("sampling_max_distance", float(dist.max()), "m",
+               "max distance between sampled-data and continuous-time ideal runs"),
+        Metric("sampling_final_distance", float(dist[-1]), "m",
+               "distance between sampled-data and continuous-time ideal runs at the end"),
+    ]
+
+
+@dataclass(frozen=True, slots=True)
+class Check:
+    """One tolerance check of ``carsim validate``."""
+
+    scenario: str
+    metric: str
+    value: float
+    tolerance: float
+    unit: str
+
+    @property
+    def passed(self) -> bool:
+        return math.isfinite(self.value) and self.value <= self.tolerance
+
+
+def check_tolerances(scenario: str, metrics: dict[str, Metric],
+                     tolerances: dict[str, float]) -> list[Check]:
+    """Compare metrics with their upper bounds; a missing metric fails with value NaN."""
+    out = []
+    for name, tol in tolerances.items():
+        m = metrics.get(name)
+        out.append(Check(scenario, name, m.value if m else math.nan, tol,
+                         m.unit if m else "?"))
+    return out
