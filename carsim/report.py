@@ -135,8 +135,8 @@ def summary_table(result: RunResult) -> str:
             rows.append((m.name, f"{m.value:.4g}", m.unit))
     checks = check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances)
     for c in checks:
-        rows.append((f"check {c.metric} <= {c.tolerance:g}", f"{c.value:.4g}",
-                     "PASS" if c.passed else "FAIL"))
+        verdict = ("PASS" if c.passed else "FAIL") if c.metric in result.metrics else "n/a"
+        rows.append((f"check {c.metric} <= {c.tolerance:g}", f"{c.value:.4g}", verdict))
     w = [max(len(r[i]) for r in rows) for i in range(3)]
     lines = [f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]}" for r in rows]
     lines.insert(1, "-" * (sum(w) + 4))

@@ -1,0 +1,198 @@
+"""User scenario files (TOML): schema, validation with clear errors, and loading.
+
+A file sets any parameter a scenario script can. Every key is optional when ``base`` names
+a built-in scenario to start from; otherwise ``reference``, ``initial``, ``u1``, ``horizon``
+and ``gains`` are required. Example (see README for the full format)::
+
+    name = "wide_circle"
+    base = "circle"            # start from the paper's circle
+    horizon = 200.0
+    [reference]
+    kind = "circle"
+    R = 20.0
+    omega = 0.02
+    [gains]
+    x_poles = [-0.2, -0.2, -0.2]
+    y_poles = [-0.2, -0.2, -0.2]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from carsim.controller import Gains, SingularityPolicy
+from carsim.errors import ConfigurationError
+from carsim.kinematics import CarParams, CarState
+from carsim.references import REFERENCES, make_reference
+from carsim.scenario import SCENARIOS, PhysicsOptions, Scenario, get_scenario
+
+_NUM = (int, float)
+_NUM_NAME = "a number"
+
+# key -> (accepted python types, human description)
+_TOP: dict[str, tuple[tuple[type, ...], str]] = {
+    "name": ((str,), "a string"),
+    "description": ((str,), "a string"),
+    "base": ((str,), f"the name of a built-in scenario ({', '.join(SCENARIOS)})"),
+    "horizon": (_NUM, _NUM_NAME + " of seconds > 0"),
+    "control_period": (_NUM, _NUM_NAME + " of seconds > 0"),
+    "u1": (_NUM, _NUM_NAME + " (initial speed, m/s, nonzero)"),
+    "p1": (_NUM, _NUM_NAME + " (initial acceleration, m/s^2)"),
+    "w_source": ((str,), "'integrator' or 'measured'"),
+    "steady_window": (_NUM, _NUM_NAME + " of seconds"),
+    "reference": ((dict,), "a table"),
+    "gains": ((dict,), "a table"),
+    "initial": ((dict,), "a table"),
+    "car": ((dict,), "a table"),
+    "policy": ((dict,), "a table"),
+    "physics": ((dict,), "a table"),
+    "tolerances": ((dict,), "a table of metric = upper bound"),
+}
+_TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
+    "gains": {k: ((list,), "a list of 3 numbers") for k in ("x", "y", "x_poles", "y_poles")},
+    "initial": {k: (_NUM, _NUM_NAME) for k in ("x", "y", "theta", "psi")},
+    "car": {"L": (_NUM, _NUM_NAME + " (wheelbase, m)"),
+            "M": (_NUM, _NUM_NAME + " (steering limit, rad)")},
+    "policy": {"min_speed": (_NUM, _NUM_NAME), "goal_tolerance": (_NUM, _NUM_NAME),
+               "steering_margin": (_NUM, _NUM_NAME),
+               "on_zero_speed": ((str,), "'raise' or 'coast'")},
+    "physics": {"timestep": (_NUM, _NUM_NAME), "latency": (_NUM, _NUM_NAME),
+                "seed": ((int,), "an integer"),
+                "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)")},
+}
+
+
+def _check_type(where: str, key: str, value: Any, spec: tuple[tuple[type, ...], str]) -> None:
+    types, desc = spec
+    if isinstance(value, bool) or not isinstance(value, types):
+        raise ConfigurationError(
+            f"{where}: key '{key}' must be {desc}, got {type(value).__name__} {value!r}"
+        )
+
+
+def _check_keys(where: str, table: dict[str, Any],
+                schema: dict[str, tuple[tuple[type, ...], str]]) -> None:
+    for key, value in table.items():
+        if key not in schema:
+            raise ConfigurationError(
+                f"{where}: unknown key '{key}'; allowed keys: {', '.join(schema)}"
+            )
+        _check_type(where, key, value, schema[key])
+
+
+def _numbers(where: str, key: str, value: list[Any], n: int) -> tuple[float, ...]:
+    if len(value) != n or any(isinstance(v, bool) or not isinstance(v, _NUM) for v in value):
+        raise ConfigurationError(f"{where}: '{key}' must be a list of {n} numbers, got {value!r}")
+    return tuple(float(v) for v in value)
+
+
+def _reference(where: str, table: dict[str, Any]):
+    table = dict(table)
+    kind = table.pop("kind", None)
+    if not isinstance(kind, str):
+        raise ConfigurationError(
+            f"{where} [reference]: needs kind = one of {', '.join(REFERENCES)}"
+        )
+    return make_reference(kind, **table)
+
+
+def _gains(where: str, table: dict[str, Any], base: Gains | None) -> Gains:
+    _check_keys(f"{where} [gains]", table, _TABLES["gains"])
+    has_c = "x" in table or "y" in table
+    has_p = "x_poles" in table or "y_poles" in table
+    if has_c and has_p:
+        raise ConfigurationError(
+            f"{where} [gains]: give coefficients (x, y) or poles (x_poles, y_poles), not both"
+        )
+    if has_p:
+        if not ("x_poles" in table and "y_poles" in table):
+            raise ConfigurationError(f"{where} [gains]: need both x_poles and y_poles")
+        return Gains.from_poles(_numbers(where, "x_poles", table["x_poles"], 3),
+                                _numbers(where, "y_poles", table["y_poles"], 3))
+    x = _numbers(where, "x", table["x"], 3) if "x" in table else (base.x if base else None)
+    y = _numbers(where, "y", table["y"], 3) if "y" in table else (base.y if base else None)
+    if x is None or y is None:
+        raise ConfigurationError(f"{where} [gains]: need both x and y (or x_poles, y_poles)")
+    return Gains(x, y)  # type: ignore[arg-type]
+
+
+def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario:
+    """Build a validated :class:`Scenario` from a parsed TOML document."""
+    _check_keys(where, doc, _TOP)
+    base = get_scenario(doc["base"]) if "base" in doc else None
+    fields: dict[str, Any] = {}
+    if base is not None:
+        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(Scenario)}
+    for key in ("name", "description", "w_source"):
+        if key in doc:
+            fields[key] = doc[key]
+    for key in ("horizon", "control_period", "u1", "p1", "steady_window"):
+        if key in doc:
+            fields[key] = float(doc[key])
+    fields.setdefault("name", Path(where).stem)
+    fields.setdefault("description", f"user scenario from {where}")
+    if "reference" in doc:
+        fields["reference"] = _reference(where, doc["reference"])
+    if "gains" in doc:
+        fields["gains"] = _gains(where, doc["gains"], base.gains if base else None)
+    for table, cls, target in (("initial", CarState, "initial"), ("car", CarParams, "params"),
+                               ("policy", SingularityPolicy, "policy"),
+                               ("physics", PhysicsOptions, "physics")):
+        if table not in doc:
+            continue
+        _check_keys(f"{where} [{table}]", doc[table], _TABLES[table])
+        values = dict(doc[table])
+        if table == "physics" and "noise_std" in values:
+            values["noise_std"] = _numbers(where, "noise_std", values["noise_std"], 4)
+        current = fields.get(target)
+        if current is not None:
+            fields[target] = dataclasses.replace(current, **values)
+        else:
+            try:
+                fields[target] = cls(**values)
+            except TypeError as exc:
+                names = [f.name for f in dataclasses.fields(cls)]
+                raise ConfigurationError(
+                    f"{where} [{table}]: needs keys {', '.join(names)} ({exc})"
+                ) from None
+    if "tolerances" in doc:
+        tol = {}
+        for key, value in doc["tolerances"].items():
+            _check_type(f"{where} [tolerances]", key, value, (_NUM, _NUM_NAME))
+            if not math.isfinite(value) or value < 0:
+                raise ConfigurationError(
+                    f"{where} [tolerances]: '{key}' = {value!r} must be a finite number >= 0"
+                )
+            tol[key] = float(value)
+        fields["tolerances"] = tol
+    missing = [k for k in ("reference", "gains", "initial", "u1", "horizon") if k not in fields]
+    if missing:
+        raise ConfigurationError(
+            f"{where}: missing {', '.join(missing)}; set them or start from a built-in"
+            f" scenario with base = one of {', '.join(SCENARIOS)}"
+        )
+    return Scenario(**fields)
+
+
+def load_scenario_file(path: str | Path) -> Scenario:
+    """Read and validate a TOML scenario file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigurationError(f"scenario file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
+    return scenario_from_dict(doc, str(path))
+
+
+def resolve_scenario(name_or_path: str) -> Scenario:
+    """A built-in scenario by name, or a scenario file by path (``*.toml``)."""
+    if name_or_path.endswith(".toml") or Path(name_or_path).is_file():
+        return load_scenario_file(name_or_path)
+    return get_scenario(name_or_path)
