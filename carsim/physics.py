@@ -347,6 +347,29 @@ def _add_linkage(spec: mujoco.MjSpec, config: PhysicsConfig) -> None:
 # --------------------------------------------------------------------------- the plant
 
 
+_TWO_PI = 2.0 * math.pi
+_CARSTATE_FIELDS = ("x", "y", "theta", "psi")
+
+
+def _car_state(x: float, y: float, theta: float, psi: float) -> CarState:
+    """``CarState(x, y, theta, psi)``, skipping its validation when the values are finite.
+
+    ``true_state`` is called at every control instant for logging; the validated
+    constructor costs half a physics step. Falls back to it whenever the values are not
+    all finite (so it raises as usual) or ``CarState`` grows other fields.
+    """
+    if (math.isfinite(x + y + theta + psi)
+            and getattr(CarState, "__slots__", None) == _CARSTATE_FIELDS):
+        obj = object.__new__(CarState)
+        setattr_ = object.__setattr__
+        setattr_(obj, "x", x)
+        setattr_(obj, "y", y)
+        setattr_(obj, "theta", theta)
+        setattr_(obj, "psi", psi)
+        return obj
+    return CarState(x, y, theta, psi)
+
+
 def _wrap(a: float) -> float:
     """Angle in [-pi, pi) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -473,12 +496,19 @@ class MujocoPlant:
         self._sd = d.sensordata
         self._ctrl = d.ctrl
         self._warn = d.warning.number
+        self._warn_zero = bytes(self._warn.nbytes)
+        self._period_steps: dict[float, int] = {}
+        self._run = self._run_linkage if self._linkage else self._run_servo
         self._cos_tilt = math.cos(cfg.tilt_limit)
         self._air_steps = max(1, int(math.floor(cfg.airborne_limit / self.timestep + 1e-9)))
         self._noise = tuple(float(s) for s in cfg.noise_std)
         self._noisy = any(s > 0.0 for s in self._noise)
 
+        self._tau_cache: dict[int, list[float]] = {}
         self._settle()
+        self._fast = (m, d, self._ctrl, self._inv_r, self._c, self._ff, self._drive,
+                      self._steer_acts[0], self._steer_acts[-1], self.params.M,
+                      len(self._tyres))
         self._cmd_speed = 0.0
         self._cmd_psi = 0.0
         self.reset(CarState(0.0, 0.0, 0.0, 0.0), 0.0)
@@ -585,6 +615,8 @@ class MujocoPlant:
         self._airborne = False
         self._rng = np.random.default_rng(self.config.seed)
         self._cmd_speed, self._cmd_psi = float(speed), float(state.psi)
+        self._last_cmd: Command | None = None
+        self._last_n = 0
         blk = self._read_block()
         self._heading = state.theta + _wrap(math.atan2(blk[4], blk[3]) - state.theta)
         self._meas_theta = self._heading
@@ -604,42 +636,25 @@ class MujocoPlant:
             On a MuJoCo warning, a non-finite state, a wheel airborne longer than
             ``airborne_limit``, the chassis touching the floor, or tilt above ``tilt_limit``.
         """
-        n = control_steps(duration, self.timestep)
-        if self._linkage:
-            self._run_linkage(command, n)
-        else:
-            self._run_servo(command, n)
-        self._nstep += n
-        t = self._nstep * self.timestep
-        if self._warn.any():
-            raise SimulationError(t, f"MuJoCo reported {self._warning_text()}")
-        tau = n * self.timestep
-        self._cmd_speed = command.speed(tau)
-        self._cmd_psi = self._clamp_psi(command.steering(tau))
-        blk = self._read_block()
-        self._check_pose(t, blk)
-        self._heading += _wrap(math.atan2(blk[4], blk[3]) - self._heading)
-        k = self._latency_steps
-        if k:
-            s = self._nstep - k
-            if s <= 0:
-                return self._measure(self._ring[0].tolist(), 0)
-            return self._measure(self._ring[s % (k + 1)].tolist(), s)
-        return self._measure(blk, self._nstep)
+        n = self._period_steps.get(duration)
+        if n is None:
+            n = self._period_steps[duration] = control_steps(duration, self.timestep)
+        self._run(command, n)
+        return self._finish(command, n)
 
     def true_state(self) -> CarState:
         """Ground truth from ``qpos``: rear-axle midpoint, unwrapped heading, bicycle psi."""
-        q = self.data.qpos
         qr = self._qroot
-        w, x, y, z = (float(v) for v in q[qr + 3:qr + 7])
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        theta = self._heading + _wrap(yaw - self._heading)
+        x, y, _, qw, qx, qy, qz = self.data.qpos[qr:qr + 7].tolist()
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        h = self._heading
+        theta = h + ((yaw - h + math.pi) % _TWO_PI - math.pi)
+        q = self.data.qpos
         if self._linkage:
-            psi = float(q[self._qsteer])
+            psi = q[self._qsteer].item()
         else:
-            psi = ackermann.bicycle_from_knuckles(float(q[self._qk[0]]), float(q[self._qk[1]]),
-                                                  self.params.L, self.track)
-        return CarState(float(q[qr]), float(q[qr + 1]), theta, psi)
+            psi = self._psi_of((0, 0, 0, 0, 0, 0, q[self._qk[0]].item(), q[self._qk[1]].item()))
+        return _car_state(x, y, theta, psi)
 
     def diagnostics(self) -> dict[str, float]:
         """Ground-truth signals at the current instant [SI units].
@@ -664,6 +679,12 @@ class MujocoPlant:
         psi = self._psi_of(blk)
         wheel = sd[self._s_diff] * self.drive_radius
         zz = min(1.0, max(-1.0, sd[self._s_zaxis]))
+        cmd = self._last_cmd
+        if cmd is not None:
+            tau = self._last_n * self.timestep
+            self._cmd_speed = cmd.speed(tau)
+            self._cmd_psi = self._clamp_psi(cmd.steering(tau))
+            self._last_cmd = None
         out = {
             "speed": vx,
             "lateral_slip": vy,
@@ -685,26 +706,22 @@ class MujocoPlant:
     # ------------------------------------------------------------------ per-step paths
 
     def _run_servo(self, command: Command, n: int) -> None:
-        m, d, ctrl = self.model, self.data, self._ctrl
+        """Per-step loop of the two-knuckle-servo steering (plain floats, cached views)."""
+        m, d, ctrl, inv_r, c, ff, ia, il, ir, pmax, nw = self._fast
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         tanh, tan, atan = math.tanh, math.tan, math.atan
-        dt = self.timestep
         u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
         w, mu2, M = command.w, command.mu2, command.M
-        inv_r, c, ff = self._inv_r, self._c, self._ff
-        ia, il, ir = self._drive, self._steer_acts[0], self._steer_acts[1]
-        big = M > self.params.M
-        pmax = self.params.M
+        big = command.M > self.params.M
+        Mmu2 = M * mu2
         Minv_mu2 = mu2 / M if M != 0.0 else 0.0
         ring = self._ring if self._latency_steps else None
-        nw = len(self._tyres)
         air = self._airborne
-        for k in range(n):
-            tau = (k + 0.5) * dt
+        for k, tau in enumerate(self._taus(n)):
             ctrl[ia] = (u1 + tau * (p1 + hj * tau)) * inv_r
             psi = M * tanh(w + mu2 * tau)
-            rate = (M * mu2 - psi * psi * Minv_mu2) * ff  # (kv/kp) dpsi/dt
-            if big and abs(psi) > pmax:
+            rate = (Mmu2 - psi * psi * Minv_mu2) * ff  # (kv/kp) dpsi/dt
+            if big and (psi > pmax or psi < -pmax):
                 psi = pmax if psi > 0.0 else -pmax
                 rate = 0.0
             t = tan(psi)
@@ -722,25 +739,21 @@ class MujocoPlant:
         self._airborne = air
 
     def _run_linkage(self, command: Command, n: int) -> None:
-        m, d, ctrl = self.model, self.data, self._ctrl
+        """Per-step loop of the steering-column (linkage) variant."""
+        m, d, ctrl, inv_r, _, ff, ia, isteer, _, pmax, nw = self._fast
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         tanh = math.tanh
-        dt = self.timestep
         u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
         w, mu2, M = command.w, command.mu2, command.M
-        inv_r, ff = self._inv_r, self._ff
-        ia, isteer = self._drive, self._steer_acts[0]
-        pmax = self.params.M
+        Mmu2 = M * mu2
         Minv_mu2 = mu2 / M if M != 0.0 else 0.0
         ring = self._ring if self._latency_steps else None
-        nw = len(self._tyres)
         air = self._airborne
-        for k in range(n):
-            tau = (k + 0.5) * dt
+        for k, tau in enumerate(self._taus(n)):
             ctrl[ia] = (u1 + tau * (p1 + hj * tau)) * inv_r
             psi = M * tanh(w + mu2 * tau)
-            rate = (M * mu2 - psi * psi * Minv_mu2) * ff
-            if abs(psi) > pmax:
+            rate = (Mmu2 - psi * psi * Minv_mu2) * ff
+            if psi > pmax or psi < -pmax:
                 psi = pmax if psi > 0.0 else -pmax
                 rate = 0.0
             ctrl[isteer] = psi + rate
@@ -750,9 +763,16 @@ class MujocoPlant:
                 air = self._check_contacts(k)
             if ring is not None:
                 row = self._sd[self._blk[0]:self._blk[1]].tolist()
-                row[6] = self._sd[self._s_steer]
+                row[6] = self._sd[self._s_steer].item()
                 ring[(self._nstep + k + 1) % len(ring)] = row
         self._airborne = air
+
+    def _taus(self, n: int) -> list[float]:
+        """Step midpoints ``(k + 1/2) dt``, k < n, of a period [s] (cached per length)."""
+        taus = self._tau_cache.get(n)
+        if taus is None:
+            taus = self._tau_cache[n] = [(k + 0.5) * self.timestep for k in range(n)]
+        return taus
 
     def advance_reference(self, command: Command, duration: float) -> Measurement:
         """Plain, slow twin of :meth:`advance` (``mj_step`` + ``mj_forward``), for tests.
@@ -779,19 +799,38 @@ class MujocoPlant:
                 d.ctrl[self._steer_acts[1]] = dr + self._ff * rr
             mujoco.mj_step(m, d)
         mujoco.mj_forward(m, d)
-        self._nstep += n
-        t = self._nstep * self.timestep
-        if self._warn.any():
-            raise SimulationError(t, f"MuJoCo reported {self._warning_text()}")
-        tau = n * self.timestep
-        self._cmd_speed = command.speed(tau)
-        self._cmd_psi = self._clamp_psi(command.steering(tau))
-        blk = self._read_block()
-        self._check_pose(t, blk)
-        self._heading += _wrap(math.atan2(blk[4], blk[3]) - self._heading)
-        return self._measure(blk, self._nstep)
+        return self._finish(command, n)
 
     # ------------------------------------------------------------------ helpers
+
+    def _finish(self, command: Command, n: int) -> Measurement:
+        """Checks and measurement at the end of an ``n``-step period (sensors up to date)."""
+        self._nstep += n
+        self._last_cmd, self._last_n = command, n
+        if self._warn.tobytes() != self._warn_zero:
+            raise SimulationError(self._nstep * self.timestep,
+                                  f"MuJoCo reported {self._warning_text()}")
+        blk = self._sd[self._blk[0]:self._blk[1]].tolist()
+        if self._linkage:
+            blk[6] = self._sd[self._s_steer].item()
+        if not math.isfinite(sum(blk)) or self._sd[self._s_zaxis] < self._cos_tilt:
+            self._check_pose(self._nstep * self.timestep, blk)
+        h = self._heading
+        self._heading = h + ((math.atan2(blk[4], blk[3]) - h + math.pi) % _TWO_PI - math.pi)
+        k = self._latency_steps
+        if k:
+            s = self._nstep - k
+            if s <= 0:
+                return self._measure(self._ring[0].tolist(), 0)
+            row = self._ring[s % (k + 1)].tolist()
+            return self._measure(row, s)
+        if self._noisy:
+            return self._measure(blk, self._nstep)
+        # Fast path of _measure (no noise, no latency).
+        th = self._meas_theta
+        th = self._meas_theta = th + ((math.atan2(blk[4], blk[3]) - th + math.pi) % _TWO_PI
+                                      - math.pi)
+        return Measurement(self._nstep * self.timestep, blk[0], blk[1], th, self._psi_of(blk))
 
     def _knuckle_targets(self, psi: float) -> tuple[float, float]:
         if self._linkage:
@@ -814,7 +853,9 @@ class MujocoPlant:
     def _psi_of(self, blk: Sequence[float]) -> float:
         if self._linkage:
             return blk[6]
-        return ackermann.bicycle_from_knuckles(blk[6], blk[7], self.params.L, self.track)
+        c = self._c
+        tl, tr = math.tan(blk[6]), math.tan(blk[7])
+        return 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
 
     def _measure(self, blk: Sequence[float], step: int) -> Measurement:
         x, y = blk[0], blk[1]
@@ -833,7 +874,7 @@ class MujocoPlant:
     def _check_pose(self, t: float, blk: Sequence[float]) -> None:
         if not all(math.isfinite(v) for v in blk):
             raise SimulationError(t, f"non-finite sensor values {blk}")
-        zz = self._sd[self._s_zaxis]
+        zz = float(self._sd[self._s_zaxis])
         if zz < self._cos_tilt:
             raise SimulationError(
                 t, f"the car is tipping over: chassis tilt {math.degrees(math.acos(zz)):.1f} deg"
