@@ -1,0 +1,87 @@
+"""Physics and kinematic tracking errors agree: every scenario through both plants.
+
+The kinematic side is the same sampled-data loop as the physics car (same control period),
+so sampling is not booked as physics error; the paper's two scenarios run in full.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from carsim.experiment import RunResult, run_scenario
+from carsim.scenario import SCENARIOS, get_scenario
+
+#: Issue target for every scenario: the two cars never more than 2 cm apart. The physics
+#: car's slip, actuator lag and rolling-radius error stay at the millimetre level.
+MAX_TRAJECTORY_DISTANCE = 0.02
+#: Paper parking target: the physics car ends within 1 cm of the goal at 100 s.
+PARKING_GOAL_DISTANCE = 0.01
+#: Paper circle target: steady-state error over the last 100 s of 400 s within 1 cm.
+CIRCLE_STEADY_ERROR = 0.01
+#: The steering limit pi/3, with room for the servo's numerical overshoot at the stop.
+STEERING_LIMIT = math.pi / 3 + 1e-6
+
+
+@pytest.fixture(scope="module")
+def results() -> dict[str, RunResult]:
+    return {}
+
+
+def _result(results: dict[str, RunResult], name: str) -> RunResult:
+    if name not in results:
+        results[name] = run_scenario(get_scenario(name), "both")
+    return results[name]
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_physics_and_kinematic_runs_agree(results, name: str) -> None:
+    r = _result(results, name)
+    assert r.value("max_trajectory_distance") <= MAX_TRAJECTORY_DISTANCE
+    assert r.value("max_error_difference") <= r.value("max_trajectory_distance") + 1e-15
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_scenario_tolerances_hold(results, name: str) -> None:
+    r = _result(results, name)
+    for metric, tol in r.scenario.tolerances.items():
+        assert r.value(metric) <= tol, f"{name}: {metric} = {r.value(metric):.4g} > {tol}"
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_measured_steering_never_exceeds_the_limit(results, name: str) -> None:
+    r = _result(results, name)
+    assert np.abs(r.runs["physics"].measured[:, 3]).max() <= STEERING_LIMIT
+
+
+def test_paper_parking_physics_target(results) -> None:
+    r = _result(results, "parking")
+    assert r.runs["physics"].t[-1] == 100.0
+    assert r.value("physics_final_goal_distance") <= PARKING_GOAL_DISTANCE
+
+
+def test_paper_circle_physics_target(results) -> None:
+    r = _result(results, "circle")
+    assert r.runs["physics"].t[-1] == 400.0 and r.scenario.steady_seconds == 100.0
+    assert r.value("physics_steady_error") <= CIRCLE_STEADY_ERROR
+
+
+def test_shuttle_crosses_zero_speed_under_the_coast_policy(results) -> None:
+    r = _result(results, "shuttle")
+    for label in ("kinematic-sampled", "physics"):
+        tr = r.runs[label]
+        assert tr.u1.min() < 0.0 < tr.u1.max(), f"{label} never reversed"
+        kinds = [e.kind for e in tr.events]
+        assert "coast_start" in kinds and "coast_end" in kinds
+
+
+def test_same_scenario_and_seed_give_bit_identical_physics_logs() -> None:
+    sc = get_scenario("lane_change").with_(horizon=5.0)
+    from dataclasses import replace
+    sc = sc.with_(physics=replace(sc.physics, noise_std=(1e-3, 1e-3, 1e-3, 1e-3), seed=7))
+    a, b = (run_scenario(sc, "physics").runs["physics"] for _ in range(2))
+    np.testing.assert_array_equal(a.state, b.state)
+    np.testing.assert_array_equal(a.measured, b.measured)
+    np.testing.assert_array_equal(a.inputs, b.inputs)
+    c = run_scenario(sc.with_(physics=replace(sc.physics, seed=8)), "physics").runs["physics"]
+    assert not np.array_equal(a.measured, c.measured)
