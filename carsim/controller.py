@@ -16,17 +16,20 @@ Singularity policy
 pressed against its limit (``|w| -> inf``, ``beta -> 0``). :class:`SingularityPolicy`
 decides what happens:
 
-* ``|u1| < min_speed`` while the reference has a goal (parking) and the car is within
-  ``goal_tolerance`` of it: the controller **stops** — u1, p1, mu1, mu2 are set to zero and
-  stay zero (the paper's argument: the spot is reached exactly as rho becomes singular).
+* rho becomes singular (either cause below) while the reference has a goal (parking) and
+  the car is within ``goal_tolerance`` of it: the controller **stops** — u1, p1, mu1, mu2
+  are set to zero and stay zero (the paper's argument: the spot is reached exactly as rho
+  becomes singular). On the ideal model the speed cause comes first; on a physical car any
+  perturbation makes ``mu2 ~ 1 / (beta u1^2)`` grow as ``u1 -> 0``, so the steering runs
+  to its limit first, at ``|u1|`` of order 1e-4 m/s a millimetre from the goal.
 * ``|u1| < min_speed`` otherwise: with ``on_zero_speed="raise"`` (default) a
   :class:`~carsim.errors.ControllerSingularityError` names the time, the state and the
   cause; with ``on_zero_speed="coast"`` the steering is frozen (``mu2 = 0``) and ``mu1`` is
   the least-squares solution of ``rho mu = v - a`` with ``mu2 = 0``, i.e. the projection of
   the demanded jerk on the heading. This carries the car through a speed reversal (a cusp);
   the full law resumes once ``|u1| >= min_speed``.
-* ``|psi| >= M (1 - steering_margin)`` (``beta`` collapses, the demanded path is tighter
-  than the steering allows): always a :class:`ControllerSingularityError`.
+* ``|psi| >= M (1 - steering_margin)`` away from a goal (``beta`` collapses, the demanded
+  path is tighter than the steering allows): a :class:`ControllerSingularityError`.
 
 No command is ever NaN or infinite: a non-finite intermediate raises the same typed error.
 """
@@ -300,21 +303,25 @@ class DFLController:
         if self.stopped:
             return 0.0, 0.0
         policy = self.policy
-        if abs(math.tanh(w)) >= 1.0 - policy.steering_margin:
+        at_limit = abs(math.tanh(w)) >= 1.0 - policy.steering_margin
+        slow = abs(u1) < policy.min_speed
+        if at_limit or slow:
+            goal = self.reference.goal
+            dist = math.hypot(x - goal[0], y - goal[1]) if goal is not None else math.inf
+            if dist <= policy.goal_tolerance:
+                self.stopped = True
+                why = (f"|u1| = {abs(u1):.3g} m/s < {policy.min_speed:g}" if slow
+                       else f"steering at its limit (|psi| -> M) at |u1| = {abs(u1):.3g} m/s")
+                self.events.append(PolicyEvent(
+                    t, "parked", f"{why}, {dist:.3g} m from the goal {goal}"))
+                return 0.0, 0.0
+        if at_limit:
             self._singular(t, x, y, theta, w, u1, p1, "steering_limit",
                            "steering pressed against its limit |psi| -> M, so beta -> 0;"
                            " the reference curves tighter than the steering allows")
         b1, b2 = self.demanded(t, x, y, theta, w, u1, p1)
 
-        if abs(u1) < policy.min_speed:
-            goal = self.reference.goal
-            if goal is not None and math.hypot(x - goal[0], y - goal[1]) <= policy.goal_tolerance:
-                self.stopped = True
-                self.events.append(PolicyEvent(
-                    t, "parked",
-                    f"|u1| = {abs(u1):.3g} m/s < {policy.min_speed:g} within"
-                    f" {math.hypot(x - goal[0], y - goal[1]):.3g} m of the goal {goal}"))
-                return 0.0, 0.0
+        if slow:
             if policy.on_zero_speed == "raise":
                 self._singular(t, x, y, theta, w, u1, p1, "speed",
                                f"|u1| = {abs(u1):.3g} m/s < min_speed {policy.min_speed:g};"

@@ -32,7 +32,7 @@ def make_physics_plant(scenario: Scenario) -> Plant:
     opts = scenario.physics
     config = PhysicsConfig(timestep=opts.timestep, noise_std=opts.noise_std,
                            latency=opts.latency, seed=opts.seed)
-    return MujocoPlant(scenario.params, config)
+    return MujocoPlant(config)
 
 
 @dataclass(frozen=True)

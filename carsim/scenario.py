@@ -176,6 +176,7 @@ def paper_parking() -> Scenario:
         reference=ParkingReference(x0=1.0, y0=10.0, x_goal=0.0, y_goal=0.0, r1=0.15, r2=0.20),
         gains=PAPER_PARKING_GAINS,
         initial=CarState(1.0, 10.0, 0.0, 0.0), u1=0.4, p1=0.0, horizon=100.0,
+        policy=SingularityPolicy(goal_tolerance=0.01),
         tolerances={"physics_final_goal_distance": 0.01, "max_error_difference": 0.02},
     )
 

@@ -133,6 +133,9 @@ def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario
     for key in ("horizon", "control_period", "u1", "p1", "steady_window"):
         if key in doc:
             fields[key] = float(doc[key])
+    window = fields.get("steady_window")
+    if "steady_window" not in doc and window is not None and window > fields.get("horizon", 0):
+        fields["steady_window"] = None  # the base's window does not fit the new horizon
     fields.setdefault("name", Path(where).stem)
     fields.setdefault("description", f"user scenario from {where}")
     if "reference" in doc:

@@ -1,0 +1,105 @@
+"""The command line, the scenario scripts and the report folder."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from carsim.cli import main
+from carsim.experiment import run_scenario
+from carsim.report import write_report
+from carsim.scenario import SCENARIOS, get_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Columns every CSV must carry (issue: at least these, theta unwrapped).
+REQUIRED_COLUMNS = {"t", "x", "y", "theta", "psi", "u1", "x_ref", "y_ref", "u2", "psi_cmd",
+                    "e_x", "e_y"}
+#: Horizon of the shortened script runs of the extra scenarios [s].
+SHORT_HORIZON = "6"
+
+
+def _columns(path: Path) -> list[str]:
+    with path.open() as fh:
+        return next(csv.reader(fh))
+
+
+def test_list_names_every_scenario(capsys) -> None:
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in SCENARIOS:
+        assert name in out
+
+
+@pytest.mark.parametrize("name", [n for n in SCENARIOS if n not in ("parking", "circle")])
+def test_scenario_scripts_run_shortened(tmp_path: Path, name: str) -> None:
+    out = tmp_path / name
+    proc = subprocess.run([sys.executable, str(ROOT / "scenarios" / f"{name}.py"),
+                           "--horizon", SHORT_HORIZON, "--no-video", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["scenario"]["name"] == name and doc["scenario"]["horizon"] == 6.0
+    assert doc["metrics"]["max_trajectory_distance"]["unit"] == "m"
+    for f in ("kinematic.csv", "physics.csv"):
+        assert set(_columns(out / f)) >= REQUIRED_COLUMNS
+    assert (out / "paper_panels.png").stat().st_size > 10_000
+    assert (out / "difference.png").stat().st_size > 10_000
+    assert "report:" in proc.stdout
+
+
+def test_circle_script_runs_in_full(tmp_path: Path) -> None:
+    out = tmp_path / "circle"
+    proc = subprocess.run([sys.executable, str(ROOT / "scenarios" / "circle.py"), "--no-video",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["scenario"]["horizon"] == 400.0
+    assert all(c["passed"] for c in doc["checks"]), doc["checks"]
+
+
+def test_validate_fails_on_a_broken_tolerance(tmp_path: Path, capsys) -> None:
+    broken = tmp_path / "broken.toml"
+    broken.write_text('name = "broken"\nbase = "lane_change"\nhorizon = 5.0\n'
+                      "[tolerances]\nphysics_steady_error = 1e-9\n"
+                      "max_trajectory_distance = 0.02\n")
+    assert main(["validate", str(broken)]) == 1
+    out = capsys.readouterr().out
+    assert "broken" in out and "FAIL" in out and "1 passed, 1 failed" in out
+
+
+def test_validate_passes_on_a_sound_scenario(tmp_path: Path, capsys) -> None:
+    sound = tmp_path / "sound.toml"
+    sound.write_text('name = "sound"\nbase = "lane_change"\nhorizon = 5.0\n'
+                     "[tolerances]\nmax_trajectory_distance = 0.02\n")
+    assert main(["validate", str(sound)]) == 0
+    assert "1 passed, 0 failed" in capsys.readouterr().out
+
+
+def test_bad_scenario_file_exits_2_with_the_reason(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('base = "circle"\nhorizn = 3\n')
+    assert main(["run", str(bad), "--no-video", "--out", str(tmp_path / "o")]) == 2
+    assert "unknown key 'horizn'" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_report_is_written_whole_or_not_at_all(tmp_path: Path) -> None:
+    result = run_scenario(get_scenario("lane_change").with_(horizon=2.0), "kinematic")
+    out = tmp_path / "report"
+
+    def failing_video(path: Path) -> None:
+        path.write_bytes(b"half a video")
+        raise RuntimeError("interrupted")
+
+    with pytest.raises(RuntimeError):
+        write_report(result, out, failing_video)
+    assert list(tmp_path.iterdir()) == []
+    write_report(result, out)
+    assert (out / "metrics.json").exists()
+    with pytest.raises(RuntimeError):  # a failed rewrite keeps the previous report
+        write_report(result, out, failing_video)
+    assert (out / "metrics.json").exists() and not (out / "video.mp4").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["report"]
