@@ -77,10 +77,7 @@ def _apply_overrides(sc: Scenario, args: argparse.Namespace) -> Scenario:
         from dataclasses import replace
         sc = sc.with_(physics=replace(sc.physics, seed=args.seed))
     if args.horizon is not None:
-        window = sc.steady_window
-        if window is not None and window > args.horizon:
-            window = None
-        sc = sc.with_(horizon=args.horizon, steady_window=window)
+        sc = sc.with_(horizon=args.horizon)
     return sc
 
 

@@ -101,11 +101,11 @@ def difference_panels(physics: Trajectory, kinematic: Trajectory, title: str) ->
     fig.suptitle(title)
     ax_de, ax_dp, ax_slip, ax_cmd = axes.flat
     de = physics.error_norm - kinematic.error_norm
-    ax_de.plot(physics.t, 100.0 * de, color="#d62728")
-    ax_de.set(xlabel="t [s]", ylabel="[cm]", title="$|e_{phys}| - |e_{kin}|$")
+    ax_de.plot(physics.t, 1000.0 * de, color="#d62728")
+    ax_de.set(xlabel="t [s]", ylabel="[mm]", title="$|e_{phys}| - |e_{kin}|$")
     dist = np.hypot(physics.x - kinematic.x, physics.y - kinematic.y)
-    ax_dp.plot(physics.t, 100.0 * dist, color="#9467bd")
-    ax_dp.set(xlabel="t [s]", ylabel="[cm]", title="distance between the two cars")
+    ax_dp.plot(physics.t, 1000.0 * dist, color="#9467bd")
+    ax_dp.set(xlabel="t [s]", ylabel="[mm]", title="distance between the two cars")
     if "lateral_slip" in physics.signals:
         ax_slip.plot(physics.t, 1000.0 * physics.signals["lateral_slip"], color="#8c564b")
     ax_slip.set(xlabel="t [s]", ylabel="[mm/s]", title="rear-axle lateral slip speed (physics)")

@@ -162,7 +162,15 @@ class Scenario:
                              self.w_source)
 
     def with_(self, **changes: object) -> Scenario:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        A new, shorter ``horizon`` drops a ``steady_window`` that no longer fits (back to
+        the default, the last quarter), unless ``steady_window`` is changed too.
+        """
+        horizon = changes.get("horizon", self.horizon)
+        if ("steady_window" not in changes and self.steady_window is not None
+                and self.steady_window > horizon):
+            changes["steady_window"] = None
         return replace(self, **changes)
 
 
