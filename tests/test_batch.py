@@ -1,0 +1,188 @@
+"""Parallel batches: bit-for-bit equal to serial runs, input order, failures named.
+
+No timing assertions here: the speed-up is measured by ``benchmarks/bench.py``.
+"""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from carsim.batch import BatchError, BatchPool, RunFailure, grid, run_batch
+from carsim.controller import SingularityPolicy
+from carsim.errors import ConfigurationError, ControllerSingularityError
+from carsim.experiment import RunResult, run_scenario
+from carsim.kinematics import CarState
+from carsim.references import LaneChangeReference, ShuttleReference
+from carsim.scenario import Scenario, get_scenario
+
+
+def _small_batch() -> list[Scenario]:
+    """4 short runs of different lengths (the pool reorders them longest first)."""
+    lane = get_scenario("lane_change")
+    noisy = replace(lane.physics, noise_std=(0.002, 0.002, 0.001, 0.001), seed=7)
+    return [
+        lane.with_(name="lane_3s", horizon=3.0),
+        get_scenario("figure_eight").with_(name="eight_5s", horizon=5.0),
+        lane.with_(name="lane_noisy_4s", horizon=4.0, physics=noisy),
+        get_scenario("shuttle").with_(name="shuttle_3s", horizon=3.0),
+    ]
+
+
+def _failing() -> Scenario:
+    """A fast shuttle that reaches u1 = 0 at t ~ 1.5 s under the 'raise' policy."""
+    return get_scenario("shuttle").with_(
+        name="reverses_without_coasting",
+        reference=ShuttleReference(amplitude=0.5, omega=1.0),
+        initial=CarState(0.0, 0.0, 0.0, 0.0), u1=0.5, horizon=3.0,
+        policy=SingularityPolicy(min_speed=0.02, on_zero_speed="raise"))
+
+
+def _assert_same(a: RunResult, b: RunResult) -> None:
+    assert a.scenario == b.scenario
+    assert list(a.runs) == list(b.runs)
+    for label, ra in a.runs.items():
+        rb = b.runs[label]
+        for attr in ("t", "state", "measured", "compensator", "inputs", "reference"):
+            np.testing.assert_array_equal(getattr(ra, attr), getattr(rb, attr),
+                                          err_msg=f"{a.scenario.name} {label} {attr}")
+        assert (ra.qpos is None) == (rb.qpos is None)
+        if ra.qpos is not None:
+            np.testing.assert_array_equal(ra.qpos, rb.qpos)
+        assert list(ra.signals) == list(rb.signals)
+        for name, sig in ra.signals.items():
+            np.testing.assert_array_equal(sig, rb.signals[name], err_msg=name)
+        assert ra.events == rb.events
+    assert list(a.metrics) == list(b.metrics)
+    for name, m in a.metrics.items():
+        assert m.value == b.metrics[name].value or (np.isnan(m.value)
+                                                    and np.isnan(b.metrics[name].value)), name
+
+
+@pytest.fixture(scope="module")
+def batch() -> list[Scenario]:
+    return _small_batch()
+
+
+@pytest.fixture(scope="module")
+def serial(batch: list[Scenario]) -> list[RunResult]:
+    return [run_scenario(sc, "both") for sc in batch]
+
+
+@pytest.fixture(scope="module")
+def pool():
+    with BatchPool(2) as p:
+        yield p
+
+
+def test_scenarios_and_results_pickle(batch: list[Scenario], serial: list[RunResult]) -> None:
+    for sc in batch:
+        assert pickle.loads(pickle.dumps(sc)) == sc
+    _assert_same(pickle.loads(pickle.dumps(serial[0])), serial[0])
+
+
+def test_parallel_batch_equals_serial_bit_for_bit(batch, serial) -> None:
+    results = run_batch(batch, "both", workers=2)
+    assert [r.scenario.name for r in results] == [sc.name for sc in batch]
+    for a, b in zip(serial, results, strict=True):
+        _assert_same(a, b)
+
+
+def test_reused_pool_and_in_process_batch_equal_serial(batch, serial, pool) -> None:
+    for results in (run_batch(batch, pool=pool), run_batch(batch, pool=pool),
+                    run_batch(batch[:2], workers=1)):
+        assert [r.scenario.name for r in results] == [sc.name for sc in batch[:len(results)]]
+        for a, b in zip(serial, results, strict=False):
+            _assert_same(a, b)
+
+
+def test_single_plant_choice(batch, pool) -> None:
+    (r,) = run_batch(batch[:1], "kinematic", pool=pool)
+    assert set(r.runs) == {"kinematic-continuous", "kinematic-sampled"}
+
+
+def test_failing_scenario_is_named_and_keeps_its_error(batch, pool) -> None:
+    scs = [batch[0], _failing(), batch[3]]
+    with pytest.raises(BatchError, match="reverses_without_coasting") as info:
+        run_batch(scs, pool=pool)
+    err = info.value
+    assert "#1" in str(err) and "ControllerSingularityError" in str(err)
+    assert [f.index for f in err.failures] == [1]
+    cause = err.__cause__
+    assert isinstance(cause, ControllerSingularityError)
+    assert cause.cause == "speed" and 1.0 < cause.t < 2.0
+    assert "Traceback" in err.failures[0].traceback
+    # The pool is still usable afterwards.
+    (again,) = run_batch(batch[:1], pool=pool)
+    assert again.scenario.name == batch[0].name
+
+
+def test_failing_scenario_in_process_is_named_too(batch) -> None:
+    with pytest.raises(BatchError, match="#0 'reverses_without_coasting'") as info:
+        run_batch([_failing(), batch[0]], workers=1)
+    assert info.value.cancelled == [1]
+    assert isinstance(info.value.__cause__, ControllerSingularityError)
+
+
+def test_errors_return_puts_the_failure_in_place(batch, serial, pool) -> None:
+    out = run_batch([batch[0], _failing(), batch[3]], errors="return", pool=pool)
+    assert isinstance(out[1], RunFailure) and out[1].index == 1
+    assert isinstance(out[1].error, ControllerSingularityError)
+    assert "reverses_without_coasting" in out[1].describe()
+    assert isinstance(out[0], RunResult) and isinstance(out[2], RunResult)
+    _assert_same(serial[0], out[0])
+    _assert_same(serial[3], out[2])
+
+
+def test_unpicklable_scenario_is_refused_with_its_name(batch) -> None:
+    class LocalReference(LaneChangeReference):  # local classes do not pickle
+        pass
+
+    bad = batch[0].with_(name="local_ref", reference=LocalReference(
+        speed=1.0, offset=3.0, t_change=20.0, duration=8.0))
+    with pytest.raises(ConfigurationError, match="local_ref"):
+        run_batch([batch[0], bad], workers=2)
+
+
+def test_bad_arguments() -> None:
+    sc = get_scenario("lane_change")
+    with pytest.raises(ConfigurationError, match="plant"):
+        run_batch([sc], plant="mujoco")  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="workers"):
+        run_batch([sc], workers=0)
+    with pytest.raises(ConfigurationError, match="Scenario"):
+        run_batch(["lane_change"])  # type: ignore[list-item]
+    assert run_batch([]) == []
+
+
+def test_grid_product_order_names_and_values() -> None:
+    base = get_scenario("lane_change").with_(horizon=5.0)
+    scs = grid(base, initial_offsets=[(0.0, 0.0), (0.1, -0.2, 0.05)], seeds=[1, 2],
+               control_period=[0.01, 0.005])
+    assert len(scs) == 8
+    assert len({sc.name for sc in scs}) == 8
+    assert scs[0].name == "lane_change[offset=(0,0),seed=1,control_period=0.01]"
+    assert [sc.physics.seed for sc in scs[:4]] == [1, 1, 2, 2]
+    assert [sc.control_period for sc in scs[:2]] == [0.01, 0.005]
+    last = scs[-1]
+    assert last.initial == CarState(base.initial.x + 0.1, base.initial.y - 0.2,
+                                    base.initial.theta + 0.05, base.initial.psi)
+    assert last.horizon == base.horizon and last.reference == base.reference
+    # Physics options by field name.
+    (lat,) = grid(base, latency=[0.002])
+    assert lat.physics.latency == 0.002 and lat.name == "lane_change[latency=0.002]"
+    assert grid(base) == [base]
+
+
+def test_grid_errors_name_the_problem() -> None:
+    base = get_scenario("lane_change")
+    with pytest.raises(ConfigurationError, match="not a Scenario or PhysicsOptions field"):
+        grid(base, wheelbase=[1.0])
+    with pytest.raises(ConfigurationError, match="no values"):
+        grid(base, seeds=[])
+    point = r"grid point lane_change\[control_period=0.0015\]"
+    with pytest.raises(ConfigurationError, match=point):
+        grid(base, control_period=[0.0015])  # not a multiple of the 1 ms timestep
