@@ -129,6 +129,10 @@ class PhysicsConfig:
     steer_feedforward : bool
         Add the velocity feed-forward ``(kv / kp) d(target)/dt`` to the steering servo
         targets.
+    drive_feedforward : bool
+        Add the acceleration feed-forward ``(J / kv) du1/dt`` to the drive servo target
+        (``J``: the car's inertia reflected to the differential, from the mass matrix);
+        removes the speed lag ``J / kv`` of the velocity servo while accelerating.
     steer_kp, steer_kv : float, optional
         Steering servo stiffness [N m/rad] and damping [N m s/rad] overrides.
     drive_kv : float, optional
@@ -163,6 +167,7 @@ class PhysicsConfig:
     rolling_radius: str | float = "contact"
     steering: str = "servo"
     steer_feedforward: bool = True
+    drive_feedforward: bool = True
     steer_kp: float | None = None
     steer_kv: float | None = None
     drive_kv: float | None = None
@@ -310,6 +315,9 @@ def _add_linkage(spec: mujoco.MjSpec, config: PhysicsConfig) -> None:
     old = spec.actuator("steer_left")
     kp, kv = float(old.gainprm[0]), -float(old.biasprm[2])
     frc = list(old.forcerange)
+    for sensor in list(spec.sensors):
+        if sensor.objname in ("steer_left", "steer_right"):
+            spec.delete(sensor)
     for side in ("left", "right"):
         spec.delete(spec.actuator(f"steer_{side}"))
         j = spec.joint(f"front_{side}_steer")
@@ -323,7 +331,7 @@ def _add_linkage(spec: mujoco.MjSpec, config: PhysicsConfig) -> None:
                    range=[-M, M], limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=0.002)
     coef, _ = ackermann.fit_linkage_polycoef(M, L, track)
     for side, c in (("left", coef), ("right", ackermann.polycoef_mirror(coef))):
-        data = np.zeros(11)
+        data = np.zeros(mujoco.mjNEQDATA)
         data[:5] = c
         spec.add_equality(name=f"front_{side}_linkage", type=mujoco.mjtEq.mjEQ_JOINT,
                           objtype=mujoco.mjtObj.mjOBJ_JOINT, name1=f"front_{side}_steer",
@@ -506,7 +514,7 @@ class MujocoPlant:
 
         self._tau_cache: dict[int, list[float]] = {}
         self._settle()
-        self._fast = (m, d, self._ctrl, self._inv_r, self._c, self._ff, self._drive,
+        self._fast = (m, d, self._ctrl, self._inv_r, self._c, self._ff, self._tff, self._drive,
                       self._steer_acts[0], self._steer_acts[-1], self.params.M,
                       len(self._tyres))
         self._cmd_speed = 0.0
@@ -553,6 +561,24 @@ class MujocoPlant:
         self.contact_radii = tuple(radii)
         self.drive_radius = 0.5 * (self.rolling_radii[0] + self.rolling_radii[1])
         self._inv_r = 1.0 / self.drive_radius
+        # Inertia reflected to the differential: 2 T / omega_m^2 for rigid rolling straight
+        # ahead at mean wheel rate omega_m = 1 (chassis speed r, wheel i at r / r_i).
+        qvel = np.zeros(m.nv)
+        qvel[self._vroot] = self.drive_radius
+        for v, r in zip(self._vspin, self.rolling_radii, strict=True):
+            qvel[v] = self.drive_radius / r
+        mq = np.empty(m.nv)
+        mujoco.mj_mulM(m, d, mq, qvel)
+        self.drive_inertia = float(qvel @ mq)
+        kv = float(m.actuator_gainprm[self._drive][0])
+        self._tff = (self.drive_inertia / kv
+                     if (self.config.drive_feedforward and kv > 0.0) else 0.0)
+        # With an explicit actuator (Euler), the velocity reached after step k is the servo
+        # target of step k - 1, and it moves the car over step k: evaluate the drive profile
+        # one step early so that the velocity used over step k is u1 at its midpoint.
+        implicit = m.opt.integrator in (mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                                        mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+        self._lead = 0.0 if implicit else self.timestep
 
     # ------------------------------------------------------------------ Plant protocol
 
@@ -707,10 +733,13 @@ class MujocoPlant:
 
     def _run_servo(self, command: Command, n: int) -> None:
         """Per-step loop of the two-knuckle-servo steering (plain floats, cached views)."""
-        m, d, ctrl, inv_r, c, ff, ia, il, ir, pmax, nw = self._fast
+        m, d, ctrl, inv_r, c, ff, tff, ia, il, ir, pmax, nw = self._fast
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         tanh, tan, atan = math.tanh, math.tan, math.atan
         u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
+        # Drive target u1(tau - lead) + tff u1'(tau - lead): still a quadratic in tau.
+        u1, p1 = (u1 - self._lead * (p1 - hj * self._lead) + tff * (p1 - 2.0 * hj * self._lead),
+                  p1 - 2.0 * hj * self._lead + tff * 2.0 * hj)
         w, mu2, M = command.w, command.mu2, command.M
         big = command.M > self.params.M
         Mmu2 = M * mu2
@@ -740,10 +769,12 @@ class MujocoPlant:
 
     def _run_linkage(self, command: Command, n: int) -> None:
         """Per-step loop of the steering-column (linkage) variant."""
-        m, d, ctrl, inv_r, _, ff, ia, isteer, _, pmax, nw = self._fast
+        m, d, ctrl, inv_r, _, ff, tff, ia, isteer, _, pmax, nw = self._fast
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         tanh = math.tanh
         u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
+        u1, p1 = (u1 - self._lead * (p1 - hj * self._lead) + tff * (p1 - 2.0 * hj * self._lead),
+                  p1 - 2.0 * hj * self._lead + tff * 2.0 * hj)
         w, mu2, M = command.w, command.mu2, command.M
         Mmu2 = M * mu2
         Minv_mu2 = mu2 / M if M != 0.0 else 0.0
@@ -785,7 +816,9 @@ class MujocoPlant:
         L, track, pmax = self.params.L, self.track, self.params.M
         for k in range(n):
             tau = (k + 0.5) * self.timestep
-            d.ctrl[self._drive] = command.speed(tau) / self.drive_radius
+            td = tau - self._lead
+            accel = command.p1 + command.mu1 * td
+            d.ctrl[self._drive] = (command.speed(td) + self._tff * accel) / self.drive_radius
             psi = command.steering(tau)
             rate = command.steering_rate(tau)
             if abs(psi) > pmax:

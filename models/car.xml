@@ -24,7 +24,12 @@
 <mujoco model="carsim_car">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10"
+  <!-- Euler, not implicitfast: implicit integration of the drive servo's damping is applied
+       after the constraint solve, so contact forces are sized for the wrong inertia and the
+       driven wheels creep (8.5e-4 m/s per newton of traction, measured). With the explicit
+       servo the rolling constraint holds; the gains below respect the explicit stability
+       bound (models/README.md). -->
+  <option timestep="0.001" integrator="Euler" cone="elliptic" impratio="10"
           noslip_iterations="0"/>
 
   <default>
@@ -71,14 +76,14 @@
 
       <body name="rear_left_wheel" pos="0 0.3 0">
         <inertial pos="0 0 0" mass="0.8" diaginertia="0.00474 0.009 0.00474"/>
-        <joint name="rear_left_spin" class="spin"/>
+        <joint name="rear_left_spin" class="spin" armature="0.006"/>
         <geom name="rear_left_tyre" class="tyre"/>
         <geom name="rear_left_rim" class="rim"/>
         <site name="rear_left_touch" type="sphere" size="0.16" group="4" rgba="0 0 0 0"/>
       </body>
       <body name="rear_right_wheel" pos="0 -0.3 0">
         <inertial pos="0 0 0" mass="0.8" diaginertia="0.00474 0.009 0.00474"/>
-        <joint name="rear_right_spin" class="spin"/>
+        <joint name="rear_right_spin" class="spin" armature="0.006"/>
         <geom name="rear_right_tyre" class="tyre"/>
         <geom name="rear_right_rim" class="rim"/>
         <site name="rear_right_touch" type="sphere" size="0.16" group="4" rgba="0 0 0 0"/>
@@ -126,9 +131,11 @@
   </tendon>
 
   <actuator>
-    <!-- Velocity servo on the mean rear-wheel speed [rad/s]; kv [N m s/rad]; the torque limit
-         (total over both wheels) is a geared DC motor's. -->
-    <velocity name="drive" tendon="differential" kv="400" ctrlrange="-40 40"
+    <!-- Velocity servo on the mean rear-wheel speed [rad/s]; kv [N m s/rad]. Explicit
+         stability with both wheels spinning free: h kv / (2 (I + armature)) = 1.0 < 2.
+         Torque limit (total over both wheels): a geared DC motor's, ~1.5 g of acceleration
+         on a 23.6 kg car. -->
+    <velocity name="drive" tendon="differential" kv="30" ctrlrange="-40 40"
               forcerange="-40 40"/>
     <position name="steer_left" class="steer_servo" joint="front_left_steer"
               ctrlrange="-0.850636750649483 1.300246404959106"/>
