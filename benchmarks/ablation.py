@@ -201,6 +201,66 @@ def table(results: dict[str, dict[str, dict[str, float]]], names: list[str],
     return "\n".join(lines)
 
 
+#: Closed-loop metrics reported per scenario (carsim.metrics names).
+CLOSED_LOOP_METRICS = {
+    "parking": ("physics_final_goal_distance", "max_error_difference", "lateral_slip_max",
+                "steering_error_max", "speed_error_max"),
+    "circle": ("physics_steady_error", "max_error_difference", "lateral_slip_max",
+               "steering_error_max", "speed_error_max"),
+}
+
+
+def _closed_job(args: tuple[str, str]) -> tuple[str, str, dict[str, float]]:
+    """One paper scenario, kinematic (sampled) and physics with variant ``name``."""
+    name, scen = args
+    from carsim.experiment import run_scenario
+    from carsim.scenario import get_scenario
+
+    cfg = VARIANTS[name][0]
+    sc = get_scenario(scen)
+
+    def factory(scenario: object) -> MujocoPlant:
+        opts = scenario.physics  # type: ignore[attr-defined]
+        return MujocoPlant(replace(cfg, noise_std=opts.noise_std, latency=opts.latency,
+                                   seed=opts.seed))
+
+    try:
+        res = run_scenario(sc, "both", physics_factory=factory)
+        out = {k: res.value(k) for k in CLOSED_LOOP_METRICS[scen]}
+        out["wall"] = res.wall_time["physics"]
+    except Exception as exc:  # noqa: BLE001 -- a failing variant is a result too
+        out = {"error": f"{type(exc).__name__}: {exc}"}
+    return name, scen, out
+
+
+def closed_loop(names: list[str], jobs: int) -> str:
+    """Markdown table: the paper's two scenarios through each physics variant."""
+    work = [(n, s) for n in names for s in CLOSED_LOOP_METRICS]
+    res: dict[tuple[str, str], dict[str, float]] = {}
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=jobs) as ex:
+        for name, scen, out in ex.map(_closed_job, work):
+            res[name, scen] = out
+            print(f"  {name:20s} {scen:10s} {time.perf_counter() - t0:7.1f} s", file=sys.stderr)
+    lines = ["| variant | parking goal dist [m] | parking max|e_phys-e_kin| [m] |"
+             " circle steady err [m] | circle max|e_phys-e_kin| [m] | max slip [m/s] |"
+             " max steer err [rad] |",
+             "|---|---|---|---|---|---|---|"]
+    for n in names:
+        p, c = res[n, "parking"], res[n, "circle"]
+        if "error" in p or "error" in c:
+            lines.append(f"| {n} | {p.get('error', '')[:60]} | | {c.get('error', '')[:60]} |"
+                         " | | |")
+            continue
+        lines.append(
+            f"| {n} | {_fmt(p['physics_final_goal_distance'])} |"
+            f" {_fmt(p['max_error_difference'])} | {_fmt(c['physics_steady_error'])} |"
+            f" {_fmt(c['max_error_difference'])} |"
+            f" {_fmt(max(p['lateral_slip_max'], c['lateral_slip_max']))} |"
+            f" {_fmt(max(p['steering_error_max'], c['steering_error_max']))} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
@@ -208,8 +268,18 @@ def main() -> None:
     ap.add_argument("--cases", default="", help="comma-separated case indices")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="")
+    ap.add_argument("--closed-loop", action="store_true",
+                    help="run the paper's parking and circle scenarios per variant instead")
     args = ap.parse_args()
     names = [n for n in (args.only.split(",") if args.only else VARIANTS) if n]
+    if args.closed_loop:
+        out = closed_loop(names, args.jobs)
+        print(out)
+        if args.out:
+            tmp = Path(args.out).with_suffix(".tmp")
+            tmp.write_text(out + "\n")
+            tmp.replace(args.out)
+        return
     all_cases = cases(args.quick)
     idx = [int(i) for i in args.cases.split(",")] if args.cases else list(range(len(all_cases)))
     jobs = [(n, i, args.quick) for n in names for i in idx]
