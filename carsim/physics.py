@@ -682,6 +682,10 @@ class MujocoPlant:
             psi = self._psi_of((0, 0, 0, 0, 0, 0, q[self._qk[0]].item(), q[self._qk[1]].item()))
         return _car_state(x, y, theta, psi)
 
+    def qpos(self) -> np.ndarray:
+        """Copy of the model's generalized positions, shape (nq,), logged for rendering."""
+        return self.data.qpos.copy()
+
     def diagnostics(self) -> dict[str, float]:
         """Ground-truth signals at the current instant [SI units].
 
