@@ -15,8 +15,11 @@ How it works
 * What travels to a worker is the pickled :class:`~carsim.scenario.Scenario` (checked up
   front, so an unpicklable scenario fails at once with its name); MuJoCo models never
   cross a process boundary: each run builds its own plant.
-* Runs are submitted longest first (by simulated physics steps) so that a long run does
-  not start last and leave the other cores idle; results are put back in input order.
+* The calling process works too: ``workers=N`` means N runs at a time, in this process
+  and ``N - 1`` worker processes. Workers take the runs longest first (by simulated physics
+  steps, so that a long run does not start last and leave the other cores idle), this
+  process takes back the shortest ones no worker has started yet; so it is busy from the
+  first millisecond, while the workers start up. Results are put back in input order.
 * Pass a :class:`BatchPool` to reuse one set of workers across several batches.
 
 Errors
@@ -212,7 +215,8 @@ class BatchPool:
     Parameters
     ----------
     workers : int, optional
-        Number of processes; default: the available cores.
+        Runs at a time, counting the calling process (which runs scenarios too): the pool
+        has ``workers - 1`` processes (at least 1). Default: the available cores.
 
     Examples
     --------
@@ -229,7 +233,8 @@ class BatchPool:
     def executor(self) -> ProcessPoolExecutor:
         """The process pool, started on first use (and again after it broke)."""
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(self.workers, mp_context=_context())
+            self._executor = ProcessPoolExecutor(max(1, self.workers - 1),
+                                                 mp_context=_context())
         return self._executor
 
     def discard(self) -> None:
@@ -296,7 +301,8 @@ def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
     plant : {"kinematic", "physics", "both"}
         Which plants each scenario goes through (as in ``run_scenario``).
     workers : int, optional
-        Number of worker processes; default: the available cores, at most one per
+        Runs at a time, counting this process (which runs scenarios too, next to
+        ``workers - 1`` worker processes); default: the available cores, at most one per
         scenario. ``1`` runs everything in this process (no pool). Ignored if ``pool``
         is given.
     errors : {"raise", "return"}
@@ -377,46 +383,72 @@ def _run_pooled(scs: list[Scenario], blobs: list[bytes], plant: PlantChoice,
                 errors: ErrorMode, progress: BatchProgress | None,
                 physics_factory: Callable[[Scenario], Plant], bp: BatchPool,
                 ) -> list[RunResult] | list[RunResult | RunFailure]:
+    """Workers take runs longest first; this process takes them shortest first."""
     total = len(scs)
     results: list[RunResult | RunFailure | None] = [None] * total
     failures: list[RunFailure] = []
     order = sorted(range(total), key=lambda i: -_cost(scs[i]))
     ex = bp.executor
     futures: dict[Future, int] = {}
+    state = {"done": 0, "stop": False}
+
+    def record(i: int, res: RunResult | RunFailure) -> None:
+        results[i] = res
+        state["done"] += 1
+        if isinstance(res, RunFailure):
+            failures.append(res)
+            if errors == "raise" and not state["stop"]:
+                state["stop"] = True
+                for f in futures:
+                    f.cancel()  # only those not started yet
+        if progress is not None:
+            progress(state["done"], total, scs[i])
+
+    def harvest(fut: Future) -> None:
+        i = futures[fut]
+        if fut.cancelled():
+            return
+        try:
+            _, res = fut.result()
+        except BrokenProcessPool as exc:
+            bp.discard()
+            res = _Shipped.of(CarsimError(
+                f"a worker process died while this scenario was pending or running"
+                f" (a crash in native code, or out of memory?): {exc}"))
+        except Exception as exc:  # e.g. a result that does not unpickle
+            res = _Shipped.of(exc)
+        if isinstance(res, _Shipped):
+            res = RunFailure(i, scs[i], res.rebuild(), res.traceback)
+        record(i, res)
+
     try:
         for i in order:
             futures[ex.submit(_run_one, i, blobs[i], plant, physics_factory)] = i
+        by_index = {i: f for f, i in futures.items()}
         pending = set(futures)
-        done_count = 0
-        stop = False
+        # This process works too: it takes back the shortest runs no worker has started
+        # (a pending future can be cancelled), so it is busy while the workers start up.
+        for i in reversed(order):
+            if state["stop"]:
+                break
+            fut = by_index[i]
+            if not fut.cancel():
+                continue  # a worker has it (or the queue feeder does)
+            pending.discard(fut)
+            try:
+                res: RunResult | RunFailure = run_scenario(
+                    scs[i], plant, physics_factory=physics_factory)
+            except Exception as exc:
+                res = RunFailure(i, scs[i], exc, "".join(traceback.format_exception(exc)))
+            record(i, res)
+            done = {f for f in pending if f.done()}
+            for f in done:
+                harvest(f)
+            pending -= done
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = futures[fut]
-                if fut.cancelled():
-                    continue
-                try:
-                    _, res = fut.result()
-                except BrokenProcessPool as exc:
-                    bp.discard()
-                    res = _Shipped.of(CarsimError(
-                        f"a worker process died while this scenario was pending or running"
-                        f" (a crash in native code, or out of memory?): {exc}"))
-                except Exception as exc:  # e.g. a result that does not unpickle
-                    res = _Shipped.of(exc)
-                if isinstance(res, _Shipped):
-                    failure = RunFailure(i, scs[i], res.rebuild(), res.traceback)
-                    failures.append(failure)
-                    results[i] = failure
-                    if errors == "raise" and not stop:
-                        stop = True
-                        for f in pending:
-                            f.cancel()  # only those not started yet
-                else:
-                    results[i] = res
-                done_count += 1
-                if progress is not None:
-                    progress(done_count, total, scs[i])
+            for f in done:
+                harvest(f)
     except BaseException:
         for f in futures:
             f.cancel()
