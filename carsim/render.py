@@ -104,6 +104,7 @@ __all__ = [
     "frame_times",
     "render_frame",
     "render_video",
+    "qpos_from_states",
     "save_still",
 ]
 
@@ -136,8 +137,8 @@ X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium"
 # Colours, RGBA in [0, 1].
 REFERENCE_RGBA = (0.95, 0.95, 0.95, 1.0)
 TRACE_RGBA = (1.0, 0.45, 0.08, 1.0)
-GHOST_BODY_RGBA = (0.30, 1.0, 0.45, 0.38)
-GHOST_WHEEL_RGBA = (0.20, 0.80, 0.35, 0.55)
+GHOST_BODY_RGBA = (0.30, 1.0, 0.45, 0.20)
+GHOST_WHEEL_RGBA = (0.20, 0.85, 0.35, 0.45)
 
 # Chase camera: distance [m], elevation and azimuth offset from the car's heading [deg],
 # Gaussian smoothing of target and heading [s of video time].
@@ -603,6 +604,63 @@ def _trace_blocks(n_done: int, n_segments: int) -> tuple[list[tuple[int, int]], 
             blocks.append((level, start // size))
             start += size
     return blocks, start
+
+
+def qpos_from_states(state: np.ndarray, *,
+                     model_path: str | os.PathLike[str] = DEFAULT_MODEL_PATH) -> np.ndarray:
+    """Generalized positions that pose the car model at kinematic states.
+
+    For rendering a run of the ideal plant as the car, and for synthetic test runs: the
+    chassis is put at the rear-axle pose ``(x, y, theta)`` at the model's ride height
+    (``home`` keyframe), the knuckles at the Ackermann angles of ``psi``, and every wheel
+    turned by the rear axle's travelled distance over the wheel radius.
+
+    Parameters
+    ----------
+    state : ndarray, shape (N, 4)
+        ``(x, y, theta, psi)`` [m, m, rad, rad].
+    model_path : path-like
+        The car's scene.
+
+    Returns
+    -------
+    ndarray, shape (N, nq)
+    """
+    state = np.asarray(state, dtype=float)
+    if state.ndim != 2 or state.shape[1] != 4 or not np.all(np.isfinite(state)):
+        raise ConfigurationError(f"state must be finite, of shape (N, 4), got {state.shape}")
+    model = mujoco.MjModel.from_xml_path(str(model_path))
+    data = mujoco.MjData(model)
+    if model.nkey > 0:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    shape = _CarShape.from_model(model)
+    root = next((j for j in range(model.njnt)
+                 if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE), None)
+    if root is None:
+        raise ConfigurationError(f"the model {model_path} has no free joint to pose")
+    q = np.tile(data.qpos, (state.shape[0], 1))
+    adr = int(model.jnt_qposadr[root])
+    x, y, th, psi = state.T
+    q[:, adr], q[:, adr + 1] = x, y
+    q[:, adr + 3], q[:, adr + 4:adr + 6], q[:, adr + 6] = np.cos(th / 2), 0.0, np.sin(th / 2)
+
+    def joint(name: str) -> int | None:
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        return int(model.jnt_qposadr[j]) if j >= 0 else None
+
+    steer = np.array([shape.knuckles(float(p)) for p in psi])
+    for name, col in (("front_left_steer", 0), ("front_right_steer", 1)):
+        a = joint(name)
+        if a is not None:
+            q[:, a] = steer[:, col]
+    step = np.diff(state[:, :2], axis=0)
+    forward = np.sign(step[:, 0] * np.cos(th[:-1]) + step[:, 1] * np.sin(th[:-1]))
+    travel = np.concatenate([[0.0], np.cumsum(forward * np.hypot(step[:, 0], step[:, 1]))])
+    for wheel in ("rear_left", "rear_right", "front_left", "front_right"):
+        a = joint(f"{wheel}_spin")
+        if a is not None:
+            q[:, a] = travel / shape.wheel_radius
+    return q
 
 
 # --------------------------------------------------------------------------- overlay

@@ -1,0 +1,370 @@
+"""Tests of carsim.render: headless frames and MP4 videos of a run.
+
+Rendering tests check properties, not pixels (MuJoCo's own practice): frames are not blank,
+the car moves in a fixed camera, the ghost and the car both show in their colours, and the
+file decodes as H.264/yuv420p with the expected frame count, size and rate. They skip, with
+the reason, when no off-screen GL context can be made. Validation tests need no GL.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import textwrap
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+
+from carsim.errors import CarsimError, ConfigurationError
+from carsim.render import (
+    DEFAULT_MODEL_PATH,
+    RenderQuality,
+    RenderUnavailableError,
+    TrajectoryRenderer,
+    VideoInfo,
+    _Interp,
+    frame_times,
+    interpolate_qpos,
+    qpos_from_states,
+    render_video,
+    save_still,
+)
+from carsim.trajectory import Trajectory
+
+#: Clip length [s] and rate [frame/s] of the encoded test video: short, still many frames.
+CLIP_SECONDS = 2.0
+CLIP_FPS = 30
+#: Radius [m] and speed [m/s] of the synthetic circle: the car crosses ~1/3 of the view.
+CIRCLE_RADIUS = 3.0
+CIRCLE_SPEED = 1.0
+#: Ghost offset from the physics car [m]: apart enough that both show.
+GHOST_OFFSET = 0.5
+#: A rendered frame of floor, car and paths has a pixel standard deviation far above this;
+#: a blank (one-colour) frame has ~0.
+MIN_PIXEL_STD = 10.0
+#: Least number of pixels of a colour class for "visible" (the car covers thousands).
+MIN_CLASS_PIXELS = 150
+#: Least centroid displacement of the car [px] between the first and last frame in the
+#: overview camera (the car travels 2 m at ~80 px/m).
+MIN_CAR_SHIFT_PX = 40.0
+#: Quaternions must come out of interpolation unit-norm to float precision.
+QUAT_NORM_TOL = 1e-12
+
+
+# --------------------------------------------------------------------------- fixtures
+
+
+def _home_qpos() -> tuple[np.ndarray, dict[str, int]]:
+    import mujoco  # after carsim (imported above) has chosen the EGL backend
+
+    model = mujoco.MjModel.from_xml_path(str(DEFAULT_MODEL_PATH))
+    data = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+    adr = {model.joint(j).name: int(model.jnt_qposadr[j]) for j in range(model.njnt)}
+    return data.qpos.copy(), adr
+
+
+def synthetic_run(duration: float = CLIP_SECONDS, dt: float = 0.02, offset: float = 0.0,
+                  with_qpos: bool = True, label: str = "physics") -> Trajectory:
+    """The car driving counter-clockwise on a circle, heading tangent, from (0, -R)."""
+    t = np.arange(round(duration / dt) + 1) * dt
+    radius = CIRCLE_RADIUS + offset
+    phi = -0.5 * math.pi + CIRCLE_SPEED / CIRCLE_RADIUS * t
+    x, y = radius * np.cos(phi), radius * np.sin(phi)
+    theta = phi + 0.5 * math.pi
+    psi = np.full_like(t, math.atan(1.0 / radius))
+    state = np.column_stack([x, y, theta, psi])
+    ref = np.zeros((t.size, 4, 2))
+    ref[:, 0, 0] = CIRCLE_RADIUS * np.cos(phi + 0.1)
+    ref[:, 0, 1] = CIRCLE_RADIUS * np.sin(phi + 0.1)
+    qpos = None
+    if with_qpos:
+        home, adr = _home_qpos()
+        qpos = np.tile(home, (t.size, 1))
+        root = adr["root"]
+        qpos[:, root], qpos[:, root + 1] = x, y
+        qpos[:, root + 3], qpos[:, root + 6] = np.cos(theta / 2), np.sin(theta / 2)
+        for wheel in ("rear_left", "rear_right", "front_left", "front_right"):
+            qpos[:, adr[f"{wheel}_spin"]] = CIRCLE_SPEED * t / 0.15
+    comp = np.column_stack([np.full_like(t, CIRCLE_SPEED), np.zeros_like(t), np.zeros_like(t)])
+    return Trajectory(label, t, state, state.copy(), comp, np.zeros((t.size, 2)), ref,
+                      math.pi / 3, dt, qpos=qpos)
+
+
+@pytest.fixture(scope="module")
+def physics() -> Trajectory:
+    return synthetic_run()
+
+
+@pytest.fixture(scope="module")
+def ghost() -> Trajectory:
+    return synthetic_run(offset=GHOST_OFFSET, with_qpos=False, label="kinematic-sampled")
+
+
+@pytest.fixture(scope="module")
+def overview(physics: Trajectory, ghost: Trajectory) -> Iterator[TrajectoryRenderer]:
+    """A fixed top-down camera (no overlay, so the colour classes are the scene's)."""
+    try:
+        renderer = TrajectoryRenderer(physics, ghost=ghost, camera="overview", overlay=False)
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    with renderer:
+        yield renderer
+
+
+def car_pixels(img: np.ndarray) -> np.ndarray:
+    """Mask of the MuJoCo car's blue chassis (rgba 0.2 0.35 0.7)."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (b > r + 70) & (b > g + 30)
+
+
+def ghost_pixels(img: np.ndarray) -> np.ndarray:
+    """Mask of the translucent green ghost over the grey-blue floor."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (g > r + 40) & (g > b + 15)
+
+
+def trace_pixels(img: np.ndarray) -> np.ndarray:
+    """Mask of the orange trace."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (r > 150) & (r > g + 60) & (g > b + 20)
+
+
+def centroid(mask: np.ndarray) -> np.ndarray:
+    ys, xs = np.nonzero(mask)
+    return np.array([xs.mean(), ys.mean()])
+
+
+# --------------------------------------------------------------------------- frames
+
+
+def test_frames_are_not_blank_and_show_car_and_ghost(overview: TrajectoryRenderer) -> None:
+    img = overview.frame(1.0)
+    assert img.shape == (480, 640, 3) and img.dtype == np.uint8
+    assert img.std() > MIN_PIXEL_STD
+    assert car_pixels(img).sum() > MIN_CLASS_PIXELS
+    assert ghost_pixels(img).sum() > MIN_CLASS_PIXELS
+
+
+def test_car_moves_in_a_fixed_camera(overview: TrajectoryRenderer) -> None:
+    first, last = overview.frame(0.0), overview.frame(CLIP_SECONDS)
+    shift = np.linalg.norm(centroid(car_pixels(last)) - centroid(car_pixels(first)))
+    assert shift > MIN_CAR_SHIFT_PX
+    # Counter-clockwise from (0, -R): the car moves right (+x) and up the image (+y).
+    dx, dy = centroid(car_pixels(last)) - centroid(car_pixels(first))
+    assert dx > 0 and dy < 0
+
+
+def test_trace_grows_with_time(overview: TrajectoryRenderer) -> None:
+    early = trace_pixels(overview.frame(0.0)).sum()
+    late = trace_pixels(overview.frame(CLIP_SECONDS)).sum()
+    assert early < MIN_CLASS_PIXELS < late
+
+
+def test_chase_camera_with_overlay(physics: Trajectory, ghost: Trajectory,
+                                   tmp_path: Path) -> None:
+    try:
+        path = save_still(physics, tmp_path / "still.png", t=1.0, ghost=ghost, camera="chase")
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    import imageio.v3 as iio
+
+    img = iio.imread(path)
+    assert img.shape == (480, 640, 3)
+    assert img.std() > MIN_PIXEL_STD
+    assert car_pixels(img).sum() > MIN_CLASS_PIXELS
+    assert [p.name for p in tmp_path.iterdir()] == ["still.png"]
+
+
+def test_frame_larger_than_the_models_buffer(physics: Trajectory) -> None:
+    # scene.xml sets a 1920 x 1080 off-screen buffer; the renderer enlarges its own copy.
+    try:
+        with TrajectoryRenderer(physics, width=2048, height=1152, camera="overview",
+                                overlay=False, quality=RenderQuality(msaa=0)) as r:
+            img = r.frame(0.5)
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    assert img.shape == (1152, 2048, 3)
+    assert car_pixels(img).sum() > MIN_CLASS_PIXELS
+
+
+# --------------------------------------------------------------------------- video
+
+
+def test_short_clip_encodes_as_h264_yuv420p(physics: Trajectory, ghost: Trajectory,
+                                            tmp_path: Path) -> None:
+    out = tmp_path / "clip.mp4"
+    try:
+        info = render_video(physics, out, ghost=ghost, fps=CLIP_FPS, progress=False)
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    expected = round(CLIP_SECONDS * CLIP_FPS) + 1  # the last frame shows the end of the run
+    assert isinstance(info, VideoInfo)
+    assert info.path == out and out.is_file()
+    assert (info.frames, info.fps, info.width, info.height) == (expected, CLIP_FPS, 640, 480)
+    assert info.sim_span == pytest.approx((0.0, CLIP_SECONDS))
+    assert info.render_fps > 0 and info.wall_time > 0
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    assert meta["codec"] == "h264"
+    assert meta["pix_fmt"].startswith("yuv420p")
+    assert meta["size"] == (640, 480)
+    assert meta["fps"] == pytest.approx(CLIP_FPS)
+    frames = [np.frombuffer(f, np.uint8).reshape(480, 640, 3) for f in reader]
+    assert len(frames) == expected
+    assert min(f.std() for f in frames[:: expected // 4]) > MIN_PIXEL_STD
+    assert [p.name for p in tmp_path.iterdir()] == ["clip.mp4"]
+
+
+def test_speedup_samples_simulation_time(physics: Trajectory) -> None:
+    t = frame_times(0.0, 400.0, fps=30, speedup=10.0)
+    assert t.size == 1201 and t[1] == pytest.approx(1.0 / 3.0) and t[-1] == pytest.approx(400.0)
+    assert frame_times(0.0, 100.0, fps=30).size == 3001
+    assert frame_times(0.0, 0.0, fps=30).size == 1
+
+
+class _StopError(Exception):
+    pass
+
+
+@pytest.mark.parametrize("exc", [_StopError, KeyboardInterrupt])
+def test_interrupted_render_leaves_no_file(physics: Trajectory, tmp_path: Path,
+                                           exc: type[BaseException]) -> None:
+    out = tmp_path / "video.mp4"
+    previous = tmp_path / "kept.mp4"
+    previous.write_bytes(b"an older video")
+
+    def progress(done: int, total: int) -> None:
+        if done == 5:
+            raise exc("stop")
+
+    for target in (out, previous):
+        try:
+            with pytest.raises(exc):
+                render_video(physics, target, progress=progress, overlay=False)
+        except RenderUnavailableError as err:
+            pytest.skip(f"no off-screen GL context: {err}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.mp4"]
+    assert previous.read_bytes() == b"an older video"
+
+
+# --------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"fps": 0}, "fps = 0"),
+    ({"fps": -30}, "must be a finite number > 0"),
+    ({"speedup": 0.0}, "speedup = 0.0"),
+    ({"speedup": math.nan}, "speedup"),
+    ({"camera": "top"}, "allowed: 'chase', 'overview'"),
+    ({"width": 641}, "odd"),
+    ({"height": 479}, "odd"),
+    ({"width": 100_000}, "outside 64..4096"),
+    ({"width": 640.0}, "integer"),
+])
+def test_bad_options_are_configuration_errors(physics: Trajectory, tmp_path: Path,
+                                              change: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigurationError, match=message):
+        render_video(physics, tmp_path / "v.mp4", progress=False, **change)  # type: ignore[arg-type]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_trajectories_are_configuration_errors(physics: Trajectory, ghost: Trajectory,
+                                                   tmp_path: Path) -> None:
+    out = tmp_path / "v.mp4"
+    with pytest.raises(ConfigurationError, match="has no qpos"):
+        render_video(ghost, out)
+    assert physics.qpos is not None
+    with pytest.raises(ConfigurationError, match="nq = 13"):
+        render_video(replace(physics, qpos=physics.qpos[:, :7]), out)
+    short = synthetic_run(duration=1.0, with_qpos=False, label="short")
+    with pytest.raises(ConfigurationError, match="spans"):
+        render_video(physics, out, ghost=short)
+    with pytest.raises(ConfigurationError, match=r"\.mp4"):
+        render_video(physics, tmp_path / "v.avi")
+    with pytest.raises(ConfigurationError, match="does not exist"):
+        render_video(physics, tmp_path / "missing" / "v.mp4")
+    with pytest.raises(ConfigurationError, match="x264 preset"):
+        RenderQuality(preset="warp")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_no_gl_context_gives_a_helpful_error() -> None:
+    # An EGL vendor list that names no driver: libEGL loads, but no display can be made.
+    code = textwrap.dedent("""
+        import math, sys
+        import numpy as np
+        from carsim.render import RenderUnavailableError, render_frame
+        from carsim.trajectory import Trajectory
+        t = np.array([0.0, 1.0])
+        q = np.zeros((2, 13)); q[:, 3] = 1.0; q[:, 2] = 0.15
+        tr = Trajectory("physics", t, np.zeros((2, 4)), np.zeros((2, 4)), np.zeros((2, 3)),
+                        np.zeros((2, 2)), np.zeros((2, 4, 2)), math.pi / 3, 1.0, qpos=q)
+        try:
+            render_frame(tr, 0.5)
+        except RenderUnavailableError as err:
+            print(err)
+            sys.exit(3)
+    """)
+    env = dict(os.environ, MUJOCO_GL="egl", __EGL_VENDOR_LIBRARY_FILENAMES="/nonexistent.json",
+               PYOPENGL_PLATFORM="egl")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=60, cwd=Path(__file__).resolve().parent.parent)
+    if proc.returncode == 0:
+        pytest.skip("an EGL context was made even without a vendor library")
+    assert proc.returncode == 3, proc.stderr
+    for needle in ("libegl1 libegl-mesa0 libgl1-mesa-dri", "MUJOCO_GL", "--no-video"):
+        assert needle in proc.stdout
+    assert issubclass(RenderUnavailableError, CarsimError)
+
+
+# --------------------------------------------------------------------------- interpolation
+
+
+def test_quaternions_are_interpolated_on_the_short_arc() -> None:
+    t = np.array([0.0, 1.0])
+    qpos = np.zeros((2, 8))
+    qpos[:, 3] = (1.0, -math.cos(0.5))   # yaw 0, then yaw 1 rad written with the sign flipped
+    qpos[1, 6] = -math.sin(0.5)
+    qpos[:, 7] = (0.0, 2.0)             # a hinge: linear
+    q = interpolate_qpos(_Interp(t), qpos, [3], 0.5)
+    assert np.linalg.norm(q[3:7]) == pytest.approx(1.0, abs=QUAT_NORM_TOL)
+    yaw = 2.0 * math.atan2(q[6], q[3])
+    assert yaw == pytest.approx(0.5, abs=1e-12)
+    assert q[7] == pytest.approx(1.0)
+    assert np.array_equal(interpolate_qpos(_Interp(t), qpos, [3], -5.0), qpos[0])
+
+
+def test_qpos_from_states_poses_the_free_joint(ghost: Trajectory) -> None:
+    q = qpos_from_states(ghost.state)
+    assert q.shape == (ghost.t.size, 13)
+    np.testing.assert_allclose(q[:, :2], ghost.state[:, :2])
+    yaw = 2.0 * np.arctan2(q[:, 6], q[:, 3])
+    np.testing.assert_allclose(np.unwrap(yaw), ghost.state[:, 2], atol=1e-12)
+
+
+def test_real_physics_run_renders(tmp_path: Path) -> None:
+    """A 3 s closed-loop run of the MuJoCo plant, when the plant logs qpos."""
+    from carsim.experiment import run_scenario
+    from carsim.scenario import get_scenario
+
+    result = run_scenario(get_scenario("parking").with_(horizon=3.0), "both")
+    phys = result.runs["physics"]
+    if phys.qpos is None:
+        pytest.skip("the MuJoCo plant does not log qpos yet")
+    try:
+        with TrajectoryRenderer(phys, ghost=result.runs["kinematic-sampled"],
+                                camera="overview", overlay=False) as r:
+            img = r.frame(1.5)
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    # The two cars nearly coincide: the ghost tints the MuJoCo car green.
+    assert (car_pixels(img) | ghost_pixels(img)).sum() > MIN_CLASS_PIXELS
+    assert img.std() > MIN_PIXEL_STD
