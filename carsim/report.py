@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import carsim
+from carsim.atomic import default_mode
 from carsim.experiment import RunResult
 from carsim.metrics import check_tolerances
 from carsim.plots import difference_panels, paper_panels, save_figure
@@ -95,6 +96,7 @@ def write_report(result: RunResult, out_dir: str | os.PathLike[str],
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
+        os.chmod(tmp, default_mode(directory=True))
         doc = metrics_document(result)
         (tmp / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
         for label, traj in result.runs.items():

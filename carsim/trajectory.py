@@ -5,12 +5,12 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from carsim.atomic import atomic_path
 from carsim.controller import PolicyEvent
 
 
@@ -125,15 +125,9 @@ class Trajectory:
         cols = self.columns()
         names = list(cols)
         data = np.column_stack([np.asarray(cols[n], dtype=float) for n in names])
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w", newline="") as fh:
-                writer = csv.writer(fh)
-                writer.writerow(names)
-                writer.writerows([repr(float(v)) if math.isfinite(v) else "nan" for v in row]
-                                 for row in data)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(names)
+            writer.writerows([repr(float(v)) if math.isfinite(v) else "nan" for v in row]
+                             for row in data)
         return path
