@@ -152,6 +152,9 @@ VARIANTS: dict[str, tuple[PhysicsConfig, str]] = {
     "soft_steer": (replace(BASE, steer_kp=30.0, steer_kv=1.0), "steer kp 30, kv 1"),
     "weak_drive": (replace(BASE, drive_kv=20.0), "drive kv 20 (vs 400)"),
     "linkage": (replace(BASE, steering="linkage"), "column + quartic equalities"),
+    "implicitfast": (replace(BASE, integrator="implicitfast"), "implicitfast, drive kv 30"),
+    "implicitfast_kv400": (replace(BASE, integrator="implicitfast", drive_kv=400.0),
+                           "implicitfast, drive kv 400"),
     "dt_0.002": (replace(BASE, timestep=0.002), "timestep 2 ms"),
     "dt_0.0005": (replace(BASE, timestep=0.0005), "timestep 0.5 ms"),
 }

@@ -55,6 +55,9 @@ PERIOD_RTOL = 1e-9
 _STEERING_MODES = ("servo", "linkage")
 _WHEEL_SHAPES = ("sphere", "ellipsoid", "cylinder")
 _RADIUS_MODES = ("contact", "geometric")
+_INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER,
+                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
 _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
           "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
 #: Mass [kg] and inertia [kg m^2] of the steering column of the "linkage" variant.
@@ -108,6 +111,8 @@ class PhysicsConfig:
         Scene MJCF; default ``models/scene.xml`` of this repository.
     timestep : float, optional
         Physics timestep override [s].
+    integrator : "Euler", "implicit" or "implicitfast", optional
+        Integrator override (RK4 cannot be split into ``mj_step1``/``mj_step2``).
     noise_std : (float, float, float, float)
         Standard deviations of additive Gaussian measurement noise on
         ``(x, y, theta, psi)`` [m, m, rad, rad].
@@ -161,6 +166,7 @@ class PhysicsConfig:
 
     model_path: str | Path | None = None
     timestep: float | None = None
+    integrator: str | None = None
     noise_std: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     latency: float = 0.0
     seed: int = 0
@@ -212,6 +218,9 @@ class PhysicsConfig:
         elif not (math.isfinite(self.rolling_radius) and self.rolling_radius > 0.0):
             raise ConfigurationError(
                 f"rolling_radius {self.rolling_radius!r} m must be positive")
+        if self.integrator is not None and self.integrator not in _INTEGRATORS:
+            raise ConfigurationError(
+                f"integrator {self.integrator!r} is not one of {tuple(_INTEGRATORS)}")
         if self.cone is not None and self.cone not in _CONES:
             raise ConfigurationError(f"cone {self.cone!r} is not one of {tuple(_CONES)}")
         if self.contact_solref is not None and len(self.contact_solref) != 2:
@@ -254,8 +263,13 @@ def build_model(config: PhysicsConfig) -> mujoco.MjModel:
     if not path.is_file():
         raise ConfigurationError(f"MJCF scene {str(path)!r} does not exist")
     spec = mujoco.MjSpec.from_file(str(path))
+    if spec.option.integrator == mujoco.mjtIntegrator.mjINT_RK4 and config.integrator is None:
+        raise ConfigurationError(
+            f"{path}: integrator RK4 cannot be split into mj_step1/mj_step2; use Euler")
     if config.timestep is not None:
         spec.option.timestep = config.timestep
+    if config.integrator is not None:
+        spec.option.integrator = _INTEGRATORS[config.integrator]
     if config.cone is not None:
         spec.option.cone = _CONES[config.cone]
     if config.impratio is not None:
