@@ -18,6 +18,8 @@ Usage::
     python benchmarks/ablation.py --quick        # 20 s runs instead of 60 s
     python benchmarks/ablation.py --only baseline,soft_contact
     python benchmarks/ablation.py --closed-loop  # paper scenarios with carsim.simulate
+    python benchmarks/ablation.py --radius --only baseline,soft_contact
+    python benchmarks/ablation.py --summary --out models/dev/ablation.md   # everything
 
 Markdown tables go to stdout (and to ``--out FILE`` if given).
 """
@@ -236,8 +238,8 @@ def _closed_job(args: tuple[str, str]) -> tuple[str, str, dict[str, float]]:
     return name, scen, out
 
 
-def closed_loop(names: list[str], jobs: int) -> str:
-    """Markdown table: the paper's two scenarios through each physics variant."""
+def closed_loop_results(names: list[str], jobs: int) -> dict[tuple[str, str], dict[str, float]]:
+    """The paper's two scenarios through each physics variant, by (variant, scenario)."""
     work = [(n, s) for n in names for s in CLOSED_LOOP_METRICS]
     res: dict[tuple[str, str], dict[str, float]] = {}
     t0 = time.perf_counter()
@@ -245,6 +247,10 @@ def closed_loop(names: list[str], jobs: int) -> str:
         for name, scen, out in ex.map(_closed_job, work):
             res[name, scen] = out
             print(f"  {name:20s} {scen:10s} {time.perf_counter() - t0:7.1f} s", file=sys.stderr)
+    return res
+
+
+def closed_loop_table(names: list[str], res: dict[tuple[str, str], dict[str, float]]) -> str:
     lines = ["| variant | parking goal dist [m] | parking max|e_phys-e_kin| [m] |"
              " circle steady err [m] | circle max|e_phys-e_kin| [m] | max slip [m/s] |"
              " max steer err [rad] |",
@@ -264,6 +270,85 @@ def closed_loop(names: list[str], jobs: int) -> str:
     return "\n".join(lines)
 
 
+def open_loop_results(names: list[str], quick: bool, idx: list[int],
+                      jobs: int) -> dict[str, dict[str, dict[str, float]]]:
+    """Open-loop metrics by variant and case name."""
+    work = [(n, i, quick) for n in names for i in idx]
+    results: dict[str, dict[str, dict[str, float]]] = {n: {} for n in names}
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=jobs) as ex:
+        for name, pname, res in ex.map(_job, work):
+            results[name][pname] = res
+            print(f"  {name:20s} {pname:20s} {time.perf_counter() - t0:7.1f} s", file=sys.stderr)
+    return results
+
+
+def summary_table(names: list[str], ol: dict[str, dict[str, dict[str, float]]],
+                  cl: dict[tuple[str, str], dict[str, float]]) -> str:
+    """One row per variant: the open-loop drifts and the closed-loop targets."""
+    head = ("| variant | what | slip psi=1 [m/s] | speed ratio psi=1 | drift psi=0.3 [m] |"
+            " drift psi=1 [m] | drift circle [m] | drift slalom [m] | steer err slalom [rad] |"
+            " parking goal [m] | parking dE [m] | circle steady [m] | circle dE [m] |")
+    lines = [head, "|" + "---|" * 13]
+    for n in names:
+        o = ol[n]
+
+        def g(case: str, key: str, o: dict = o) -> str:
+            r = o.get(case, {})
+            if "error" in r:
+                return "fails"
+            v = r.get(key, math.nan)
+            return f"{v:.6f}" if key == "ratio" else _fmt(v)
+
+        def c(scen: str, key: str, n: str = n) -> str:
+            r = cl.get((n, scen), {})
+            return "fails" if "error" in r else _fmt(r.get(key, math.nan))
+
+        lines.append(
+            f"| {n} | {VARIANTS[n][1]} | {g('psi 1.0 v0.3', 'slip')} |"
+            f" {g('psi 1.0 v0.3', 'ratio')} | {g('psi 0.3 v0.3', 'drift')} |"
+            f" {g('psi 1.0 v0.3', 'drift')} | {g('circle R15 v0.255', 'drift')} |"
+            f" {g('slalom', 'drift')} | {g('slalom', 'steer')} |"
+            f" {c('parking', 'physics_final_goal_distance')} |"
+            f" {c('parking', 'max_error_difference')} | {c('circle', 'physics_steady_error')} |"
+            f" {c('circle', 'max_error_difference')} |")
+    return "\n".join(lines)
+
+
+def _write(path: str, text: str) -> None:
+    if path:
+        tmp = Path(path).with_suffix(".tmp")
+        tmp.write_text(text + "\n")
+        tmp.replace(path)
+
+
+def radius_check(names: list[str]) -> str:
+    """Rolling radius: geometric, contact-calibrated (settled pose), and from a straight run.
+
+    The run drives straight at 0.3 m/s for 10 s and divides the distance by the integrated
+    rear-wheel angle (from the wheel jointvel sensors) -- the radius that actually rolls.
+    """
+    lines = ["| variant | geometric r [m] | contact r_eff [m] | rolled r [m] |"
+             " (rolled - r_eff) / r_eff |", "|---|---|---|---|---|"]
+    for n in names:
+        cfg = VARIANTS[n][0]
+        p = MujocoPlant(cfg)
+        p.reset(CarState(0.0, 0.0, 0.0, 0.0), 0.3)
+        sd = p.data.sensordata
+        a = p.model.sensor("rear_left_spin_vel").adr[0]
+        b = p.model.sensor("rear_right_spin_vel").adr[0]
+        angle = 0.0
+        cmd = Command(0.0, 0.3, 0.0, 0.0, 0.0, 0.0, p.params.M)
+        for _ in range(10000):
+            w0 = 0.5 * (sd[a] + sd[b])
+            p.advance(cmd, p.timestep)
+            angle += 0.5 * (w0 + 0.5 * (sd[a] + sd[b])) * p.timestep
+        rolled = p.true_state().x / angle
+        lines.append(f"| {n} | {p.wheel_radius:.6f} | {p.contact_radii[0]:.7f} |"
+                     f" {rolled:.7f} | {(rolled - p.contact_radii[0]) / p.contact_radii[0]:.1e} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
@@ -273,33 +358,31 @@ def main() -> None:
     ap.add_argument("--out", default="")
     ap.add_argument("--closed-loop", action="store_true",
                     help="run the paper's parking and circle scenarios per variant instead")
+    ap.add_argument("--radius", action="store_true",
+                    help="check the rolling-radius calibration against a straight run")
+    ap.add_argument("--summary", action="store_true",
+                    help="open loop (60 s) and closed loop for every variant, one row each")
     args = ap.parse_args()
     names = [n for n in (args.only.split(",") if args.only else VARIANTS) if n]
-    if args.closed_loop:
-        out = closed_loop(names, args.jobs)
-        print(out)
-        if args.out:
-            tmp = Path(args.out).with_suffix(".tmp")
-            tmp.write_text(out + "\n")
-            tmp.replace(args.out)
-        return
     all_cases = cases(args.quick)
     idx = [int(i) for i in args.cases.split(",")] if args.cases else list(range(len(all_cases)))
-    jobs = [(n, i, args.quick) for n in names for i in idx]
-    results: dict[str, dict[str, dict[str, float]]] = {n: {} for n in names}
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.jobs) as ex:
-        for name, pname, res in ex.map(_job, jobs):
-            results[name][pname] = res
-            print(f"  {name:20s} {pname:20s} {time.perf_counter() - t0:7.1f} s", file=sys.stderr)
-    profiles = [all_cases[i][0].name for i in idx]
-    keys = ("slip", "front", "ratio", "steer", "lag", "drift", "dtheta", "rt")
-    out = table(results, names, profiles, keys)
+    if args.radius:
+        out = radius_check(names)
+    elif args.closed_loop:
+        out = closed_loop_table(names, closed_loop_results(names, args.jobs))
+    elif args.summary:
+        ol = open_loop_results(names, args.quick, list(range(len(all_cases))), args.jobs)
+        cl = closed_loop_results(names, args.jobs)
+        keys = ("slip", "front", "ratio", "steer", "lag", "drift", "dtheta", "rt")
+        out = (summary_table(names, ol, cl) + "\n\n"
+               + table(ol, names, [c[0].name for c in all_cases], keys) + "\n\n"
+               + closed_loop_table(names, cl))
+    else:
+        ol = open_loop_results(names, args.quick, idx, args.jobs)
+        keys = ("slip", "front", "ratio", "steer", "lag", "drift", "dtheta", "rt")
+        out = table(ol, names, [all_cases[i][0].name for i in idx], keys)
     print(out)
-    if args.out:
-        tmp = Path(args.out).with_suffix(".tmp")
-        tmp.write_text(out + "\n")
-        tmp.replace(args.out)
+    _write(args.out, out)
 
 
 if __name__ == "__main__":
