@@ -53,10 +53,12 @@ import mujoco  # noqa: E402
 
 from carsim.batch import BatchPool, available_cores, grid, run_batch  # noqa: E402
 from carsim.experiment import RunResult, make_physics_plant, run_scenario  # noqa: E402
+from carsim.kinematic_plant import KinematicPlant  # noqa: E402
 from carsim.kinematics import CarState  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
+from carsim.plant import Measurement  # noqa: E402
 from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
-from carsim.simulate import run_sampled  # noqa: E402
+from carsim.simulate import run_continuous, run_sampled  # noqa: E402
 
 T = TypeVar("T")
 SECTIONS = ("floor", "loop", "rollout", "batch", "kinematic", "validate", "render")
@@ -85,14 +87,20 @@ class Timing:
     result: object
 
 
-def timed(fn: Callable[[], T], repeat: int) -> Timing:
-    """Run ``fn`` ``repeat`` times; best and median wall time."""
+#: Clock of the single-process measurements: "cpu" (this process's CPU time: robust to
+#: other load on a shared machine) or "wall". Parallel measurements always use wall time.
+CLOCK = "cpu"
+
+
+def timed(fn: Callable[[], T], repeat: int, clock: str | None = None) -> Timing:
+    """Run ``fn`` ``repeat`` times; best and median time on ``clock`` (default CLOCK)."""
+    now = time.process_time if (clock or CLOCK) == "cpu" else time.perf_counter
     times = []
     result: object = None
     for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
+        t0 = now()
         result = fn()
-        times.append(time.perf_counter() - t0)
+        times.append(now() - t0)
     return Timing(min(times), statistics.median(times), result)
 
 
@@ -194,6 +202,26 @@ def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
                         "steps/s", rate / floor, target,
                         f"lane_change {horizon:g} s; overhead {1e6 * per_period:.1f} us per"
                         f" control period; {spread(t)}"))
+    # The Python controller alone bounds what any plant can reach.
+    sc = loop_scenario(horizon, 0.01)
+    ctl = sc.controller()
+    ini = sc.initial
+    calls = 2000
+
+    def updates() -> None:
+        ctl.reset(Measurement(0.0, ini.x, ini.y, ini.theta, ini.psi), sc.u1, sc.p1)
+        for k in range(calls):
+            ctl.update(Measurement(0.01 * k, ini.x + 0.01 * k, ini.y, ini.theta, ini.psi),
+                       0.01)
+
+    tu = timed(updates, repeat)
+    per_call = tu.best / calls
+    for n_steps, label in ((10, "100 Hz"), (1, "1 kHz")):
+        bound = 1.0 / (1.0 + per_call * floor / n_steps)
+        rows.append(row("loop", f"  ceiling at {label} with only controller.update in Python",
+                        None, "", bound,
+                        note=f"controller.update {1e6 * per_call:.1f} us per call vs"
+                             f" {n_steps} x {1e6 / floor:.2f} us of mj_step"))
     tb = timed(lambda: make_physics_plant(loop_scenario(horizon, 0.01)), repeat)
     rows.append(row("loop", "MujocoPlant build + settle", tb.best, "s",
                     note=f"once per run; = {tb.best * floor:,.0f} steps; {spread(tb)}"))
@@ -216,11 +244,11 @@ def bench_rollout(n: int, nbatch: int, repeat: int, floor: float) -> list[Row]:
     for nthread in (1, 2):
         with rollout.Rollout(nthread=nthread if nthread > 1 else 0) as r:
             t = timed(lambda r=r, k=nthread: r.rollout(m, datas[:k], init, control, nstep=n),
-                      repeat)
+                      repeat, "wall")
         rate = nbatch * n / t.best
         rows.append(row("rollout", f"rollout open loop, {nbatch} cars, {nthread} thread(s)",
                         rate, "steps/s", rate / floor,
-                        note=f"{nbatch} x {n} steps; {spread(t)}"))
+                        note=f"{nbatch} x {n} steps; wall time; {spread(t)}"))
     # One call per 10-step control period, as a closed loop would need it.
     per, calls = 10, max(1, n // 10)
     st_out = np.empty((1, per, len(state)))
@@ -264,10 +292,10 @@ def bench_batch(horizons: Sequence[float], repeat: int, workers: int) -> list[Ro
     target = at_least(1.8) if workers == 2 else at_least(0.9 * workers)
     for horizon in horizons:
         scs = batch_scenarios(horizon)
-        ts = timed(lambda scs=scs: [run_scenario(sc) for sc in scs], repeat)
+        ts = timed(lambda scs=scs: [run_scenario(sc) for sc in scs], repeat, "wall")
         serial = ts.result
         rows.append(row("batch", f"8 x lane_change {horizon:g} s, serial", ts.best, "s",
-                        note=f"plant both; {spread(ts)}"))
+                        note=f"plant both; wall time; {spread(ts)}"))
         if not cold_done:
             t0 = time.perf_counter()
             cold = run_batch(scs, workers=workers)
@@ -277,14 +305,14 @@ def bench_batch(horizons: Sequence[float], repeat: int, workers: int) -> list[Ro
                             "s", ts.best / t_cold, target,
                             "fork server start + imports included; single timing"))
             cold_done = True
-        tw = timed(lambda scs=scs: run_batch(scs, workers=workers), repeat)
+        tw = timed(lambda scs=scs: run_batch(scs, workers=workers), repeat, "wall")
         _assert_same(serial, tw.result)  # type: ignore[arg-type]
         rows.append(row("batch", f"  run_batch {workers} workers, new pool per call", tw.best,
                         "s", ts.best / tw.best, target,
                         f"results identical to serial; {spread(tw)}"))
         with BatchPool(workers) as pool:
             run_batch(scs[:workers], pool=pool)  # start the workers
-            tp = timed(lambda scs=scs, pool=pool: run_batch(scs, pool=pool), repeat)
+            tp = timed(lambda scs=scs, pool=pool: run_batch(scs, pool=pool), repeat, "wall")
         _assert_same(serial, tp.result)  # type: ignore[arg-type]
         rows.append(row("batch", f"  run_batch {workers} workers, reused BatchPool", tp.best,
                         "s", ts.best / tp.best, target, spread(tp)))
@@ -296,19 +324,31 @@ def bench_batch(horizons: Sequence[float], repeat: int, workers: int) -> list[Ro
 
 def bench_kinematic(names: Sequence[str], horizon: float | None, repeat: int,
                     ) -> tuple[list[Row], list[Row], dict[str, float]]:
+    """Kinematic runs vs the physics run of each scenario, as ``run_scenario`` makes them.
+
+    Also returns each scenario's total (the three runs, wall time) for the validate rows.
+    """
     detail, totals = [], {}
     worst = {"kinematic-continuous": (0.0, ""), "kinematic-sampled": (0.0, "")}
     for name in names:
         sc = get_scenario(name)
         if horizon is not None and horizon < sc.horizon:
             sc = sc.with_(horizon=horizon)
-        walls: dict[str, list[float]] = {}
-        t = timed(lambda sc=sc: run_scenario(sc, "both"), repeat)
-        totals[name] = t.best
-        for _ in range(max(1, repeat)):
-            for label, w in run_scenario(sc, "both").wall_time.items():
-                walls.setdefault(label, []).append(w)
-        best = {label: min(v) for label, v in walls.items()}
+        t0 = time.perf_counter()
+        run_scenario(sc, "both")
+        totals[name] = time.perf_counter() - t0
+        plant = make_physics_plant(sc)
+        runs = {
+            "kinematic-continuous": lambda sc=sc: run_continuous(
+                sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period),
+            "kinematic-sampled": lambda sc=sc: run_sampled(
+                sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1,
+                sc.horizon, sc.control_period, "kinematic-sampled"),
+            "physics": lambda sc=sc, plant=plant: run_sampled(
+                sc.controller(), plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+                sc.control_period, "physics"),
+        }
+        best = {label: timed(fn, repeat).best for label, fn in runs.items()}
         phys = best["physics"]
         for label in ("kinematic-continuous", "kinematic-sampled"):
             ratio = best[label] / phys
@@ -316,8 +356,9 @@ def bench_kinematic(names: Sequence[str], horizon: float | None, repeat: int,
                               "s", ratio, at_most(0.1), f"physics {phys:.3f} s"))
             if ratio > worst[label][0]:
                 worst[label] = (ratio, name)
-    summary = [row("kinematic", f"{label} / physics wall, worst of {len(names)}",
-                   None, "", r, at_most(0.1), f"worst: {n}") for label, (r, n) in worst.items()]
+    summary = [row("kinematic", f"{label} / physics, worst of {len(names)} scenarios",
+                   None, "", r, at_most(0.1), f"worst: {n}; all in the second table")
+               for label, (r, n) in worst.items()]
     return summary, detail, totals
 
 
@@ -458,7 +499,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help=f"batch workers (default: the {available_cores()} available cores)")
     ap.add_argument("--only", help=f"comma-separated sections of {','.join(SECTIONS)}")
     ap.add_argument("--out", type=Path, help="also write the tables (Markdown) to this file")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="clock of the single-process timings (default cpu: this process's"
+                         " CPU time, robust to other load; parallel rows always use wall)")
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = args.clock
     only = set(args.only.split(",")) if args.only else set(SECTIONS)
     unknown = only - set(SECTIONS)
     if unknown:
@@ -467,6 +513,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     repeat = args.repeat or (3 if quick else 5)
 
     t_start = time.perf_counter()
+    load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     rows: list[Row] = []
     floor_rows, floor = bench_floor(5000 if quick else 20000, repeat)
     if "floor" in only:
@@ -491,11 +538,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "render" in only:
         rows += bench_render(3.0 if quick else 10.0)
 
+    load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     header = (f"carsim benchmark{' (--quick)' if quick else ''}: {platform.node()},"
               f" {available_cores()} cores, Python {platform.python_version()}, MuJoCo"
-              f" {mujoco.__version__}; best of {repeat} unless noted;"
+              f" {mujoco.__version__}; best of {repeat} unless noted; single-process"
+              f" timings on the {CLOCK} clock, batch/validate/render on the wall clock;"
               f" ratios against the floor {floor:,.0f} steps/s measured in this run;"
-              f" total {time.perf_counter() - t_start:.0f} s")
+              f" total {time.perf_counter() - t_start:.0f} s; load average (1 min)"
+              f" {load0:.2f} at start, {load1:.2f} at end")
     text = header + "\n\n" + markdown(rows)
     if detail and "kinematic" in only:
         text += "\n\nKinematic vs physics wall time, per scenario:\n\n" + markdown(detail)
