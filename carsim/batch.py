@@ -340,7 +340,7 @@ def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
     n_workers = pool.workers if pool is not None else min(_check_workers(workers), len(scs))
     if not scs:
         return []
-    if n_workers <= 1 and pool is None:
+    if n_workers <= 1:
         return _run_serial(scs, plant, errors, progress, physics_factory)
 
     blobs = []

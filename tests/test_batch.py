@@ -186,3 +186,12 @@ def test_grid_errors_name_the_problem() -> None:
     point = r"grid point lane_change\[control_period=0.0015\]"
     with pytest.raises(ConfigurationError, match=point):
         grid(base, control_period=[0.0015])  # not a multiple of the 1 ms timestep
+
+
+def test_progress_reports_every_run(batch, pool) -> None:
+    seen: list[tuple[int, int, str]] = []
+    run_batch(batch, "kinematic", pool=pool,
+              progress=lambda done, total, sc: seen.append((done, total, sc.name)))
+    assert [d for d, _, _ in seen] == [1, 2, 3, 4]
+    assert {t for _, t, _ in seen} == {4}
+    assert sorted(n for _, _, n in seen) == sorted(sc.name for sc in batch)
