@@ -152,7 +152,7 @@ VARIANTS: dict[str, tuple[PhysicsConfig, str]] = {
     "cylinder": (replace(BASE, wheel_shape="cylinder"), "cylinder tyres (r 0.15, hw 0.03)"),
     "no_steer_ff": (replace(BASE, steer_feedforward=False), "servo without velocity FF"),
     "soft_steer": (replace(BASE, steer_kp=30.0, steer_kv=1.0), "steer kp 30, kv 1"),
-    "weak_drive": (replace(BASE, drive_kv=20.0), "drive kv 20 (vs 400)"),
+    "weak_drive": (replace(BASE, drive_kv=20.0), "drive kv 20 (vs 30)"),
     "linkage": (replace(BASE, steering="linkage"), "column + quartic equalities"),
     "implicitfast": (replace(BASE, integrator="implicitfast"), "implicitfast, drive kv 30"),
     "implicitfast_kv400": (replace(BASE, integrator="implicitfast", drive_kv=400.0),
