@@ -8,8 +8,8 @@ What a frame shows
   of the ``ghost`` trajectory at the same instant: a box the size of the model's chassis
   with the rear-axle midpoint at ``(x, y)``, four wheels, the front ones turned to the
   Ackermann angles of ``psi``;
-* the **reference path** as a dashed white ribbon on the floor and a white disc at the
-  current desired point;
+* the **reference path** as a dashed white ribbon on the floor (drawn over the trace) and
+  a white disc at the current desired point;
 * the **trace** the MuJoCo car's rear axle has driven so far, a solid orange ribbon;
 * a small **overlay**: simulation time, tracking error [cm], speed [m/s] and a legend.
 
@@ -151,10 +151,11 @@ HEADLIGHT_DIFFUSE = {"chase": 0.3, "overview": 0.05}
 #: Overview camera: margin around the scene's bounding box, as a fraction of its size.
 OVERVIEW_MARGIN = 0.06
 
-# Heights of the floor markings above the floor [m] (trace above reference, no z-fighting).
-_Z_REFERENCE = 0.006
-_Z_TRACE = 0.012
-_FREE_JOINT_QPOS = 7
+# Heights of the floor markings above the floor [m]: the thin dashed reference is drawn
+# over the wider trace, so that both show where the car tracks well (as in the paper's plots).
+_Z_TRACE = 0.006
+_Z_REFERENCE = 0.012
+_Z_DISC = 0.016
 
 
 class RenderUnavailableError(CarsimError):
@@ -173,7 +174,12 @@ class RenderQuality:
     reflections : bool
         Draw the floor's reflection (renders the scene twice).
     shadows : bool
-        Shadow mapping, for the lights that cast shadows (about 5x slower on the CPU).
+        Shadow mapping; turns shadow casting on for every light of the (private copy of
+        the) model, whose light does not cast shadows. About 5x slower on the CPU.
+    skybox : bool
+        Draw the sky. Neither camera sees it in the paper's workspace (the chase camera
+        looks down at 28 degrees, the overview straight down), yet on the CPU renderer
+        drawing it costs about a quarter of the frame.
     preset : str
         x264 preset, one of :data:`X264_PRESETS`.
     crf : int
@@ -183,6 +189,7 @@ class RenderQuality:
     msaa: int = 4
     reflections: bool = False
     shadows: bool = False
+    skybox: bool = False
     preset: str = "veryfast"
     crf: int = 20
 
@@ -852,6 +859,9 @@ class TrajectoryRenderer:
     quality : RenderQuality
     title : str, optional
         First line of the overlay panel.
+    spec : mujoco.MjSpec, optional
+        A model built in code (e.g. a variant of the plant's) to render instead of
+        ``model_path``; it is copied, never changed.
 
     Raises
     ------
@@ -865,7 +875,7 @@ class TrajectoryRenderer:
                  model_path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, width: int = 640,
                  height: int = 480, camera: CameraName = "chase", overlay: bool = True,
                  speedup: float = 1.0, quality: RenderQuality = DEFAULT_QUALITY,
-                 title: str | None = None) -> None:
+                 title: str | None = None, spec: mujoco.MjSpec | None = None) -> None:
         self._renderer: mujoco.Renderer | None = None
         if mujoco is None:
             assert _MUJOCO_IMPORT_ERROR is not None
@@ -877,10 +887,14 @@ class TrajectoryRenderer:
             raise ConfigurationError(f"quality must be a RenderQuality, got {quality!r}")
         self.quality = quality
         self.model_path = Path(model_path)
-        if not self.model_path.is_file():
+        if spec is None and not self.model_path.is_file():
             raise ConfigurationError(f"model file {self.model_path} does not exist")
         try:
-            spec = mujoco.MjSpec.from_file(str(self.model_path))
+            if spec is None:
+                spec = mujoco.MjSpec.from_file(str(self.model_path))
+            else:
+                spec = spec.copy()  # the caller's spec stays as it was
+                self.model_path = Path(f"<MjSpec {spec.modelname}>")
             base = spec.compile()
         except Exception as err:  # mujoco raises ValueError with the parser's message
             raise ConfigurationError(f"cannot load the model {self.model_path}: {err}") from err
@@ -913,6 +927,8 @@ class TrajectoryRenderer:
         vis.global_.offwidth = max(int(vis.global_.offwidth), self.width)
         vis.global_.offheight = max(int(vis.global_.offheight), self.height)
         vis.quality.offsamples = quality.msaa
+        if quality.shadows:
+            model.light_castshadow[:] = 1
         if self.camera_name == "overview":
             vis.global_.fovy = self._ortho_extent
         # The scene lights sum to more than 1 on up-facing surfaces (headlight 0.6 + sun 0.7
@@ -933,6 +949,7 @@ class TrajectoryRenderer:
         except Exception as err:
             raise RenderUnavailableError(_unavailable_message(err)) from err
         self._option = mujoco.MjvOption()
+        self._option.sitegroup[:] = 0  # the axle sites sit inside the chassis: draw calls only
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
 
@@ -945,14 +962,6 @@ class TrajectoryRenderer:
         v = np.gradient(self._xy, self.t, axis=0)
         th = np.asarray(self.physics.state[:, 2], dtype=float)
         return v[:, 0] * np.cos(th) + v[:, 1] * np.sin(th)
-
-    def _car_yaw(self) -> np.ndarray:
-        """Unwrapped yaw of the MuJoCo chassis from qpos [rad], shape (N,)."""
-        if self.qpos.shape[1] >= _FREE_JOINT_QPOS:
-            w, x, y, z = self.qpos[:, 3:7].T
-            yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-            return np.unwrap(yaw)
-        return np.asarray(self.physics.state[:, 2], dtype=float)
 
     def _setup_camera(self, ref: np.ndarray, xy: np.ndarray) -> None:
         aspect = self.width / self.height
@@ -974,9 +983,10 @@ class TrajectoryRenderer:
         span = float(self.t[-1] - self.t[0])
         n = max(2, min(20000, math.ceil(span / (0.02 * self.speedup)) + 1))
         grid = np.linspace(self.t[0], self.t[-1], n) if span > 0 else self.t[:1].repeat(2)
-        yaw = np.interp(grid, self.t, self._car_yaw())
+        # The true heading (unwrapped) and rear-axle position of the MuJoCo car.
+        yaw = np.interp(grid, self.t, np.asarray(self.physics.state[:, 2], dtype=float))
         half = 0.5 * self.shape.wheelbase
-        centre = np.column_stack([np.interp(grid, self.t, self.qpos[:, i]) for i in range(2)])
+        centre = np.column_stack([np.interp(grid, self.t, xy[:, i]) for i in range(2)])
         centre += half * np.column_stack([np.cos(yaw), np.sin(yaw)])
         if span > 0:
             sigma = CHASE_SMOOTHING * self.speedup / (grid[1] - grid[0])
@@ -1145,10 +1155,11 @@ class TrajectoryRenderer:
         scene = r.scene
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = self.quality.reflections
         scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.quality.shadows
+        scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = self.quality.skybox
         self._add_segments(scene)
         target = self._interp.rows(self._ref, tq)
         self._add_geom(scene, mujoco.mjtGeom.mjGEOM_CYLINDER, (self._disc_radius, 0.004, 0.0),
-                       np.array([target[0], target[1], _Z_TRACE + 0.004]), np.eye(3),
+                       np.array([target[0], target[1], _Z_DISC]), np.eye(3),
                        REFERENCE_RGBA)
         if self.ghost is not None:
             self._add_ghost(scene, tq)
@@ -1229,6 +1240,14 @@ class _Abort(BaseException):
     """Thrown into the encoder generator so that imageio-ffmpeg kills ffmpeg at once."""
 
 
+def _publish(tmp: Path, path: Path) -> None:
+    """Give the finished temporary file the usual permissions, then rename it into place."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(tmp, 0o666 & ~mask)  # mkstemp creates files readable by the owner only
+    os.replace(tmp, path)
+
+
 def _check_out_path(out_path: str | os.PathLike[str]) -> Path:
     path = Path(out_path)
     if path.suffix.lower() != ".mp4":
@@ -1244,7 +1263,7 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                  speedup: float = 1.0, width: int = 640, height: int = 480,
                  camera: CameraName = "chase", overlay: bool = True,
                  progress: ProgressArg = None, quality: RenderQuality = DEFAULT_QUALITY,
-                 title: str | None = None) -> VideoInfo:
+                 title: str | None = None, spec: mujoco.MjSpec | None = None) -> VideoInfo:
     """Render a MuJoCo run to an MP4 video (H.264, yuv420p), written atomically.
 
     Parameters
@@ -1275,6 +1294,8 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
         Anti-aliasing, reflections, shadows, x264 preset and CRF.
     title : str, optional
         First line of the overlay.
+    spec : mujoco.MjSpec, optional
+        Model built in code, rendered instead of ``model_path`` (copied).
 
     Returns
     -------
@@ -1297,7 +1318,7 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
 
     with TrajectoryRenderer(physics, ghost=ghost, model_path=model_path, width=width,
                             height=height, camera=camera, overlay=overlay, speedup=speedup,
-                            quality=quality, title=title) as renderer:
+                            quality=quality, title=title, spec=spec) as renderer:
         times = frame_times(*renderer.t_span, fps, speedup)
         bar = _Progress(progress, len(times), f"video {path.name}")
         fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", suffix=".mp4",
@@ -1328,7 +1349,7 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
             encode_s += time.perf_counter() - t1
             if tmp.stat().st_size == 0:
                 raise RuntimeError(f"ffmpeg wrote an empty file {tmp}")
-            os.replace(tmp, path)
+            _publish(tmp, path)
         except BaseException:
             bar.abort()
             if writer is not None:
@@ -1350,11 +1371,11 @@ def render_frame(physics: Trajectory, t: float, *, ghost: Trajectory | None = No
                  model_path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, width: int = 640,
                  height: int = 480, camera: CameraName = "chase", overlay: bool = True,
                  speedup: float = 1.0, quality: RenderQuality = DEFAULT_QUALITY,
-                 title: str | None = None) -> np.ndarray:
+                 title: str | None = None, spec: mujoco.MjSpec | None = None) -> np.ndarray:
     """One frame at simulation time ``t`` [s], as in :func:`render_video`; (H, W, 3) uint8."""
     with TrajectoryRenderer(physics, ghost=ghost, model_path=model_path, width=width,
                             height=height, camera=camera, overlay=overlay, speedup=speedup,
-                            quality=quality, title=title) as renderer:
+                            quality=quality, title=title, spec=spec) as renderer:
         return renderer.frame(t)
 
 
@@ -1375,7 +1396,7 @@ def save_still(physics: Trajectory, out_path: str | os.PathLike[str], t: float |
     os.close(fd)
     try:
         Image.fromarray(img).save(tmp, format="PNG")
-        os.replace(tmp, path)
+        _publish(Path(tmp), path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -1,0 +1,216 @@
+"""Speed of carsim.render on this machine: render settings, x264 presets, a full video.
+
+Run from the repository root::
+
+    python benchmarks/render_speed.py            # tables + a full 3001-frame video
+    python benchmarks/render_speed.py --no-full  # tables only (~1 min)
+
+Prints three tables (Markdown):
+
+1. render frames/s at 640 x 480 for quality settings (MSAA, floor reflection, sky,
+   shadows), chase and overview cameras, with CPU milliseconds per frame (all threads of
+   this process: Mesa's llvmpipe rasterizes on every core);
+2. x264 encode frames/s and bitrate for presets, fed with frames rendered here;
+3. the projected and the measured wall time of the 100 s parking video (30 frame/s,
+   3001 frames) with the defaults, :data:`carsim.render.DEFAULT_QUALITY`.
+
+The run to render is synthetic (the MuJoCo plant may not be there): the ideal kinematic
+closed loop of the paper's parking scenario, and a "physics" copy of it displaced sideways
+by up to 5 cm, posed with :func:`carsim.render.qpos_from_states`. Rendering cost depends
+on the scene, not on where the poses come from. Each rate is the best of three batches,
+since other processes share the machine; the load average is printed with the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+import carsim  # noqa: E402, F401  (sets MUJOCO_GL=egl before mujoco is imported)
+from carsim.kinematic_plant import KinematicPlant  # noqa: E402
+from carsim.render import (  # noqa: E402
+    DEFAULT_QUALITY,
+    RenderQuality,
+    RenderUnavailableError,
+    TrajectoryRenderer,
+    frame_times,
+    qpos_from_states,
+    render_video,
+)
+from carsim.scenario import get_scenario  # noqa: E402
+from carsim.simulate import run_sampled  # noqa: E402
+from carsim.trajectory import Trajectory  # noqa: E402
+
+#: Frames per timed batch of the render table, and batches (best one counts).
+BATCH_FRAMES = 30
+BATCHES = 3
+#: Frames fed to each encoder preset (rendered once, distinct, spread over the run).
+ENCODE_FRAMES = 300
+#: Full video only if the projection is below this [s] (the issue's budget is 60 s).
+FULL_VIDEO_LIMIT = 90.0
+#: Sideways displacement of the synthetic physics run from the ideal one [m].
+SYNTHETIC_OFFSET = 0.05
+
+RENDER_SETTINGS: list[tuple[str, RenderQuality]] = [
+    ("scene.xml as is: MSAA 4, reflection, sky", RenderQuality(msaa=4, reflections=True,
+                                                               skybox=True)),
+    ("  + shadows (light casts)", RenderQuality(msaa=4, reflections=True, skybox=True,
+                                                shadows=True)),
+    ("MSAA 4, sky", RenderQuality(msaa=4, skybox=True)),
+    ("MSAA 4 (default)", DEFAULT_QUALITY),
+    ("MSAA 2", RenderQuality(msaa=2)),
+    ("no MSAA", RenderQuality(msaa=0)),
+    ("no MSAA, shadows", RenderQuality(msaa=0, shadows=True)),
+]
+PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "medium")
+
+
+def synthetic_parking() -> tuple[Trajectory, Trajectory]:
+    """(physics-like run with qpos, ideal kinematic run) of the 100 s parking scenario."""
+    sc = get_scenario("parking")
+    kin = run_sampled(sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1,
+                      sc.horizon, sc.control_period, "kinematic-sampled")
+    st = kin.state.copy()
+    d = SYNTHETIC_OFFSET * np.sin(0.25 * kin.t) * (1.0 - np.exp(-kin.t / 5.0))
+    st[:, 0] -= np.sin(st[:, 2]) * d
+    st[:, 1] += np.cos(st[:, 2]) * d
+    phys = replace(kin, label="physics", state=st, measured=st.copy(),
+                   qpos=qpos_from_states(st))
+    return phys, kin
+
+
+def cpu_seconds() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
+def render_rate(phys: Trajectory, ghost: Trajectory, quality: RenderQuality,
+                camera: str) -> tuple[float, float]:
+    """(frames/s wall, CPU ms/frame), best of :data:`BATCHES`, at 640 x 480."""
+    times = frame_times(0.0, float(phys.t[-1]), 30.0)
+    with TrajectoryRenderer(phys, ghost=ghost, camera=camera, quality=quality) as r:
+        r.frame(float(times[0]))  # warm-up: shader compilation, texture upload
+        best_wall = best_cpu = float("inf")
+        for b in range(BATCHES):
+            picks = times[(b + np.arange(BATCH_FRAMES) * 97) % times.size]
+            w0, c0 = time.perf_counter(), cpu_seconds()
+            for tq in picks:
+                r.frame(float(tq))
+            best_wall = min(best_wall, (time.perf_counter() - w0) / BATCH_FRAMES)
+            best_cpu = min(best_cpu, (cpu_seconds() - c0) / BATCH_FRAMES)
+    return 1.0 / best_wall, 1000.0 * best_cpu
+
+
+def encode_rate(frames: list[np.ndarray], preset: str, crf: int) -> tuple[float, float]:
+    """(frames/s, kbit per second of 30 frame/s video) of x264 on ``frames``."""
+    import imageio_ffmpeg
+
+    h, w = frames[0].shape[:2]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "enc.mp4"
+        t0 = time.perf_counter()
+        gen = imageio_ffmpeg.write_frames(
+            str(path), (w, h), fps=30, codec="libx264", pix_fmt_out="yuv420p", quality=None,
+            macro_block_size=2, ffmpeg_log_level="error",
+            output_params=["-preset", preset, "-crf", str(crf)])
+        gen.send(None)
+        for f in frames:
+            gen.send(f)
+        gen.close()
+        dt = time.perf_counter() - t0
+        kbit_s = path.stat().st_size * 8 / 1000 / (len(frames) / 30.0)
+    return len(frames) / dt, kbit_s
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-full", action="store_true", help="skip the full 3001-frame video")
+    ap.add_argument("--out", type=Path, help="also write the tables to this file")
+    args = ap.parse_args(argv)
+    lines: list[str] = []
+
+    def emit(text: str = "") -> None:
+        print(text, flush=True)
+        lines.append(text)
+
+    phys, ghost = synthetic_parking()
+    emit(f"# carsim.render speed ({os.cpu_count()} CPUs, load average at start"
+         f" {' '.join(f'{v:.2f}' for v in os.getloadavg())})")
+    emit()
+    emit("## Render, 640 x 480, parking run (best of 3 x 30 frames)")
+    emit()
+    emit("| setting | chase frame/s | chase CPU ms/frame | overview frame/s |")
+    emit("|---|---:|---:|---:|")
+    rates: dict[str, float] = {}
+    try:
+        for label, q in RENDER_SETTINGS:
+            fps_c, cpu_c = render_rate(phys, ghost, q, "chase")
+            fps_o, _ = render_rate(phys, ghost, q, "overview")
+            rates[label] = fps_c
+            emit(f"| {label} | {fps_c:.1f} | {cpu_c:.1f} | {fps_o:.1f} |")
+    except RenderUnavailableError as err:
+        emit(f"rendering unavailable: {err}")
+        return 1
+    emit()
+    base = rates["MSAA 4 (default)"]
+    emit("Time per chase frame relative to the default, measured in this run:")
+    for label, value in rates.items():
+        emit(f"- {label.strip()}: {base / value:.2f}x")
+    emit()
+
+    emit(f"## x264 encode, 640 x 480, CRF {DEFAULT_QUALITY.crf}, {ENCODE_FRAMES} frames")
+    emit()
+    times = frame_times(0.0, float(phys.t[-1]), 30.0)
+    picks = np.linspace(0, times.size - 1, ENCODE_FRAMES).round().astype(int)
+    with TrajectoryRenderer(phys, ghost=ghost, camera="chase") as r:
+        # Consecutive frames (as in a video) from a few places in the run.
+        starts = picks[:: ENCODE_FRAMES // 10][:10]
+        frames = [r.frame(float(times[min(s + k, times.size - 1)]))
+                  for s in starts for k in range(ENCODE_FRAMES // 10)]
+    emit("| preset | frame/s | kbit/s at 30 frame/s |")
+    emit("|---|---:|---:|")
+    enc: dict[str, float] = {}
+    for preset in PRESETS:
+        fps_e, kbit = encode_rate(frames, preset, DEFAULT_QUALITY.crf)
+        enc[preset] = fps_e
+        mark = " (default)" if preset == DEFAULT_QUALITY.preset else ""
+        emit(f"| {preset}{mark} | {fps_e:.0f} | {kbit:.0f} |")
+    emit()
+
+    n = frame_times(0.0, float(phys.t[-1]), 30.0).size
+    r_fps, e_fps = base, enc[DEFAULT_QUALITY.preset]
+    serial = n * (1.0 / r_fps + 1.0 / e_fps)
+    emit("## 100 s parking video, 30 frame/s, defaults")
+    emit()
+    emit(f"Projection for {n} frames: render alone {n / r_fps:.0f} s, encode alone"
+         f" {n / e_fps:.0f} s, both one after the other {serial:.0f} s (they overlap: the"
+         " encoder is another process).")
+    if not args.no_full and serial < FULL_VIDEO_LIMIT:
+        with tempfile.TemporaryDirectory() as tmp:
+            info = render_video(phys, Path(tmp) / "parking.mp4", ghost=ghost, progress=None,
+                                title="parking")
+            size = info.path.stat().st_size
+        emit(f"Measured: {info.frames} frames in {info.wall_time:.1f} s wall"
+             f" ({info.throughput:.1f} frame/s end to end; rendering {info.render_seconds:.1f} s"
+             f" = {info.render_fps:.1f} frame/s, waiting for the encoder"
+             f" {info.encode_wait:.1f} s); file {size / 1e6:.1f} MB.")
+    elif not args.no_full:
+        emit(f"Full video skipped: projected {serial:.0f} s > {FULL_VIDEO_LIMIT:.0f} s.")
+    emit()
+    emit(f"Load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    if args.out:
+        args.out.write_text("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
