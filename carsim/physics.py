@@ -370,7 +370,7 @@ def _add_linkage(spec: mujoco.MjSpec, config: PhysicsConfig) -> None:
 
 
 _TWO_PI = 2.0 * math.pi
-_CARSTATE_FIELDS = ("x", "y", "theta", "psi")
+_FAST_CARSTATE = getattr(CarState, "__slots__", None) == ("x", "y", "theta", "psi")
 
 
 def _car_state(x: float, y: float, theta: float, psi: float) -> CarState:
@@ -380,8 +380,7 @@ def _car_state(x: float, y: float, theta: float, psi: float) -> CarState:
     constructor costs half a physics step. Falls back to it whenever the values are not
     all finite (so it raises as usual) or ``CarState`` grows other fields.
     """
-    if (math.isfinite(x + y + theta + psi)
-            and getattr(CarState, "__slots__", None) == _CARSTATE_FIELDS):
+    if _FAST_CARSTATE and math.isfinite(x + y + theta + psi):
         obj = object.__new__(CarState)
         setattr_ = object.__setattr__
         setattr_(obj, "x", x)
@@ -500,22 +499,24 @@ class MujocoPlant:
                     f"the model has no sensor named {name!r}; sensors present: {sorted(sadr)}")
         a = sadr["rear_axle_pos"][0]
         if (sadr["rear_axle_xaxis"][0] != a + 3 or sadr["front_left_steer_pos"][0] != a + 6
-                or sadr["front_right_steer_pos"][0] != a + 7):
+                or sadr["front_right_steer_pos"][0] != a + 7
+                or sadr["rear_axle_zaxis"][0] != a + 8):
             raise ConfigurationError(
                 "sensors rear_axle_pos, rear_axle_xaxis, front_left_steer_pos,"
-                " front_right_steer_pos must be declared consecutively (measurement block)")
-        self._blk = (a, a + 8)
+                " front_right_steer_pos, rear_axle_zaxis must be declared consecutively"
+                " (the measurement block)")
+        self._blk = (a, a + 11)
         self._s_steer = sadr["steer_pos"][0] if self._linkage else -1
         self._s_vel = sadr["rear_axle_vel"][0]
         self._s_fvel = sadr["front_axle_vel"][0]
         self._s_gyro = sadr["rear_axle_gyro"][0]
-        self._s_zaxis = sadr["rear_axle_zaxis"][0] + 2
         self._s_diff = sadr["differential_rate"][0]
         self._s_drive = sadr["drive_force"][0]
         self._s_loads = tuple(sadr[f"{w}_load"][0] for w in WHEELS if f"{w}_load" in sadr)
 
         # Cached views: the per-step path touches only these.
         self._sd = d.sensordata
+        self._qpos = d.qpos
         self._ctrl = d.ctrl
         self._warn = d.warning.number
         self._warn_zero = bytes(self._warn.nbytes)
@@ -684,16 +685,18 @@ class MujocoPlant:
 
     def true_state(self) -> CarState:
         """Ground truth from ``qpos``: rear-axle midpoint, unwrapped heading, bicycle psi."""
+        q = self._qpos
         qr = self._qroot
-        x, y, _, qw, qx, qy, qz = self.data.qpos[qr:qr + 7].tolist()
+        x, y, _, qw, qx, qy, qz = q[qr:qr + 7].tolist()
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         h = self._heading
         theta = h + ((yaw - h + math.pi) % _TWO_PI - math.pi)
-        q = self.data.qpos
         if self._linkage:
             psi = q[self._qsteer].item()
         else:
-            psi = self._psi_of((0, 0, 0, 0, 0, 0, q[self._qk[0]].item(), q[self._qk[1]].item()))
+            c = self._c
+            tl, tr = math.tan(q[self._qk[0]].item()), math.tan(q[self._qk[1]].item())
+            psi = 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
         return _car_state(x, y, theta, psi)
 
     def qpos(self) -> np.ndarray:
@@ -722,7 +725,7 @@ class MujocoPlant:
             blk[6] = sd[self._s_steer]
         psi = self._psi_of(blk)
         wheel = sd[self._s_diff] * self.drive_radius
-        zz = min(1.0, max(-1.0, sd[self._s_zaxis]))
+        zz = min(1.0, max(-1.0, blk[10]))
         cmd = self._last_cmd
         if cmd is not None:
             tau = self._last_n * self.timestep
@@ -856,32 +859,37 @@ class MujocoPlant:
 
     def _finish(self, command: Command, n: int) -> Measurement:
         """Checks and measurement at the end of an ``n``-step period (sensors up to date)."""
-        self._nstep += n
-        self._last_cmd, self._last_n = command, n
+        nstep = self._nstep = self._nstep + n
+        self._last_cmd = command
+        self._last_n = n
         if self._warn.tobytes() != self._warn_zero:
-            raise SimulationError(self._nstep * self.timestep,
-                                  f"MuJoCo reported {self._warning_text()}")
-        blk = self._sd[self._blk[0]:self._blk[1]].tolist()
+            raise SimulationError(nstep * self.timestep, f"MuJoCo reported {self._warning_text()}")
+        a, b = self._blk
+        blk = self._sd[a:b].tolist()
         if self._linkage:
             blk[6] = self._sd[self._s_steer].item()
-        if not math.isfinite(sum(blk)) or self._sd[self._s_zaxis] < self._cos_tilt:
-            self._check_pose(self._nstep * self.timestep, blk)
+        if not math.isfinite(sum(blk)) or blk[10] < self._cos_tilt:
+            self._check_pose(nstep * self.timestep, blk)
         h = self._heading
-        self._heading = h + ((math.atan2(blk[4], blk[3]) - h + math.pi) % _TWO_PI - math.pi)
+        h = self._heading = h + ((math.atan2(blk[4], blk[3]) - h + math.pi) % _TWO_PI
+                                 - math.pi)
         k = self._latency_steps
         if k:
-            s = self._nstep - k
+            s = nstep - k
             if s <= 0:
                 return self._measure(self._ring[0].tolist(), 0)
-            row = self._ring[s % (k + 1)].tolist()
-            return self._measure(row, s)
+            return self._measure(self._ring[s % (k + 1)].tolist(), s)
         if self._noisy:
-            return self._measure(blk, self._nstep)
-        # Fast path of _measure (no noise, no latency).
-        th = self._meas_theta
-        th = self._meas_theta = th + ((math.atan2(blk[4], blk[3]) - th + math.pi) % _TWO_PI
-                                      - math.pi)
-        return Measurement(self._nstep * self.timestep, blk[0], blk[1], th, self._psi_of(blk))
+            return self._measure(blk, nstep)
+        # Fast path of _measure (no noise, no latency): the measured heading is the heading.
+        self._meas_theta = h
+        if self._linkage:
+            psi = blk[6]
+        else:
+            c = self._c
+            tl, tr = math.tan(blk[6]), math.tan(blk[7])
+            psi = 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
+        return Measurement(nstep * self.timestep, blk[0], blk[1], h, psi)
 
     def _knuckle_targets(self, psi: float) -> tuple[float, float]:
         if self._linkage:
@@ -925,7 +933,7 @@ class MujocoPlant:
     def _check_pose(self, t: float, blk: Sequence[float]) -> None:
         if not all(math.isfinite(v) for v in blk):
             raise SimulationError(t, f"non-finite sensor values {blk}")
-        zz = float(self._sd[self._s_zaxis])
+        zz = blk[10]
         if zz < self._cos_tilt:
             raise SimulationError(
                 t, f"the car is tipping over: chassis tilt {math.degrees(math.acos(zz)):.1f} deg"

@@ -144,16 +144,17 @@
   </actuator>
 
   <sensor>
-    <!-- Measurement block, contiguous: pose of the rear axle and both knuckle angles. -->
+    <!-- Measurement block, contiguous (the plant reads it in one slice): pose of the rear
+         axle, both knuckle angles, and the chassis z axis (tilt check). -->
     <framepos name="rear_axle_pos" objtype="site" objname="rear_axle"/>
     <framexaxis name="rear_axle_xaxis" objtype="site" objname="rear_axle"/>
     <jointpos name="front_left_steer_pos" joint="front_left_steer"/>
     <jointpos name="front_right_steer_pos" joint="front_right_steer"/>
+    <framezaxis name="rear_axle_zaxis" objtype="site" objname="rear_axle"/>
     <!-- Diagnostics -->
     <velocimeter name="rear_axle_vel" site="rear_axle"/>
     <velocimeter name="front_axle_vel" site="front_axle"/>
     <gyro name="rear_axle_gyro" site="rear_axle"/>
-    <framezaxis name="rear_axle_zaxis" objtype="site" objname="rear_axle"/>
     <jointvel name="rear_left_spin_vel" joint="rear_left_spin"/>
     <jointvel name="rear_right_spin_vel" joint="rear_right_spin"/>
     <jointvel name="front_left_spin_vel" joint="front_left_spin"/>
@@ -171,7 +172,8 @@
   </sensor>
 
   <keyframe>
-    <!-- At rest, steering centred; chassis height = settled wheel-centre height. -->
-    <key name="home" qpos="0 0 0.15 1 0 0 0  0 0  0 0  0 0"/>
+    <!-- At rest, steering centred; chassis height = settled hub height (0.3 um of tyre
+         penetration under the static load; MujocoPlant re-settles at construction). -->
+    <key name="home" qpos="0 0 0.1499997 1 0 0 0  0 0  0 0  0 0"/>
   </keyframe>
 </mujoco>
