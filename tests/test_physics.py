@@ -46,6 +46,8 @@ SPEED_RATIO_TOL = 1e-5
 STEER_TRACK_TOL = 1e-3
 #: Measured |psi| beyond the limit when commanded past it (soft joint limit) [rad].
 STEER_LIMIT_ATOL = 2e-3
+#: Random command profiles through the plant: duration [s], seed, period [s].
+RANDOM_SECONDS, RANDOM_SEED, RANDOM_PERIOD = 10.0, 2024, 0.02
 
 
 @pytest.fixture(scope="module")
@@ -264,6 +266,25 @@ def test_steering_command_beyond_limit_is_clamped(plant: MujocoPlant) -> None:
     assert worst <= M + STEER_LIMIT_ATOL
     assert worst > M - 1e-3
     assert diags[-1]["psi_cmd"] == pytest.approx(M)
+
+
+def test_random_command_profiles_run_clean() -> None:
+    """10 s of seeded random profiles (jerk, steering rate, over-limit M) through advance:
+    no SimulationError (no MuJoCo warning), measured |psi| <= pi/3."""
+    rng = np.random.default_rng(RANDOM_SEED)
+    p = MujocoPlant()
+    p.reset(CarState(0.0, 0.0, 0.0, 0.0), 0.5)
+    u1, p1, w = 0.5, 0.0, 0.0
+    worst = 0.0
+    for k in range(round(RANDOM_SECONDS / RANDOM_PERIOD)):
+        mu1, mu2 = rng.normal(0.0, 2.0), rng.normal(0.0, 10.0)
+        cmd = Command(k * RANDOM_PERIOD, u1, p1, mu1, w, mu2, rng.choice([M, 1.4]))
+        meas = p.advance(cmd, RANDOM_PERIOD)
+        worst = max(worst, abs(meas.psi))
+        u1 = float(np.clip(cmd.speed(RANDOM_PERIOD), -1.5, 1.5))
+        p1 = float(np.clip(p1 + mu1 * RANDOM_PERIOD, -1.0, 1.0))
+        w = float(np.clip(w + mu2 * RANDOM_PERIOD, -4.0, 4.0))
+    assert worst <= M + STEER_LIMIT_ATOL
 
 
 # --------------------------------------------------------------------- failure detection
