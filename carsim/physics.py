@@ -863,7 +863,10 @@ class MujocoPlant:
         self._last_cmd = command
         self._last_n = n
         if self._warn.tobytes() != self._warn_zero:
-            raise SimulationError(nstep * self.timestep, f"MuJoCo reported {self._warning_text()}")
+            raise SimulationError(
+                nstep * self.timestep,
+                f"MuJoCo reported {self._warning_text()} during the period"
+                f" ({(nstep - n) * self.timestep:g}, {nstep * self.timestep:g}] s")
         a, b = self._blk
         blk = self._sd[a:b].tolist()
         if self._linkage:
@@ -964,8 +967,12 @@ class MujocoPlant:
         return any_air
 
     def _warning_text(self) -> str:
-        items = [f"{mujoco.mjtWarning(i).name} x{int(n)}" for i, n in enumerate(self._warn) if n]
-        return "warnings " + ", ".join(items) + " (non-finite state, solver or buffer trouble)"
+        info = self.data.warning.lastinfo
+        items = [f"{mujoco.mjtWarning(i).name} x{int(n)} (last info {int(info[i])})"
+                 for i, n in enumerate(self._warn) if n]
+        return ("warnings " + ", ".join(items)
+                + " -- non-finite or huge state (info = DOF index), or a full contact /"
+                " constraint buffer (info = size); MuJoCo has reset the state")
 
 
 __all__ = ["DEFAULT_SCENE", "MODELS_DIR", "WHEELS", "MujocoPlant", "PhysicsConfig",
