@@ -183,6 +183,28 @@ def loop_scenario(horizon: float, period: float) -> Scenario:
     return get_scenario("lane_change").with_(horizon=horizon, control_period=period)
 
 
+def record_ctrl(sc: Scenario, plant: MujocoPlant) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-loop run recording ``d.ctrl`` at every physics step; returns (ctrl, qpos end).
+
+    ``mujoco.mj_step2`` is wrapped for the length of the run (the plant looks it up at
+    every control period), so nothing of the plant changes.
+    """
+    rows: list[np.ndarray] = []
+    step2 = mujoco.mj_step2
+
+    def recording(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        rows.append(d.ctrl.copy())
+        step2(m, d)
+
+    mujoco.mj_step2 = recording
+    try:
+        run_sampled(sc.controller(), plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+                    sc.control_period, "physics")
+    finally:
+        mujoco.mj_step2 = step2
+    return np.array(rows), plant.data.qpos.copy()
+
+
 def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
     rows = []
     for period, label, target in ((0.01, "100 Hz", at_least(0.9)),
@@ -197,11 +219,37 @@ def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
 
         t = timed(run, repeat)
         rate = steps / t.best
-        per_period = (t.best - steps / floor) / round(sc.horizon / period)
+        # The same trajectory without controller, profile evaluation or logging: its ctrl
+        # replayed through the plant's step sequence (reproduces the run bit for bit).
+        ctrl_rows, q_end = record_ctrl(sc, plant)
+
+        def replay(sc: Scenario = sc, plant: MujocoPlant = plant,
+                   ctrl_rows: np.ndarray = ctrl_rows) -> None:
+            plant.reset(sc.initial, sc.u1)
+            m, d = plant.model, plant.data
+            ctrl = d.ctrl
+            s1, s2 = mujoco.mj_step1, mujoco.mj_step2
+            for r in ctrl_rows:
+                ctrl[:] = r
+                s2(m, d)
+                s1(m, d)
+
+        tr = timed(replay, repeat)
+        same = bool(np.array_equal(plant.data.qpos, q_end))
+        replay_rate = steps / tr.best
+        per_period = (t.best - tr.best) / round(sc.horizon / period)
+        rows.append(row("loop", f"  replay of the {label} run's ctrl (same trajectory)",
+                        replay_rate, "steps/s", replay_rate / floor,
+                        note=f"no controller/logging; {'bit-identical' if same else 'DIFFERS'}"
+                             f" end state; solver iterates when steering; {spread(tr)}"))
         rows.append(row("loop", f"closed loop {label} (run_sampled, physics)", rate,
                         "steps/s", rate / floor, target,
-                        f"lane_change {horizon:g} s; overhead {1e6 * per_period:.1f} us per"
-                        f" control period; {spread(t)}"))
+                        f"lane_change {horizon:g} s; vs the straight-ahead floor; {spread(t)}"))
+        rows.append(row("loop", f"  closed loop {label} vs its replay", None, "",
+                        rate / replay_rate, target,
+                        f"Python around the steps: {1e6 * per_period:.1f} us per control"
+                        f" period ({1e6 * per_period * period / sc.control_period:.1f} us"
+                        f" per {1e3 * period:g} ms)"))
     # The Python controller alone bounds what any plant can reach.
     sc = loop_scenario(horizon, 0.01)
     ctl = sc.controller()
