@@ -236,6 +236,22 @@ class PhysicsConfig:
         """The scene file this configuration loads."""
         return Path(self.model_path) if self.model_path is not None else DEFAULT_SCENE
 
+    def physics_timestep(self) -> float:
+        """The timestep this configuration runs at [s]: the override, else the MJCF's."""
+        if self.timestep is not None:
+            return float(self.timestep)
+        path = self.resolved_model_path()
+        if not path.is_file():
+            raise ConfigurationError(f"MJCF scene {str(path)!r} does not exist")
+        return float(mujoco.MjSpec.from_file(str(path)).option.timestep)
+
+    def steps_per_period(self, period: float) -> int:
+        """Physics steps per control period; :class:`ConfigurationError` if not integral.
+
+        The check a scenario can run before building the plant (see :func:`control_steps`).
+        """
+        return control_steps(period, self.physics_timestep())
+
 
 # --------------------------------------------------------------------------- model building
 

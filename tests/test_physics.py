@@ -88,6 +88,13 @@ def test_bad_control_period_is_a_clear_error(plant: MujocoPlant, period: float,
     assert "0.001 s" in str(err.value)
 
 
+def test_config_period_helper() -> None:
+    assert PhysicsConfig().steps_per_period(0.01) == 10
+    assert PhysicsConfig(timestep=0.002).steps_per_period(0.01) == 5
+    with pytest.raises(ConfigurationError, match="use 0.012 or 0.013"):
+        PhysicsConfig().steps_per_period(0.0125)
+
+
 @pytest.mark.parametrize("period", [0.0, -0.01, math.nan])
 def test_nonpositive_period_rejected(period: float) -> None:
     with pytest.raises(ConfigurationError):
