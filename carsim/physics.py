@@ -529,6 +529,8 @@ class MujocoPlant:
         self._s_diff = sadr["differential_rate"][0]
         self._s_drive = sadr["drive_force"][0]
         self._s_loads = tuple(sadr[f"{w}_load"][0] for w in WHEELS if f"{w}_load" in sadr)
+        self._diag_idx = (self._s_vel, self._s_fvel, self._s_gyro, self._s_diff, self._s_drive,
+                          self._blk[0], self._blk[1])
 
         # Cached views: the per-step path touches only these.
         self._sd = d.sensordata
@@ -734,36 +736,44 @@ class MujocoPlant:
         (acceleration-stage sensors: value of the last step).
         """
         sd = self._sd.tolist()
-        vx, vy = sd[self._s_vel], sd[self._s_vel + 1]
-        fvx, fvy = sd[self._s_fvel], sd[self._s_fvel + 1]
-        blk = sd[self._blk[0]:self._blk[1]]
+        iv, ifv, ig, idiff, idrive, a, b = self._diag_idx
+        vx, vy = sd[iv], sd[iv + 1]
+        fvx, fvy = sd[ifv], sd[ifv + 1]
+        blk = sd[a:b]
         if self._linkage:
-            blk[6] = sd[self._s_steer]
-        psi = self._psi_of(blk)
-        wheel = sd[self._s_diff] * self.drive_radius
-        zz = min(1.0, max(-1.0, blk[10]))
+            psi = sd[self._s_steer]
+        else:
+            c = self._c
+            tl, tr = math.tan(blk[6]), math.tan(blk[7])
+            psi = 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
+        wheel = sd[idiff] * self.drive_radius
+        zz = blk[10]
         cmd = self._last_cmd
         if cmd is not None:
             tau = self._last_n * self.timestep
-            self._cmd_speed = cmd.speed(tau)
-            self._cmd_psi = self._clamp_psi(cmd.steering(tau))
+            self._cmd_speed = cmd.u1 + tau * (cmd.p1 + 0.5 * cmd.mu1 * tau)
+            pc = cmd.M * math.tanh(cmd.w + cmd.mu2 * tau)
+            pm = self.params.M
+            self._cmd_psi = pm if pc > pm else (-pm if pc < -pm else pc)
             self._last_cmd = None
+        psi_cmd = self._cmd_psi
         out = {
             "speed": vx,
             "lateral_slip": vy,
             "front_slip": fvy * math.cos(psi) - fvx * math.sin(psi),
-            "yaw_rate": sd[self._s_gyro + 2],
+            "yaw_rate": sd[ig + 2],
             "psi": psi,
-            "psi_cmd": self._cmd_psi,
-            "steer_error": psi - self._cmd_psi,
+            "psi_cmd": psi_cmd,
+            "steer_error": psi - psi_cmd,
             "speed_cmd": self._cmd_speed,
             "wheel_speed": wheel,
             "drive_slip": wheel - vx,
-            "drive_torque": sd[self._s_drive],
-            "tilt": math.acos(zz),
+            "drive_torque": sd[idrive],
+            "tilt": math.acos(zz if -1.0 <= zz <= 1.0 else math.copysign(1.0, zz)),
         }
-        if self._s_loads:
-            out["min_wheel_load"] = min(sd[i] for i in self._s_loads)
+        loads = self._s_loads
+        if len(loads) == 4:
+            out["min_wheel_load"] = min(sd[loads[0]], sd[loads[1]], sd[loads[2]], sd[loads[3]])
         return out
 
     # ------------------------------------------------------------------ per-step paths
