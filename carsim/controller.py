@@ -21,7 +21,8 @@ decides what happens:
   are set to zero and stay zero (the paper's argument: the spot is reached exactly as rho
   becomes singular). On the ideal model the speed cause comes first; on a physical car any
   perturbation makes ``mu2 ~ 1 / (beta u1^2)`` grow as ``u1 -> 0``, so the steering runs
-  to its limit first, at ``|u1|`` of order 1e-4 m/s a millimetre from the goal.
+  to its limit first (MuJoCo car, paper parking run for 140 s: at t = 131 s, with
+  ``|u1|`` = 2.5e-6 m/s, 0.04 mm from the goal).
 * ``|u1| < min_speed`` otherwise: with ``on_zero_speed="raise"`` (default) a
   :class:`~carsim.errors.ControllerSingularityError` names the time, the state and the
   cause; with ``on_zero_speed="coast"`` the steering is frozen (``mu2 = 0``) and ``mu1`` is

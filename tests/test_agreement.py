@@ -60,6 +60,17 @@ def test_paper_parking_physics_target(results) -> None:
     assert r.value("physics_final_goal_distance") <= PARKING_GOAL_DISTANCE
 
 
+def test_physics_parking_run_past_100_s_parks_at_the_singularity() -> None:
+    """The paper's argument meets a physical car: the policy stops it, no error, no NaN."""
+    r = run_scenario(get_scenario("parking").with_(horizon=140.0), "physics")
+    tr = r.runs["physics"]
+    assert [e.kind for e in tr.events] == ["parked"]
+    parked_at = tr.events[0].t
+    after = tr.t > parked_at + 0.1
+    assert np.all(tr.u1[after] == 0.0) and np.all(np.isfinite(tr.state))
+    assert r.value("physics_final_goal_distance") <= PARKING_GOAL_DISTANCE
+
+
 def test_paper_circle_physics_target(results) -> None:
     r = _result(results, "circle")
     assert r.runs["physics"].t[-1] == 400.0 and r.scenario.steady_seconds == 100.0
