@@ -248,8 +248,7 @@ def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
         rows.append(row("loop", f"  closed loop {label} vs its replay", None, "",
                         rate / replay_rate, target,
                         f"Python around the steps: {1e6 * per_period:.1f} us per control"
-                        f" period ({1e6 * per_period * period / sc.control_period:.1f} us"
-                        f" per {1e3 * period:g} ms)"))
+                        f" period"))
     # The Python controller alone bounds what any plant can reach.
     sc = loop_scenario(horizon, 0.01)
     ctl = sc.controller()

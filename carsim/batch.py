@@ -17,9 +17,10 @@ How it works
   cross a process boundary: each run builds its own plant.
 * The calling process works too: ``workers=N`` means N runs at a time, in this process
   and ``N - 1`` worker processes. Workers take the runs longest first (by simulated physics
-  steps, so that a long run does not start last and leave the other cores idle), this
-  process takes back the shortest ones no worker has started yet; so it is busy from the
-  first millisecond, while the workers start up. Results are put back in input order.
+  steps, so that a long run does not start last and leave the other cores idle), one at a
+  time each: a done-callback hands a worker its next run when it is free, so no run waits
+  in a worker's queue. This process takes the shortest runs; it is busy from the first
+  millisecond, while the workers start up. Results are put back in input order.
 * Pass a :class:`BatchPool` to reuse one set of workers across several batches.
 
 Errors
@@ -40,7 +41,9 @@ import itertools
 import multiprocessing
 import os
 import pickle
+import threading
 import traceback
+from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -188,6 +191,11 @@ class _Shipped:
         return CarsimError(f"{self.type_name}: {self.message}")
 
 
+def _ready() -> int:
+    """Worker entry that does nothing: its return says the worker is up."""
+    return os.getpid()
+
+
 def _run_one(index: int, blob: bytes, plant: PlantChoice,
              physics_factory: Callable[[Scenario], Plant],
              ) -> tuple[int, RunResult | _Shipped]:
@@ -227,14 +235,15 @@ class BatchPool:
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = _check_workers(workers)
+        #: Worker processes: one fewer than ``workers`` (the calling process runs too).
+        self.processes = max(1, self.workers - 1)
         self._executor: ProcessPoolExecutor | None = None
 
     @property
     def executor(self) -> ProcessPoolExecutor:
         """The process pool, started on first use (and again after it broke)."""
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(max(1, self.workers - 1),
-                                                 mp_context=_context())
+            self._executor = ProcessPoolExecutor(self.processes, mp_context=_context())
         return self._executor
 
     def discard(self) -> None:
@@ -243,10 +252,10 @@ class BatchPool:
             self._executor.shutdown(wait=False, cancel_futures=True)
             self._executor = None
 
-    def close(self) -> None:
-        """Stop the workers (waits for runs in progress)."""
+    def close(self, wait: bool = True) -> None:
+        """Stop the workers (by default waits for them to exit)."""
         if self._executor is not None:
-            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor.shutdown(wait=wait, cancel_futures=True)
             self._executor = None
 
     def __enter__(self) -> BatchPool:
@@ -357,8 +366,8 @@ def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
     try:
         return _run_pooled(scs, blobs, plant, errors, progress, physics_factory, bp)
     finally:
-        if own:
-            bp.close()
+        if own:  # every run is finished; let a worker that is still starting exit
+            threading.Thread(target=bp.close, name="carsim-batch-close", daemon=True).start()
 
 
 def _run_serial(scs: list[Scenario], plant: PlantChoice, errors: ErrorMode,
@@ -383,74 +392,112 @@ def _run_pooled(scs: list[Scenario], blobs: list[bytes], plant: PlantChoice,
                 errors: ErrorMode, progress: BatchProgress | None,
                 physics_factory: Callable[[Scenario], Plant], bp: BatchPool,
                 ) -> list[RunResult] | list[RunResult | RunFailure]:
-    """Workers take runs longest first; this process takes them shortest first."""
+    """Workers take runs longest first, one at a time each; this process shortest first.
+
+    A run goes to a worker only once the worker is up (a first no-op call returned) and
+    free (a done-callback hands out the next one), so no run waits in a worker's queue
+    while this process could run it instead, not even while the workers start.
+    """
     total = len(scs)
     results: list[RunResult | RunFailure | None] = [None] * total
     failures: list[RunFailure] = []
-    order = sorted(range(total), key=lambda i: -_cost(scs[i]))
-    ex = bp.executor
+    todo = deque(sorted(range(total), key=lambda i: -_cost(scs[i])))  # longest first
+    lock = threading.Lock()
     futures: dict[Future, int] = {}
+    harvested: set[Future] = set()
     state = {"done": 0, "stop": False}
+    ex = bp.executor
+
+    def submit_next(_: Future | None = None) -> None:
+        with lock:
+            if state["stop"] or not todo:
+                return
+            i = todo.popleft()
+            try:
+                fut = ex.submit(_run_one, i, blobs[i], plant, physics_factory)
+            except Exception:  # the pool broke or shut down: this process runs it
+                todo.appendleft(i)
+                return
+            futures[fut] = i
+        fut.add_done_callback(submit_next)
 
     def record(i: int, res: RunResult | RunFailure) -> None:
         results[i] = res
         state["done"] += 1
         if isinstance(res, RunFailure):
             failures.append(res)
-            if errors == "raise" and not state["stop"]:
-                state["stop"] = True
-                for f in futures:
-                    f.cancel()  # only those not started yet
+            if errors == "raise":
+                with lock:
+                    state["stop"] = True
         if progress is not None:
             progress(state["done"], total, scs[i])
 
     def harvest(fut: Future) -> None:
+        harvested.add(fut)
         i = futures[fut]
-        if fut.cancelled():
-            return
         try:
             _, res = fut.result()
         except BrokenProcessPool as exc:
             bp.discard()
             res = _Shipped.of(CarsimError(
-                f"a worker process died while this scenario was pending or running"
-                f" (a crash in native code, or out of memory?): {exc}"))
+                f"a worker process died while running this scenario (a crash in native"
+                f" code, or out of memory?): {exc}"))
         except Exception as exc:  # e.g. a result that does not unpickle
             res = _Shipped.of(exc)
         if isinstance(res, _Shipped):
             res = RunFailure(i, scs[i], res.rebuild(), res.traceback)
         record(i, res)
 
+    def harvest_done(block: bool) -> bool:
+        """Collect finished worker runs; False when none is left in flight."""
+        with lock:
+            live = [f for f in futures if f not in harvested]
+        if not live:
+            return False
+        done = [f for f in live if f.done()]
+        if not done and block:
+            done = list(wait(live, return_when=FIRST_COMPLETED).done)
+        for f in done:
+            harvest(f)
+        return True
+
     try:
-        for i in order:
-            futures[ex.submit(_run_one, i, blobs[i], plant, physics_factory)] = i
-        by_index = {i: f for f, i in futures.items()}
-        pending = set(futures)
-        # This process works too: it takes back the shortest runs no worker has started
-        # (a pending future can be cancelled), so it is busy while the workers start up.
-        for i in reversed(order):
-            if state["stop"]:
-                break
-            fut = by_index[i]
-            if not fut.cancel():
-                continue  # a worker has it (or the queue feeder does)
-            pending.discard(fut)
+        def start_workers() -> None:
+            # The first submit blocks until the fork server has imported carsim (~0.5 s
+            # cold), so it happens on this thread while the caller's thread already runs.
+            try:
+                for _ in range(bp.processes):
+                    ex.submit(_ready).add_done_callback(submit_next)
+            except Exception:
+                pass  # the pool is broken or shut down: the calling process runs it all
+
+        threading.Thread(target=start_workers, name="carsim-batch-start", daemon=True).start()
+        while True:
+            with lock:
+                if state["stop"] or not todo:
+                    break
+                i = todo.pop()  # the shortest run left
             try:
                 res: RunResult | RunFailure = run_scenario(
                     scs[i], plant, physics_factory=physics_factory)
             except Exception as exc:
                 res = RunFailure(i, scs[i], exc, "".join(traceback.format_exception(exc)))
             record(i, res)
-            done = {f for f in pending if f.done()}
-            for f in done:
-                harvest(f)
-            pending -= done
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                harvest(f)
+            harvest_done(block=False)
+        while harvest_done(block=True):
+            pass
+        # Left over only if the pool broke (nothing can be submitted): run them here.
+        while todo and not state["stop"]:
+            i = todo.pop()
+            try:
+                res = run_scenario(scs[i], plant, physics_factory=physics_factory)
+            except Exception as exc:
+                res = RunFailure(i, scs[i], exc, "".join(traceback.format_exception(exc)))
+            record(i, res)
     except BaseException:
-        for f in futures:
+        with lock:
+            state["stop"] = True
+        for f in list(futures):
             f.cancel()
         bp.discard()
         raise
