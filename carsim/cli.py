@@ -10,7 +10,7 @@ import argparse
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from carsim.errors import CarsimError
@@ -176,17 +176,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _guarded(prog: str, fn: Callable[[], int]) -> int:
+    """Run ``fn``; a carsim error or Ctrl-C becomes a one-line message and an exit status."""
+    try:
+        return fn()
+    except CarsimError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; no partial output was left", file=sys.stderr)
+        return 130
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``carsim`` console script."""
     args = build_parser().parse_args(argv)
-    try:
-        return args.fn(args)
-    except CarsimError as exc:
-        print(f"carsim: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("carsim: interrupted; no partial output was left", file=sys.stderr)
-        return 130
+    return _guarded("carsim", lambda: args.fn(args))
 
 
 def scenario_main(name: str, argv: Sequence[str] | None = None) -> int:
@@ -196,16 +201,12 @@ def scenario_main(name: str, argv: Sequence[str] | None = None) -> int:
                                             f"{get_scenario(name).description}")
     _add_run_options(p)
     args = p.parse_args(argv)
-    try:
-        sc = _apply_overrides(get_scenario(name), args)
-        run_and_report(sc, args)
+
+    def run() -> int:
+        run_and_report(_apply_overrides(get_scenario(name), args), args)
         return 0
-    except CarsimError as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{name}: interrupted; no partial output was left", file=sys.stderr)
-        return 130
+
+    return _guarded(name, run)
 
 
 if __name__ == "__main__":
