@@ -19,10 +19,13 @@ from carsim.trajectory import Trajectory  # noqa: E402
 
 #: Line style per run label, so that every figure reads the same way.
 STYLES: dict[str, dict[str, object]] = {
-    "kinematic-continuous": {"color": "#1f77b4", "lw": 1.6, "label": "ideal model (continuous)"},
-    "kinematic-sampled": {"color": "#2ca02c", "lw": 1.2, "ls": "--",
-                          "label": "ideal model (sampled)"},
-    "physics": {"color": "#d62728", "lw": 1.2, "label": "MuJoCo car"},
+    # The runs agree to the millimetre: a wide pale line under a dashed one under a thin
+    # one keeps all three visible where they overlap.
+    "kinematic-continuous": {"color": "#1f77b4", "lw": 4.0, "alpha": 0.35,
+                             "label": "ideal model (continuous)"},
+    "kinematic-sampled": {"color": "#2ca02c", "lw": 1.6, "ls": "--",
+                          "label": "ideal model (sampled, same loop as physics)"},
+    "physics": {"color": "#d62728", "lw": 0.9, "label": "MuJoCo car"},
 }
 REFERENCE_STYLE: dict[str, object] = {"color": "k", "lw": 1.0, "ls": ":", "label": "reference"}
 
@@ -63,8 +66,9 @@ def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
         ax_x.plot(run.t, run.x, **st)
         ax_y.plot(run.t, run.y, **st)
         st_nolabel = {k: v for k, v in st.items() if k != "label"}
-        ax_e.plot(run.t, run.error[:, 0], **st_nolabel)
-        ax_e.plot(run.t, run.error[:, 1], **{**st_nolabel, "ls": "-.", "alpha": 0.8})
+        thin = {**st_nolabel, "lw": min(float(st_nolabel.get("lw", 1.0)), 1.6)}
+        ax_e.plot(run.t, run.error[:, 0], **{**thin, "ls": "-"})
+        ax_e.plot(run.t, run.error[:, 1], **{**thin, "ls": ":"})
         ax_path.plot(run.x, run.y, **st)
         ax_u1.plot(run.t, run.u1, **st)
         ax_u2.plot(run.t, run.u2, **st)
@@ -74,7 +78,7 @@ def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
     ax_x.set(xlabel="t [s]", ylabel="x [m]", title="x and $x_d$")
     ax_y.set(xlabel="t [s]", ylabel="y [m]", title="y and $y_d$")
     ax_e.plot([], [], color="0.3", lw=1.2, label="$x - x_d$")
-    ax_e.plot([], [], color="0.3", lw=1.2, ls="-.", label="$y - y_d$")
+    ax_e.plot([], [], color="0.3", lw=1.2, ls=":", label="$y - y_d$")
     ax_e.legend(loc="best", fontsize=8)
     ax_e.set(xlabel="t [s]", ylabel="error [m]", title="tracking errors")
     ax_e.axhline(0.0, color="0.6", lw=0.6)
@@ -83,8 +87,8 @@ def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
     ax_u2.set(xlabel="t [s]", ylabel="$u_2$ [rad/s]", title="steering rate $u_2$")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-    ax_x.legend(loc="best", fontsize=8)
-    ax_path.legend(loc="best", fontsize=8)
+    handles, labels = ax_path.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=9)
     return fig
 
 
