@@ -124,6 +124,11 @@ def spread(t: Timing) -> str:
     return f"median {t.median / t.best:.2f}x best"
 
 
+def load() -> str:
+    """The 1-minute load average now (other processes compete for the cores)."""
+    return f"load {os.getloadavg()[0]:.1f}" if hasattr(os, "getloadavg") else "load ?"
+
+
 # --------------------------------------------------------------------------- floor
 
 
@@ -350,19 +355,19 @@ def bench_batch(horizons: Sequence[float], repeat: int, workers: int) -> list[Ro
             _assert_same(serial, cold)
             rows.append(row("batch", f"  run_batch {workers} workers, cold (1st pool)", t_cold,
                             "s", ts.best / t_cold, target,
-                            "fork server start + imports included; single timing"))
+                            f"fork server start + imports included; single timing; {load()}"))
             cold_done = True
         tw = timed(lambda scs=scs: run_batch(scs, workers=workers), repeat, "wall")
         _assert_same(serial, tw.result)  # type: ignore[arg-type]
         rows.append(row("batch", f"  run_batch {workers} workers, new pool per call", tw.best,
                         "s", ts.best / tw.best, target,
-                        f"results identical to serial; {spread(tw)}"))
+                        f"results identical to serial; {spread(tw)}; {load()}"))
         with BatchPool(workers) as pool:
             run_batch(scs[:workers], pool=pool)  # start the workers
             tp = timed(lambda scs=scs, pool=pool: run_batch(scs, pool=pool), repeat, "wall")
         _assert_same(serial, tp.result)  # type: ignore[arg-type]
         rows.append(row("batch", f"  run_batch {workers} workers, reused BatchPool", tp.best,
-                        "s", ts.best / tp.best, target, spread(tp)))
+                        "s", ts.best / tp.best, target, f"{spread(tp)}; {load()}"))
     return rows
 
 
@@ -434,7 +439,7 @@ def bench_validate(quick: bool, workers: int, floor: float,
     rows = [row("validate", "carsim validate" + (" --horizon 10" if quick else ""), wall, "s",
                 wall * floor / steps,
                 note=f"exit {proc.returncode} ({summary}); ratio = wall / mj_step time of its"
-                     f" {steps:,.0f} physics steps; single timing")]
+                     f" {steps:,.0f} physics steps; single timing; {load()}")]
     t0 = time.perf_counter()
     out = run_batch(scs, "both", workers=workers, errors="return")
     bwall = time.perf_counter() - t0
@@ -448,7 +453,7 @@ def bench_validate(quick: bool, workers: int, floor: float,
     rows.append(row("validate", f"  same runs via run_batch, {workers} workers", bwall, "s",
                     serial / bwall,
                     note=f"ratio = serial run_scenario total {serial:.2f} s / batch;"
-                         f" {failed} failed; bounded by the longest run (circle)"))
+                         f" {failed} failed; bounded by the longest run (circle); {load()}"))
     return rows
 
 
