@@ -74,18 +74,30 @@ RENDER_SETTINGS: list[tuple[str, RenderQuality]] = [
 PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "medium")
 
 
-def synthetic_parking() -> tuple[Trajectory, Trajectory]:
-    """(physics-like run with qpos, ideal kinematic run) of the 100 s parking scenario."""
+def parking_runs(synthetic: bool) -> tuple[Trajectory, Trajectory, str]:
+    """(physics run with qpos, ideal kinematic run, description) of the 100 s parking.
+
+    The MuJoCo plant's run when it logs ``qpos`` (and ``synthetic`` is false); otherwise the
+    kinematic run displaced sideways in proportion to its speed (up to
+    :data:`SYNTHETIC_OFFSET`), like a slipping car that parks when the ideal one does.
+    """
     sc = get_scenario("parking")
+    if not synthetic:
+        from carsim.experiment import run_scenario
+
+        runs = run_scenario(sc, "both").runs
+        if runs["physics"].qpos is not None:
+            return runs["physics"], runs["kinematic-sampled"], "MuJoCo plant run"
     kin = run_sampled(sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1,
                       sc.horizon, sc.control_period, "kinematic-sampled")
     st = kin.state.copy()
-    d = SYNTHETIC_OFFSET * np.sin(0.25 * kin.t) * (1.0 - np.exp(-kin.t / 5.0))
+    speed = np.abs(kin.u1)
+    d = SYNTHETIC_OFFSET * speed / max(float(speed.max()), 1e-9)
     st[:, 0] -= np.sin(st[:, 2]) * d
     st[:, 1] += np.cos(st[:, 2]) * d
     phys = replace(kin, label="physics", state=st, measured=st.copy(),
                    qpos=qpos_from_states(st))
-    return phys, kin
+    return phys, kin, "synthetic run (kinematic run displaced sideways)"
 
 
 def cpu_seconds() -> float:
@@ -97,7 +109,8 @@ def render_rate(phys: Trajectory, ghost: Trajectory, quality: RenderQuality,
                 camera: str) -> tuple[float, float]:
     """(frames/s wall, CPU ms/frame), best of :data:`BATCHES`, at 640 x 480."""
     times = frame_times(0.0, float(phys.t[-1]), 30.0)
-    with TrajectoryRenderer(phys, ghost=ghost, camera=camera, quality=quality) as r:
+    with TrajectoryRenderer(phys, ghost=ghost, camera=camera, quality=quality,
+                            reuse=False) as r:
         r.frame(float(times[0]))  # warm-up: shader compilation, texture upload
         best_wall = best_cpu = float("inf")
         for b in range(BATCHES):
@@ -135,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-full", action="store_true", help="skip the full 3001-frame video")
     ap.add_argument("--out", type=Path, help="also write the tables to this file")
+    ap.add_argument("--synthetic", action="store_true",
+                    help="use a synthetic run even if the MuJoCo plant logs qpos")
     args = ap.parse_args(argv)
     lines: list[str] = []
 
@@ -142,9 +157,11 @@ def main(argv: list[str] | None = None) -> int:
         print(text, flush=True)
         lines.append(text)
 
-    phys, ghost = synthetic_parking()
+    phys, ghost, what = parking_runs(args.synthetic)
     emit(f"# carsim.render speed ({os.cpu_count()} CPUs, load average at start"
          f" {' '.join(f'{v:.2f}' for v in os.getloadavg())})")
+    emit()
+    emit(f"Scene: the 100 s parking scenario, {what}, with the ideal run as ghost.")
     emit()
     emit("## Render, 640 x 480, parking run (best of 3 x 30 frames)")
     emit()
@@ -171,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     emit()
     times = frame_times(0.0, float(phys.t[-1]), 30.0)
     picks = np.linspace(0, times.size - 1, ENCODE_FRAMES).round().astype(int)
-    with TrajectoryRenderer(phys, ghost=ghost, camera="chase") as r:
+    with TrajectoryRenderer(phys, ghost=ghost, camera="chase", reuse=False) as r:
         # Consecutive frames (as in a video) from a few places in the run.
         starts = picks[:: ENCODE_FRAMES // 10][:10]
         frames = [r.frame(float(times[min(s + k, times.size - 1)]))
@@ -186,23 +203,27 @@ def main(argv: list[str] | None = None) -> int:
         emit(f"| {preset}{mark} | {fps_e:.0f} | {kbit:.0f} |")
     emit()
 
-    n = frame_times(0.0, float(phys.t[-1]), 30.0).size
+    times = frame_times(0.0, float(phys.t[-1]), 30.0)
+    n = times.size
+    with TrajectoryRenderer(phys, ghost=ghost, camera="chase") as r:
+        n_drawn = int(r.drawn_mask(times).sum())
     r_fps, e_fps = base, enc[DEFAULT_QUALITY.preset]
-    serial = n * (1.0 / r_fps + 1.0 / e_fps)
+    serial = n_drawn / r_fps + n / e_fps
     emit("## 100 s parking video, 30 frame/s, defaults")
     emit()
-    emit(f"Projection for {n} frames: render alone {n / r_fps:.0f} s, encode alone"
-         f" {n / e_fps:.0f} s, both one after the other {serial:.0f} s (they overlap: the"
-         " encoder is another process).")
+    emit(f"Projection for {n} frames: drawing all {n / r_fps:.0f} s; {n_drawn} of them show a"
+         f" changed scene and are drawn ({n_drawn / r_fps:.0f} s), the others repeat the last"
+         f" picture; encoding {n / e_fps:.0f} s; drawing + encoding one after the other"
+         f" {serial:.0f} s (they overlap: the encoder is another process).")
     if not args.no_full and serial < FULL_VIDEO_LIMIT:
         with tempfile.TemporaryDirectory() as tmp:
             info = render_video(phys, Path(tmp) / "parking.mp4", ghost=ghost, progress=None,
                                 title="parking")
             size = info.path.stat().st_size
-        emit(f"Measured: {info.frames} frames in {info.wall_time:.1f} s wall"
-             f" ({info.throughput:.1f} frame/s end to end; rendering {info.render_seconds:.1f} s"
-             f" = {info.render_fps:.1f} frame/s, waiting for the encoder"
-             f" {info.encode_wait:.1f} s); file {size / 1e6:.1f} MB.")
+        emit(f"Measured: {info.frames} frames ({info.drawn_frames} drawn, the rest repeat a"
+             f" parked car) in {info.wall_time:.1f} s wall ({info.throughput:.1f} frame/s end"
+             f" to end; posing, drawing and overlay {info.render_seconds:.1f} s, waiting for"
+             f" the encoder {info.encode_wait:.1f} s); file {size / 1e6:.1f} MB.")
     elif not args.no_full:
         emit(f"Full video skipped: projected {serial:.0f} s > {FULL_VIDEO_LIMIT:.0f} s.")
     emit()

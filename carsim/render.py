@@ -130,6 +130,10 @@ TRACE_MAX_SEGMENTS = 4096
 TRACE_BLOCKS = (512, 64, 8)
 #: Largest number of reference-path samples (arc-length resampling).
 REFERENCE_MAX_POINTS = 6000
+#: A frame whose scene would move no point by more than this many pixels from the last
+#: frame drawn (car, ghost, desired point, camera) repeats that frame instead of drawing it:
+#: invisible, and a parked or creeping car (the end of the parking run) costs no rendering.
+REUSE_PIXELS = 0.05
 #: x264 presets accepted by :class:`RenderQuality`.
 X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow",
                 "slower", "veryslow")
@@ -220,6 +224,9 @@ class VideoInfo:
         The MP4 file (H.264, yuv420p).
     frames : int
         Number of frames.
+    drawn_frames : int
+        Frames drawn by OpenGL; the others repeat the previous picture because the scene
+        did not change (e.g. a parked car), see :data:`REUSE_TOL`.
     fps : float
         Video frame rate [frame/s].
     width, height : int
@@ -243,6 +250,7 @@ class VideoInfo:
 
     path: Path
     frames: int
+    drawn_frames: int
     fps: float
     width: int
     height: int
@@ -862,6 +870,9 @@ class TrajectoryRenderer:
     spec : mujoco.MjSpec, optional
         A model built in code (e.g. a variant of the plant's) to render instead of
         ``model_path``; it is copied, never changed.
+    reuse : bool
+        Repeat the last picture when the scene has not moved by :data:`REUSE_PIXELS`
+        (benchmarks turn this off to time every frame).
 
     Raises
     ------
@@ -875,8 +886,10 @@ class TrajectoryRenderer:
                  model_path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, width: int = 640,
                  height: int = 480, camera: CameraName = "chase", overlay: bool = True,
                  speedup: float = 1.0, quality: RenderQuality = DEFAULT_QUALITY,
-                 title: str | None = None, spec: mujoco.MjSpec | None = None) -> None:
+                 title: str | None = None, spec: mujoco.MjSpec | None = None,
+                 reuse: bool = True) -> None:
         self._renderer: mujoco.Renderer | None = None
+        self.reuse = reuse
         if mujoco is None:
             assert _MUJOCO_IMPORT_ERROR is not None
             raise RenderUnavailableError(_unavailable_message(_MUJOCO_IMPORT_ERROR))
@@ -924,8 +937,10 @@ class TrajectoryRenderer:
         model.geom_rgba[self._trace_all, 3] = 0.0
         # Render settings on the private model: buffer size, anti-aliasing, free camera fov.
         vis = model.vis
-        vis.global_.offwidth = max(int(vis.global_.offwidth), self.width)
-        vis.global_.offheight = max(int(vis.global_.offheight), self.height)
+        # An off-screen buffer of exactly the frame size (scene.xml asks for 1920 x 1080,
+        # which with 4x MSAA is 66 MB of buffers for a 640 x 480 video).
+        vis.global_.offwidth = self.width
+        vis.global_.offheight = self.height
         vis.quality.offsamples = quality.msaa
         if quality.shadows:
             model.light_castshadow[:] = 1
@@ -952,8 +967,48 @@ class TrajectoryRenderer:
         self._option.sitegroup[:] = 0  # the axle sites sit inside the chassis: draw calls only
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self._last_key: np.ndarray | None = None
+        self._last_image = np.zeros((self.height, self.width, 3), dtype=np.uint8)
+        self._key_scale = self._pixel_scales(model)
+        #: Frames drawn by OpenGL so far (the others repeated an unchanged scene).
+        self.drawn = 0
 
     # -- set-up --------------------------------------------------------------------
+
+    def _pixel_scales(self, model: mujoco.MjModel) -> np.ndarray:
+        """Pixels per unit of each entry of the frame key (see :data:`REUSE_PIXELS`).
+
+        An upper bound of how far a change of each coordinate moves something on screen:
+        lengths over the metres per pixel at the car; rotations times a lever arm (half
+        the car's length for the body, the wheel radius for hinges); camera angles over the
+        radians per pixel of the field of view.
+        """
+        sh = self.shape
+        if self.camera_name == "overview":
+            m_px = self._m_per_px
+            rad_px = 0.0
+        else:
+            fovy = math.radians(float(model.vis.global_.fovy))
+            m_px = 2.0 * CHASE_DISTANCE * math.tan(0.5 * fovy) / self.height
+            rad_px = self.height / fovy
+        body = float(np.max(np.abs(sh.body_pos[:2]) + sh.body_half[:2]))
+        hinge = sh.wheel_radius
+        q = np.empty(model.nq)
+        for j in range(model.njnt):
+            a = int(model.jnt_qposadr[j])
+            kind = model.jnt_type[j]
+            if kind == mujoco.mjtJoint.mjJNT_FREE:
+                q[a:a + 3], q[a + 3:a + 7] = 1.0, 2.0 * body
+            elif kind == mujoco.mjtJoint.mjJNT_BALL:
+                q[a:a + 4] = 2.0 * body
+            elif kind == mujoco.mjtJoint.mjJNT_HINGE:
+                q[a] = hinge
+            else:
+                q[a] = 1.0
+        ghost = [1.0, 1.0, body, hinge] if self.ghost is not None else []
+        lengths = np.concatenate([q, [1.0, 1.0], ghost, [1.0, 1.0, 1.0]]) / m_px
+        camera = np.array([rad_px, rad_px, 0.5 * self.height / CHASE_DISTANCE])
+        return np.concatenate([lengths, camera])
 
     def _signed_speed(self) -> np.ndarray:
         """Speed of the rear axle along the heading [m/s], shape (N,)."""
@@ -1121,9 +1176,8 @@ class TrajectoryRenderer:
                            (0.5 * length + 0.5 * self._trace_half, self._trace_half, 0.002),
                            mid, _yaw_matrix(yaw), TRACE_RGBA)
 
-    def _add_ghost(self, scene: mujoco.MjvScene, tq: float) -> None:
-        assert self.ghost is not None and self._ghost_interp is not None
-        x, y, th, psi = self._ghost_interp.rows(np.asarray(self.ghost.state, dtype=float), tq)
+    def _add_ghost(self, scene: mujoco.MjvScene, state: np.ndarray) -> None:
+        x, y, th, psi = state
         sh = self.shape
         R = _yaw_matrix(float(th))
         origin = np.array([x, y, sh.ride_height])
@@ -1142,33 +1196,74 @@ class TrajectoryRenderer:
         if self._renderer is None:
             raise RuntimeError("TrajectoryRenderer is closed")
         tq = float(tq)
+        qpos, target, ghost, key = self._pose(tq)
+        last = self._last_key
+        if self.reuse and last is not None and np.max(np.abs(key - last)) < REUSE_PIXELS:
+            img = self._last_image.copy()
+        else:
+            img = self._draw(tq, qpos, target, ghost)
+            self._last_key, self._last_image = key, img.copy()
+            self.drawn += 1
+        if self.overlay is not None:
+            error = float(self._interp.rows(self._error[:, None], tq)[0])
+            speed = float(self._interp.rows(self._speed[:, None], tq)[0])
+            self.overlay.draw(img, tq, error if math.isfinite(error) else None, speed)
+        return img
+
+    def _pose(self, tq: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Car qpos, desired point, ghost state at ``tq``, and the frame key [px].
+
+        Places the camera as a side effect.
+        """
+        qpos = interpolate_qpos(self._interp, self.qpos, self._quat_slots, tq)
+        target = self._interp.rows(self._ref, tq)
+        ghost = (self._ghost_interp.rows(np.asarray(self.ghost.state, dtype=float), tq)
+                 if self.ghost is not None and self._ghost_interp is not None else np.zeros(0))
+        self._place_camera(tq)
+        cam = self._cam
+        key = np.concatenate([qpos, target, ghost, cam.lookat,
+                              np.radians([cam.azimuth, cam.elevation]), [cam.distance]])
+        return qpos, target, ghost, key * self._key_scale
+
+    def drawn_mask(self, times: np.ndarray) -> np.ndarray:
+        """Which of the frames at ``times`` [s] :meth:`frame` would draw (not repeat).
+
+        Cheap (no rendering); for progress estimates and benchmarks.
+        """
+        out = np.ones(len(times), dtype=bool)
+        if not self.reuse:
+            return out
+        last = None
+        for i, tq in enumerate(times):
+            key = self._pose(float(tq))[3]
+            if last is not None and np.max(np.abs(key - last)) < REUSE_PIXELS:
+                out[i] = False
+            else:
+                last = key
+        return out
+
+    def _draw(self, tq: float, qpos: np.ndarray, target: np.ndarray,
+              ghost: np.ndarray) -> np.ndarray:
+        """Pose the car, add the markings and render (no overlay)."""
         model, data = self.model, self.data
-        data.qpos[:] = interpolate_qpos(self._interp, self.qpos, self._quat_slots, tq)
+        data.qpos[:] = qpos
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_camlight(model, data)
-        current = self._interp.rows(self._xy, tq)
-        self._show_trace(tq, current)
-        self._place_camera(tq)
+        self._show_trace(tq, self._interp.rows(self._xy, tq))
         r = self._renderer
+        assert r is not None
         r.update_scene(data, self._cam, self._option)
         scene = r.scene
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = self.quality.reflections
         scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.quality.shadows
         scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = self.quality.skybox
         self._add_segments(scene)
-        target = self._interp.rows(self._ref, tq)
         self._add_geom(scene, mujoco.mjtGeom.mjGEOM_CYLINDER, (self._disc_radius, 0.004, 0.0),
-                       np.array([target[0], target[1], _Z_DISC]), np.eye(3),
-                       REFERENCE_RGBA)
-        if self.ghost is not None:
-            self._add_ghost(scene, tq)
-        img = r.render()
-        if self.overlay is not None:
-            error = float(self._interp.rows(self._error[:, None], tq)[0])
-            speed = float(self._interp.rows(self._speed[:, None], tq)[0])
-            self.overlay.draw(img, tq, error if math.isfinite(error) else None, speed)
-        return img
+                       np.array([target[0], target[1], _Z_DISC]), np.eye(3), REFERENCE_RGBA)
+        if ghost.size:
+            self._add_ghost(scene, ghost)
+        return r.render()
 
     def close(self) -> None:
         """Free the GL context."""
@@ -1350,6 +1445,7 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
             if tmp.stat().st_size == 0:
                 raise RuntimeError(f"ffmpeg wrote an empty file {tmp}")
             _publish(tmp, path)
+            drawn = renderer.drawn
         except BaseException:
             bar.abort()
             if writer is not None:
@@ -1361,8 +1457,9 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                     pass
             tmp.unlink(missing_ok=True)
             raise
-    return VideoInfo(path=path, frames=len(times), fps=fps, width=int(width), height=int(height),
-                     duration=len(times) / fps, sim_span=(float(times[0]), float(times[-1])),
+    return VideoInfo(path=path, frames=len(times), drawn_frames=drawn, fps=fps,
+                     width=int(width), height=int(height), duration=len(times) / fps,
+                     sim_span=(float(times[0]), float(times[-1])),
                      speedup=speedup, camera=str(camera), render_seconds=render_s,
                      encode_wait=encode_s, wall_time=time.perf_counter() - wall0)
 

@@ -195,6 +195,25 @@ def test_frame_larger_than_the_models_buffer(physics: Trajectory) -> None:
     assert car_pixels(img).sum() > MIN_CLASS_PIXELS
 
 
+def test_unchanged_scene_is_not_drawn_again(physics: Trajectory) -> None:
+    n = physics.t.size
+    parked = replace(physics, state=np.repeat(physics.state[:1], n, axis=0),
+                     reference=np.repeat(physics.reference[:1], n, axis=0),
+                     qpos=np.repeat(physics.qpos[:1], n, axis=0))
+    try:
+        with TrajectoryRenderer(parked, camera="chase", overlay=False) as still, \
+                TrajectoryRenderer(physics, camera="chase", overlay=False) as moving:
+            times = frame_times(0.0, CLIP_SECONDS, 10.0)
+            a = [still.frame(t) for t in times]
+            for t in times:
+                moving.frame(t)
+            assert still.drawn == 1 and np.array_equal(a[0], a[-1])
+            assert moving.drawn == times.size == int(moving.drawn_mask(times).sum())
+            assert int(still.drawn_mask(times).sum()) == 1
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+
+
 # --------------------------------------------------------------------------- video
 
 
@@ -208,6 +227,7 @@ def test_short_clip_encodes_as_h264_yuv420p(physics: Trajectory, ghost: Trajecto
     expected = round(CLIP_SECONDS * CLIP_FPS) + 1  # the last frame shows the end of the run
     assert isinstance(info, VideoInfo)
     assert info.path == out and out.is_file()
+    assert info.drawn_frames == expected  # the car moves all the time
     assert (info.frames, info.fps, info.width, info.height) == (expected, CLIP_FPS, 640, 480)
     assert info.sim_span == pytest.approx((0.0, CLIP_SECONDS))
     assert info.render_fps > 0 and info.wall_time > 0
