@@ -130,6 +130,11 @@ TRACE_MAX_SEGMENTS = 4096
 TRACE_BLOCKS = (512, 64, 8)
 #: Largest number of reference-path samples (arc-length resampling).
 REFERENCE_MAX_POINTS = 6000
+#: Smallest render-grid spacing of planes in the private model [m]. A plane's third size
+#: is the spacing of the grid MuJoCo tessellates it into for lighting; scene.xml's 0.1 m
+#: floor costs a third of each frame on the CPU renderer, and under directional lights
+#: (the scene's) any spacing gives the same picture.
+PLANE_GRID = 5.0
 #: A frame whose scene would move no point by more than this many pixels from the last
 #: frame drawn (car, ghost, desired point, camera) repeats that frame instead of drawing it:
 #: invisible, and a parked or creeping car (the end of the parking run) costs no rendering.
@@ -925,6 +930,9 @@ class TrajectoryRenderer:
         self._speed = self._signed_speed()
         self._setup_camera(ref, xy)
         self._build_markings(spec, ref, xy)
+        for g in spec.geoms:
+            if g.type == mujoco.mjtGeom.mjGEOM_PLANE and 0.0 < g.size[2] < PLANE_GRID:
+                g.size = [g.size[0], g.size[1], PLANE_GRID]
         model = spec.compile()
         self.model = model
         self.data = mujoco.MjData(model)
