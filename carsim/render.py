@@ -135,6 +135,10 @@ REFERENCE_MAX_POINTS = 6000
 #: floor costs a third of each frame on the CPU renderer, and under directional lights
 #: (the scene's) any spacing gives the same picture.
 PLANE_GRID = 5.0
+#: Tessellation of cylinders along their axis in the private model, when no sphere,
+#: capsule or ellipsoid is visible (those need the stacks for their shape). A cylinder's
+#: side is straight: scene.xml's 16 stacks only add triangles, about 30 % of the frame.
+CYLINDER_STACKS = 2
 #: A frame whose scene would move no point by more than this many pixels from the last
 #: frame drawn (car, ghost, desired point, camera) repeats that frame instead of drawing it:
 #: invisible, and a parked or creeping car (the end of the parking run) costs no rendering.
@@ -934,6 +938,12 @@ class TrajectoryRenderer:
             if g.type == mujoco.mjtGeom.mjGEOM_PLANE and 0.0 < g.size[2] < PLANE_GRID:
                 g.size = [g.size[0], g.size[1], PLANE_GRID]
         model = spec.compile()
+        round_kinds = (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE,
+                       mujoco.mjtGeom.mjGEOM_ELLIPSOID)
+        visible_round = any(model.geom_type[g] in round_kinds and model.geom_group[g] < 3
+                            and model.geom_rgba[g, 3] > 0 for g in range(model.ngeom))
+        if not visible_round:
+            model.vis.quality.numstacks = min(int(model.vis.quality.numstacks), CYLINDER_STACKS)
         self.model = model
         self.data = mujoco.MjData(model)
         if model.nkey > 0:
