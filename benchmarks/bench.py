@@ -104,6 +104,21 @@ def timed(fn: Callable[[], T], repeat: int, clock: str | None = None) -> Timing:
     return Timing(min(times), statistics.median(times), result)
 
 
+def interleaved(fns: dict[str, Callable[[], object]], repeat: int,
+                clock: str | None = None) -> dict[str, Timing]:
+    """Time several functions round-robin (a, b, a, b, ...), so that a spell of load on the
+    machine hits all of them alike; best and median of each."""
+    now = time.process_time if (clock or CLOCK) == "cpu" else time.perf_counter
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    last: dict[str, object] = {}
+    for _ in range(max(1, repeat)):
+        for k, fn in fns.items():
+            t0 = now()
+            last[k] = fn()
+            times[k].append(now() - t0)
+    return {k: Timing(min(v), statistics.median(v), last[k]) for k, v in times.items()}
+
+
 def at_least(x: float) -> tuple[str, Callable[[float], bool]]:
     return f">= {x:g}x", lambda r: r >= x
 
@@ -164,12 +179,12 @@ def bench_floor(n: int, repeat: int) -> tuple[list[Row], float]:
             s2(m, d)
             s1(m, d)
 
-    tc = timed(c_loop, 3 * repeat)  # cheap: more repeats for the reference of every ratio
+    tt = interleaved({"c": c_loop, "py": py_loop, "split": split_loop}, 3 * repeat)
+    tc, tp, ts = tt["c"], tt["py"], tt["split"]  # cheap: 3x the repeats for the floor
     floor = n / tc.best
     if d.ncon != 4 or not np.all(np.isfinite(d.qpos)):
         print(f"warning: after the floor run ncon = {d.ncon} (expected 4 tyres on the floor)",
               file=sys.stderr)
-    tp, ts = timed(py_loop, repeat), timed(split_loop, repeat)
     rows = [
         row("floor", "mj_step, C loop (nstep)", floor, "steps/s", 1.0,
             note=f"{n} steps, {1e6 / floor:.2f} us/step; {spread(tc)}; = the floor"),
@@ -210,20 +225,35 @@ def record_ctrl(sc: Scenario, plant: MujocoPlant) -> tuple[np.ndarray, np.ndarra
     return np.array(rows), plant.data.qpos.copy()
 
 
+def controller_cost(horizon: float, repeat: int, calls: int = 2000) -> float:
+    """CPU seconds of one ``controller.update`` call (lane_change, 100 Hz)."""
+    sc = loop_scenario(horizon, 0.01)
+    ctl = sc.controller()
+    ini = sc.initial
+
+    def updates() -> None:
+        ctl.reset(Measurement(0.0, ini.x, ini.y, ini.theta, ini.psi), sc.u1, sc.p1)
+        for k in range(calls):
+            ctl.update(Measurement(0.01 * k, ini.x + 0.01 * k, ini.y, ini.theta, ini.psi),
+                       0.01)
+
+    return timed(updates, repeat).best / calls
+
+
 def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
     rows = []
+    per_call = controller_cost(horizon, repeat)
     for period, label, target in ((0.01, "100 Hz", at_least(0.9)),
                                   (0.001, "1 kHz", at_least(0.75))):
         sc = loop_scenario(horizon, period)
         plant = make_physics_plant(sc)
         steps = round(sc.horizon / sc.physics.timestep)
+        periods = round(sc.horizon / period)
 
         def run(sc: Scenario = sc, plant: MujocoPlant = plant) -> None:
             run_sampled(sc.controller(), plant, sc.initial, sc.u1, sc.p1, sc.horizon,
                         sc.control_period, "physics")
 
-        t = timed(run, repeat)
-        rate = steps / t.best
         # The same trajectory without controller, profile evaluation or logging: its ctrl
         # replayed through the plant's step sequence (reproduces the run bit for bit).
         ctrl_rows, q_end = record_ctrl(sc, plant)
@@ -239,10 +269,14 @@ def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
                 s2(m, d)
                 s1(m, d)
 
-        tr = timed(replay, repeat)
+        tt = interleaved({"replay": replay, "loop": run}, repeat)
+        plant.reset(sc.initial, sc.u1)
+        replay()
         same = bool(np.array_equal(plant.data.qpos, q_end))
+        t, tr = tt["loop"], tt["replay"]
+        rate = steps / t.best
         replay_rate = steps / tr.best
-        per_period = (t.best - tr.best) / round(sc.horizon / period)
+        per_period = (t.best - tr.best) / periods
         rows.append(row("loop", f"  replay of the {label} run's ctrl (same trajectory)",
                         replay_rate, "steps/s", replay_rate / floor,
                         note=f"no controller/logging; {'bit-identical' if same else 'DIFFERS'}"
@@ -254,30 +288,43 @@ def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
                         rate / replay_rate, target,
                         f"Python around the steps: {1e6 * per_period:.1f} us per control"
                         f" period"))
-    # The Python controller alone bounds what any plant can reach.
-    sc = loop_scenario(horizon, 0.01)
-    ctl = sc.controller()
-    ini = sc.initial
-    calls = 2000
-
-    def updates() -> None:
-        ctl.reset(Measurement(0.0, ini.x, ini.y, ini.theta, ini.psi), sc.u1, sc.p1)
-        for k in range(calls):
-            ctl.update(Measurement(0.01 * k, ini.x + 0.01 * k, ini.y, ini.theta, ini.psi),
-                       0.01)
-
-    tu = timed(updates, repeat)
-    per_call = tu.best / calls
-    for n_steps, label in ((10, "100 Hz"), (1, "1 kHz")):
-        bound = 1.0 / (1.0 + per_call * floor / n_steps)
+        n_steps = round(period / sc.physics.timestep)
         rows.append(row("loop", f"  ceiling at {label} with only controller.update in Python",
-                        None, "", bound,
+                        None, "", 1.0 / (1.0 + per_call * floor / n_steps),
                         note=f"controller.update {1e6 * per_call:.1f} us per call vs"
                              f" {n_steps} x {1e6 / floor:.2f} us of mj_step"))
+        if period == 0.001:
+            rows += loop_breakdown(run, plant, t.best, per_period, per_call, periods, repeat)
     tb = timed(lambda: make_physics_plant(loop_scenario(horizon, 0.01)), repeat)
     rows.append(row("loop", "MujocoPlant build + settle", tb.best, "s",
                     note=f"once per run; = {tb.best * floor:,.0f} steps; {spread(tb)}"))
     return rows
+
+
+def loop_breakdown(run: Callable[[], None], plant: MujocoPlant, t_run: float,
+                   per_period: float, per_call: float, periods: int, repeat: int,
+                   ) -> list[Row]:
+    """The Python per control period, by piece: each logging call is measured by the time
+    the run saves without it (an instance attribute stands in for the method; it is only
+    logged, so the trajectory is the same)."""
+    state = plant.true_state()
+    saved = {}
+    for name, stand_in in (("diagnostics", lambda: {}), ("true_state", lambda: state),
+                           ("qpos", None)):
+        setattr(plant, name, stand_in)
+        try:
+            saved[name] = (t_run - timed(run, repeat).best) / periods
+        finally:
+            delattr(plant, name)
+    rest = per_period - per_call - sum(saved.values())
+    out = [row("loop", "    1 kHz, per period: controller.update()", 1e6 * per_call,
+               "us", note="measured alone")]
+    out += [row("loop", f"    1 kHz, per period: plant.{name}() for the log", 1e6 * v, "us",
+                note="run time saved without it") for name, v in saved.items()]
+    out.append(row("loop", "    1 kHz, per period: the rest", 1e6 * rest, "us",
+                   note="advance() around mj_step (ctrl, checks, Measurement) and the"
+                        " run_sampled loop"))
+    return out
 
 
 # --------------------------------------------------------------------------- rollout
