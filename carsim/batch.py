@@ -1,9 +1,10 @@
 """Many scenario runs at once: a process pool over all cores, and grids of scenarios.
 
 :func:`run_batch` runs :func:`carsim.experiment.run_scenario` for every scenario of a list
-in worker processes and returns the results **in input order, bit for bit equal** to
-running them one by one (each run is a pure function of its scenario: the MuJoCo plant,
-the controller and the noise generator are created and seeded inside the run).
+on all cores (this process and worker processes) and returns the results **in input
+order, bit for bit equal** to running them one by one (each run is a pure function of its
+scenario: the MuJoCo plant, the controller and the noise generator are created and seeded
+inside the run; only ``RunResult.wall_time`` differs). :func:`grid` makes the lists.
 
 How it works
 ------------
@@ -20,7 +21,10 @@ How it works
   steps, so that a long run does not start last and leave the other cores idle), one at a
   time each: a done-callback hands a worker its next run when it is free, so no run waits
   in a worker's queue. This process takes the shortest runs; it is busy from the first
-  millisecond, while the workers start up. Results are put back in input order.
+  millisecond, while the workers start up (the first pool of a process waits for the
+  fork server's imports, ~0.5 s). Results are put back in input order. A scenario that
+  crashes the interpreter (a native crash) can take this process down with it, as a
+  serial run would.
 * Pass a :class:`BatchPool` to reuse one set of workers across several batches.
 
 Errors
@@ -32,7 +36,8 @@ batch stops scheduling new runs, waits for the runs already going, and raises
 chained (``__cause__``) to the original exception of the first failed scenario in input
 order. With ``errors="return"`` every scenario is run and a failed one gets a
 :class:`RunFailure` in its place in the returned list. A worker process that dies (a crash
-in native code, out of memory) is reported the same way, naming the unfinished scenarios.
+in native code, out of memory) is reported the same way for the run it had; runs not yet
+handed out then run in this process, and the next batch starts a fresh pool.
 """
 
 from __future__ import annotations
