@@ -38,29 +38,44 @@ so that at most 7 + 7 + 7 meshes and 8 custom boxes draw any trace of up to 4096
 The ghost, the target disc and the trace's last few segments are custom scene geoms added
 after ``update_scene`` (:func:`mujoco.mjv_initGeom`), well within ``scene.maxgeom``.
 
-Quality and encoder defaults, and why (measured on the 2-core CI machine, 640 x 480)
-----------------------------------------------------------------------------------
-``benchmarks/render_speed.py`` measures these; one run gave, for this scene:
+Quality and encoder defaults, and why
+-------------------------------------
+Measured with ``python benchmarks/render_speed.py`` on the 2-core machine (Mesa llvmpipe,
+640 x 480, chase camera, the MuJoCo run of the 100 s parking; other jobs were running, so
+read the ratios, which come from one run, more than the absolute rates):
 
-============================  =================  ====================================
-setting                       render [frame/s]   note
-============================  =================  ====================================
-4x MSAA + floor reflection    ~30                scene.xml's defaults
-4x MSAA, no reflection        ~55
-no MSAA, no reflection        ~110               jagged edges on the thin ribbons
-shadows on (any MSAA)         ~10                the light must cast shadows
-============================  =================  ====================================
+==========================================  ===========  =================================
+setting                                     frame/s      time per frame vs the default
+==========================================  ===========  =================================
+scene.xml's: 4x MSAA, reflection, sky       30           2.1x
+  + shadows (the light made to cast)        10           6.5x
+4x MSAA, sky                                42           1.5x
+**4x MSAA (default)**                       64           1
+no MSAA                                     127          0.5x (jagged ribbons and edges)
+==========================================  ===========  =================================
 
-x264 encodes such frames at about 600 (ultrafast), 300 (veryfast) and 130 (medium)
-frame/s. Defaults (:data:`DEFAULT_QUALITY`): **4x MSAA, no reflection, no shadows, x264
-``veryfast`` at CRF 20, yuv420p**. Anti-aliasing is what makes thin paths and wheel edges
-look clean, and costs a factor ~2; the floor reflection (``reflectance`` 0.1 in
-scene.xml) adds little to a top-down or chase view and costs another factor ~2; shadows
-are off in the scene anyway (``castshadow="false"``) and would cost 5x. ``veryfast``
-encodes at more than the render rate, in a separate process, so it overlaps rendering;
-CRF 20 shows no visible banding on the floor gradient, while ``ultrafast`` (no B-frames,
-no CABAC) doubles the file size for no speed gain end to end. The 100 s parking video
-(3001 frames at 30 frame/s) is written in about 50 s of wall time.
+x264 on these frames (CRF 20): ultrafast 563 frame/s at 1455 kbit/s, veryfast 346 frame/s
+at 277 kbit/s, medium 172 frame/s at 344 kbit/s.
+
+Defaults (:data:`DEFAULT_QUALITY`): **4x MSAA, no floor reflection, no sky, no shadows;
+x264 ``veryfast``, CRF 20, yuv420p.** Anti-aliasing is what keeps thin paths, dashes and
+wheel edges from crawling when the camera moves; it costs 2x and is kept. The floor
+reflection (``reflectance`` 0.1) is barely visible from above and renders the scene twice;
+the sky is never in view (see :class:`RenderQuality`) yet costs 1.5x; shadows (the scene's
+light has ``castshadow="false"``) would cost 4-6x. ``veryfast`` runs faster than the
+renderer, in its own process, so it overlaps rendering, and gives the smallest files of
+the presets tried at the same CRF (``ultrafast`` has no B-frames nor CABAC: 5x the size);
+CRF 20 shows no banding or blocking on the checker floor.
+
+Two changes to the private model give the same picture (pixel differences at most 2/255)
+for less work: planes are tessellated on a 5 m grid instead of scene.xml's 0.1 m
+(:data:`PLANE_GRID`) and cylinders with 2 stacks instead of 16 (:data:`CYLINDER_STACKS`);
+each saved about a third of the frame time. A frame whose scene has not moved by
+:data:`REUSE_PIXELS` repeats the last picture.
+
+Result: the 100 s parking video, 3001 frames at 30 frame/s (2017 drawn, the rest show the
+car creeping towards the goal by less than 0.05 px per frame), takes 35 s of wall time; a
+video that moves throughout renders at about 60 frame/s, 3000 frames in about 50 s.
 
 Everything is overridable through :class:`RenderQuality`.
 """
