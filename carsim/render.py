@@ -866,6 +866,28 @@ def _unavailable_message(err: BaseException) -> str:
     )
 
 
+#: The message of the first failure to make a GL context in this process: a backend does
+#: not recover, and a second attempt with GLFW and no display aborts the interpreter.
+_GL_FAILURE: str | None = None
+
+
+def _open_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """A :class:`mujoco.Renderer`, or :class:`RenderUnavailableError` saying how to get one."""
+    global _GL_FAILURE
+    if _GL_FAILURE is not None:
+        raise RenderUnavailableError(_GL_FAILURE)
+    backend = _gl_backend()
+    if (backend == "glfw" and sys.platform.startswith("linux")
+            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))):
+        _GL_FAILURE = _unavailable_message(RuntimeError("GLFW needs a display; DISPLAY is unset"))
+        raise RenderUnavailableError(_GL_FAILURE)
+    try:
+        return mujoco.Renderer(model, height, width, max_geom=model.ngeom + 64)
+    except Exception as err:
+        _GL_FAILURE = _unavailable_message(err)
+        raise RenderUnavailableError(_GL_FAILURE) from err
+
+
 class TrajectoryRenderer:
     """Renders frames of one physics run (and optional ghost) at arbitrary times.
 
@@ -991,11 +1013,7 @@ class TrajectoryRenderer:
             except ImportError:
                 print("carsim.render: Pillow is not importable; frames have no overlay",
                       file=sys.stderr)
-        try:
-            self._renderer = mujoco.Renderer(model, self.height, self.width,
-                                             max_geom=model.ngeom + 64)
-        except Exception as err:
-            raise RenderUnavailableError(_unavailable_message(err)) from err
+        self._renderer = _open_renderer(model, self.width, self.height)
         self._option = mujoco.MjvOption()
         self._option.sitegroup[:] = 0  # the axle sites sit inside the chassis: draw calls only
         self._cam = mujoco.MjvCamera()

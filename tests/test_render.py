@@ -345,6 +345,35 @@ def test_no_gl_context_gives_a_helpful_error() -> None:
     assert issubclass(RenderUnavailableError, CarsimError)
 
 
+def test_mujoco_imported_first_gives_a_helpful_error_not_a_crash() -> None:
+    # mujoco imported before carsim, no display: mujoco picks GLFW, which cannot work here.
+    # Both attempts must raise RenderUnavailableError (a second GLFW attempt used to abort).
+    code = textwrap.dedent("""
+        import math, sys
+        import mujoco
+        import numpy as np
+        from carsim.render import RenderUnavailableError, render_frame
+        from carsim.trajectory import Trajectory
+        t = np.array([0.0, 1.0])
+        q = np.zeros((2, 13)); q[:, 3] = 1.0; q[:, 2] = 0.15
+        tr = Trajectory("physics", t, np.zeros((2, 4)), np.zeros((2, 4)), np.zeros((2, 3)),
+                        np.zeros((2, 2)), np.zeros((2, 4, 2)), math.pi / 3, 1.0, qpos=q)
+        for _ in range(2):
+            try:
+                render_frame(tr, 0.5)
+            except RenderUnavailableError as err:
+                message = str(err)
+        print(message)
+        sys.exit(3)
+    """)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY", "PYOPENGL_PLATFORM")}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=60, cwd=Path(__file__).resolve().parent.parent)
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    assert "before the first `import mujoco`" in proc.stdout
+
+
 # --------------------------------------------------------------------------- interpolation
 
 
