@@ -207,7 +207,7 @@ class RenderQuality:
     skybox : bool
         Draw the sky. Neither camera sees it in the paper's workspace (the chase camera
         looks down at 28 degrees, the overview straight down), yet on the CPU renderer
-        drawing it costs about a quarter of the frame.
+        drawing it costs about a third of the frame.
     preset : str
         x264 preset, one of :data:`X264_PRESETS`.
     crf : int
