@@ -19,7 +19,7 @@
              width="512" height="3072"/>
     <texture name="checker" type="2d" builtin="checker" mark="edge" rgb1="0.25 0.3 0.35"
              rgb2="0.15 0.2 0.25" markrgb="0.8 0.8 0.8" width="300" height="300"/>
-    <!-- texrepeat 1 per metre: one checker square = 0.5 m, a handy scale in renders. -->
+    <!-- texuniform with texrepeat 1: one checker square = 1 m in renders, a handy scale. -->
     <material name="floor" texture="checker" texuniform="true" texrepeat="1 1"
               reflectance="0.1"/>
   </asset>

@@ -103,3 +103,21 @@ def test_report_is_written_whole_or_not_at_all(tmp_path: Path) -> None:
         write_report(result, out, failing_video)
     assert (out / "metrics.json").exists() and not (out / "video.mp4").exists()
     assert [p.name for p in tmp_path.iterdir()] == ["report"]
+
+
+def test_main_job_parking_with_video(tmp_path: Path) -> None:
+    """The README's first command: the paper's parking, both plants, report and video."""
+    import imageio.v3 as iio
+
+    out = tmp_path / "parking"
+    proc = subprocess.run([sys.executable, str(ROOT / "scenarios" / "parking.py"),
+                           "--out", str(out)], capture_output=True, text=True, timeout=600)
+    if proc.returncode == 2 and "libegl1" in proc.stderr:  # no GL context: says what to install
+        pytest.skip(proc.stderr.strip().splitlines()[-1])
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["scenario"]["horizon"] == 100.0
+    assert doc["checks"] and all(c["passed"] for c in doc["checks"]), doc["checks"]
+    frames = iio.imread(out / "video.mp4", index=None)
+    assert frames.shape == (3001, 480, 640, 3)
+    assert frames[-1].std() > 10.0  # a picture, not a blank frame
