@@ -50,6 +50,8 @@ def check_finite(owner: str, **values: float) -> None:
     """Raise :class:`ConfigurationError` naming every non-finite or non-numeric value."""
     bad = []
     for name, value in values.items():
+        if type(value) is float and math.isfinite(value):
+            continue  # the common case, without the slower abstract-class check
         ok = (isinstance(value, numbers.Real) and not isinstance(value, bool)
               and math.isfinite(value))
         if not ok:

@@ -98,35 +98,42 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
     n = len(t)
     meas = plant.reset(initial, u1)
     controller.reset(meas, u1, p1)
-    state = np.empty((n, 4))
-    measured = np.empty((n, 4))
-    comp = np.empty((n, 3))
-    inputs = np.empty((n, 2))
-    signals: dict[str, np.ndarray] = {}
+    # Logged as Python tuples and converted once at the end: cheaper per period than
+    # writing rows into numpy arrays.
+    state_log: list[tuple[float, float, float, float]] = []
+    meas_log: list[tuple[float, float, float, float]] = []
+    cmd_log: list[tuple[float, float, float, float, float]] = []
+    diag_log: list[tuple[float, ...]] = []
+    diag_names = tuple(plant.diagnostics())
     # A physics plant exposes its generalized positions for rendering; the ideal one does not.
     qpos_of = getattr(plant, "qpos", None)
-    qpos = np.empty((n, len(qpos_of()))) if callable(qpos_of) else None
+    qpos_log: list[np.ndarray] | None = [] if callable(qpos_of) else None
+    times = t.tolist()
     report_every = max(1, n // 100)
     for k in range(n):
         truth = plant.true_state()
-        state[k] = (truth.x, truth.y, truth.theta, truth.psi)
-        measured[k] = (meas.x, meas.y, meas.theta, meas.psi)
-        if qpos is not None:
-            qpos[k] = qpos_of()
-        for name, value in plant.diagnostics().items():
-            if name not in signals:
-                signals[name] = np.full(n, np.nan)
-            signals[name][k] = value
+        state_log.append((truth.x, truth.y, truth.theta, truth.psi))
+        meas_log.append((meas.x, meas.y, meas.theta, meas.psi))
+        if qpos_log is not None:
+            qpos_log.append(qpos_of())
+        diag = plant.diagnostics()
+        diag_log.append(tuple(diag[name] for name in diag_names))
         cmd = controller.update(meas, period)
-        comp[k] = (cmd.u1, cmd.p1, cmd.w)
-        inputs[k] = (cmd.mu1, cmd.mu2)
+        cmd_log.append((cmd.u1, cmd.p1, cmd.w, cmd.mu1, cmd.mu2))
         if k + 1 < n:
-            meas = plant.advance(cmd, period)
+            m = plant.advance(cmd, period)
             # The controller's clock is the grid: a delayed measurement is still used at
             # the current instant, as a real controller would.
-            meas = Measurement(float(t[k + 1]), meas.x, meas.y, meas.theta, meas.psi)
+            meas = Measurement(times[k + 1], m.x, m.y, m.theta, m.psi)
         if progress is not None and k % report_every == 0:
-            progress(float(t[k]), horizon)
+            progress(times[k], horizon)
+    state = np.array(state_log)
+    measured = np.array(meas_log)
+    cmds = np.array(cmd_log)
+    comp, inputs = cmds[:, :3], cmds[:, 3:]
+    diag_arr = np.array(diag_log, dtype=float).reshape(n, len(diag_names))
+    signals = {name: diag_arr[:, i].copy() for i, name in enumerate(diag_names)}
+    qpos = np.array(qpos_log) if qpos_log is not None else None
     ref = controller.reference.sample_array(t)
     return Trajectory(label, t, state, measured, comp, inputs, ref, controller.params.M,
                       period, signals, tuple(controller.events), qpos)
@@ -194,10 +201,15 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
             mode = "coast"
 
     states = np.empty((len(t_grid), 6))
-    for i, ti in enumerate(t_grid):
-        seg_end, seg = next(((end, seg) for _, end, seg in segments if ti <= end + 1e-12),
-                            segments[-1][1:])
-        states[i] = seg if isinstance(seg, np.ndarray) else seg(min(ti, seg_end))
+    done = np.zeros(len(t_grid), dtype=bool)
+    for _, end, seg in segments:
+        idx = np.flatnonzero(~done & (t_grid <= end + 1e-12))
+        if seg is segments[-1][2]:
+            idx = np.flatnonzero(~done)
+        if len(idx):
+            states[idx] = seg if isinstance(seg, np.ndarray) else seg(
+                np.minimum(t_grid[idx], end)).T
+            done[idx] = True
     if not np.all(np.isfinite(states)):
         raise SimulationError(horizon, "continuous closed loop produced non-finite states")
 

@@ -20,6 +20,8 @@ CIRCLE_ERROR_TOL = 1e-4
 #: Speed on the circle must settle at R*omega; the slowest error mode has decayed by
 #: exp(-0.1*200) ~ 2e-9 at 200 s, so 1e-6 m/s leaves room for the initial transient.
 CIRCLE_SPEED_TOL = 1e-6
+#: One RK4 step per period vs 0.1 ms substeps: measured 6e-12 m over 100 s of parking.
+RK4_SUBSTEP_ATOL = 1e-9
 #: Closed-loop errors vs the closed form of (28), relative to the largest error of the run
 #: (parking starts with zero position error but a 2 m/s velocity error). The integrator
 #: runs at rtol 1e-11; 1e-6 is the paper-level claim we check.
@@ -97,3 +99,19 @@ def test_same_scenario_gives_bit_identical_results() -> None:
             for _ in range(2)]
     np.testing.assert_array_equal(runs[0].state, runs[1].state)
     np.testing.assert_array_equal(runs[0].inputs, runs[1].inputs)
+
+
+def test_one_rk4_step_per_period_matches_fine_substeps(monkeypatch) -> None:
+    """The fast path (one RK4 step per 10 ms period) beside a 0.1 ms reference."""
+    import carsim.kinematic_plant as kp
+
+    sc = get_scenario("parking").with_(horizon=30.0)
+
+    def run() -> Trajectory:
+        return run_sampled(sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1,
+                           sc.p1, sc.horizon, sc.control_period, "kinematic-sampled")
+
+    fast = run()
+    monkeypatch.setattr(kp, "MAX_SUBSTEP", 1e-4)
+    fine = run()
+    assert np.hypot(fast.x - fine.x, fast.y - fine.y).max() < RK4_SUBSTEP_ATOL
