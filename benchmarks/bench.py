@@ -294,16 +294,15 @@ def bench_loop(horizon: float, repeat: int, floor: float) -> list[Row]:
                         note=f"controller.update {1e6 * per_call:.1f} us per call vs"
                              f" {n_steps} x {1e6 / floor:.2f} us of mj_step"))
         if period == 0.001:
-            rows += loop_breakdown(run, plant, t.best, per_period, per_call, periods, repeat)
+            rows += loop_breakdown(run, plant, per_period, per_call, periods, repeat)
     tb = timed(lambda: make_physics_plant(loop_scenario(horizon, 0.01)), repeat)
     rows.append(row("loop", "MujocoPlant build + settle", tb.best, "s",
                     note=f"once per run; = {tb.best * floor:,.0f} steps; {spread(tb)}"))
     return rows
 
 
-def loop_breakdown(run: Callable[[], None], plant: MujocoPlant, t_run: float,
-                   per_period: float, per_call: float, periods: int, repeat: int,
-                   ) -> list[Row]:
+def loop_breakdown(run: Callable[[], None], plant: MujocoPlant, per_period: float,
+                   per_call: float, periods: int, repeat: int) -> list[Row]:
     """The Python per control period, by piece: each logging call is measured by the time
     the run saves without it (an instance attribute stands in for the method; it is only
     logged, so the trajectory is the same)."""
@@ -311,11 +310,16 @@ def loop_breakdown(run: Callable[[], None], plant: MujocoPlant, t_run: float,
     saved = {}
     for name, stand_in in (("diagnostics", lambda: {}), ("true_state", lambda: state),
                            ("qpos", None)):
-        setattr(plant, name, stand_in)
-        try:
-            saved[name] = (t_run - timed(run, repeat).best) / periods
-        finally:
-            delattr(plant, name)
+
+        def without(name: str = name, stand_in: object = stand_in) -> None:
+            setattr(plant, name, stand_in)
+            try:
+                run()
+            finally:
+                delattr(plant, name)
+
+        tt = interleaved({"with": run, "without": without}, repeat)
+        saved[name] = (tt["with"].best - tt["without"].best) / periods
     rest = per_period - per_call - sum(saved.values())
     out = [row("loop", "    1 kHz, per period: controller.update()", 1e6 * per_call,
                "us", note="measured alone")]
