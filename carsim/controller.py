@@ -43,7 +43,6 @@ from dataclasses import dataclass, field, fields
 from typing import Literal
 
 import numpy as np
-from scipy.linalg import expm
 
 from carsim.errors import ConfigurationError, ControllerSingularityError, check_finite
 from carsim.flatness import decoupling_matrix, drift_terms, z_coordinates
@@ -134,6 +133,8 @@ class Gains:
         ndarray, shape (N, 2)
             Position errors ``(e_x, e_y)`` [m].
         """
+        from scipy.linalg import expm  # only here: scipy dominates carsim's import time
+
         out = np.empty((len(t), 2))
         for axis, (c2, c1, c0) in enumerate((self.x, self.y)):
             A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-c0, -c1, -c2]])

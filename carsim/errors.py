@@ -32,9 +32,13 @@ class ControllerSingularityError(CarsimError):
         self.state = dict(state)
         self.cause = cause
         shown = ", ".join(f"{k}={v:.6g}" for k, v in state.items())
+        self.detail = detail
         super().__init__(
             f"controller singular at t = {t:.6g} s ({cause}): {detail}. State: {shown}"
         )
+
+    def __reduce__(self) -> tuple[object, ...]:  # picklable across processes (batch runs)
+        return (type(self), (self.t, self.state, self.cause, self.detail))
 
 
 class SimulationError(CarsimError):
@@ -44,6 +48,9 @@ class SimulationError(CarsimError):
         self.t = t
         self.what = what
         super().__init__(f"simulation stopped at t = {t:.6g} s: {what}")
+
+    def __reduce__(self) -> tuple[object, ...]:  # picklable across processes (batch runs)
+        return (type(self), (self.t, self.what))
 
 
 def check_finite(owner: str, **values: float) -> None:

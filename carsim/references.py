@@ -26,7 +26,6 @@ from dataclasses import MISSING, dataclass, field, fields
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
 from carsim.errors import ConfigurationError, check_finite
 
@@ -697,6 +696,9 @@ class WaypointReference(Reference):
                     f"{owner}: {which} = {value!r} is not an end condition; allowed:"
                     f" {', '.join(repr(k) for k in END_CONDITIONS)}"
                 )
+
+        # scipy is imported here only: it costs most of carsim's import time.
+        from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
         spline = make_interp_spline(
             t, p, k=SPLINE_DEGREE, bc_type=(END_CONDITIONS[self.start], END_CONDITIONS[self.end])

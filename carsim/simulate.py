@@ -17,7 +17,6 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from carsim.controller import DFLController, coast_inputs, tracking_inputs
 from carsim.errors import ConfigurationError, ControllerSingularityError, SimulationError
@@ -151,6 +150,8 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
 
     Parameters and returns as :func:`run_sampled` (``period`` only sets the output grid).
     """
+    from scipy.integrate import solve_ivp  # only here: scipy dominates carsim's import time
+
     _check_initial(controller, initial, u1)
     t_grid = time_grid(horizon, period)
     params = controller.params
@@ -215,8 +216,8 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
 
     inputs = np.empty((len(t_grid), 2))
     stopped_from = next((s for s, _, seg in segments if isinstance(seg, np.ndarray)), math.inf)
-    for i, ti in enumerate(t_grid):
-        s = states[i]
+    # Plain floats (tolist): the law is written for them and runs ~2x slower on numpy scalars.
+    for i, (ti, s) in enumerate(zip(t_grid.tolist(), states.tolist(), strict=True)):
         if ti >= stopped_from:
             inputs[i] = (0.0, 0.0)
             continue
