@@ -136,25 +136,32 @@ def _format_checks(checks: Sequence[Check]) -> str:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from carsim.batch import RunFailure, run_batch
+
     names = args.scenarios or list(SCENARIOS)
-    checks: list[Check] = []
-    tty = sys.stderr.isatty()
+    scenarios = []
     for name in names:
         sc = resolve_scenario(name)
         if args.horizon is not None:
-            sc = _apply_overrides(sc, argparse.Namespace(seed=None, horizon=args.horizon))
+            sc = sc.with_(horizon=args.horizon)
         if not sc.tolerances:
             print(f"{sc.name}: no tolerances set, nothing to check", file=sys.stderr)
             continue
-        t0 = time.perf_counter()
-        try:
-            result = run_scenario(sc, "both", progress=_progress(tty))
-        except CarsimError as exc:
-            print(f"{sc.name}: run failed: {exc}", file=sys.stderr)
+        scenarios.append(sc)
+    t0 = time.perf_counter()
+
+    def done(count: int, total: int, sc: Scenario) -> None:
+        print(f"{sc.name}: done ({count}/{total}, {time.perf_counter() - t0:.1f} s)",
+              file=sys.stderr)
+
+    checks: list[Check] = []
+    outcomes = run_batch(scenarios, "both", errors="return", progress=done) if scenarios else []
+    for sc, outcome in zip(scenarios, outcomes, strict=True):
+        if isinstance(outcome, RunFailure):
+            print(f"{sc.name}: run failed: {outcome.error}", file=sys.stderr)
             checks += [Check(sc.name, m, math.nan, tol, "?") for m, tol in sc.tolerances.items()]
-            continue
-        checks += check_tolerances(sc.name, result.metrics, sc.tolerances)
-        print(f"{sc.name}: done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        else:
+            checks += check_tolerances(sc.name, outcome.metrics, sc.tolerances)
     print(_format_checks(checks))
     failed = [c for c in checks if not c.passed]
     print(f"{len(checks) - len(failed)} passed, {len(failed)} failed")

@@ -185,7 +185,8 @@ def paper_parking() -> Scenario:
         gains=PAPER_PARKING_GAINS,
         initial=CarState(1.0, 10.0, 0.0, 0.0), u1=0.4, p1=0.0, horizon=100.0,
         policy=SingularityPolicy(goal_tolerance=0.01),
-        tolerances={"physics_final_goal_distance": 0.01, "max_error_difference": 0.02},
+        tolerances={"physics_final_goal_distance": 0.01, "max_error_difference": 0.02,
+                    "max_trajectory_distance": 0.02},
     )
 
 
@@ -198,7 +199,8 @@ def paper_circle() -> Scenario:
         gains=PAPER_CIRCLE_GAINS,
         initial=CarState(2.0, 3.0, 0.0, 0.0), u1=0.5, p1=0.0, horizon=400.0,
         steady_window=100.0,
-        tolerances={"physics_steady_error": 0.01, "max_error_difference": 0.02},
+        tolerances={"physics_steady_error": 0.01, "max_error_difference": 0.02,
+                    "max_trajectory_distance": 0.02},
     )
 
 
@@ -215,7 +217,7 @@ def figure_eight() -> Scenario:
         reference=ref, gains=_FAST_GAINS,
         initial=CarState(s0.x - 0.5, s0.y - 0.5, math.atan2(s0.vy, s0.vx), 0.0),
         u1=0.3, horizon=130.0,
-        tolerances={"physics_steady_error": 0.02, "max_error_difference": 0.02},
+        tolerances={"physics_steady_error": 0.02, "max_trajectory_distance": 0.02},
     )
 
 
@@ -227,7 +229,7 @@ def lane_change() -> Scenario:
         reference=LaneChangeReference(speed=1.0, offset=3.0, t_change=20.0, duration=8.0),
         gains=_FAST_GAINS,
         initial=CarState(-1.0, 0.3, 0.0, 0.0), u1=0.8, horizon=40.0,
-        tolerances={"physics_steady_error": 0.02, "max_error_difference": 0.02},
+        tolerances={"physics_steady_error": 0.02, "max_trajectory_distance": 0.02},
     )
 
 
@@ -242,7 +244,7 @@ def waypoints() -> Scenario:
         reference=ref, gains=_FAST_GAINS,
         initial=CarState(-0.3, 0.2, 0.2, 0.0), u1=0.4,
         horizon=math.floor(ref.t_range[1]),
-        tolerances={"physics_steady_error": 0.02, "max_error_difference": 0.02},
+        tolerances={"physics_steady_error": 0.02, "max_trajectory_distance": 0.02},
     )
 
 
@@ -257,7 +259,7 @@ def shuttle() -> Scenario:
         initial=CarState(s0.x, s0.y + 0.2, math.atan2(s0.vy, s0.vx), 0.0),
         u1=math.hypot(s0.vx, s0.vy), horizon=60.0,
         policy=SingularityPolicy(min_speed=0.02, on_zero_speed="coast"),
-        tolerances={"max_error_difference": 0.05},
+        tolerances={"max_trajectory_distance": 0.02},
     )
 
 
