@@ -87,6 +87,10 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
 
     out = args.out if args.out is not None else RENDERS / sc.name
     tty = sys.stderr.isatty()
+    if args.video and args.plant != "kinematic":
+        from carsim.render import check_video_options
+
+        check_video_options(*_parse_size(args.size), args.fps, args.speedup or 1.0, args.camera)
     print(f"carsim: running {sc.name!r} ({sc.description}) through plant(s): {args.plant}")
     result = run_scenario(sc, args.plant, progress=_progress(tty))
     video = None

@@ -110,6 +110,7 @@ else:
 
 __all__ = [
     "CAMERAS",
+    "check_video_options",
     "DEFAULT_MODEL_PATH",
     "DEFAULT_QUALITY",
     "RenderQuality",
@@ -380,6 +381,16 @@ def _check_ghost(ghost: Trajectory | None, physics: Trajectory) -> None:
         )
     if not np.all(np.isfinite(ghost.state)):
         raise ConfigurationError(f"ghost {ghost.label!r} has non-finite states")
+
+
+def check_video_options(width: object, height: object, fps: object, speedup: object,
+                        camera: object) -> None:
+    """Validate video options up front (before a long simulation), with the same errors
+    :func:`render_video` would raise."""
+    _check_size(width, height)
+    _check_positive("fps", fps, "frame/s")
+    _check_positive("speedup", speedup, "")
+    _check_camera(camera)
 
 
 def frame_times(t_start: float, t_end: float, fps: float, speedup: float = 1.0) -> np.ndarray:

@@ -86,6 +86,17 @@ def test_bad_scenario_file_exits_2_with_the_reason(tmp_path: Path, capsys) -> No
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize(("option", "match"), [
+    (["--size", "641x480"], "odd"), (["--size", "big"], "WIDTHxHEIGHT"),
+    (["--fps", "0"], "fps"), (["--speedup", "-2"], "speedup"),
+])
+def test_bad_video_options_fail_before_the_run(tmp_path: Path, capsys, option, match) -> None:
+    assert main(["run", "circle", *option, "--out", str(tmp_path / "o")]) == 2
+    captured = capsys.readouterr()
+    assert match in captured.err and "running" not in captured.out
+    assert not (tmp_path / "o").exists()
+
+
 def test_report_is_written_whole_or_not_at_all(tmp_path: Path) -> None:
     result = run_scenario(get_scenario("lane_change").with_(horizon=2.0), "kinematic")
     out = tmp_path / "report"
