@@ -116,3 +116,11 @@ def test_waypoint_reference_from_file(tmp_path: Path) -> None:
             '[initial]\nx = 0.0\ny = 0.0\ntheta = 0.2\npsi = 0.0\n')
     sc = load_scenario_file(_write(tmp_path, text))
     assert sc.reference.t_range[1] >= 20.0
+
+
+def test_the_readme_example_file_is_valid(tmp_path: Path) -> None:
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    block = readme.split("```toml\n", 1)[1].split("```", 1)[0]
+    sc = load_scenario_file(_write(tmp_path, block, "readme_example.toml"))
+    assert sc.name == "tight_circle" and sc.reference.R == 10.0
+    assert sc.tolerances["max_trajectory_distance"] == 0.02
