@@ -243,7 +243,7 @@ def waypoints() -> Scenario:
         description="quintic spline through 7 waypoints at about 0.5 m/s",
         reference=ref, gains=_FAST_GAINS,
         initial=CarState(-0.3, 0.2, 0.2, 0.0), u1=0.4,
-        horizon=math.floor(ref.t_range[1]),
+        horizon=float(math.floor(ref.t_range[1])),
         tolerances={"physics_steady_error": 0.02, "max_trajectory_distance": 0.02},
     )
 
