@@ -307,20 +307,12 @@ class DFLController:
         policy = self.policy
         at_limit = abs(math.tanh(w)) >= 1.0 - policy.steering_margin
         slow = abs(u1) < policy.min_speed
-        if at_limit or slow:
-            goal = self.reference.goal
-            dist = math.hypot(x - goal[0], y - goal[1]) if goal is not None else math.inf
-            if dist <= policy.goal_tolerance:
-                self.stopped = True
-                why = (f"|u1| = {abs(u1):.3g} m/s < {policy.min_speed:g}" if slow
-                       else f"steering at its limit (|psi| -> M) at |u1| = {abs(u1):.3g} m/s")
-                self.events.append(PolicyEvent(
-                    t, "parked", f"{why}, {dist:.3g} m from the goal {goal}"))
-                return 0.0, 0.0
         if at_limit:
-            self._singular(t, x, y, theta, w, u1, p1, "steering_limit",
-                           "steering pressed against its limit |psi| -> M, so beta -> 0;"
-                           " the reference curves tighter than the steering allows")
+            self.steering_limit(t, x, y, theta, w, u1, p1)
+            return 0.0, 0.0
+        if slow and self._park_at_goal(t, x, y, f"|u1| = {abs(u1):.3g} m/s <"
+                                       f" {policy.min_speed:g}"):
+            return 0.0, 0.0
         b1, b2 = self.demanded(t, x, y, theta, w, u1, p1)
 
         if slow:
@@ -344,6 +336,34 @@ class DFLController:
                            f"the law produced mu = ({mu1}, {mu2}) at det rho ="
                            f" {beta(w, self.params) * u1 * u1:.3g}")
         return mu1, mu2
+
+    def steering_limit(self, t: float, x: float, y: float, theta: float, w: float, u1: float,
+                       p1: float) -> None:
+        """The policy where the steering reached its limit: park near a goal, else raise.
+
+        Raises
+        ------
+        ControllerSingularityError
+            With cause ``"steering_limit"``, unless the car is within ``goal_tolerance`` of
+            the reference's goal (then the controller stops).
+        """
+        if not self._park_at_goal(t, x, y, "steering at its limit (|psi| -> M) at"
+                                           f" |u1| = {abs(u1):.3g} m/s"):
+            self._singular(t, x, y, theta, w, u1, p1, "steering_limit",
+                           "steering pressed against its limit |psi| -> M, so beta -> 0;"
+                           " the reference curves tighter than the steering allows")
+
+    def _park_at_goal(self, t: float, x: float, y: float, why: str) -> bool:
+        """Stop for good if the car is within ``goal_tolerance`` of the goal; say if it did."""
+        goal = self.reference.goal
+        if goal is None:
+            return False
+        dist = math.hypot(x - goal[0], y - goal[1])
+        if dist > self.policy.goal_tolerance:
+            return False
+        self.stopped = True
+        self.events.append(PolicyEvent(t, "parked", f"{why}, {dist:.3g} m from the goal {goal}"))
+        return True
 
     def demanded(self, t: float, x: float, y: float, theta: float, w: float, u1: float,
                  p1: float) -> tuple[float, float]:

@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 from carsim.controller import DFLController, coast_inputs, tracking_inputs
-from carsim.errors import ConfigurationError, ControllerSingularityError, SimulationError
+from carsim.errors import ConfigurationError, SimulationError
 from carsim.flatness import extended_rhs
 from carsim.kinematics import CarState, steering_from_w, w_from_steering
 from carsim.plant import Measurement, Plant
@@ -172,6 +172,13 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
         return abs(s[4]) - min_speed
 
     speed_event.terminal = True  # type: ignore[attr-defined]
+    steering_bound = 1.0 - controller.policy.steering_margin
+
+    def steering_event(t: float, s: np.ndarray) -> float:
+        return steering_bound - abs(math.tanh(s[3]))
+
+    steering_event.terminal = True  # type: ignore[attr-defined]
+    steering_event.direction = -1.0  # type: ignore[attr-defined]
 
     segments: list[tuple[float, float, object]] = []  # (t_start, t_end, dense or const)
     s0 = np.array([initial.x, initial.y, initial.theta, w0, u1, p1])
@@ -183,13 +190,20 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
         rhs = rhs_track if mode == "track" else rhs_coast
         speed_event.direction = -1.0 if mode == "track" else 1.0  # type: ignore[attr-defined]
         sol = solve_ivp(rhs, (t0, horizon), s0, method="DOP853", rtol=CONTINUOUS_RTOL,
-                        atol=CONTINUOUS_ATOL, dense_output=True, events=speed_event)
+                        atol=CONTINUOUS_ATOL, dense_output=True,
+                        events=(speed_event, steering_event))
         if sol.status < 0:
-            raise SimulationError(t0, f"continuous integration failed: {sol.message}")
+            raise SimulationError(float(sol.t[-1]),
+                                  f"continuous integration failed: {sol.message}")
         segments.append((t0, float(sol.t[-1]), sol.sol))
         if sol.status == 0:
             break
         t0, s0 = float(sol.t[-1]), sol.y[:, -1].copy()
+        if len(sol.t_events[1]):  # the same policy as the sampled loop: park or raise
+            controller.steering_limit(t0, *s0)
+            s0[4] = s0[5] = 0.0
+            mode = "stopped"
+            continue
         if mode == "coast":
             mode = "track"
             controller.law(t0, *s0)  # records the coast_end event
@@ -233,4 +247,4 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
                       inputs, ref, params.M, None, {}, tuple(controller.events))
 
 
-__all__ = ["ControllerSingularityError", "run_continuous", "run_sampled", "time_grid"]
+__all__ = ["run_continuous", "run_sampled", "time_grid"]

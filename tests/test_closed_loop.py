@@ -115,3 +115,23 @@ def test_one_rk4_step_per_period_matches_fine_substeps(monkeypatch) -> None:
     monkeypatch.setattr(kp, "MAX_SUBSTEP", 1e-4)
     fine = run()
     assert np.hypot(fast.x - fine.x, fast.y - fine.y).max() < RK4_SUBSTEP_ATOL
+
+
+@pytest.mark.parametrize("form", ["continuous", "sampled"])
+def test_infeasible_curve_is_a_typed_steering_error_in_both_forms(form: str) -> None:
+    """A 0.4 m circle is tighter than psi <= pi/3 allows (L / tan(pi/3) = 0.58 m)."""
+    from carsim.errors import ControllerSingularityError
+    from carsim.kinematics import CarState
+    from carsim.references import CircleReference
+
+    sc = get_scenario("circle").with_(reference=CircleReference(R=0.4, omega=0.5),
+                                      horizon=20.0, initial=CarState(0.4, 0.0, 1.5708, 0.0),
+                                      u1=0.2)
+    with pytest.raises(ControllerSingularityError) as info:
+        if form == "continuous":
+            run_continuous(sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon,
+                           sc.control_period)
+        else:
+            run_sampled(sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1,
+                        sc.p1, sc.horizon, sc.control_period, "kinematic-sampled")
+    assert info.value.cause == "steering_limit" and 1.0 < info.value.t < 3.0
