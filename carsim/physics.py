@@ -778,15 +778,23 @@ class MujocoPlant:
 
     # ------------------------------------------------------------------ per-step paths
 
+    def _drive_target(self, command: Command, tff: float) -> tuple[float, float, float]:
+        """Coefficients ``(c0, c1, c2)`` of the drive target ``c0 + tau (c1 + c2 tau)``.
+
+        The target is ``u1(tau - lead) + tff u1'(tau - lead)`` of the command's speed
+        profile: still a quadratic in ``tau`` [m/s, m/s^2, m/s^3].
+        """
+        u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
+        lead = self._lead
+        return (u1 - lead * (p1 - hj * lead) + tff * (p1 - 2.0 * hj * lead),
+                p1 - 2.0 * hj * lead + tff * 2.0 * hj, hj)
+
     def _run_servo(self, command: Command, n: int) -> None:
         """Per-step loop of the two-knuckle-servo steering (plain floats, cached views)."""
         m, d, ctrl, inv_r, c, ff, tff, ia, il, ir, pmax, nw = self._fast
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         tanh, tan, atan = math.tanh, math.tan, math.atan
-        u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
-        # Drive target u1(tau - lead) + tff u1'(tau - lead): still a quadratic in tau.
-        u1, p1 = (u1 - self._lead * (p1 - hj * self._lead) + tff * (p1 - 2.0 * hj * self._lead),
-                  p1 - 2.0 * hj * self._lead + tff * 2.0 * hj)
+        u1, p1, hj = self._drive_target(command, tff)
         w, mu2, M = command.w, command.mu2, command.M
         big = command.M > self.params.M
         Mmu2 = M * mu2
@@ -819,9 +827,7 @@ class MujocoPlant:
         m, d, ctrl, inv_r, _, ff, tff, ia, isteer, _, pmax, nw = self._fast
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         tanh = math.tanh
-        u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
-        u1, p1 = (u1 - self._lead * (p1 - hj * self._lead) + tff * (p1 - 2.0 * hj * self._lead),
-                  p1 - 2.0 * hj * self._lead + tff * 2.0 * hj)
+        u1, p1, hj = self._drive_target(command, tff)
         w, mu2, M = command.w, command.mu2, command.M
         Mmu2 = M * mu2
         Minv_mu2 = mu2 / M if M != 0.0 else 0.0
