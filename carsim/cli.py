@@ -11,6 +11,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from carsim.errors import CarsimError
@@ -74,7 +75,6 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 def _apply_overrides(sc: Scenario, args: argparse.Namespace) -> Scenario:
     if args.seed is not None:
-        from dataclasses import replace
         sc = sc.with_(physics=replace(sc.physics, seed=args.seed))
     if args.horizon is not None:
         sc = sc.with_(horizon=args.horizon)
