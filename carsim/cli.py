@@ -14,12 +14,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
+from carsim.console import Progress, ProgressFn, format_table
 from carsim.errors import CarsimError
 from carsim.experiment import PLANT_CHOICES, RunResult, run_scenario
 from carsim.metrics import Check, check_tolerances
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.scenario_file import resolve_scenario
-from carsim.simulate import ProgressFn
 
 #: Where reports go unless --out says otherwise: renders/<scenario>/ under the repository.
 RENDERS = Path(__file__).resolve().parent.parent / "renders"
@@ -27,22 +27,19 @@ RENDERS = Path(__file__).resolve().parent.parent / "renders"
 DEFAULT_VIDEO_SECONDS = 100.0
 
 
-def _progress(enabled: bool):
-    """A factory of progress callbacks printing one updating line to stderr."""
+def _progress(enabled: bool) -> Callable[[str], ProgressFn] | None:
+    """A factory of progress callbacks for the simulation runs (on stderr), or None."""
     if not enabled:
         return None
 
     def factory(label: str) -> ProgressFn:
-        start = time.perf_counter()
+        bar: Progress | None = None
 
         def report(t: float, horizon: float) -> None:
-            frac = t / horizon if horizon else 1.0
-            bar = "#" * int(30 * frac)
-            sys.stderr.write(f"\r  {label:<20} [{bar:<30}] {100 * frac:5.1f}%"
-                             f"  t = {t:7.2f} s  ({time.perf_counter() - start:5.1f} s wall)")
-            if frac >= 0.99:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
+            nonlocal bar
+            if bar is None:
+                bar = Progress(f"  {label:<20}", horizon, "s", rate_unit="sim s/s")
+            bar.update(t if t < horizon * 0.99 else horizon)
 
         return report
 
@@ -92,7 +89,7 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
 
         check_video_options(*_parse_size(args.size), args.fps, args.speedup or 1.0, args.camera)
     print(f"carsim: running {sc.name!r} ({sc.description}) through plant(s): {args.plant}")
-    result = run_scenario(sc, args.plant, progress=_progress(tty))
+    result = run_scenario(sc, args.plant, progress=_progress(True))
     video = None
     if args.video and "physics" in result.runs:
         from carsim.render import render_video
@@ -133,10 +130,7 @@ def _format_checks(checks: Sequence[Check]) -> str:
     rows = [("scenario", "metric", "value", "tolerance", "unit", "result")]
     rows += [(c.scenario, c.metric, f"{c.value:.4g}", f"{c.tolerance:g}", c.unit,
               "pass" if c.passed else "FAIL") for c in checks]
-    w = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(f"{v:<{w[i]}}" for i, v in enumerate(r)) for r in rows]
-    lines.insert(1, "-" * len(lines[0]))
-    return "\n".join(lines)
+    return format_table(rows)
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:

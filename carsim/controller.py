@@ -45,6 +45,7 @@ from typing import Literal
 import numpy as np
 
 from carsim.errors import ConfigurationError, ControllerSingularityError, check_finite
+from carsim.events import PolicyEvent
 from carsim.flatness import decoupling_matrix, drift_terms, z_coordinates
 from carsim.kinematics import CarParams, beta, steering_from_w, w_from_steering
 from carsim.plant import Command, Measurement
@@ -179,15 +180,6 @@ class SingularityPolicy:
             raise ConfigurationError(
                 f"SingularityPolicy: on_zero_speed={self.on_zero_speed!r}; use 'raise' or 'coast'"
             )
-
-
-@dataclass(frozen=True, slots=True)
-class PolicyEvent:
-    """A change of controller mode, for the run's report."""
-
-    t: float
-    kind: Literal["parked", "coast_start", "coast_end"]
-    detail: str
 
 
 @dataclass(slots=True)

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
+from carsim.console import ProgressFn
 from carsim.errors import ConfigurationError
 from carsim.kinematic_plant import KinematicPlant
 from carsim.metrics import (
@@ -18,7 +19,7 @@ from carsim.metrics import (
 )
 from carsim.plant import Plant
 from carsim.scenario import Scenario
-from carsim.simulate import ProgressFn, run_continuous, run_sampled
+from carsim.simulate import run_continuous, run_sampled
 from carsim.trajectory import Trajectory
 
 PlantChoice = Literal["kinematic", "physics", "both"]

@@ -42,15 +42,15 @@ from carsim import ackermann
 from carsim.errors import ConfigurationError, SimulationError, check_finite
 from carsim.kinematics import CarParams, CarState
 from carsim.plant import Command, Measurement
+from carsim.timing import control_steps
 
-#: Repository layout: ``<repo>/carsim/physics.py`` and ``<repo>/models/scene.xml``.
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+#: The MJCF ships inside the package (``carsim/models/``; ``models/`` at the repository root
+#: links to it, for ``python -m mujoco.viewer --mjcf models/scene.xml``).
+MODELS_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SCENE = MODELS_DIR / "scene.xml"
 
 #: Wheels in the order used everywhere in this module (rear first).
 WHEELS = ("rear_left", "rear_right", "front_left", "front_right")
-#: Relative tolerance for "duration is an integer multiple of the timestep".
-PERIOD_RTOL = 1e-9
 
 _STEERING_MODES = ("servo", "linkage")
 _WHEEL_SHAPES = ("sphere", "ellipsoid", "cylinder")
@@ -64,41 +64,6 @@ _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
 _RACK_MASS, _RACK_INERTIA = 0.2, 1e-3
 #: Extra knuckle range [rad] in the linkage variant (the quartic overshoots exact Ackermann).
 _LINKAGE_RANGE_MARGIN = 0.05
-
-
-def control_steps(period: float, timestep: float) -> int:
-    """Number of physics steps in a control period, validating the timing contract.
-
-    Parameters
-    ----------
-    period : float
-        Control period (or any ``advance`` duration) [s].
-    timestep : float
-        Physics timestep [s].
-
-    Returns
-    -------
-    int
-        ``period / timestep``, at least 1.
-
-    Raises
-    ------
-    ConfigurationError
-        If ``period`` is not a positive integer multiple of ``timestep``; the message
-        proposes the two nearest valid periods.
-    """
-    if not (isinstance(period, int | float) and math.isfinite(period) and period > 0.0):
-        raise ConfigurationError(f"control period {period!r} s must be a positive finite number")
-    ratio = period / timestep
-    n = round(ratio)
-    if n >= 1 and abs(ratio - n) <= PERIOD_RTOL * max(1.0, ratio):
-        return int(n)
-    lo = max(1, math.floor(ratio))
-    hi = lo + 1 if lo >= ratio else math.ceil(ratio)
-    raise ConfigurationError(
-        f"control period {period:g} s is not an integer multiple of the physics timestep"
-        f" {timestep:g} s; use {round(lo * timestep, 12):g} or {round(hi * timestep, 12):g}"
-    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -446,7 +411,7 @@ class MujocoPlant:
         d = self.data = mujoco.MjData(m)
         self.timestep = float(m.opt.timestep)
         self._linkage = cfg.steering == "linkage"
-        self._latency_steps = (control_steps(cfg.latency, self.timestep)
+        self._latency_steps = (control_steps(cfg.latency, self.timestep, "latency")
                                if cfg.latency > 0.0 else 0)
 
         def need(kind: str, name: str) -> int:

@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
+
+import numpy as np
 
 from carsim.kinematics import CarParams, CarState
 
@@ -106,5 +108,11 @@ class Plant(Protocol):
         """Extra ground-truth signals for logging (e.g. lateral slip speed) [SI units]."""
         ...
 
-# A physics plant may also offer ``qpos() -> ndarray of shape (nq,)``, the generalized
-# positions of its model, which the closed loop then logs for rendering.
+
+@runtime_checkable
+class QposPlant(Plant, Protocol):
+    """A plant with a simulator state worth logging for rendering (the MuJoCo plant)."""
+
+    def qpos(self) -> np.ndarray:
+        """The model's generalized positions now, shape (nq,) (a copy)."""
+        ...

@@ -125,7 +125,7 @@ __all__ = [
 ]
 
 #: The scene the MuJoCo plant simulates: car.xml on a floor, with a light.
-DEFAULT_MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "scene.xml"
+DEFAULT_MODEL_PATH = Path(__file__).resolve().parent / "models" / "scene.xml"
 
 #: Camera names :func:`render_video` accepts.
 CAMERAS = ("chase", "overview")

@@ -15,6 +15,7 @@ import numpy as np
 
 import carsim
 from carsim.atomic import default_mode
+from carsim.console import format_table
 from carsim.experiment import RunResult
 from carsim.metrics import check_tolerances
 from carsim.plots import difference_panels, paper_panels, save_figure
@@ -139,7 +140,4 @@ def summary_table(result: RunResult) -> str:
     for c in checks:
         verdict = ("PASS" if c.passed else "FAIL") if c.metric in result.metrics else "n/a"
         rows.append((f"check {c.metric} <= {c.tolerance:g}", f"{c.value:.4g}", verdict))
-    w = [max(len(r[i]) for r in rows) for i in range(3)]
-    lines = [f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]}" for r in rows]
-    lines.insert(1, "-" * (sum(w) + 4))
-    return "\n".join(lines)
+    return format_table(rows, right=(1,))

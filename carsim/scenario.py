@@ -26,6 +26,7 @@ from carsim.references import (
     ShuttleReference,
     WaypointReference,
 )
+from carsim.timing import control_steps
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,16 @@ class PhysicsOptions:
             )
         if self.latency < 0:
             raise ConfigurationError(f"latency {self.latency} s must be >= 0")
+
+
+def fitted_steady_window(window: float | None, horizon: float) -> float | None:
+    """A base scenario's steady window for a new ``horizon`` [s]: kept if it fits, else None.
+
+    None means the default window (the last quarter of the horizon).
+    """
+    if window is not None and isinstance(horizon, int | float) and window > horizon:
+        return None
+    return window
 
 
 @dataclass(frozen=True)
@@ -146,15 +157,10 @@ class Scenario:
                 f"scenario {self.name!r}: reference is defined on [{t0}, {t1}] s but the run"
                 f" needs [0, {self.horizon}] s; shorten the horizon or extend the reference"
             )
-        steps = self.control_period / self.physics.timestep
-        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
-            lo = max(1, math.floor(steps)) * self.physics.timestep
-            hi = max(1, math.ceil(steps)) * self.physics.timestep
-            raise ConfigurationError(
-                f"scenario {self.name!r}: control period {self.control_period} s is not an"
-                f" integer multiple of the physics timestep {self.physics.timestep} s;"
-                f" use {lo:g} or {hi:g}"
-            )
+        try:
+            control_steps(self.control_period, self.physics.timestep)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"scenario {self.name!r}: {exc}") from None
 
     def controller(self) -> DFLController:
         """A fresh controller for this scenario."""
@@ -167,10 +173,9 @@ class Scenario:
         A new, shorter ``horizon`` drops a ``steady_window`` that no longer fits (back to
         the default, the last quarter), unless ``steady_window`` is changed too.
         """
-        horizon = changes.get("horizon", self.horizon)
-        if ("steady_window" not in changes and self.steady_window is not None
-                and self.steady_window > horizon):
-            changes["steady_window"] = None
+        if "steady_window" not in changes:
+            horizon = changes.get("horizon", self.horizon)
+            changes["steady_window"] = fitted_steady_window(self.steady_window, horizon)
         return replace(self, **changes)
 
 

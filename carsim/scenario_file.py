@@ -28,7 +28,13 @@ from carsim.controller import Gains, SingularityPolicy
 from carsim.errors import ConfigurationError
 from carsim.kinematics import CarParams, CarState
 from carsim.references import REFERENCES, make_reference
-from carsim.scenario import SCENARIOS, PhysicsOptions, Scenario, get_scenario
+from carsim.scenario import (
+    SCENARIOS,
+    PhysicsOptions,
+    Scenario,
+    fitted_steady_window,
+    get_scenario,
+)
 
 _NUM = (int, float)
 _NUM_NAME = "a number"
@@ -133,9 +139,9 @@ def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario
     for key in ("horizon", "control_period", "u1", "p1", "steady_window"):
         if key in doc:
             fields[key] = float(doc[key])
-    window = fields.get("steady_window")
-    if "steady_window" not in doc and window is not None and window > fields.get("horizon", 0):
-        fields["steady_window"] = None  # the base's window does not fit the new horizon
+    if "steady_window" not in doc and "horizon" in fields:
+        fields["steady_window"] = fitted_steady_window(fields.get("steady_window"),
+                                                       fields["horizon"])
     fields.setdefault("name", Path(where).stem)
     fields.setdefault("description", f"user scenario from {where}")
     if "reference" in doc:

@@ -14,44 +14,22 @@ Two forms:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
+from carsim.console import ProgressFn
 from carsim.controller import DFLController, coast_inputs, tracking_inputs
 from carsim.errors import ConfigurationError, SimulationError
 from carsim.flatness import extended_rhs
 from carsim.kinematics import CarState, steering_from_w, w_from_steering
-from carsim.plant import Measurement, Plant
+from carsim.plant import Measurement, Plant, QposPlant
+from carsim.timing import time_grid
 from carsim.trajectory import Trajectory
 
 #: Relative / absolute tolerance of the continuous-time integration. The paper's checks
 #: (error within 1e-6 of the closed form of (28)) need the integrator far below that.
 CONTINUOUS_RTOL = 1e-11
 CONTINUOUS_ATOL = 1e-12
-
-ProgressFn = Callable[[float, float], None]
-
-
-def time_grid(horizon: float, period: float) -> np.ndarray:
-    """Control instants ``0, T, 2T, ..., horizon`` [s], shape (N + 1,).
-
-    Raises
-    ------
-    ConfigurationError
-        If ``horizon`` is not a positive integer multiple of ``period``.
-    """
-    if not (math.isfinite(horizon) and math.isfinite(period)) or period <= 0 or horizon <= 0:
-        raise ConfigurationError(
-            f"horizon {horizon!r} s and control period {period!r} s must be positive and finite"
-        )
-    n = round(horizon / period)
-    if abs(n * period - horizon) > 1e-9 * horizon:
-        raise ConfigurationError(
-            f"horizon {horizon} s is not an integer multiple of the control period {period} s;"
-            f" use {n * period:g} s"
-        )
-    return np.arange(n + 1) * period
 
 
 def _check_initial(controller: DFLController, initial: CarState, u1: float) -> None:
@@ -105,16 +83,16 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
     diag_log: list[tuple[float, ...]] = []
     diag_names = tuple(plant.diagnostics())
     # A physics plant exposes its generalized positions for rendering; the ideal one does not.
-    qpos_of = getattr(plant, "qpos", None)
-    qpos_log: list[np.ndarray] | None = [] if callable(qpos_of) else None
+    qpos_of = plant.qpos if isinstance(plant, QposPlant) else None
+    qpos_log: list[np.ndarray] | None = [] if qpos_of is not None else None
     times = t.tolist()
     report_every = max(1, n // 100)
     for k in range(n):
         truth = plant.true_state()
         state_log.append((truth.x, truth.y, truth.theta, truth.psi))
         meas_log.append((meas.x, meas.y, meas.theta, meas.psi))
-        if qpos_log is not None:
-            qpos_log.append(qpos_of())
+        if qpos_of is not None:
+            qpos_log.append(qpos_of())  # type: ignore[union-attr]
         diag = plant.diagnostics()
         diag_log.append(tuple(diag[name] for name in diag_names))
         cmd = controller.update(meas, period)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from carsim.atomic import atomic_path
-from carsim.controller import PolicyEvent
+from carsim.events import PolicyEvent
 
 
 @dataclass(frozen=True)
