@@ -28,6 +28,9 @@ STYLES: dict[str, dict[str, object]] = {
     "physics": {"color": "#d62728", "lw": 0.9, "label": "MuJoCo car"},
 }
 REFERENCE_STYLE: dict[str, object] = {"color": "k", "lw": 1.0, "ls": ":", "label": "reference"}
+#: A signal has settled once within this fraction of its largest excursion from its end
+#: value (2 %: the usual settling band of control engineering).
+SETTLED_FRACTION = 0.02
 
 
 def _style(traj: Trajectory) -> dict[str, object]:
@@ -45,18 +48,55 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = 150) -> Pa
     return path
 
 
-def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
+def _active_window(t: np.ndarray, *signals: np.ndarray) -> tuple[float, float]:
+    """The time span [s] over which ``signals`` move: until each has settled.
+
+    A signal has settled once it stays within :data:`SETTLED_FRACTION` of its largest
+    excursion from its final value. Padded by 5 % of the run; the whole run if nothing
+    moves.
+    """
+    end = float(t[0])
+    for sig in signals:
+        dev = np.abs(sig - sig[-1])
+        peak = float(dev.max()) if len(dev) else 0.0
+        if peak > 0.0:
+            end = max(end, float(t[np.flatnonzero(dev > SETTLED_FRACTION * peak)[-1]]))
+    if end <= float(t[0]):
+        return float(t[0]), float(t[-1])
+    return float(t[0]), min(float(t[-1]), end + 0.05 * float(t[-1] - t[0]))
+
+
+def paper_panels(runs: Sequence[Trajectory], title: str, *,
+                 goal: tuple[float, float] | None = None,
+                 waypoints: np.ndarray | None = None) -> Figure:
     """Figure with the panels of the paper's Figs. 2-3 for one or more runs.
 
-    Panels: x with x_d, y with y_d, tracking errors, drive speed u1, steering rate u2 and
-    steering angle psi, and the x-y path. The reference is taken from the first run.
+    Panels: x with x_d, y with y_d, the tracking errors x - x_d and y - y_d (one per axis),
+    the x-y path (equal scales, fitted to the data, with the start, the goal and the
+    waypoints marked), the drive speed u1 and the steering rate u2. The reference is taken
+    from the first run.
+
+    Parameters
+    ----------
+    runs : sequence of Trajectory
+        Runs to overlay (one style per run label, see :data:`STYLES`).
+    title : str
+        Figure title.
+    goal : (float, float), optional
+        Parking goal [m], marked on the path.
+    waypoints : ndarray, shape (K, 2), optional
+        Waypoints [m], marked on the path.
     """
     if not runs:
         raise ValueError("paper_panels needs at least one run")
     ref = runs[0]
-    fig, axes = plt.subplots(3, 2, figsize=(11, 10), layout="constrained")
+    fig = plt.figure(figsize=(11, 12), layout="constrained")
     fig.suptitle(title)
-    (ax_x, ax_y), (ax_e, ax_path), (ax_u1, ax_u2) = axes
+    grid = fig.add_gridspec(4, 2)
+    ax_x, ax_y = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
+    ax_ex, ax_ey = fig.add_subplot(grid[2, 0]), fig.add_subplot(grid[3, 0])
+    ax_path = fig.add_subplot(grid[0:2, 1])
+    ax_u1, ax_u2 = fig.add_subplot(grid[2, 1]), fig.add_subplot(grid[3, 1])
 
     ax_x.plot(ref.t, ref.reference[:, 0, 0], **REFERENCE_STYLE)
     ax_y.plot(ref.t, ref.reference[:, 0, 1], **REFERENCE_STYLE)
@@ -65,56 +105,83 @@ def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
         st = _style(run)
         ax_x.plot(run.t, run.x, **st)
         ax_y.plot(run.t, run.y, **st)
-        st_nolabel = {k: v for k, v in st.items() if k != "label"}
-        thin = {**st_nolabel, "lw": min(float(st_nolabel.get("lw", 1.0)), 1.6)}
-        ax_e.plot(run.t, run.error[:, 0], **{**thin, "ls": "-"})
-        ax_e.plot(run.t, run.error[:, 1], **{**thin, "ls": ":"})
+        ax_ex.plot(run.t, run.error[:, 0], **st)
+        ax_ey.plot(run.t, run.error[:, 1], **st)
         ax_path.plot(run.x, run.y, **st)
         ax_u1.plot(run.t, run.u1, **st)
         ax_u2.plot(run.t, run.u2, **st)
-    ax_path.plot(ref.x[0], ref.y[0], "o", color="k", ms=5, label="start")
-    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.plot(ref.x[0], ref.y[0], "o", color="k", ms=6, label="start")
+    if goal is not None:
+        ax_path.plot(*goal, marker="*", color="#ff7f0e", mec="k", ms=13, ls="none",
+                     label="goal")
+    if waypoints is not None and len(waypoints):
+        wp = np.asarray(waypoints, dtype=float)
+        ax_path.plot(wp[:, 0], wp[:, 1], "s", mfc="none", mec="#7f7f7f", ms=7, mew=1.4,
+                     label="waypoints")
+    ax_path.set_aspect("equal", adjustable="box")  # true shape, axes fitted to the data
 
     ax_x.set(xlabel="t [s]", ylabel="x [m]", title="x and $x_d$")
     ax_y.set(xlabel="t [s]", ylabel="y [m]", title="y and $y_d$")
-    ax_e.plot([], [], color="0.3", lw=1.2, label="$x - x_d$")
-    ax_e.plot([], [], color="0.3", lw=1.2, ls=":", label="$y - y_d$")
-    ax_e.legend(loc="best", fontsize=8)
-    ax_e.set(xlabel="t [s]", ylabel="error [m]", title="tracking errors")
-    ax_e.axhline(0.0, color="0.6", lw=0.6)
+    ax_ex.set(xlabel="t [s]", ylabel="$x - x_d$ [m]", title="tracking error in x")
+    ax_ey.set(xlabel="t [s]", ylabel="$y - y_d$ [m]", title="tracking error in y")
     ax_path.set(xlabel="x [m]", ylabel="y [m]", title="path in the plane")
     ax_u1.set(xlabel="t [s]", ylabel="$u_1$ [m/s]", title="drive speed $u_1$")
     ax_u2.set(xlabel="t [s]", ylabel="$u_2$ [rad/s]", title="steering rate $u_2$")
-    for ax in axes.flat:
+    for ax in (ax_ex, ax_ey):
+        ax.axhline(0.0, color="0.6", lw=0.6)
+    for ax in (ax_x, ax_y, ax_ex, ax_ey, ax_u1, ax_u2):
+        ax.set_xlim(float(ref.t[0]), float(ref.t[-1]))
+    for ax in fig.axes:
         ax.grid(True, alpha=0.3)
     handles, labels = ax_path.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=9)
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4),
+               fontsize=9)
     return fig
 
 
 def difference_panels(physics: Trajectory, kinematic: Trajectory, title: str) -> Figure:
-    """Physics minus kinematic (same sampled-data loop): error, position and slip."""
+    """Physics minus kinematic (same sampled-data loop), one quantity per axis.
+
+    Panels: difference of the tracking-error magnitudes [mm]; distance between the two
+    cars [mm]; lateral slip speed of the rear axle [mm/s]; drive speed commanded minus
+    achieved [mm/s]; the steering angle of both cars [deg] and the steering commanded
+    minus achieved [mrad], these two over the span where the steering moves.
+    """
     if physics.t.shape != kinematic.t.shape or not np.array_equal(physics.t, kinematic.t):
         raise ValueError("difference_panels needs two runs on the same time grid")
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), layout="constrained")
+    t = physics.t
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9.5), layout="constrained")
     fig.suptitle(title)
-    ax_de, ax_dp, ax_slip, ax_cmd = axes.flat
+    (ax_de, ax_dp), (ax_slip, ax_dv), (ax_psi, ax_dpsi) = axes
     de = physics.error_norm - kinematic.error_norm
-    ax_de.plot(physics.t, 1000.0 * de, color="#d62728")
-    ax_de.set(xlabel="t [s]", ylabel="[mm]", title="$|e_{phys}| - |e_{kin}|$")
+    ax_de.plot(t, 1000.0 * de, color="#d62728")
+    ax_de.set(xlabel="t [s]", ylabel="$|e_{phys}| - |e_{kin}|$ [mm]",
+              title="difference of the tracking-error magnitudes")
     dist = np.hypot(physics.x - kinematic.x, physics.y - kinematic.y)
-    ax_dp.plot(physics.t, 1000.0 * dist, color="#9467bd")
-    ax_dp.set(xlabel="t [s]", ylabel="[mm]", title="distance between the two cars")
+    ax_dp.plot(t, 1000.0 * dist, color="#9467bd")
+    ax_dp.set(xlabel="t [s]", ylabel="distance [mm]", title="distance between the two cars")
     if "lateral_slip" in physics.signals:
-        ax_slip.plot(physics.t, 1000.0 * physics.signals["lateral_slip"], color="#8c564b")
-    ax_slip.set(xlabel="t [s]", ylabel="[mm/s]", title="rear-axle lateral slip speed (physics)")
-    ax_cmd.plot(physics.t, np.degrees(physics.psi_command - physics.psi), color="#ff7f0e",
-                label="steering: commanded - achieved [deg]")
+        ax_slip.plot(t, 1000.0 * physics.signals["lateral_slip"], color="#8c564b")
+    ax_slip.set(xlabel="t [s]", ylabel="lateral slip speed [mm/s]",
+                title="rear-axle lateral slip (physics)")
     if "speed" in physics.signals:
-        ax_cmd.plot(physics.t, 1000.0 * (physics.u1 - physics.signals["speed"]),
-                    color="#17becf", label="speed: commanded - achieved [mm/s]")
-    ax_cmd.set(xlabel="t [s]", title="actuator tracking (physics)")
-    ax_cmd.legend(fontsize=8)
+        ax_dv.plot(t, 1000.0 * (physics.u1 - physics.signals["speed"]), color="#17becf")
+    ax_dv.set(xlabel="t [s]", ylabel="$u_1$ - achieved speed [mm/s]",
+              title="drive speed: commanded minus achieved (physics)")
+    lo, hi = _active_window(t, physics.psi, kinematic.psi)
+    ax_psi.plot(t, np.degrees(kinematic.psi), **{**STYLES["kinematic-sampled"],
+                                                  "label": "ideal model (sampled)"})
+    ax_psi.plot(t, np.degrees(physics.psi), **STYLES["physics"])
+    ax_psi.set(xlabel="t [s]", ylabel="steering angle $\\psi$ [deg]",
+               title=f"steering angle, t = {lo:.3g} to {hi:.3g} s (where it moves)")
+    ax_psi.legend(fontsize=8)
+    ax_dpsi.plot(t, 1000.0 * (physics.psi_command - physics.psi), color="#ff7f0e")
+    ax_dpsi.set(xlabel="t [s]", ylabel="$\\psi_{cmd} - \\psi$ [mrad]",
+                title="steering: commanded minus achieved (physics)")
+    for ax in (ax_psi, ax_dpsi):
+        ax.set_xlim(lo, hi)
+    for ax in (ax_de, ax_dp, ax_slip, ax_dv):
+        ax.set_xlim(float(t[0]), float(t[-1]))
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
     return fig
