@@ -2,28 +2,37 @@
 
 import csv
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from carsim.cli import main
+from carsim import cli
+from carsim.cli import main, scenario_main
 from carsim.experiment import run_scenario
-from carsim.report import write_report
+from carsim.report import metrics_document, summary_table, write_report
 from carsim.scenario import SCENARIOS, get_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Columns every CSV must carry (issue: at least these, theta unwrapped).
 REQUIRED_COLUMNS = {"t", "x", "y", "theta", "psi", "u1", "x_ref", "y_ref", "u2", "psi_cmd",
                     "e_x", "e_y"}
-#: Horizon of the shortened script runs of the extra scenarios [s].
+#: Horizon of the shortened script runs [s].
 SHORT_HORIZON = "6"
+#: A distance recomputed from the CSV's repr floats by another formula: rounding only [m].
+RECOMPUTE_ATOL = 1e-12
 
 
 def _columns(path: Path) -> list[str]:
     with path.open() as fh:
         return next(csv.reader(fh))
+
+
+def _read_xy(path: Path) -> list[tuple[float, float]]:
+    with path.open(newline="") as fh:
+        return [(float(row["x"]), float(row["y"])) for row in csv.DictReader(fh)]
 
 
 def test_list_names_every_scenario(capsys) -> None:
@@ -33,7 +42,8 @@ def test_list_names_every_scenario(capsys) -> None:
         assert name in out
 
 
-@pytest.mark.parametrize("name", [n for n in SCENARIOS if n not in ("parking", "circle")])
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n in SCENARIOS if n != "parking"])
 def test_scenario_scripts_run_shortened(tmp_path: Path, name: str) -> None:
     out = tmp_path / name
     proc = subprocess.run([sys.executable, str(ROOT / "scenarios" / f"{name}.py"),
@@ -50,14 +60,33 @@ def test_scenario_scripts_run_shortened(tmp_path: Path, name: str) -> None:
     assert "report:" in proc.stdout
 
 
-def test_circle_script_runs_in_full(tmp_path: Path) -> None:
+@pytest.mark.slow
+def test_circle_script_runs_in_full(tmp_path: Path, scenario_run, monkeypatch) -> None:
+    """``scenarios/circle.py`` at full length: the report is written and every check passes.
+
+    The script's entry point runs in this process on the session's one 400 s run of the
+    circle (shared with test_agreement.py); the script file itself runs as a process,
+    shortened, in :func:`test_scenario_scripts_run_shortened`.
+    """
+    asked = []
+
+    def shared_run(sc, plant="both", **kw):
+        asked.append((sc, plant))
+        return scenario_run(sc.name)
+
+    monkeypatch.setattr(cli, "run_scenario", shared_run)
     out = tmp_path / "circle"
-    proc = subprocess.run([sys.executable, str(ROOT / "scenarios" / "circle.py"), "--no-video",
-                           "--out", str(out)], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
+    assert scenario_main("circle", ["--no-video", "--out", str(out)]) == 0
+    assert asked == [(get_scenario("circle"), "both")]  # the paper's circle, unmodified
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["scenario"]["horizon"] == 400.0
     assert all(c["passed"] for c in doc["checks"]), doc["checks"]
+    # The reported distance between the cars is the one in the report's own CSVs.
+    phys, kin = _read_xy(out / "physics.csv"), _read_xy(out / "kinematic.csv")
+    assert len(phys) == len(kin) == 40_001
+    dist = max(math.dist(p, k) for p, k in zip(phys, kin, strict=True))
+    assert doc["metrics"]["max_trajectory_distance"]["value"] == pytest.approx(
+        dist, abs=RECOMPUTE_ATOL)
 
 
 def test_validate_fails_on_a_broken_tolerance(tmp_path: Path, capsys) -> None:
@@ -97,6 +126,7 @@ def test_bad_video_options_fail_before_the_run(tmp_path: Path, capsys, option, m
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_report_is_written_whole_or_not_at_all(tmp_path: Path) -> None:
     result = run_scenario(get_scenario("lane_change").with_(horizon=2.0), "kinematic")
     out = tmp_path / "report"
@@ -116,6 +146,27 @@ def test_report_is_written_whole_or_not_at_all(tmp_path: Path) -> None:
     assert [p.name for p in tmp_path.iterdir()] == ["report"]
 
 
+def test_metrics_document_is_strict_json_with_every_check() -> None:
+    sc = get_scenario("lane_change").with_(
+        horizon=1.0, tolerances={"kinematic_max_error": 10.0, "physics_steady_error": 1.0})
+    result = run_scenario(sc, "kinematic")
+    doc = metrics_document(result)
+    json.dumps(doc, allow_nan=False)  # no NaN or inf literals: any JSON reader takes it
+    assert doc["scenario"]["name"] == "lane_change" and doc["scenario"]["horizon"] == 1.0
+    assert doc["metrics"]["kinematic_max_error"]["unit"] == "m"
+    assert set(doc["events"]) == {"kinematic-continuous", "kinematic-sampled"}
+    checks = {c["metric"]: c for c in doc["checks"]}
+    assert checks["kinematic_max_error"]["passed"]
+    # the physics metric of a kinematic-only run is missing: a failed check, value "nan"
+    assert not checks["physics_steady_error"]["passed"]
+    assert checks["physics_steady_error"]["value"] == "nan"
+    table = summary_table(result)
+    assert "check kinematic_max_error <= 10" in table and "PASS" in table
+    assert "check physics_steady_error <= 1" in table and "n/a" in table
+
+
+@pytest.mark.slow
+@pytest.mark.render
 def test_main_job_parking_with_video(tmp_path: Path) -> None:
     """The README's first command: the paper's parking, both plants, report and video."""
     import imageio.v3 as iio

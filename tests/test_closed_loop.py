@@ -1,6 +1,7 @@
 """The ideal closed loop: the paper's two simulations, eq. (28), and the sampled-data form."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -26,6 +27,9 @@ RK4_SUBSTEP_ATOL = 1e-9
 #: (parking starts with zero position error but a 2 m/s velocity error). The integrator
 #: runs at rtol 1e-11; 1e-6 is the paper-level claim we check.
 ERROR_DYNAMICS_RTOL = 1e-6
+#: The quick check of (28) evaluates the closed form at every 100th instant (each 1 s): the
+#: closed form costs one matrix exponential per instant (40 001 on the circle).
+EQ28_QUICK_STRIDE = 100
 
 
 @pytest.fixture(scope="module")
@@ -54,9 +58,15 @@ def test_circle_tracks_after_200_s_at_speed_r_omega(circle: Trajectory) -> None:
     assert np.abs(circle.u1[late] - 15.0 * 0.017).max() < CIRCLE_SPEED_TOL
 
 
-@pytest.mark.parametrize("name", ["parking", "circle"])
-def test_errors_follow_the_closed_form_of_eq_28(name: str, request) -> None:
-    traj: Trajectory = request.getfixturevalue(name)
+@pytest.mark.parametrize(("name", "stride"), [
+    ("parking", 1), pytest.param("circle", 1, marks=pytest.mark.slow),
+    ("circle", EQ28_QUICK_STRIDE),
+])
+def test_errors_follow_the_closed_form_of_eq_28(name: str, stride: int, request) -> None:
+    """At every ``stride``-th instant (the circle's every instant is in the slow tier)."""
+    full: Trajectory = request.getfixturevalue(name)
+    traj = replace(full, t=full.t[::stride], state=full.state[::stride],
+                   reference=full.reference[::stride])
     sc = get_scenario(name)
     ref0 = sc.reference.sample(0.0)
     w0 = math.atanh(sc.initial.psi / sc.params.M)

@@ -1,0 +1,121 @@
+"""The report's figures: they build from runs, every panel is labelled, files appear whole."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from carsim.plots import STYLES, difference_panels, paper_panels, save_figure
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+#: Low resolution for the file tests: the bytes matter, not the picture.
+TEST_DPI = 20
+
+
+@pytest.fixture
+def runs(make_trajectory):
+    """The three runs of a report on one short grid, slightly apart."""
+    t = np.linspace(0.0, 2.0, 9)
+    ref = np.column_stack([t, 0.5 * t])
+    out = []
+    for k, label in enumerate(STYLES):
+        xy = ref + 0.01 * (k + 1) * np.column_stack([np.sin(t), np.cos(t)])
+        out.append(make_trajectory(t, xy, ref, label=label, psi=0.1 * np.sin(t),
+                                   compensator=np.column_stack([0.5 + 0 * t, 0 * t, t / 4]),
+                                   inputs=np.column_stack([0 * t, np.cos(t)]),
+                                   signals={"lateral_slip": 1e-3 * t, "speed": 0.5 + 1e-3 * t}))
+    return out
+
+
+@pytest.fixture(autouse=True)
+def no_figures_left_open():
+    yield
+    assert plt.get_fignums() == [], "a figure was left open"
+    plt.close("all")
+
+
+def test_paper_panels_label_every_axis_and_name_every_run(runs) -> None:
+    fig = paper_panels(runs, "circle: test")
+    try:
+        assert fig.get_suptitle() == "circle: test"
+        assert len(fig.axes) == 6
+        for ax in fig.axes:
+            assert ax.get_xlabel() and ax.get_ylabel() and ax.get_title(), ax
+            assert "[" in ax.get_ylabel(), f"{ax.get_title()}: no unit"
+        labels = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert labels == ["reference", *(STYLES[r.label]["label"] for r in runs), "start"]
+    finally:
+        plt.close(fig)
+
+
+def test_paper_panels_plot_the_runs_data(runs) -> None:
+    fig = paper_panels(runs[-1:], "t")
+    try:
+        ax_x = fig.axes[0]
+        ydata = [line.get_ydata() for line in ax_x.get_lines()]
+        assert any(np.array_equal(y, runs[-1].x) for y in ydata)
+        assert any(np.array_equal(y, runs[-1].reference[:, 0, 0]) for y in ydata)
+    finally:
+        plt.close(fig)
+
+
+def test_paper_panels_need_a_run() -> None:
+    with pytest.raises(ValueError, match="at least one run"):
+        paper_panels([], "nothing")
+
+
+def test_difference_panels_are_labelled(runs) -> None:
+    kin, phys = runs[1], runs[2]
+    fig = difference_panels(phys, kin, "diff")
+    try:
+        assert len(fig.axes) == 4
+        for ax in fig.axes:
+            assert ax.get_xlabel() and ax.get_title(), ax
+        # three panels show one quantity each (unit on the axis); the actuator panel shows
+        # two with different units, each named with its unit in the legend
+        assert all("[" in ax.get_ylabel() for ax in fig.axes[:3])
+        legend = [t.get_text() for t in fig.axes[3].get_legend().get_texts()]
+        assert legend == ["steering: commanded - achieved [deg]",
+                          "speed: commanded - achieved [mm/s]"]
+        # the distance panel is |p_phys - p_kin| in mm
+        dist = fig.axes[1].get_lines()[0].get_ydata()
+        np.testing.assert_allclose(dist, 1000.0 * 0.01 * np.hypot(np.sin(phys.t),
+                                                                   np.cos(phys.t)), rtol=1e-12)
+    finally:
+        plt.close(fig)
+
+
+def test_difference_panels_need_the_same_grid(runs, make_trajectory) -> None:
+    other = make_trajectory(runs[0].t + 0.5, runs[0].state[:, :2])
+    with pytest.raises(ValueError, match="same time grid"):
+        difference_panels(runs[2], other, "x")
+
+
+def test_save_figure_writes_a_png_and_closes_the_figure(runs, tmp_path: Path) -> None:
+    path = save_figure(difference_panels(runs[2], runs[1], "d"), tmp_path / "d.png",
+                       dpi=TEST_DPI)
+    assert path == tmp_path / "d.png"
+    assert path.read_bytes().startswith(PNG_MAGIC)
+    assert list(tmp_path.iterdir()) == [path]
+
+
+@pytest.mark.parametrize("exc", [RuntimeError("renderer failed"), KeyboardInterrupt()],
+                         ids=["error", "keyboard_interrupt"])
+def test_failed_save_keeps_the_previous_file(runs, tmp_path: Path, monkeypatch,
+                                             exc: BaseException) -> None:
+    path = tmp_path / "d.png"
+    path.write_bytes(b"previous")
+    fig = difference_panels(runs[2], runs[1], "d")
+
+    def fail(target, **kw) -> None:
+        Path(target).write_bytes(PNG_MAGIC + b"half")
+        raise exc
+
+    monkeypatch.setattr(fig, "savefig", fail)
+    with pytest.raises(type(exc)):
+        save_figure(fig, path, dpi=TEST_DPI)
+    assert path.read_bytes() == b"previous"
+    assert list(tmp_path.iterdir()) == [path]
