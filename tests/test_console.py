@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import re
+from itertools import pairwise
 
 import pytest
 
@@ -67,7 +68,7 @@ def test_lines_mode_prints_every_log_interval_during_long_work(clock) -> None:
     lines = out.getvalue().splitlines()
     assert 9 <= len(lines) <= 10  # 99 updates over 49.5 s: one line per LOG_EVERY (5 s)
     walls = [float(line.rsplit(",", 1)[1].split()[0]) for line in lines]
-    assert walls[0] >= LOG_EVERY and all(b - a >= LOG_EVERY for a, b in zip(walls, walls[1:]))
+    assert walls[0] >= LOG_EVERY and all(b - a >= LOG_EVERY for a, b in pairwise(walls))
     assert re.match(r"run +1\d\.0%  t = 1\d\.0/100 s +2\.0 sim s/s, ETA", lines[0]), lines[0]
 
 
