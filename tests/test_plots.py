@@ -41,10 +41,10 @@ def test_paper_panels_label_every_axis_and_name_every_run(runs) -> None:
     fig = paper_panels(runs, "circle: test")
     try:
         assert fig.get_suptitle() == "circle: test"
-        assert len(fig.axes) == 6
+        assert len(fig.axes) == 7  # x, y, e_x, e_y, path, u1, u2: one quantity per axis
         for ax in fig.axes:
             assert ax.get_xlabel() and ax.get_ylabel() and ax.get_title(), ax
-            assert "[" in ax.get_ylabel(), f"{ax.get_title()}: no unit"
+            assert "[" in ax.get_ylabel() and "[" in ax.get_xlabel(), f"{ax.get_title()}: unit"
         labels = [t.get_text() for t in fig.legends[0].get_texts()]
         assert labels == ["reference", *(STYLES[r.label]["label"] for r in runs), "start"]
     finally:
@@ -62,6 +62,26 @@ def test_paper_panels_plot_the_runs_data(runs) -> None:
         plt.close(fig)
 
 
+def test_paper_panels_mark_goal_and_waypoints_and_fit_the_path(runs) -> None:
+    waypoints = np.array([[0.0, 0.0], [1.0, 0.5], [2.0, 1.0]])
+    fig = paper_panels(runs, "t", goal=(2.0, 1.0), waypoints=waypoints)
+    try:
+        path = next(ax for ax in fig.axes if ax.get_title() == "path in the plane")
+        labels = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert labels[-2:] == ["goal", "waypoints"]
+        lines = {line.get_label(): line for line in path.get_lines()}
+        assert list(lines["goal"].get_xydata()[0]) == [2.0, 1.0]
+        assert np.array_equal(lines["waypoints"].get_xydata(), waypoints)
+        # equal scales on an axes box fitted to the data: the x range is the data's, not
+        # stretched to the width of the panel
+        fig.canvas.draw()
+        x0, x1 = path.get_xlim()
+        xs = np.concatenate([r.x for r in runs])
+        assert x1 - x0 < 1.2 * (xs.max() - xs.min()) + 0.1
+    finally:
+        plt.close(fig)
+
+
 def test_paper_panels_need_a_run() -> None:
     with pytest.raises(ValueError, match="at least one run"):
         paper_panels([], "nothing")
@@ -71,19 +91,36 @@ def test_difference_panels_are_labelled(runs) -> None:
     kin, phys = runs[1], runs[2]
     fig = difference_panels(phys, kin, "diff")
     try:
-        assert len(fig.axes) == 4
+        assert len(fig.axes) == 6
         for ax in fig.axes:
-            assert ax.get_xlabel() and ax.get_title(), ax
-        # three panels show one quantity each (unit on the axis); the actuator panel shows
-        # two with different units, each named with its unit in the legend
-        assert all("[" in ax.get_ylabel() for ax in fig.axes[:3])
-        legend = [t.get_text() for t in fig.axes[3].get_legend().get_texts()]
-        assert legend == ["steering: commanded - achieved [deg]",
-                          "speed: commanded - achieved [mm/s]"]
+            # one quantity per axis: its name and unit on the axis itself, no shared legend
+            assert ax.get_xlabel() == "t [s]" and ax.get_title(), ax
+            assert "[" in ax.get_ylabel() and ax.get_ylabel().endswith("]"), ax.get_ylabel()
+        units = [ax.get_ylabel().rsplit("[", 1)[1] for ax in fig.axes]
+        assert units == ["mm]", "mm]", "mm/s]", "mm/s]", "deg]", "mrad]"]
         # the distance panel is |p_phys - p_kin| in mm
         dist = fig.axes[1].get_lines()[0].get_ydata()
         np.testing.assert_allclose(dist, 1000.0 * 0.01 * np.hypot(np.sin(phys.t),
                                                                    np.cos(phys.t)), rtol=1e-12)
+        # the steering panel shows both cars' steering angle in degrees
+        psi_lines = fig.axes[4].get_lines()
+        assert np.array_equal(psi_lines[1].get_ydata(), np.degrees(phys.psi))
+    finally:
+        plt.close(fig)
+
+
+def test_steering_panels_zoom_on_where_the_steering_moves(make_trajectory) -> None:
+    t = np.linspace(0.0, 100.0, 1001)
+    psi = np.where(t < 20.0, 0.3 * np.sin(np.pi * t / 20.0), 0.0)  # still after t = 20 s
+    xy = np.column_stack([t, 0 * t])
+    kin = make_trajectory(t, xy, xy, label="kinematic-sampled", psi=psi)
+    phys = make_trajectory(t, xy + 1e-3, xy, label="physics", psi=psi)
+    fig = difference_panels(phys, kin, "d")
+    try:
+        lo, hi = fig.axes[4].get_xlim()
+        # settled (within 2 % of its excursion) just before 20 s, plus 5 % of the run
+        assert lo == 0.0 and 20.0 <= hi <= 25.0 + 1e-9
+        assert fig.axes[0].get_xlim() == (0.0, 100.0)
     finally:
         plt.close(fig)
 
