@@ -115,7 +115,7 @@ def _frame_rule(name: str, p: str, stack: Stack, i: int) -> str | None:
         return _PHYSICS_FN.get(name)  # helpers (_psi_of, ...) go to their caller
     if p.endswith("carsim/kinematic_plant.py"):
         return _KINEMATIC_FN.get(name)
-    if p.endswith("carsim/references.py"):
+    if "carsim/references/" in p:
         return ("controller reference sample" if under("carsim/controller.py")
                 else "log: reference samples")
     if p.endswith("carsim/controller.py"):

@@ -1,0 +1,232 @@
+"""What every reference shares: the sample type, the abstract reference, one-formula evaluation.
+
+A reference is evaluated in two ways, :meth:`Reference.sample` (one instant, plain floats: the
+hot path of the closed loop) and :meth:`Reference.sample_array` (many instants with numpy, for
+the logs, plots and metrics). A closed-form reference (:class:`ClosedFormReference`) writes its
+formula once, as :meth:`ClosedFormReference._flat`: plain arithmetic on ``t`` and on the
+elementary functions of an :class:`Elementary` set. :data:`SCALAR` (the :mod:`math` module)
+evaluates it on a float and :data:`ARRAY` (numpy ufuncs) on an array; the arithmetic is the
+same IEEE operations in the same order on both, so the two paths differ only where numpy's
+``exp``/``sin``/``cos`` differ from libm's (``benchmarks/references_speed.py`` measures how
+often, and why the scalar path does not go through numpy).
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar, Generic, TypeAlias, TypeVar
+
+import numpy as np
+
+from carsim.errors import ConfigurationError, check_finite
+
+_INF = math.inf
+
+#: A float on the scalar path, a 1-D float array on the array path.
+Real = TypeVar("Real", float, np.ndarray)
+
+#: ``(x, y, vx, vy, ax, ay, jx, jy)``: position [m] and its first three derivatives
+#: [m/s, m/s^2, m/s^3]. On the array path a component may be a constant float.
+Flat: TypeAlias = tuple[Real | float, Real | float, Real | float, Real | float,
+                        Real | float, Real | float, Real | float, Real | float]
+
+
+@dataclass(frozen=True, slots=True)
+class RefSample:
+    """The desired flat outputs and their first three derivatives at one instant.
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    x, y : float
+        Desired position of the rear-axle midpoint [m].
+    vx, vy : float
+        Velocity [m/s].
+    ax, ay : float
+        Acceleration [m/s^2].
+    jx, jy : float
+        Jerk (third derivative of position) [m/s^3].
+    """
+
+    t: float
+    x: float
+    y: float
+    vx: float
+    vy: float
+    ax: float
+    ay: float
+    jx: float
+    jy: float
+
+
+@dataclass(frozen=True, slots=True)
+class Elementary(Generic[Real]):
+    """The elementary functions a closed-form formula is evaluated with.
+
+    Attributes
+    ----------
+    exp, sin, cos : callable
+        Exponential and trigonometric functions (radians).
+    clip01 : callable
+        Clamp to the interval [0, 1].
+    """
+
+    exp: Callable[[Real], Real]
+    sin: Callable[[Real], Real]
+    cos: Callable[[Real], Real]
+    clip01: Callable[[Real], Real]
+
+
+def _clip01_float(u: float) -> float:
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0
+    return u
+
+
+def _clip01_array(u: np.ndarray) -> np.ndarray:
+    return np.clip(u, 0.0, 1.0)
+
+
+#: Scalar path: :mod:`math` (libm) on Python floats.
+SCALAR: Elementary[float] = Elementary(math.exp, math.sin, math.cos, _clip01_float)
+#: Array path: numpy ufuncs on 1-D float arrays.
+ARRAY: Elementary[np.ndarray] = Elementary(np.exp, np.sin, np.cos, _clip01_array)
+
+
+def stack_flat(t: np.ndarray, flat: Flat[np.ndarray]) -> np.ndarray:
+    """Arrange the eight components of :data:`Flat` as ``(N, 4, 2)`` (see ``sample_array``)."""
+    out = np.empty((t.shape[0], 8), dtype=float)
+    for i, component in enumerate(flat):
+        out[:, i] = component
+    return out.reshape(t.shape[0], 4, 2)
+
+
+class Reference(ABC):
+    """A desired trajectory ``t -> (x_d, y_d)`` with analytic derivatives up to 3rd order.
+
+    Subclasses are frozen dataclasses whose parameters are validated at construction.
+
+    Attributes
+    ----------
+    name : str
+        Registry key of the reference kind (see :data:`carsim.references.REFERENCES`).
+    """
+
+    __slots__ = ()
+
+    name: ClassVar[str]
+
+    @abstractmethod
+    def sample(self, t: float) -> RefSample:
+        """Position and its first three derivatives at time ``t`` [s].
+
+        Plain floats only; cheap enough to be called at every control step.
+        """
+
+    def sample_array(self, t: Any) -> np.ndarray:
+        """Position and derivatives at many times.
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Times [s] (a scalar is treated as N = 1).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 4, 2)
+            ``out[i, k, j]``: ``k``-th time derivative (0 = position [m], 1 = velocity [m/s],
+            2 = acceleration [m/s^2], 3 = jerk [m/s^3]) of coordinate ``j`` (0 = x, 1 = y)
+            at ``t[i]``.
+        """
+        try:
+            tt = np.asarray(t, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ConfigurationError(
+                f"{type(self).__name__}.sample_array: t must be an array of real times, got {t!r}"
+            ) from exc
+        if tt.ndim == 0:
+            tt = tt.reshape(1)
+        if tt.ndim != 1:
+            raise ConfigurationError(
+                f"{type(self).__name__}.sample_array: t must be 1-D (shape (N,)), got shape"
+                f" {tt.shape}"
+            )
+        return self._sample_array(tt)
+
+    @abstractmethod
+    def _sample_array(self, t: np.ndarray) -> np.ndarray:
+        """Vectorised body of :meth:`sample_array`: ``t`` is 1-D float, returns (N, 4, 2)."""
+
+    @property
+    def goal(self) -> tuple[float, float] | None:
+        """Point ``(x, y)`` [m] the reference comes to rest at, or ``None`` if it never does."""
+        return None
+
+    @property
+    def t_range(self) -> tuple[float, float]:
+        """Interval ``(t_min, t_max)`` [s] on which the reference is defined."""
+        return (-_INF, _INF)
+
+    @abstractmethod
+    def describe(self) -> str:
+        """One line naming the reference and its parameters (with units)."""
+
+    @classmethod
+    @abstractmethod
+    def example(cls) -> Reference:
+        """A representative instance (the paper's parameters where the paper has them)."""
+
+
+class ClosedFormReference(Reference):
+    """A reference given by one closed-form formula, :meth:`_flat`, for both evaluation paths."""
+
+    __slots__ = ()
+
+    def sample(self, t: float) -> RefSample:
+        return RefSample(t, *self._flat(t, SCALAR))
+
+    def _sample_array(self, t: np.ndarray) -> np.ndarray:
+        return stack_flat(t, self._flat(t, ARRAY))
+
+    @abstractmethod
+    def _flat(self, t: Real, ops: Elementary[Real]) -> Flat[Real]:
+        """Position and derivatives at ``t`` (a float, or a 1-D array), see :data:`Flat`.
+
+        Only arithmetic operators and the functions of ``ops`` may be used, so that the float
+        and the array evaluation perform the same floating-point operations.
+        """
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def coerce_finite(obj: object, *names: str) -> None:
+    """Check that the named fields of a frozen dataclass are finite reals; store as float."""
+    owner = type(obj).__name__
+    check_finite(owner, **{n: getattr(obj, n) for n in names})
+    for n in names:
+        object.__setattr__(obj, n, float(getattr(obj, n)))
+
+
+def require_positive(obj: object, name: str, unit: str) -> None:
+    """Raise :class:`ConfigurationError` unless field ``name`` [``unit``] is > 0."""
+    value = getattr(obj, name)
+    if not value > 0.0:
+        raise ConfigurationError(
+            f"{type(obj).__name__}: {name} = {value!r} {unit} must be > 0"
+        )
+
+
+def require_nonzero(obj: object, name: str, unit: str, hint: str) -> None:
+    """Raise :class:`ConfigurationError` if field ``name`` [``unit``] is zero; ``hint`` says why."""
+    value = getattr(obj, name)
+    if value == 0.0:
+        raise ConfigurationError(
+            f"{type(obj).__name__}: {name} = {value!r} {unit} must be nonzero ({hint})"
+        )
