@@ -1,6 +1,6 @@
 """Closed-form references: parking, circle, figure eight, lane change, shuttle.
 
-Each writes its formula once, as ``_flat(t, ops)`` (see
+Each writes its formula once, as ``_evaluate(t, ev)`` (see
 :class:`~carsim.references.base.ClosedFormReference`), evaluated on floats by ``sample`` and on
 arrays by ``sample_array``.
 """
@@ -14,8 +14,8 @@ from typing import ClassVar
 from carsim.errors import ConfigurationError, check_finite
 from carsim.references.base import (
     ClosedFormReference,
-    Elementary,
-    Flat,
+    Evaluator,
+    Out,
     Real,
     coerce_finite,
     require_nonzero,
@@ -64,14 +64,15 @@ class ParkingReference(ClosedFormReference):
         """The paper's Simulation 4.1: from (1, 10) to (0, 0), r1 = 0.15, r2 = 0.20."""
         return cls(x0=1.0, y0=10.0)
 
-    def _flat(self, t: Real, ops: Elementary[Real]) -> Flat[Real]:
+    def _evaluate(self, t: Real, ev: Evaluator[Real, Out]) -> Out:
         r1, r2 = self.r1, self.r2
-        ex = ops.exp(-r1 * t)
-        ey = ops.exp(-r2 * t)
+        ex = ev.exp(-r1 * t)
+        ey = ev.exp(-r2 * t)
         kx = (self.x0 - self.x_goal) * ex
         ky = (self.y0 - self.y_goal) * ey
         # x0*e + xg*(1 - e) == A1*e + xg, written so that t = 0 gives x0 exactly.
-        return (
+        return ev.pack(
+            t,
             self.x0 * ex + self.x_goal * (1.0 - ex),
             self.y0 * ey + self.y_goal * (1.0 - ey),
             -r1 * kx, -r2 * ky,
@@ -137,16 +138,16 @@ class CircleReference(ClosedFormReference):
         """Constant desired speed ``R |omega|`` [m/s]."""
         return self.R * abs(self.omega)
 
-    def _flat(self, t: Real, ops: Elementary[Real]) -> Flat[Real]:
+    def _evaluate(self, t: Real, ev: Evaluator[Real, Out]) -> Out:
         R, w = self.R, self.omega
         th = w * t + self.phase
-        c = ops.cos(th)
-        s = ops.sin(th)
+        c = ev.cos(th)
+        s = ev.sin(th)
         Rw = R * w
         Rw2 = Rw * w
         Rw3 = Rw2 * w
-        return (
-            self.cx + R * c, self.cy + R * s,
+        return ev.pack(
+            t, self.cx + R * c, self.cy + R * s,
             -Rw * s, Rw * c,
             -Rw2 * c, -Rw2 * s,
             Rw3 * s, -Rw3 * c,
@@ -212,18 +213,18 @@ class FigureEightReference(ClosedFormReference):
         aw = self.a * abs(self.omega)
         return (aw * math.sqrt(7.0) / 4.0, aw * math.sqrt(2.0))
 
-    def _flat(self, t: Real, ops: Elementary[Real]) -> Flat[Real]:
+    def _evaluate(self, t: Real, ev: Evaluator[Real, Out]) -> Out:
         a, w = self.a, self.omega
         phi = w * t
-        s1 = ops.sin(phi)
-        c1 = ops.cos(phi)
-        s2 = ops.sin(2.0 * phi)
-        c2 = ops.cos(2.0 * phi)
+        s1 = ev.sin(phi)
+        c1 = ev.cos(phi)
+        s2 = ev.sin(2.0 * phi)
+        c2 = ev.cos(2.0 * phi)
         aw = a * w
         aw2 = aw * w
         aw3 = aw2 * w
-        return (
-            self.cx + a * s1, self.cy + 0.5 * a * s2,
+        return ev.pack(
+            t, self.cx + a * s1, self.cy + 0.5 * a * s2,
             aw * c1, aw * c2,
             -aw2 * s1, -2.0 * aw2 * s2,
             -aw3 * c1, -4.0 * aw3 * c2,
@@ -300,14 +301,14 @@ class LaneChangeReference(ClosedFormReference):
         """0.5 m/s along x, a 3 m shift to the left centred at t = 30 s, lasting 12 s."""
         return cls(speed=0.5, offset=3.0, t_change=30.0, duration=12.0)
 
-    def _flat(self, t: Real, ops: Elementary[Real]) -> Flat[Real]:
+    def _evaluate(self, t: Real, ev: Evaluator[Real, Out]) -> Out:
         D = self.duration
-        s0, s1, s2, s3 = smoothstep7(ops.clip01((t - self.t_change) / D + 0.5))
+        s0, s1, s2, s3 = smoothstep7(ev.clip01((t - self.t_change) / D + 0.5))
         k1 = self.offset / D
         k2 = k1 / D
         k3 = k2 / D
-        return (
-            self.x0 + self.speed * t, self.y0 + self.offset * s0,
+        return ev.pack(
+            t, self.x0 + self.speed * t, self.y0 + self.offset * s0,
             self.speed, k1 * s1,
             0.0, k2 * s2,
             0.0, k3 * s3,
@@ -402,20 +403,20 @@ class ShuttleReference(ClosedFormReference):
         times = [(0.5 * math.pi + k * math.pi) / w for k in range(k_lo, k_hi + 1)]
         return [tk for tk in times if t_min <= tk <= t_max]
 
-    def _flat(self, t: Real, ops: Elementary[Real]) -> Flat[Real]:
+    def _evaluate(self, t: Real, ev: Evaluator[Real, Out]) -> Out:
         w = self.omega
         Aw = self.amplitude * w
         Aw2 = Aw * w
         Aw3 = Aw2 * w
-        s = ops.sin(w * t)
-        c = ops.cos(w * t)
+        s = ev.sin(w * t)
+        c = ev.cos(w * t)
         ux, uy = self._ux, self._uy
         q0 = self.amplitude * s
         q1 = Aw * c
         q2 = -Aw2 * s
         q3 = -Aw3 * c
-        return (
-            self.x0 + q0 * ux, self.y0 + q0 * uy,
+        return ev.pack(
+            t, self.x0 + q0 * ux, self.y0 + q0 * uy,
             q1 * ux, q1 * uy,
             q2 * ux, q2 * uy,
             q3 * ux, q3 * uy,

@@ -3,8 +3,8 @@
 A reference is evaluated in two ways, :meth:`Reference.sample` (one instant, plain floats: the
 hot path of the closed loop) and :meth:`Reference.sample_array` (many instants with numpy, for
 the logs, plots and metrics). A closed-form reference (:class:`ClosedFormReference`) writes its
-formula once, as :meth:`ClosedFormReference._flat`: plain arithmetic on ``t`` and on the
-elementary functions of an :class:`Elementary` set. :data:`SCALAR` (the :mod:`math` module)
+formula once, as :meth:`ClosedFormReference._evaluate`: plain arithmetic on ``t`` and on the
+elementary functions of an :class:`Evaluator`. :data:`SCALAR` (the :mod:`math` module)
 evaluates it on a float and :data:`ARRAY` (numpy ufuncs) on an array; the arithmetic is the
 same IEEE operations in the same order on both, so the two paths differ only where numpy's
 ``exp``/``sin``/``cos`` differ from libm's (``benchmarks/references_speed.py`` measures how
@@ -17,7 +17,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar, Generic, TypeAlias, TypeVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
@@ -27,11 +27,8 @@ _INF = math.inf
 
 #: A float on the scalar path, a 1-D float array on the array path.
 Real = TypeVar("Real", float, np.ndarray)
-
-#: ``(x, y, vx, vy, ax, ay, jx, jy)``: position [m] and its first three derivatives
-#: [m/s, m/s^2, m/s^3]. On the array path a component may be a constant float.
-Flat: TypeAlias = tuple[Real | float, Real | float, Real | float, Real | float,
-                        Real | float, Real | float, Real | float, Real | float]
+#: What an evaluation returns: a :class:`RefSample`, or an ``(N, 4, 2)`` array.
+Out = TypeVar("Out", covariant=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,8 +61,8 @@ class RefSample:
 
 
 @dataclass(frozen=True, slots=True)
-class Elementary(Generic[Real]):
-    """The elementary functions a closed-form formula is evaluated with.
+class Evaluator(Generic[Real, Out]):
+    """How a closed-form formula is evaluated: its elementary functions and its result.
 
     Attributes
     ----------
@@ -73,12 +70,16 @@ class Elementary(Generic[Real]):
         Exponential and trigonometric functions (radians).
     clip01 : callable
         Clamp to the interval [0, 1].
+    pack : callable(t, x, y, vx, vy, ax, ay, jx, jy)
+        Builds the result from the time and position [m] with its first three derivatives
+        [m/s, m/s^2, m/s^3]; on the array path a component may be a constant float.
     """
 
     exp: Callable[[Real], Real]
     sin: Callable[[Real], Real]
     cos: Callable[[Real], Real]
     clip01: Callable[[Real], Real]
+    pack: Callable[..., Out]
 
 
 def _clip01_float(u: float) -> float:
@@ -93,18 +94,20 @@ def _clip01_array(u: np.ndarray) -> np.ndarray:
     return np.clip(u, 0.0, 1.0)
 
 
-#: Scalar path: :mod:`math` (libm) on Python floats.
-SCALAR: Elementary[float] = Elementary(math.exp, math.sin, math.cos, _clip01_float)
-#: Array path: numpy ufuncs on 1-D float arrays.
-ARRAY: Elementary[np.ndarray] = Elementary(np.exp, np.sin, np.cos, _clip01_array)
-
-
-def stack_flat(t: np.ndarray, flat: Flat[np.ndarray]) -> np.ndarray:
-    """Arrange the eight components of :data:`Flat` as ``(N, 4, 2)`` (see ``sample_array``)."""
+def _stack(t: np.ndarray, *components: np.ndarray | float) -> np.ndarray:
+    """Arrange ``(x, y, vx, vy, ax, ay, jx, jy)`` as ``(N, 4, 2)`` (see ``sample_array``)."""
     out = np.empty((t.shape[0], 8), dtype=float)
-    for i, component in enumerate(flat):
+    for i, component in enumerate(components):
         out[:, i] = component
     return out.reshape(t.shape[0], 4, 2)
+
+
+#: Scalar path: :mod:`math` (libm) on Python floats, giving a :class:`RefSample`.
+SCALAR: Evaluator[float, RefSample] = Evaluator(
+    math.exp, math.sin, math.cos, _clip01_float, RefSample)
+#: Array path: numpy ufuncs on 1-D float arrays, giving an ``(N, 4, 2)`` array.
+ARRAY: Evaluator[np.ndarray, np.ndarray] = Evaluator(
+    np.exp, np.sin, np.cos, _clip01_array, _stack)
 
 
 class Reference(ABC):
@@ -184,21 +187,21 @@ class Reference(ABC):
 
 
 class ClosedFormReference(Reference):
-    """A reference given by one closed-form formula, :meth:`_flat`, for both evaluation paths."""
+    """A reference given by one closed-form formula, :meth:`_evaluate`, for both paths."""
 
     __slots__ = ()
 
     def sample(self, t: float) -> RefSample:
-        return RefSample(t, *self._flat(t, SCALAR))
+        return self._evaluate(t, SCALAR)
 
     def _sample_array(self, t: np.ndarray) -> np.ndarray:
-        return stack_flat(t, self._flat(t, ARRAY))
+        return self._evaluate(t, ARRAY)
 
     @abstractmethod
-    def _flat(self, t: Real, ops: Elementary[Real]) -> Flat[Real]:
-        """Position and derivatives at ``t`` (a float, or a 1-D array), see :data:`Flat`.
+    def _evaluate(self, t: Real, ev: Evaluator[Real, Out]) -> Out:
+        """Position and derivatives at ``t`` (a float, or a 1-D array), packed by ``ev.pack``.
 
-        Only arithmetic operators and the functions of ``ops`` may be used, so that the float
+        Only arithmetic operators and the functions of ``ev`` may be used, so that the float
         and the array evaluation perform the same floating-point operations.
         """
 

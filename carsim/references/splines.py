@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from carsim.errors import ConfigurationError, check_finite
-from carsim.references.base import Flat, Real, Reference, RefSample, stack_flat
+from carsim.references.base import ARRAY, SCALAR, Evaluator, Out, Real, Reference, RefSample
 
 #: Degree of the waypoint spline: quintic, C4 across knots, so the jerk is continuous.
 SPLINE_DEGREE = 5
@@ -74,7 +74,7 @@ def _horner_coefficients(c: np.ndarray) -> np.ndarray:
     ], axis=1)
 
 
-def horner(k: Sequence[Real], s: Real) -> Flat[Real]:
+def horner(k: Sequence[Real], s: Real, t: Real, ev: Evaluator[Real, Out]) -> Out:
     """Position and derivatives of both coordinates from one interval's coefficients.
 
     Parameters
@@ -84,10 +84,15 @@ def horner(k: Sequence[Real], s: Real) -> Flat[Real]:
         :func:`_horner_coefficients` for x, then the 18 for y.
     s : float or numpy.ndarray, shape (N,)
         Time since the start of the interval [s].
+    t : float or numpy.ndarray, shape (N,)
+        Time [s], passed on to ``ev.pack``.
+    ev : Evaluator
+        Packs the result (:data:`~carsim.references.base.SCALAR` or ``ARRAY``).
     """
     (a, b, c, d, e, f, a1, b1, c1, d1, e1, a2, b2, c2, d2, a3, b3, c3,
      A, B, C, D, E, F, A1, B1, C1, D1, E1, A2, B2, C2, D2, A3, B3, C3) = k
-    return (
+    return ev.pack(
+        t,
         ((((a * s + b) * s + c) * s + d) * s + e) * s + f,
         ((((A * s + B) * s + C) * s + D) * s + E) * s + F,
         (((a1 * s + b1) * s + c1) * s + d1) * s + e1,
@@ -270,7 +275,7 @@ class WaypointReference(Reference):
         i = bisect_right(br, t) - 1
         if i == len(br) - 1:
             i -= 1
-        return RefSample(t, *horner(self._coef[i], t - br[i]))
+        return horner(self._coef[i], t - br[i], t, SCALAR)
 
     def _sample_array(self, t: np.ndarray) -> np.ndarray:
         br = np.asarray(self._breaks)
@@ -278,7 +283,7 @@ class WaypointReference(Reference):
         if not np.all(inside):
             raise self._out_of_range(t[~inside][0].item())
         i = np.clip(np.searchsorted(br, t, side="right") - 1, 0, br.shape[0] - 2)
-        return stack_flat(t, horner(tuple(self._coef_array[i].T), t - br[i]))
+        return horner(tuple(self._coef_array[i].T), t - br[i], t, ARRAY)
 
     def describe(self) -> str:
         t0, t1 = self.t_range
