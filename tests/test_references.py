@@ -8,11 +8,13 @@ import math
 import numpy as np
 import pytest
 
+import carsim.references
 from carsim.errors import ConfigurationError
 from carsim.references import (
     MIN_WAYPOINTS,
     REFERENCES,
     CircleReference,
+    ClosedFormReference,
     FigureEightReference,
     LaneChangeReference,
     ParkingReference,
@@ -22,19 +24,34 @@ from carsim.references import (
     WaypointReference,
     make_reference,
 )
+from carsim.references.base import ARRAY, Evaluator
 
 FD_STEP = 1e-4  # [s] central-difference step; all references vary on time scales >= ~1 s
 FD_RTOL = 1e-6  # central difference with h=1e-4: O(h^2) truncation, rounding ~eps*|f|/h << 1e-6
 # The lane change is C3, not C4: its snap jumps by offset*840/duration^4 at both ends, where the
 # central difference of the acceleration is off by |jump| h / 4 = O(h) (3e-5 of the jerk scale).
 FD_RTOL_SNAP_JUMP = 1e-4
-SAMPLE_RTOL = 1e-15  # sample vs sample_array: same operations; numpy's SIMD exp/sin/cos ~1 ulp
+# sample vs sample_array: one formula, the same operations; only numpy's exp/sin/cos may differ
+# from libm's, by <= 1 ulp (benchmarks/references_speed.py: exp differs in ~5% of arguments,
+# sin/cos in none on x86-64 numpy 2.4), i.e. <= 2 ulp of a column's largest magnitude; 1e-15
+# is about 4.5 ulp of it.
+SAMPLE_RTOL = 1e-15
 KNOT_DELTA = 1e-7  # [s] distance either side of a knot at which left/right limits are taken
 KNOT_RTOL = 1e-5  # jerk changes by ~2*KNOT_DELTA*|snap| between the two sides if continuous
 ZERO_SPEED_ATOL = 1e-12  # [m/s] speed at a zero-speed time: rounding of omega*t_k near pi/2
 PARKING_CONVERGED = 1e-6  # [m] distance to goal after 100 s: e^(-0.15*100) * 1 m = 3e-7 m
 
 EXPECTED_KINDS = {"parking", "circle", "figure_eight", "lane_change", "waypoints", "shuttle"}
+POLYNOMIAL_KINDS = {"lane_change", "waypoints"}  # no exp/sin/cos: both paths give equal bits
+
+
+def _libm(f: object) -> np.vectorize:
+    return np.vectorize(f, otypes=[float])
+
+
+#: The array path with libm's elementary functions, element by element.
+LIBM_ARRAY = Evaluator(_libm(math.exp), _libm(math.sin), _libm(math.cos), ARRAY.clip01,
+                       ARRAY.pack)
 
 
 def _grid(ref: Reference, n: int = 1301) -> np.ndarray:
@@ -78,12 +95,41 @@ def test_derivative_matches_central_difference(ref: Reference, order: int) -> No
     assert err < rtol, f"{ref.describe()}: derivative {order} off by {err:.2e} (relative)"
 
 
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The IEEE bit patterns (so that 0.0 and -0.0 differ, and NaN equals itself)."""
+    return np.ascontiguousarray(a, dtype=float).view(np.int64)
+
+
 def test_sample_agrees_with_sample_array(ref: Reference) -> None:
     t = _grid(ref, 501)
     arr = ref.sample_array(t)
     one = np.array([_as_array(ref.sample(float(ti))) for ti in t])
     scale = np.max(np.abs(arr), axis=0, keepdims=True)
     assert np.all(np.abs(arr - one) <= SAMPLE_RTOL * scale)
+    if ref.name in POLYNOMIAL_KINDS:
+        np.testing.assert_array_equal(_bits(arr), _bits(one))
+
+
+def test_sample_is_the_array_formula_evaluated_on_floats(ref: Reference) -> None:
+    """Row for row, bit for bit: the array path with libm's exp/sin/cos is ``sample``."""
+    t = np.r_[_grid(ref, 501), 0.0]
+    one = np.array([_as_array(ref.sample(float(ti))) for ti in t])
+    if isinstance(ref, ClosedFormReference):
+        arr = ref._evaluate(t, LIBM_ARRAY)
+    else:
+        assert ref.name in POLYNOMIAL_KINDS, f"{ref.name}: not closed form, not polynomial"
+        arr = ref.sample_array(t)
+    assert arr.shape == (t.shape[0], 4, 2)
+    differ = np.flatnonzero(np.any(_bits(arr) != _bits(one), axis=(1, 2)))
+    assert differ.size == 0, f"{ref.describe()}: differs at t = {t[differ[:5]].tolist()}"
+
+
+def test_public_names_are_exported() -> None:
+    for name in carsim.references.__all__:
+        assert getattr(carsim.references, name) is not None, name
+    assert set(carsim.references.__all__) >= {
+        "REFERENCES", "make_reference", "RefSample", "Reference", "MIN_WAYPOINTS",
+        *(cls.__name__ for cls in REFERENCES.values())}
 
 
 def test_sample_returns_plain_floats(ref: Reference) -> None:
