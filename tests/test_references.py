@@ -124,6 +124,20 @@ def test_sample_is_the_array_formula_evaluated_on_floats(ref: Reference) -> None
     assert differ.size == 0, f"{ref.describe()}: differs at t = {t[differ[:5]].tolist()}"
 
 
+def test_refsample_is_a_frozen_dataclass() -> None:
+    s = RefSample(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0)
+    names = [f.name for f in dataclasses.fields(RefSample)]
+    assert names == ["t", "x", "y", "vx", "vy", "ax", "ay", "jx", "jy"]
+    assert [getattr(s, n) for n in names] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]
+    assert RefSample(**dict(zip(names, range(1, 10), strict=True))) == s
+    assert hash(s) == hash(dataclasses.replace(s))
+    assert dataclasses.replace(s, jy=0.0).jy == 0.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.x = 0.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        RefSample(1.0, 2.0)  # type: ignore[call-arg]
+
+
 def test_public_names_are_exported() -> None:
     for name in carsim.references.__all__:
         assert getattr(carsim.references, name) is not None, name

@@ -31,7 +31,7 @@ Real = TypeVar("Real", float, np.ndarray)
 Out = TypeVar("Out", covariant=True)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class RefSample:
     """The desired flat outputs and their first three derivatives at one instant.
 
@@ -58,6 +58,26 @@ class RefSample:
     ay: float
     jx: float
     jy: float
+
+    def __init__(self, t: float, x: float, y: float, vx: float, vy: float, ax: float,
+                 ay: float, jx: float, jy: float) -> None:
+        # The closed loop builds one per control instant (and per integrator stage): writing
+        # the slots directly is about 2x cheaper than the frozen dataclass's generated
+        # object.__setattr__ per field (benchmarks/references_speed.py).
+        _set_t(self, t)
+        _set_x(self, x)
+        _set_y(self, y)
+        _set_vx(self, vx)
+        _set_vy(self, vy)
+        _set_ax(self, ax)
+        _set_ay(self, ay)
+        _set_jx(self, jx)
+        _set_jy(self, jy)
+
+
+(_set_t, _set_x, _set_y, _set_vx, _set_vy, _set_ax, _set_ay, _set_jx, _set_jy) = (
+    getattr(RefSample, name).__set__
+    for name in ("t", "x", "y", "vx", "vy", "ax", "ay", "jx", "jy"))
 
 
 @dataclass(frozen=True, slots=True)
