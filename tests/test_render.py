@@ -145,6 +145,7 @@ def centroid(mask: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- frames
 
 
+@pytest.mark.render
 def test_frames_are_not_blank_and_show_car_and_ghost(overview: TrajectoryRenderer) -> None:
     img = overview.frame(1.0)
     assert img.shape == (480, 640, 3) and img.dtype == np.uint8
@@ -153,6 +154,7 @@ def test_frames_are_not_blank_and_show_car_and_ghost(overview: TrajectoryRendere
     assert ghost_pixels(img).sum() > MIN_CLASS_PIXELS
 
 
+@pytest.mark.render
 def test_car_moves_in_a_fixed_camera(overview: TrajectoryRenderer) -> None:
     first, last = overview.frame(0.0), overview.frame(CLIP_SECONDS)
     shift = np.linalg.norm(centroid(car_pixels(last)) - centroid(car_pixels(first)))
@@ -162,12 +164,14 @@ def test_car_moves_in_a_fixed_camera(overview: TrajectoryRenderer) -> None:
     assert dx > 0 and dy < 0
 
 
+@pytest.mark.render
 def test_trace_grows_with_time(overview: TrajectoryRenderer) -> None:
     early = trace_pixels(overview.frame(0.0)).sum()
     late = trace_pixels(overview.frame(CLIP_SECONDS)).sum()
     assert early < MIN_CLASS_PIXELS < late
 
 
+@pytest.mark.render
 def test_chase_camera_with_overlay(physics: Trajectory, ghost: Trajectory,
                                    tmp_path: Path) -> None:
     try:
@@ -183,6 +187,8 @@ def test_chase_camera_with_overlay(physics: Trajectory, ghost: Trajectory,
     assert [p.name for p in tmp_path.iterdir()] == ["still.png"]
 
 
+@pytest.mark.slow
+@pytest.mark.render
 def test_frame_larger_than_the_models_buffer(physics: Trajectory) -> None:
     # scene.xml sets a 1920 x 1080 off-screen buffer; the renderer enlarges its own copy.
     try:
@@ -195,6 +201,8 @@ def test_frame_larger_than_the_models_buffer(physics: Trajectory) -> None:
     assert car_pixels(img).sum() > MIN_CLASS_PIXELS
 
 
+@pytest.mark.slow
+@pytest.mark.render
 def test_unchanged_scene_is_not_drawn_again(physics: Trajectory) -> None:
     n = physics.t.size
     parked = replace(physics, state=np.repeat(physics.state[:1], n, axis=0),
@@ -217,6 +225,8 @@ def test_unchanged_scene_is_not_drawn_again(physics: Trajectory) -> None:
 # --------------------------------------------------------------------------- video
 
 
+@pytest.mark.slow
+@pytest.mark.render
 def test_short_clip_encodes_as_h264_yuv420p(physics: Trajectory, ghost: Trajectory,
                                             tmp_path: Path) -> None:
     out = tmp_path / "clip.mp4"
@@ -254,6 +264,8 @@ class _StopError(Exception):
     pass
 
 
+@pytest.mark.slow
+@pytest.mark.render
 @pytest.mark.parametrize("exc", [_StopError, KeyboardInterrupt])
 def test_interrupted_render_leaves_no_file(physics: Trajectory, tmp_path: Path,
                                            exc: type[BaseException]) -> None:
@@ -273,6 +285,40 @@ def test_interrupted_render_leaves_no_file(physics: Trajectory, tmp_path: Path,
             pytest.skip(f"no off-screen GL context: {err}")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.mp4"]
     assert previous.read_bytes() == b"an older video"
+
+
+#: Length [s] and rate [frame/s] of the clip of the progress tests: a few frames.
+PROGRESS_SECONDS = 0.5
+PROGRESS_FPS = 10
+
+
+@pytest.mark.slow
+@pytest.mark.render
+@pytest.mark.parametrize("progress", [True, False, None, "callback"])
+def test_progress_display(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                          progress: object) -> None:
+    """True: a bar; False: nothing; None (stderr is no terminal here): one plain line at
+    the end; a callable: called after every frame, nothing printed."""
+    run = synthetic_run(duration=PROGRESS_SECONDS)
+    n = round(PROGRESS_SECONDS * PROGRESS_FPS) + 1
+    calls: list[tuple[int, int]] = []
+    arg = (lambda done, total: calls.append((done, total))) if progress == "callback" \
+        else progress
+    try:
+        render_video(run, tmp_path / "v.mp4", fps=PROGRESS_FPS, overlay=False,
+                     progress=arg)  # type: ignore[arg-type]
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    err = capsys.readouterr().err
+    if progress is True:
+        assert err.startswith("\r[") and err.endswith("\n")
+        assert f"video v.mp4 100.0%  {n}/{n} frames" in err.rsplit("\r", 1)[-1]
+    elif progress is None:
+        assert "\r" not in err and "[" not in err
+        assert err.splitlines() == [err.strip()] and f"{n}/{n} frames" in err
+    else:
+        assert err == ""
+    assert calls == ([(k, n) for k in range(1, n + 1)] if progress == "callback" else [])
 
 
 # --------------------------------------------------------------------------- validation
@@ -316,6 +362,7 @@ def test_bad_trajectories_are_configuration_errors(physics: Trajectory, ghost: T
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_no_gl_context_gives_a_helpful_error() -> None:
     # An EGL vendor list that names no driver: libEGL loads, but no display can be made.
     code = textwrap.dedent("""
@@ -345,6 +392,7 @@ def test_no_gl_context_gives_a_helpful_error() -> None:
     assert issubclass(RenderUnavailableError, CarsimError)
 
 
+@pytest.mark.slow
 def test_mujoco_imported_first_gives_a_helpful_error_not_a_crash() -> None:
     # mujoco imported before carsim, no display: mujoco picks GLFW, which cannot work here.
     # Both attempts must raise RenderUnavailableError (a second GLFW attempt used to abort).
@@ -399,6 +447,8 @@ def test_qpos_from_states_poses_the_free_joint(ghost: Trajectory) -> None:
     np.testing.assert_allclose(np.unwrap(yaw), ghost.state[:, 2], atol=1e-12)
 
 
+@pytest.mark.slow
+@pytest.mark.render
 def test_real_physics_run_renders(tmp_path: Path) -> None:
     """A 3 s closed-loop run of the MuJoCo plant, when the plant logs qpos."""
     from carsim.experiment import run_scenario

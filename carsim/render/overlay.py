@@ -48,12 +48,15 @@ class Overlay:
         size = max(10, round(15 * scale))
         small = max(9, round(12.5 * scale))
         path = font_path()
+        self.font: ImageFont.FreeTypeFont | ImageFont.ImageFont
+        self.small: ImageFont.FreeTypeFont | ImageFont.ImageFont
         if path is not None:
             self.font = ImageFont.truetype(path, size)
             self.small = ImageFont.truetype(path, small)
         else:  # Pillow's own font (scalable since Pillow 10.1)
             self.font = ImageFont.load_default(size)
             self.small = ImageFont.load_default(small)
+        self.small_size = small  # [px]
         self.speedup = speedup
         self.title = title
         self.pad = round(8 * scale)
@@ -94,7 +97,7 @@ class Overlay:
         widths = [sw + round(6 * scale) + round(probe.textlength(t, font=self.small))
                   for _, t in items]
         w = sum(widths) + gap * (len(items) - 1) + 2 * self.pad
-        h = round(self.small.size * 1.3) + 2 * round(0.6 * self.pad)
+        h = round(self.small_size * 1.3) + 2 * round(0.6 * self.pad)
         w = min(w, width - 2 * self.pad)
         rgb = Image.new("RGB", (w, h), (0, 0, 0))
         alpha = Image.new("L", (w, h), 0)

@@ -406,8 +406,8 @@ class Markings:
 # --------------------------------------------------------------------------- scene geoms
 
 
-def add_geom(scene: mujoco.MjvScene, kind: int, size: Sequence[float], pos: np.ndarray,
-             mat: np.ndarray, rgba: Sequence[float]) -> None:
+def add_geom(scene: mujoco.MjvScene, kind: int, size: Sequence[float] | np.ndarray,
+             pos: np.ndarray, mat: np.ndarray, rgba: Sequence[float]) -> None:
     """Append a decoration geom to ``scene`` (after ``update_scene``)."""
     if scene.ngeom >= scene.maxgeom:
         raise RuntimeError(f"scene.maxgeom = {scene.maxgeom} exhausted")
