@@ -1,9 +1,11 @@
 """Speed of carsim.render on this machine: render settings, x264 presets, a full video.
 
-Run from the repository root::
+Run with carsim installed (``pip install -e .``), or with ``PYTHONPATH`` pointing at a
+checkout::
 
     python benchmarks/render_speed.py            # tables + a full 3001-frame video
     python benchmarks/render_speed.py --no-full  # tables only (~1 min)
+    python benchmarks/render_speed.py --quick    # default and no-MSAA rows, one preset (~15 s)
 
 Prints three tables (Markdown):
 
@@ -31,13 +33,11 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-import carsim  # noqa: E402, F401  (sets MUJOCO_GL=egl before mujoco is imported)
-from carsim.kinematic_plant import KinematicPlant  # noqa: E402
-from carsim.render import (  # noqa: E402
+import carsim  # noqa: F401  (sets MUJOCO_GL=egl before mujoco is imported)
+from carsim.kinematic_plant import KinematicPlant
+from carsim.render import (
     DEFAULT_QUALITY,
     RenderQuality,
     RenderUnavailableError,
@@ -46,16 +46,16 @@ from carsim.render import (  # noqa: E402
     qpos_from_states,
     render_video,
 )
-from carsim.scenario import get_scenario  # noqa: E402
-from carsim.simulate import run_sampled  # noqa: E402
-from carsim.trajectory import Trajectory  # noqa: E402
+from carsim.scenario import get_scenario
+from carsim.simulate import run_sampled
+from carsim.trajectory import Trajectory
 
 #: Frames per timed batch of the render table, and batches (best one counts).
 BATCH_FRAMES = 30
 BATCHES = 3
 #: Frames fed to each encoder preset (rendered once, distinct, spread over the run).
 ENCODE_FRAMES = 300
-#: Full video only if the projection is below this [s] (the issue's budget is 60 s).
+#: Full video only if its projected wall time is below this [s] (keeps the benchmark short).
 FULL_VIDEO_LIMIT = 90.0
 #: Sideways displacement of the synthetic physics run from the ideal one [m].
 SYNTHETIC_OFFSET = 0.05
@@ -72,6 +72,10 @@ RENDER_SETTINGS: list[tuple[str, RenderQuality]] = [
     ("no MSAA, shadows", RenderQuality(msaa=0, shadows=True)),
 ]
 PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "medium")
+#: Rows of the render table with ``--quick``.
+QUICK_SETTINGS = ("MSAA 4 (default)", "no MSAA")
+#: Frames fed to the encoder with ``--quick`` (the default preset only).
+QUICK_ENCODE_FRAMES = 100
 
 
 def parking_runs(synthetic: bool) -> tuple[Trajectory, Trajectory, str]:
@@ -147,6 +151,9 @@ def encode_rate(frames: list[np.ndarray], preset: str, crf: int) -> tuple[float,
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-full", action="store_true", help="skip the full 3001-frame video")
+    ap.add_argument("--quick", action="store_true",
+                    help=f"only the rows {', '.join(QUICK_SETTINGS)}, the default preset on"
+                         f" {QUICK_ENCODE_FRAMES} frames, no full video")
     ap.add_argument("--out", type=Path, help="also write the tables to this file")
     ap.add_argument("--synthetic", action="store_true",
                     help="use a synthetic run even if the MuJoCo plant logs qpos")
@@ -170,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     rates: dict[str, float] = {}
     try:
         for label, q in RENDER_SETTINGS:
+            if args.quick and label not in QUICK_SETTINGS:
+                continue
             fps_c, cpu_c = render_rate(phys, ghost, q, "chase")
             fps_o, _ = render_rate(phys, ghost, q, "overview")
             rates[label] = fps_c
@@ -184,19 +193,20 @@ def main(argv: list[str] | None = None) -> int:
         emit(f"- {label.strip()}: {base / value:.2f}x")
     emit()
 
-    emit(f"## x264 encode, 640 x 480, CRF {DEFAULT_QUALITY.crf}, {ENCODE_FRAMES} frames")
+    n_enc = QUICK_ENCODE_FRAMES if args.quick else ENCODE_FRAMES
+    emit(f"## x264 encode, 640 x 480, CRF {DEFAULT_QUALITY.crf}, {n_enc} frames")
     emit()
     times = frame_times(0.0, float(phys.t[-1]), 30.0)
-    picks = np.linspace(0, times.size - 1, ENCODE_FRAMES).round().astype(int)
+    picks = np.linspace(0, times.size - 1, n_enc).round().astype(int)
     with TrajectoryRenderer(phys, ghost=ghost, camera="chase", reuse=False) as r:
         # Consecutive frames (as in a video) from a few places in the run.
-        starts = picks[:: ENCODE_FRAMES // 10][:10]
+        starts = picks[:: n_enc // 10][:10]
         frames = [r.frame(float(times[min(s + k, times.size - 1)]))
-                  for s in starts for k in range(ENCODE_FRAMES // 10)]
+                  for s in starts for k in range(n_enc // 10)]
     emit("| preset | frame/s | kbit/s at 30 frame/s |")
     emit("|---|---:|---:|")
     enc: dict[str, float] = {}
-    for preset in PRESETS:
+    for preset in (DEFAULT_QUALITY.preset,) if args.quick else PRESETS:
         fps_e, kbit = encode_rate(frames, preset, DEFAULT_QUALITY.crf)
         enc[preset] = fps_e
         mark = " (default)" if preset == DEFAULT_QUALITY.preset else ""
@@ -215,7 +225,8 @@ def main(argv: list[str] | None = None) -> int:
          f" changed scene and are drawn ({n_drawn / r_fps:.0f} s), the others repeat the last"
          f" picture; encoding {n / e_fps:.0f} s; drawing + encoding one after the other"
          f" {serial:.0f} s (they overlap: the encoder is another process).")
-    if not args.no_full and serial < FULL_VIDEO_LIMIT:
+    full = not (args.no_full or args.quick)
+    if full and serial < FULL_VIDEO_LIMIT:
         with tempfile.TemporaryDirectory() as tmp:
             info = render_video(phys, Path(tmp) / "parking.mp4", ghost=ghost, progress=None,
                                 title="parking")
@@ -224,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
              f" parked car) in {info.wall_time:.1f} s wall ({info.throughput:.1f} frame/s end"
              f" to end; posing, drawing and overlay {info.render_seconds:.1f} s, waiting for"
              f" the encoder {info.encode_wait:.1f} s); file {size / 1e6:.1f} MB.")
-    elif not args.no_full:
+    elif full:
         emit(f"Full video skipped: projected {serial:.0f} s > {FULL_VIDEO_LIMIT:.0f} s.")
     emit()
     emit(f"Load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")

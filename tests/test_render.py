@@ -467,3 +467,25 @@ def test_real_physics_run_renders(tmp_path: Path) -> None:
     # The two cars nearly coincide: the ghost tints the MuJoCo car green.
     assert (car_pixels(img) | ghost_pixels(img)).sum() > MIN_CLASS_PIXELS
     assert img.std() > MIN_PIXEL_STD
+
+
+# --------------------------------------------------------------------------- trace meshes
+
+
+def test_trace_blocks_cover_exactly_the_driven_prefix() -> None:
+    from carsim.render.scene import TRACE_BLOCKS, trace_blocks
+
+    for n_seg in (5, 8, 100, 4096):
+        for n_done in sorted({0, 1, 7, 8, 9, 63, 64, 65, 511, 512, 1000, n_seg} & set(
+                range(n_seg + 1))):
+            blocks, rest = trace_blocks(n_done, n_seg)
+            covered = [k for level, index in blocks
+                       for k in range(index * TRACE_BLOCKS[level],
+                                      (index + 1) * TRACE_BLOCKS[level])]
+            assert covered == list(range(rest))  # in order, no gap, no overlap
+            smallest = min((b for b in TRACE_BLOCKS if b <= n_seg), default=None)
+            assert n_done - rest < (smallest if smallest is not None else n_done + 1)
+            for level in range(1, len(TRACE_BLOCKS)):  # a full smaller level would be merged
+                ratio = TRACE_BLOCKS[level - 1] // TRACE_BLOCKS[level]
+                assert sum(1 for lv, _ in blocks if lv == level) < ratio
+
