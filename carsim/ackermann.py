@@ -93,8 +93,18 @@ def bicycle_from_knuckles(delta_left: float, delta_right: float, L: float,
     With exact Ackermann both inverses agree; the mean halves independent sensor noise and
     is the effective (equal-cornering-stiffness) steering angle of a slightly toed pair.
     """
-    return 0.5 * (bicycle_from_left(delta_left, L, track)
-                  + bicycle_from_right(delta_right, L, track))
+    return bicycle_angle(delta_left, delta_right, half_track_ratio(L, track))
+
+
+def bicycle_angle(delta_left: float, delta_right: float, c: float) -> float:
+    """:func:`bicycle_from_knuckles` for a precomputed ``c = half_track_ratio(L, W)`` [-].
+
+    The per-period form (the MuJoCo plant's measurement, ground truth and diagnostics): no
+    validation, same floating-point operations as :func:`bicycle_from_left` and
+    :func:`bicycle_from_right`.
+    """
+    tl, tr = math.tan(delta_left), math.tan(delta_right)
+    return 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
 
 
 def knuckle_ranges(M: float, L: float,
@@ -161,7 +171,7 @@ def fit_linkage_polycoef(M: float, L: float, track: float,
     target = np.arctan(t / (1.0 - c * t)) - psi - c * psi**2
     basis = np.column_stack([psi**3, psi**4])
     weight = np.ones_like(psi)
-    coef34 = np.zeros(2)
+    coef34: np.ndarray = np.zeros(2)
     for _ in range(200):
         sw = np.sqrt(weight)
         coef34 = np.linalg.lstsq(basis * sw[:, None], target * sw, rcond=None)[0]

@@ -1,0 +1,47 @@
+"""The MuJoCo plant: the car of ``carsim/models/scene.xml`` behind the
+:class:`~carsim.plant.Plant` contract.
+
+The plant turns a command profile into actuator controls at every physics step, steps MuJoCo,
+and returns measurements read from the model's **sensors** (never ``qpos``):
+
+* ``x, y``   -- ``framepos`` of the site ``rear_axle`` (the rear-axle midpoint);
+* ``theta``  -- ``atan2`` of the site's ``framexaxis``, unwrapped continuously over the run;
+* ``psi``    -- the bicycle-equivalent steering angle, recovered from the two knuckle
+  ``jointpos`` sensors by the exact inverse Ackermann map (or, in the ``"linkage"``
+  variant, read from the steering-column joint sensor).
+
+Control mapping per physics step ``k`` of a period (``tau`` = midpoint of the step, the
+value whose zero-order hold best matches the continuous profile over the step):
+
+* ``drive``  ctrl = ``command.speed(tau) / r_eff`` -- commanded mean rear-wheel angular speed;
+* ``steer_left`` / ``steer_right`` ctrl = exact Ackermann angles of
+  ``command.steering(tau)`` plus the servo's velocity feed-forward ``(kv / kp) d delta/dt``
+  (removes the ramp lag ``kv / kp`` of a PD position servo).
+
+The step is split as ``mj_step2`` then ``mj_step1``: after it the position/velocity-stage
+sensors describe the state at the *end* of the step (a plain ``mj_step`` leaves them one
+step stale), at no extra cost.
+
+Failure detection (raises :class:`~carsim.errors.SimulationError` with time and cause):
+MuJoCo warnings (non-finite state, contact buffer full, ...), non-finite measurements, a
+wheel out of contact with the floor longer than :attr:`PhysicsConfig.airborne_limit`, the
+chassis touching the floor, chassis tilt above :attr:`PhysicsConfig.tilt_limit`.
+
+Modules
+-------
+config        :class:`PhysicsConfig`, :data:`MODELS_DIR`, :data:`DEFAULT_SCENE`, :data:`WHEELS`
+model         :func:`build_model` (the MjSpec with the overrides and variants), :func:`find`
+calibration   settling the car: pose, rolling radii, drive feed-forward
+checks        failure detection
+plant         :class:`MujocoPlant` (two knuckle servos): per-step loop, sensor model
+linkage       :class:`LinkagePlant` (steering column + quartic equalities)
+"""
+
+from carsim.physics.config import DEFAULT_SCENE, MODELS_DIR, WHEELS, PhysicsConfig
+from carsim.physics.linkage import LinkagePlant
+from carsim.physics.model import build_model, find
+from carsim.physics.plant import MujocoPlant
+from carsim.timing import control_steps
+
+__all__ = ["DEFAULT_SCENE", "MODELS_DIR", "WHEELS", "LinkagePlant", "MujocoPlant",
+           "PhysicsConfig", "build_model", "control_steps", "find"]
