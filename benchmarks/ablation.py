@@ -19,7 +19,7 @@ Usage::
     python benchmarks/ablation.py --only baseline,soft_contact
     python benchmarks/ablation.py --closed-loop  # paper scenarios with carsim.simulate
     python benchmarks/ablation.py --radius --only baseline,soft_contact
-    python benchmarks/ablation.py --summary --out models/dev/ablation.md   # everything
+    python benchmarks/ablation.py --summary --out benchmarks/ablation.md   # everything
 
 Markdown tables go to stdout (and to ``--out FILE`` if given).
 """
@@ -38,11 +38,9 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from carsim.kinematics import CarState  # noqa: E402
-from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
-from carsim.plant import Command  # noqa: E402
+from carsim.kinematics import CarState
+from carsim.physics import MujocoPlant, PhysicsConfig
+from carsim.plant import Command
 
 PERIOD = 0.01  # control period of the open-loop profiles [s] (100 Hz)
 

@@ -44,13 +44,12 @@ from typing import TypeVar
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
 # Off-screen rendering: mujoco reads MUJOCO_GL once, at its first import.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 
+import carsim  # noqa: E402
 from carsim.batch import BatchPool, available_cores, grid, run_batch  # noqa: E402
 from carsim.experiment import RunResult, make_physics_plant, run_scenario  # noqa: E402
 from carsim.kinematic_plant import KinematicPlant  # noqa: E402
@@ -59,6 +58,10 @@ from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Measurement  # noqa: E402
 from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
 from carsim.simulate import run_continuous, run_sampled  # noqa: E402
+
+#: Folder holding the carsim package this process imported: the ``validate`` subprocess
+#: runs the same code.
+CARSIM_ROOT = Path(carsim.__file__).resolve().parent.parent
 
 T = TypeVar("T")
 SECTIONS = ("floor", "loop", "rollout", "batch", "kinematic", "validate", "render")
@@ -474,9 +477,10 @@ def bench_validate(quick: bool, workers: int, floor: float,
     horizon = 10.0 if quick else None
     if horizon is not None:
         cmd += ["--horizon", f"{horizon:g}"]
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ,
+               PYTHONPATH=str(CARSIM_ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+    proc = subprocess.run(cmd, cwd=CARSIM_ROOT, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     scs = []
     for name in SCENARIOS:

@@ -47,18 +47,15 @@ numbers are then inflated much more for small Python functions).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from carsim.experiment import make_physics_plant  # noqa: E402
-from carsim.kinematic_plant import KinematicPlant  # noqa: E402
-from carsim.scenario import Scenario, get_scenario  # noqa: E402
-from carsim.simulate import run_continuous, run_sampled  # noqa: E402
+from carsim.experiment import make_physics_plant
+from carsim.kinematic_plant import KinematicPlant
+from carsim.scenario import Scenario, get_scenario
+from carsim.simulate import run_continuous, run_sampled
 
 CATEGORIES = (
     "mj_step (MuJoCo C)",
@@ -81,8 +78,10 @@ CATEGORIES = (
 _PHYSICS_FN = {
     "_run_servo": "plant per-step Python", "_run_linkage": "plant per-step Python",
     "_taus": "plant per-step Python", "_check_contacts": "plant per-step Python",
+    "check": "plant per-step Python",  # ContactWatch.check, from the per-step loop
     "advance": "plant per-period", "_finish": "plant per-period",
     "_measure": "plant per-period", "advance_reference": "plant per-period",
+    "check_pose": "plant per-period", "warning_text": "plant per-period",
     "true_state": "log: true_state/diagnostics", "diagnostics": "log: true_state/diagnostics",
     "qpos": "log: true_state/diagnostics",
 }
@@ -99,6 +98,11 @@ def _norm(path: str) -> str:
     return path.replace("\\", "/")
 
 
+def _in_physics(path: str) -> bool:
+    """Whether a (normalized) source path is a module of the MuJoCo plant."""
+    return "carsim/physics/" in path
+
+
 def _frame_rule(name: str, p: str, stack: Stack, i: int) -> str | None:
     """Category of frame ``i`` of ``stack`` (name, normalized path), None for its caller's."""
     def under(file_end: str, fn: str | None = None) -> bool:
@@ -111,7 +115,7 @@ def _frame_rule(name: str, p: str, stack: Stack, i: int) -> str | None:
         if name.startswith(("mj", "mju_")):
             return "MuJoCo other"
         return None
-    if p.endswith("carsim/physics.py"):
+    if _in_physics(p):
         return _PHYSICS_FN.get(name)  # helpers (_psi_of, ...) go to their caller
     if p.endswith("carsim/kinematic_plant.py"):
         return _KINEMATIC_FN.get(name)
@@ -139,8 +143,7 @@ def _is_build(function: str, path: str) -> bool:
     name = function.rsplit(".", 1)[-1]
     p = _norm(path)
     return ((p.endswith("carsim/experiment.py") and name == "make_physics_plant")
-            or (p.endswith("carsim/physics.py")
-                and name in ("__init__", "build_model", "_settle")))
+            or (_in_physics(p) and name in ("__init__", "build_model", "settle")))
 
 
 def _classify(stack: Stack) -> str:

@@ -41,18 +41,17 @@ class LinkagePlant(MujocoPlant):
 
     # ------------------------------------------------------------------ steering hooks
 
-    def _bind_steering(self, L: float) -> float:
+    def _bind_steering(self, L: float) -> tuple[float, tuple[int, ...]]:
         m = self.model
         js = find(m, "joint", "steer")
         self._qsteer = int(js.qposadr[0])
         self._s_steer = int(find(m, "sensor", "steer_pos").adr[0])
-        self._steer_acts = (int(find(m, "actuator", "steer").id),)
         M = float(js.range[1])
         # The knuckle targets of a reset follow the model's equalities, not exact Ackermann.
         coef, _ = ackermann.fit_linkage_polycoef(M, L, self.track)
         self._left_poly = coef[::-1]
         self._right_poly = ackermann.polycoef_mirror(coef)[::-1]
-        return M
+        return M, (int(find(m, "actuator", "steer").id),)
 
     def _place_steering(self, psi: float) -> None:
         d = self.data

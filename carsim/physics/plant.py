@@ -96,6 +96,8 @@ class MujocoPlant:
         Inertia of the car reflected to the differential [kg m^2].
     """
 
+    _steer_acts: tuple[int, ...]
+
     def __new__(cls, config: PhysicsConfig | None = None) -> MujocoPlant:
         if cls is MujocoPlant and config is not None and config.steering == "linkage":
             from carsim.physics.linkage import LinkagePlant  # the subclass imports this module
@@ -129,8 +131,8 @@ class MujocoPlant:
         self._qk = (int(jl.qposadr[0]), int(jr.qposadr[0]))
         self._vk = (int(jl.dofadr[0]), int(jr.dofadr[0]))
         self._c = ackermann.half_track_ratio(L, self.track)
-        self._steer_acts: tuple[int, ...] = ()
-        self.params = CarParams(L=L, M=self._bind_steering(L))
+        M, self._steer_acts = self._bind_steering(L)
+        self.params = CarParams(L=L, M=M)
 
         self._tyres = tuple(int(find(m, "geom", f"{w}_tyre").id) for w in WHEELS)
         tyre_set = frozenset(self._tyres)
@@ -197,13 +199,13 @@ class MujocoPlant:
 
     # ------------------------------------------------------------------ steering hooks
 
-    def _bind_steering(self, L: float) -> float:
-        """Resolve the steering actuators (``_steer_acts``); return the limit ``M`` [rad]."""
+    def _bind_steering(self, L: float) -> tuple[float, tuple[int, ...]]:
+        """The steering limit ``M`` [rad] and the steering actuator ids (wheelbase ``L`` [m])."""
         m = self.model
-        self._steer_acts = (int(find(m, "actuator", "steer_left").id),
-                            int(find(m, "actuator", "steer_right").id))
+        acts = (int(find(m, "actuator", "steer_left").id),
+                int(find(m, "actuator", "steer_right").id))
         inner = float(m.joint("front_left_steer").range[1])
-        return ackermann.bicycle_from_left(inner, L, self.track)
+        return ackermann.bicycle_from_left(inner, L, self.track), acts
 
     def _place_steering(self, psi: float) -> None:
         """Knuckle positions and servo targets of a reset at steering ``psi`` [rad]."""

@@ -6,32 +6,32 @@ Both loops drive the car on the same constant command (psi = 0.3, 0.3 m/s): ``ra
 ``carsim.simulate.run_sampled`` does). CPU time (``time.process_time``), best of
 ``--repeat``, so a busy shared machine disturbs it less.
 
-    python models/dev/bench_plant.py [--steps 20000] [--repeat 5]
+    python benchmarks/bench_plant.py [--steps 20000] [--repeat 5] [--steering linkage]
+
+To compare two versions of carsim, point ``PYTHONPATH`` at each checkout in turn (this
+script imports whichever ``carsim`` is importable).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+import mujoco
 
-import mujoco  # noqa: E402
-
-from carsim.kinematics import CarState  # noqa: E402
-from carsim.physics import MujocoPlant  # noqa: E402
-from carsim.plant import Command  # noqa: E402
+from carsim.kinematics import CarState
+from carsim.physics import MujocoPlant, PhysicsConfig
+from carsim.plant import Command
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--steering", choices=("servo", "linkage"), default="servo")
     args = ap.parse_args()
-    p = MujocoPlant()
+    p = MujocoPlant(PhysicsConfig(steering=args.steering))
     m, d = p.model, p.data
     M, psi, v = p.params.M, 0.3, 0.3
     cmd = Command(0.0, v, 0.0, 0.0, math.atanh(psi / M), 0.0, M)
@@ -63,9 +63,10 @@ def main() -> None:
             rows[label] = (lambda period=period, log=log: loop(period, log))
     best = {k: min(f() for _ in range(args.repeat)) for k, f in rows.items()}
     r = best["raw mj_step"]
-    print("| loop | us / physics step | throughput vs raw |\n|---|---|---|")
+    print("| loop | us / physics step | physics steps / s | throughput vs raw |\n"
+          "|---|---|---|---|")
     for k, v_ in best.items():
-        print(f"| {k} | {v_ * 1e6:.2f} | {r / v_:.3f} |")
+        print(f"| {k} | {v_ * 1e6:.2f} | {1.0 / v_:,.0f} | {r / v_:.3f} |")
 
 
 if __name__ == "__main__":
