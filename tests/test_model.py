@@ -9,8 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
+import carsim
 from carsim import ackermann
-from carsim.physics import DEFAULT_SCENE, MODELS_DIR, WHEELS, PhysicsConfig, build_model
+from carsim.errors import ConfigurationError
+from carsim.physics import DEFAULT_SCENE, MODELS_DIR, WHEELS, PhysicsConfig, build_model, find
 
 #: The paper's wheelbase and steering limit; the model must match them to rounding.
 L_PAPER, M_PAPER = 1.0, math.pi / 3
@@ -35,6 +37,18 @@ def model() -> mujoco.MjModel:
 
 def _names(model: mujoco.MjModel, kind: str, count: int) -> list[str]:
     return [getattr(model, kind)(i).name for i in range(count)]
+
+
+def test_models_dir_is_the_package_folder() -> None:
+    assert Path(carsim.__file__).resolve().parent / "models" == MODELS_DIR
+    assert DEFAULT_SCENE == MODELS_DIR / "scene.xml"
+
+
+def test_find_names_what_is_missing(model: mujoco.MjModel) -> None:
+    assert find(model, "body", "chassis").id == model.body("chassis").id
+    with pytest.raises(ConfigurationError, match="no joint named 'steer'") as err:
+        find(model, "joint", "steer")
+    assert "front_left_steer" in str(err.value)
 
 
 def test_scene_and_car_load_unchanged() -> None:

@@ -14,7 +14,14 @@ from scipy.integrate import solve_ivp
 from carsim import ackermann
 from carsim.errors import ConfigurationError, SimulationError
 from carsim.kinematics import CarState
-from carsim.physics import WHEELS, MujocoPlant, PhysicsConfig, control_steps
+from carsim.physics import (
+    MODELS_DIR,
+    WHEELS,
+    LinkagePlant,
+    MujocoPlant,
+    PhysicsConfig,
+    control_steps,
+)
 from carsim.plant import Command
 
 M = math.pi / 3
@@ -195,11 +202,12 @@ def test_measurement_matches_ground_truth_without_noise(plant: MujocoPlant) -> N
     assert meas.t == pytest.approx(0.5, abs=1e-12)
 
 
-def test_fast_path_equals_plain_twin() -> None:
+@pytest.mark.parametrize("steering", ["servo", "linkage"])
+def test_fast_path_equals_plain_twin(steering: str) -> None:
     """advance (split step, inlined maths) == advance_reference (mj_step + Command methods)."""
     results = []
     for fast in (True, False):
-        p = MujocoPlant()
+        p = MujocoPlant(PhysicsConfig(steering=steering))
         p.reset(CarState(0.0, 0.0, 0.0, 0.1), 0.3)
         out = []
         for k in range(100):
@@ -344,6 +352,7 @@ def _ideal(tg: np.ndarray, speed, psi_of_t, q0=(0.0, 0.0, 0.0)) -> np.ndarray:
     return sol.y.T
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("psi", [0.3, -1.0])
 def test_open_loop_constant_steering_agrees_with_model2(plant: MujocoPlant, psi: float) -> None:
     v, seconds, period = 0.3, 20.0, 0.01
@@ -359,6 +368,7 @@ def test_open_loop_constant_steering_agrees_with_model2(plant: MujocoPlant, psi:
     assert ratio == pytest.approx(1.0, abs=SPEED_RATIO_TOL)
 
 
+@pytest.mark.slow
 def test_open_loop_slalom_agrees_with_model2(plant: MujocoPlant) -> None:
     """Speed 0.3 + 0.1 sin(0.2 t), steering 0.6 sin(0.5 t): all inputs vary."""
     period, n = 0.01, 2000
@@ -387,7 +397,62 @@ def test_open_loop_slalom_agrees_with_model2(plant: MujocoPlant) -> None:
 def test_linkage_variant_runs() -> None:
     """The comparison variant (steering column + quartic equalities) builds and drives."""
     p = MujocoPlant(PhysicsConfig(steering="linkage"))
+    assert type(p) is LinkagePlant
     meas = p.reset(CarState(0.0, 0.0, 0.0, 0.3), 0.3)
     assert meas.psi == pytest.approx(0.3, abs=POSE_ATOL)
+    assert p.true_state().psi == pytest.approx(0.3, abs=POSE_ATOL)
     _, diags = drive(p, lambda t: const_cmd(t, 0.3, 0.3), 1.0)
     assert diags[-1]["psi"] == pytest.approx(0.3, abs=1e-3)
+
+
+def test_plant_class_follows_the_steering_option() -> None:
+    assert type(MujocoPlant()) is MujocoPlant
+    assert type(LinkagePlant()) is LinkagePlant
+    with pytest.raises(ConfigurationError, match="steering='linkage'"):
+        LinkagePlant(PhysicsConfig(steering="servo"))
+
+
+@pytest.mark.parametrize(("dl", "dr"), [(0.0, 0.0), (0.3, 0.25), (-1.3, -0.8), (1.2, 0.7)])
+def test_inverse_ackermann_helper_is_the_exact_inverse(dl: float, dr: float) -> None:
+    """The per-period helper with a precomputed c is bit-equal to the validated form."""
+    c = ackermann.half_track_ratio(1.0, 0.6)
+    assert (ackermann.bicycle_angle(dl, dr, c)
+            == ackermann.bicycle_from_knuckles(dl, dr, 1.0, 0.6))
+    psi = 0.4
+    assert ackermann.bicycle_angle(*ackermann.knuckle_angles(psi, 1.0, 0.6), c) == (
+        pytest.approx(psi, abs=1e-15))
+
+
+def _scene_with(tmp_path, *edits: tuple[str, str]) -> PhysicsConfig:
+    """A copy of the shipped scene whose car.xml has each ``old`` replaced by ``new``."""
+    car = (MODELS_DIR / "car.xml").read_text()
+    for old, new in edits:
+        assert old in car
+        car = car.replace(old, new)
+    (tmp_path / "car.xml").write_text(car)
+    (tmp_path / "scene.xml").write_text((MODELS_DIR / "scene.xml").read_text())
+    return PhysicsConfig(model_path=tmp_path / "scene.xml")
+
+
+def test_missing_sensor_is_a_clear_error(tmp_path) -> None:
+    cfg = _scene_with(tmp_path, ('name="drive_force"', 'name="motor_force"'))
+    with pytest.raises(ConfigurationError, match="no sensor named 'drive_force'") as err:
+        MujocoPlant(cfg)
+    assert "motor_force" in str(err.value) and "rear_axle_pos" in str(err.value)
+
+
+def test_missing_site_is_a_clear_error(tmp_path) -> None:
+    cfg = _scene_with(tmp_path, ('site name="front_axle"', 'site name="nose"'),
+                      ('site="front_axle"', 'site="nose"'))
+    with pytest.raises(ConfigurationError, match="no site named 'front_axle'") as err:
+        MujocoPlant(cfg)
+    assert "'nose'" in str(err.value)
+
+
+def test_uncompilable_model_is_a_clear_error(tmp_path) -> None:
+    cfg = _scene_with(tmp_path, ('site name="front_axle"', 'site name="nose"'))
+    with pytest.raises(ConfigurationError, match="cannot compile .*front_axle"):
+        MujocoPlant(cfg)
+    (tmp_path / "scene.xml").write_text("<mujoco><worldbody>")
+    with pytest.raises(ConfigurationError, match="cannot parse"):
+        MujocoPlant(cfg)

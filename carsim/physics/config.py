@@ -168,10 +168,7 @@ class PhysicsConfig:
         """The timestep this configuration runs at [s]: the override, else the MJCF's."""
         if self.timestep is not None:
             return float(self.timestep)
-        path = self.resolved_model_path()
-        if not path.is_file():
-            raise ConfigurationError(f"MJCF scene {str(path)!r} does not exist")
-        return float(mujoco.MjSpec.from_file(str(path)).option.timestep)
+        return float(load_spec(self.resolved_model_path()).option.timestep)
 
     def steps_per_period(self, period: float) -> int:
         """Physics steps per control period; :class:`ConfigurationError` if not integral.
@@ -179,3 +176,13 @@ class PhysicsConfig:
         The check a scenario can run before building the plant (see :func:`control_steps`).
         """
         return control_steps(period, self.physics_timestep())
+
+
+def load_spec(path: Path) -> mujoco.MjSpec:
+    """Parse the MJCF scene ``path``; :class:`ConfigurationError` if missing or malformed."""
+    if not path.is_file():
+        raise ConfigurationError(f"MJCF scene {str(path)!r} does not exist")
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as err:
+        raise ConfigurationError(f"MuJoCo cannot parse {str(path)!r}: {err}") from None

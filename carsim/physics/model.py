@@ -17,7 +17,7 @@ import numpy as np
 
 from carsim import ackermann
 from carsim.errors import ConfigurationError
-from carsim.physics.config import CONES, INTEGRATORS, WHEELS, PhysicsConfig
+from carsim.physics.config import CONES, INTEGRATORS, WHEELS, PhysicsConfig, load_spec
 
 #: Mass [kg] and inertia [kg m^2] of the steering column of the "linkage" variant.
 _RACK_MASS, _RACK_INERTIA = 0.2, 1e-3
@@ -53,7 +53,8 @@ def find(model: mujoco.MjModel, kind: str, name: str) -> Any:
         present = sorted(n for n in (access(i).name for i in range(getattr(model, _COUNTS[kind])))
                          if n)
         raise ConfigurationError(
-            f"the model has no {kind} named {name!r}; {kind}s present: {present}") from None
+            f"the model has no {kind} named {name!r}; {kind} names present: {present}"
+        ) from None
 
 
 def _require(obj: Any, kind: str, name: str, spec: mujoco.MjSpec) -> Any:
@@ -77,9 +78,7 @@ def build_model(config: PhysicsConfig) -> mujoco.MjModel:
         The compiled model; identical to loading the file when no override is set.
     """
     path = config.resolved_model_path()
-    if not path.is_file():
-        raise ConfigurationError(f"MJCF scene {str(path)!r} does not exist")
-    spec = mujoco.MjSpec.from_file(str(path))
+    spec = load_spec(path)
     if spec.option.integrator == mujoco.mjtIntegrator.mjINT_RK4 and config.integrator is None:
         raise ConfigurationError(
             f"{path}: integrator RK4 cannot be split into mj_step1/mj_step2; use Euler")
@@ -122,7 +121,10 @@ def build_model(config: PhysicsConfig) -> mujoco.MjModel:
         drive.biasprm[2] = -config.drive_kv
     if config.steering == "linkage":
         _add_linkage(spec, config)
-    return spec.compile()
+    try:
+        return spec.compile()
+    except ValueError as err:
+        raise ConfigurationError(f"MuJoCo cannot compile {str(path)!r}: {err}") from None
 
 
 def _set_position_gains(act: Any, kp: float | None, kv: float | None) -> None:
