@@ -400,8 +400,8 @@ class MujocoPlant:
         """Per-step loop of the two-knuckle-servo steering (plain floats, cached views).
 
         The Ackermann knuckle angles and rates (:func:`carsim.ackermann.knuckle_angles`,
-        :func:`~carsim.ackermann.knuckle_rates`) are inlined: two calls per physics step
-        would cost ~0.2 us of a ~0.6 us Python step (benchmarks/bench_plant.py).
+        :func:`~carsim.ackermann.knuckle_rates`) stay inlined: even one call per physics
+        step costs ~0.18 us, ~2 % of a step (``benchmarks/bench_inline.py``).
         """
         m, d, ctrl, inv_r, c, ff, tff, ia, il, ir, pmax, nw = self._fast
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
