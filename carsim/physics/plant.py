@@ -7,6 +7,10 @@ sensor model (latency ring, noise, heading unwrap). The ``"linkage"`` steering v
 the subclass :class:`~carsim.physics.linkage.LinkagePlant`; it overrides the steering hooks
 (``_bind_steering``, ``_place_steering``, ``_reference_steer``, ``_read_block``,
 ``_psi_of``, ``_sensor_psi``, ``_true_psi``) and the per-step loop.
+
+The module is a little over 500 lines: the per-step loop, the per-period checks and the
+sensor model share the plant's cached views and counters, and moving them behind another
+object would add attribute hops to the hot path.
 """
 
 from __future__ import annotations
