@@ -1,58 +1,34 @@
-"""Many scenario runs at once on a process pool, streamed or collected.
+"""Many scenario runs at once on a process pool, streamed or collected in input order.
 
-:func:`iter_batch` runs a function (by default :func:`carsim.experiment.run_scenario`) on
-every scenario of a list in worker processes and yields ``(index, outcome)`` as each run
-finishes, so that a caller can store each result the moment it exists. :func:`run_batch`
-collects the same outcomes **in input order**. Either way the results are **bit for bit
-equal** to running the scenarios one by one (each run is a pure function of its scenario:
-the MuJoCo plant, the controller and the noise generator are created and seeded inside the
-run; only ``RunResult.wall_time`` differs). Grids of scenarios come from
-:func:`carsim.scenario_grid.grid`.
-
-Streaming and custom runs
--------------------------
 ``iter_batch(scenarios, plant="both", *, workers=None, pool=None, run=None)`` yields
-``(index, outcome)`` in completion order, where ``index`` is the scenario's position in
-``scenarios`` and ``outcome`` is what the run returned, or a :class:`RunFailure` if it
-raised: a run's error never escapes the iterator. ``run`` is any picklable module-level
-callable taking a :class:`~carsim.scenario.Scenario` and returning a picklable value, e.g. a
-function that runs the scenario and returns a few numbers instead of the whole
-:class:`~carsim.experiment.RunResult` (trajectories are large to send between processes);
-``plant`` only configures the default ``run_scenario(scenario, plant)``. Closing the
-iterator early (``break``, an exception in the loop, ``KeyboardInterrupt``) submits
-nothing more; the runs already in a worker finish there and their results are dropped. A
-:class:`BatchPool` passed in stays usable; a pool the call started is shut down.
+``(index, outcome)`` as each run finishes: the scenario's input position and what
+``run(scenario)`` returned (default: :func:`carsim.experiment.run_scenario` with
+``plant``), or a :class:`RunFailure` if it raised, so that a caller can store each result
+the moment it exists. ``run`` is a picklable module-level callable (or a
+``functools.partial`` of one) with a picklable result, e.g. a few numbers instead of a
+whole ``RunResult`` (trajectories are large to send between processes). Closing the
+iterator early (``break``, an exception, ``KeyboardInterrupt``) submits nothing more; runs
+already in a worker finish there, their results dropped; a :class:`BatchPool` passed in
+stays usable. :func:`run_batch` collects the outcomes in input order. Results are **bit for
+bit equal** to serial runs: a run is a pure function of its scenario (plant, controller and
+noise generator are made and seeded inside it); only ``RunResult.wall_time`` differs.
 
 How it works
 ------------
-* Worker processes come from a ``concurrent.futures.ProcessPoolExecutor`` with the
-  ``"forkserver"`` start method (``"spawn"`` where there is no forkserver). The fork server
-  imports ``carsim`` and ``mujoco`` once; each worker is forked from it already warm, so a
-  pool costs milliseconds after the first one in a process (the first waits ~0.5 s for the
-  imports). Plain ``fork`` is not used: it copies whatever threads and GL contexts the
-  caller holds.
-* What travels to a worker is the pickled run function and scenario (both checked up front,
-  so that one that does not pickle fails at once with its name); MuJoCo models never cross
-  a process boundary: each run builds its own plant.
-* Runs are submitted longest first (by simulated steps, so that a long run does not start
-  last and leave the other cores idle), one per worker at a time: a run is submitted when a
-  worker is free, so closing the iterator leaves no queue behind and a dying worker can be
-  told apart from the runs beside it. ``workers=1``, or a single scenario without a pool,
-  runs in this process (in input order).
-* Pass a :class:`BatchPool` to reuse one set of workers across several batches.
-
-Errors
-------
-A run that raises (a :class:`~carsim.errors.CarsimError` or anything else) never hangs the
-pool: the exception comes back to this process with the worker's traceback. Carsim's
-errors pickle (``__reduce__``); another exception that cannot be sent back is replaced by a
-:class:`~carsim.errors.CarsimError` naming its type and message. With ``errors="raise"``
-(the default) :func:`run_batch` stops at the first failed run and raises
-:class:`BatchError`, chained (``__cause__``) to the run's exception; with
-``errors="return"`` every scenario is run and a failed one gets a :class:`RunFailure` in its
-place. A worker process that dies (a crash in native code, out of memory) breaks the pool:
-the runs that were in flight then run again one at a time in a fresh pool, and the one that
-kills its worker on its own is reported as a :class:`RunFailure`.
+* A ``concurrent.futures.ProcessPoolExecutor`` with the ``"forkserver"`` start method
+  (``"spawn"`` where there is none): the fork server imports ``carsim`` and ``mujoco`` once
+  and each worker is forked from it warm, so a pool costs milliseconds after the first one
+  of a process. Plain ``fork`` is not used: it copies the caller's threads and GL contexts.
+* The run function and the scenarios are pickled up front (one that does not pickle fails
+  at once, named); MuJoCo models never cross a process boundary.
+* Runs are submitted longest first (so that a long run does not start last and leave a
+  core idle), one per worker at a time: closing leaves no queue behind, and a dying worker
+  is told apart from the runs beside it. ``workers=1`` runs in this process, in order.
+* A run's exception comes back with the worker's traceback. One that would not survive
+  the trip (it would break the pool) is replaced by a :class:`~carsim.errors.CarsimError`
+  naming it. A worker that dies (a native crash, out of memory) breaks the pool: the runs
+  in flight run again one at a time in a fresh pool, and the one that kills its worker
+  alone gets a :class:`RunFailure`.
 """
 
 from __future__ import annotations
@@ -76,8 +52,6 @@ from carsim.scenario_grid import grid  # noqa: F401  (re-exported for older impo
 
 R = TypeVar("R")
 ErrorMode = Literal["raise", "return"]
-#: What :func:`iter_batch` returns: a generator of (input index, outcome or RunFailure).
-Batch = Generator[tuple[int, R | "RunFailure"], None, None]
 #: Called by :func:`run_batch` after each run: (runs finished, total, the scenario just run).
 BatchProgress = Callable[[int, int, Scenario], None]
 
@@ -95,17 +69,16 @@ def available_cores() -> int:
 
 def _context() -> multiprocessing.context.BaseContext:
     """The multiprocessing context of the pools: forkserver (preloaded) or spawn."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        # Only takes effect if the fork server of this process is not running yet.
-        ctx.set_forkserver_preload(_PRELOAD)
-        return ctx
-    return multiprocessing.get_context("spawn")
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(_PRELOAD)  # only if this process's fork server is not running
+    return ctx
 
 
 @dataclass(frozen=True)
 class RunFailure:
-    """A scenario of a batch whose run raised, in place of its outcome.
+    """A run that raised, in place of its outcome.
 
     Attributes
     ----------
@@ -114,10 +87,9 @@ class RunFailure:
     scenario : Scenario
         What was run.
     error : BaseException
-        The exception the run raised (rebuilt in this process with its type, message and
-        attributes, e.g. ``SimulationError.t``).
+        What the run raised, rebuilt here with its type, message and attributes.
     traceback : str
-        The formatted traceback, including the worker's.
+        The formatted traceback, the worker's included.
     """
 
     index: int
@@ -130,21 +102,25 @@ class RunFailure:
         return f"#{self.index} {self.scenario.name!r}: {type(self.error).__name__}: {self.error}"
 
 
+#: What :func:`iter_batch` returns: a generator of (input index, outcome or RunFailure).
+Batch = Generator[tuple[int, R | RunFailure], None, None]
+
+
 def _failure(index: int, scenario: Scenario, exc: BaseException) -> RunFailure:
     return RunFailure(index, scenario, exc, "".join(traceback.format_exception(exc)))
 
 
 class BatchError(CarsimError):
-    """A run of a batch failed (with ``errors="raise"``).
+    """A run of a batch failed.
 
     Attributes
     ----------
     failures : list of RunFailure
-        The failed runs, by input index.
+        The failed runs, by index.
     total : int
-        Scenarios in the batch.
+        Runs in the batch.
     cancelled : list of int
-        Indices of the scenarios whose results were not collected because the batch stopped.
+        Indices whose results were not collected because the batch stopped.
     """
 
     def __init__(self, failures: Sequence[RunFailure], total: int,
@@ -155,8 +131,8 @@ class BatchError(CarsimError):
         lines = [f"{len(self.failures)} of {total} scenario run(s) failed:"]
         lines += [f"  {f.describe()}" for f in self.failures]
         if self.cancelled:
-            lines.append(f"  ({len(self.cancelled)} not run: the batch stopped at the first"
-                         " failure; use errors='return' to run them all)")
+            lines.append(f"  ({len(self.cancelled)} not collected: the batch stopped at the"
+                         " first failure; use errors='return' to run them all)")
         super().__init__("\n".join(lines))
 
     def __reduce__(self) -> tuple[object, ...]:  # picklable across processes
@@ -164,11 +140,7 @@ class BatchError(CarsimError):
 
 
 def _call(run_blob: bytes, scenario_blob: bytes) -> object:
-    """Worker entry: unpickle the run function and the scenario, run, raise only what pickles.
-
-    An exception that does not survive pickling would break the whole pool when this
-    process's result is unpickled in the parent, so it is replaced here.
-    """
+    """Worker entry: unpickle the run and the scenario, run, raise only what unpickles."""
     try:
         run, scenario = pickle.loads(run_blob), pickle.loads(scenario_blob)
     except Exception as exc:
@@ -189,19 +161,8 @@ def _call(run_blob: bytes, scenario_blob: bytes) -> object:
 
 
 class BatchPool:
-    """A reusable set of worker processes for :func:`iter_batch` and :func:`run_batch`.
-
-    Parameters
-    ----------
-    workers : int, optional
-        Worker processes, i.e. runs at a time. Default: the available cores.
-
-    Examples
-    --------
-    >>> with BatchPool(2) as pool:                                  # doctest: +SKIP
-    ...     first = run_batch(scenarios, pool=pool)
-    ...     second = run_batch(more_scenarios, pool=pool)
-    """
+    """Reusable worker processes for :func:`iter_batch` and :func:`run_batch`: ``workers``
+    runs at a time (default: the available cores), started on first use."""
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = _check_workers(workers)
@@ -272,26 +233,19 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
     scenarios : iterable of Scenario
         What to run; each must pickle (built-in references and gains do).
     plant : {"kinematic", "physics", "both"}
-        Plants of the default run function, ``run_scenario(scenario, plant)``.
+        Plants of the default run, ``run_scenario(scenario, plant)``.
     workers : int, optional
-        Worker processes; default: the available cores, at most one per scenario. ``1``
-        (or a single scenario) runs everything in this process. Ignored if ``pool`` is given.
+        Worker processes (default: the available cores, at most one per scenario); ``1``
+        runs in this process. Ignored if ``pool`` is given.
     pool : BatchPool, optional
         Workers to reuse; by default a pool is started for this call and shut down after.
     run : callable(Scenario) -> object, optional
-        What to do with each scenario instead of ``run_scenario``; a picklable
-        module-level callable (or a ``functools.partial`` of one) whose result pickles.
-
-    Yields
-    ------
-    (int, outcome)
-        The scenario's index in ``scenarios`` and what ``run`` returned, or a
-        :class:`RunFailure` if it raised; in completion order (input order in-process).
+        Instead of ``run_scenario``: a picklable module-level callable.
 
     Raises
     ------
     ConfigurationError
-        At the call, on bad arguments or a scenario or run function that does not pickle.
+        At the call, on bad arguments or a scenario or ``run`` that does not pickle (named).
     """
     scs = list(scenarios)
     if plant not in PLANT_CHOICES:
@@ -299,19 +253,17 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
     for i, sc in enumerate(scs):
         if not isinstance(sc, Scenario):
             raise ConfigurationError(f"scenarios[{i}] is a {type(sc).__name__}, not a Scenario")
-    fn: Callable[[Scenario], Any] = run if run is not None else partial(run_scenario,
-                                                                         plant=plant)
-    if pool is None and min(_check_workers(workers), len(scs)) <= 1:
+    fn = run if run is not None else partial(run_scenario, plant=plant)
+    n = min(_check_workers(workers), len(scs)) if pool is None else pool.workers
+    if pool is None and n <= 1:
         return _in_process(scs, fn)
     run_blob = _dumps(fn, f"the run function {fn!r}")
     blobs = [_dumps(sc, f"scenario #{i} {sc.name!r}") for i, sc in enumerate(scs)]
-    own = pool is None
-    bp = pool if pool is not None else BatchPool(min(_check_workers(workers), len(scs)))
-    return _pooled(scs, run_blob, blobs, bp, own)
+    return _pooled(scs, run_blob, blobs, pool if pool is not None else BatchPool(n),
+                   own=pool is None)
 
 
-def _in_process(scs: list[Scenario], fn: Callable[[Scenario], Any],
-                ) -> Batch[Any]:
+def _in_process(scs: list[Scenario], fn: Callable[[Scenario], Any]) -> Batch[Any]:
     for i, sc in enumerate(scs):
         try:
             out = fn(sc)
@@ -397,23 +349,15 @@ def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
     scenarios, plant, workers, pool
         As in :func:`iter_batch`.
     errors : {"raise", "return"}
-        What a failed run does: ``"raise"`` stops the batch and raises
-        :class:`BatchError`; ``"return"`` puts a :class:`RunFailure` in its place.
+        ``"raise"``: the first failed run stops the batch with a :class:`BatchError`
+        (chained to the run's exception); ``"return"``: a :class:`RunFailure` in its place.
     progress : callable(done, total, scenario), optional
         Called in this process as each run finishes (in completion order).
 
     Returns
     -------
     list of RunResult (or RunFailure with ``errors="return"``)
-        In the order of ``scenarios``, equal bit for bit to running them one by one
-        (except ``wall_time``).
-
-    Raises
-    ------
-    BatchError
-        With ``errors="raise"``, if a run failed; names the failed scenario.
-    ConfigurationError
-        On bad arguments, or a scenario that does not pickle (named).
+        In the order of ``scenarios``.
     """
     if errors not in ("raise", "return"):
         raise ConfigurationError(f"errors={errors!r}; choose 'raise' or 'return'")
