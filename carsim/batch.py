@@ -55,8 +55,9 @@ ErrorMode = Literal["raise", "return"]
 #: Called by :func:`run_batch` after each run: (runs finished, total, the scenario just run).
 BatchProgress = Callable[[int, int, Scenario], None]
 
-#: Modules the fork server imports once, so that workers start warm.
-_PRELOAD = ["carsim.experiment", "carsim.physics", "carsim.batch"]
+#: Modules the fork server imports once, so that workers start warm (``scipy.integrate``,
+#: which carsim imports lazily, costs a fresh process more than a short run: ~1 s).
+_PRELOAD = ["carsim.experiment", "carsim.physics", "carsim.batch", "scipy.integrate"]
 
 
 def available_cores() -> int:
