@@ -36,6 +36,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+import threading
 import traceback
 from collections import deque
 from collections.abc import Callable, Generator, Iterable, Sequence
@@ -321,8 +322,9 @@ def _pooled(scs: list[Scenario], run_blob: bytes, blobs: list[bytes], bp: BatchP
     finally:
         for fut in running:
             fut.cancel()
-        if own:
-            bp.close(wait=not running)
+        if own:  # in the background: a worker still starting needs the pool to exist, and
+            # the caller need not wait for runs still in flight
+            threading.Thread(target=bp.close, name="carsim-batch-close", daemon=True).start()
 
 
 @overload
