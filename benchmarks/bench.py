@@ -50,13 +50,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 
 import carsim  # noqa: E402
-from carsim.batch import BatchPool, available_cores, grid, run_batch  # noqa: E402
+from carsim.batch import BatchPool, available_cores, run_batch  # noqa: E402
 from carsim.experiment import RunResult, make_physics_plant, run_scenario  # noqa: E402
 from carsim.kinematic_plant import KinematicPlant  # noqa: E402
 from carsim.kinematics import CarState  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Measurement  # noqa: E402
 from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
+from carsim.scenario_grid import grid  # noqa: E402
 from carsim.simulate import run_continuous, run_sampled  # noqa: E402
 
 #: Folder holding the carsim package this process imported: the ``validate`` subprocess

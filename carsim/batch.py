@@ -49,7 +49,6 @@ from typing import Any, Literal, TypeVar, overload
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.experiment import PLANT_CHOICES, PlantChoice, RunResult, run_scenario
 from carsim.scenario import Scenario
-from carsim.scenario_grid import grid  # noqa: F401  (re-exported for older imports)
 
 R = TypeVar("R")
 ErrorMode = Literal["raise", "return"]
