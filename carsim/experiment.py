@@ -26,14 +26,33 @@ PlantChoice = Literal["kinematic", "physics", "both"]
 PLANT_CHOICES: tuple[str, ...] = ("kinematic", "physics", "both")
 
 
-def make_physics_plant(scenario: Scenario) -> Plant:
-    """The MuJoCo plant configured by the scenario's physics options."""
-    from carsim.physics import MujocoPlant, PhysicsConfig  # imports mujoco: only when needed
+#: How far the physics plant's wheelbase [m] and steering limit [rad] may differ from the
+#: controller's: a car built to them reads them back exact to ~1e-15; more is another car.
+CAR_MATCH_TOL = 1e-9
 
-    opts = scenario.physics
-    config = PhysicsConfig(timestep=opts.timestep, noise_std=opts.noise_std,
-                           latency=opts.latency, seed=opts.seed)
-    return MujocoPlant(config)
+
+def make_physics_plant(scenario: Scenario) -> Plant:
+    """The MuJoCo car built to the scenario's car parameters and physics options."""
+    from carsim.physics import MujocoPlant  # imports mujoco: only when needed
+
+    return MujocoPlant(scenario.physics, scenario.params)
+
+
+def check_plant_car(plant: Plant, scenario: Scenario) -> None:
+    """Refuse a plant whose wheelbase or steering limit is not the controller's.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming both cars' ``L`` and ``M``.
+    """
+    got, want = plant.params, scenario.params
+    if abs(got.L - want.L) > CAR_MATCH_TOL or abs(got.M - want.M) > CAR_MATCH_TOL:
+        raise ConfigurationError(
+            f"scenario {scenario.name!r}: the physics plant is a different car from the"
+            f" controller's: plant L = {got.L!r} m, M = {got.M!r} rad; scenario [car]"
+            f" L = {want.L!r} m, M = {want.M!r} rad. Build the plant from the scenario"
+            " (carsim.experiment.make_physics_plant) or set [car] to the plant's values")
 
 
 @dataclass(frozen=True)
@@ -50,12 +69,17 @@ class RunResult:
         By metric name.
     wall_time : dict[str, float]
         Wall-clock seconds spent on each run, by label.
+    physics_car : dict or None
+        The physics plant's car read back from its compiled model (``geometry()``:
+        ``{name: {"value", "unit"}}``); None without a physics run or a plant that has no
+        ``geometry``.
     """
 
     scenario: Scenario
     runs: dict[str, Trajectory]
     metrics: dict[str, Metric]
     wall_time: dict[str, float] = field(default_factory=dict)
+    physics_car: dict[str, dict[str, float | str]] | None = None
 
     def value(self, name: str) -> float:
         """The value of metric ``name``; the error lists the metrics there are."""
@@ -86,7 +110,8 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     progress : callable(label) -> progress function, optional
         Gives a progress callback for each run.
     physics_factory : callable(Scenario) -> Plant
-        Builds the physics plant (tests substitute variants here).
+        Builds the physics plant (tests substitute variants here); a plant whose ``params``
+        differ from the scenario's is refused (:func:`check_plant_car`).
 
     Returns
     -------
@@ -97,6 +122,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     sc = scenario
     runs: dict[str, Trajectory] = {}
     wall: dict[str, float] = {}
+    physics_car = None
 
     def timed(label: str, fn: Callable[[], Trajectory]) -> None:
         t0 = time.perf_counter()
@@ -114,6 +140,9 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             sc.control_period, "kinematic-sampled", cb("kinematic-sampled")))
     if plant in ("physics", "both"):
         phys_plant = physics_factory(sc)
+        check_plant_car(phys_plant, sc)
+        geometry = getattr(phys_plant, "geometry", None)
+        physics_car = geometry() if callable(geometry) else None
         timed("physics", lambda: run_sampled(
             sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
             sc.control_period, "physics", cb("physics")))
@@ -130,4 +159,4 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
         metrics += physics_metrics(runs["physics"])
         if "kinematic-sampled" in runs:
             metrics += agreement_metrics(runs["physics"], runs["kinematic-sampled"])
-    return RunResult(sc, runs, {m.name: m for m in metrics}, wall)
+    return RunResult(sc, runs, {m.name: m for m in metrics}, wall, physics_car)

@@ -63,6 +63,7 @@ def metrics_document(result: RunResult) -> dict[str, object]:
     return {
         "carsim_version": carsim.__version__, "mujoco_version": mujoco.__version__,
         "scenario": scenario_record(result),
+        "physics_car": result.physics_car,
         "metrics": {k: _jsonable(m.as_dict()) for k, m in result.metrics.items()},
         "checks": [{"metric": c.metric, "value": _jsonable(c.value), "tolerance": c.tolerance,
                     "unit": c.unit, "passed": c.passed} for c in checks],

@@ -17,6 +17,7 @@ from carsim.controller import (
 )
 from carsim.errors import ConfigurationError, check_finite
 from carsim.kinematics import CarParams, CarState, w_from_steering
+from carsim.physics.config import PhysicsConfig
 from carsim.references import (
     CircleReference,
     FigureEightReference,
@@ -28,41 +29,8 @@ from carsim.references import (
 )
 from carsim.timing import control_steps
 
-
-@dataclass(frozen=True)
-class PhysicsOptions:
-    """Options of the MuJoCo plant that a scenario may set.
-
-    Attributes
-    ----------
-    timestep : float
-        Physics timestep [s]; the control period must be an integer multiple of it.
-    noise_std : tuple of 4 floats
-        Standard deviation of Gaussian measurement noise on (x, y, theta, psi)
-        [m, m, rad, rad].
-    latency : float
-        Measurement latency [s], an integer multiple of the timestep.
-    seed : int
-        Seed of the noise generator.
-    """
-
-    timestep: float = 1e-3
-    noise_std: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    latency: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        check_finite("PhysicsOptions", timestep=self.timestep, latency=self.latency,
-                     **{f"noise_std[{i}]": v for i, v in enumerate(self.noise_std)})
-        if self.timestep <= 0:
-            raise ConfigurationError(f"physics timestep {self.timestep} s must be > 0")
-        if len(self.noise_std) != 4 or any(v < 0 for v in self.noise_std):
-            raise ConfigurationError(
-                f"noise_std must be 4 non-negative numbers (x, y, theta, psi), got"
-                f" {self.noise_std}"
-            )
-        if self.latency < 0:
-            raise ConfigurationError(f"latency {self.latency} s must be >= 0")
+#: Former name of the physics options, kept for imports (one type: PhysicsConfig).
+PhysicsOptions = PhysicsConfig
 
 
 def fitted_steady_window(window: float | None, horizon: float) -> float | None:
@@ -96,13 +64,14 @@ class Scenario:
     control_period : float
         Sampled-data control period [s].
     params : CarParams
-        Wheelbase and steering limit.
+        Wheelbase and steering limit, shared by the controller and both plants (the
+        MuJoCo car is built to them).
     policy : SingularityPolicy
         Behaviour where the decoupling matrix is singular.
     w_source : {"integrator", "measured"}
         Where the controller's steering coordinate comes from (see DFLController).
-    physics : PhysicsOptions
-        MuJoCo plant options.
+    physics : PhysicsConfig
+        MuJoCo car: physical parameters and plant options.
     tolerances : dict[str, float]
         Upper bounds on metrics that ``carsim validate`` checks, by metric name.
     steady_window : float or None
@@ -122,7 +91,7 @@ class Scenario:
     params: CarParams = field(default_factory=CarParams)
     policy: SingularityPolicy = field(default_factory=SingularityPolicy)
     w_source: WSource = "integrator"
-    physics: PhysicsOptions = field(default_factory=PhysicsOptions)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     tolerances: dict[str, float] = field(default_factory=dict)
     steady_window: float | None = None
 
@@ -159,6 +128,7 @@ class Scenario:
             )
         try:
             control_steps(self.control_period, self.physics.timestep)
+            self.physics.check_car(self.params)
         except ConfigurationError as exc:
             raise ConfigurationError(f"scenario {self.name!r}: {exc}") from None
 

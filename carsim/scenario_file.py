@@ -27,10 +27,10 @@ from typing import Any
 from carsim.controller import Gains, SingularityPolicy
 from carsim.errors import ConfigurationError
 from carsim.kinematics import CarParams, CarState
+from carsim.physics.config import CAR_BOUNDS, PHYSICAL, PhysicsConfig
 from carsim.references import REFERENCES, make_reference
 from carsim.scenario import (
     SCENARIOS,
-    PhysicsOptions,
     Scenario,
     fitted_steady_window,
     get_scenario,
@@ -61,14 +61,16 @@ _TOP: dict[str, tuple[tuple[type, ...], str]] = {
 _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
     "gains": {k: ((list,), "a list of 3 numbers") for k in ("x", "y", "x_poles", "y_poles")},
     "initial": {k: (_NUM, _NUM_NAME) for k in ("x", "y", "theta", "psi")},
-    "car": {"L": (_NUM, _NUM_NAME + " (wheelbase, m)"),
-            "M": (_NUM, _NUM_NAME + " (steering limit, rad)")},
+    "car": {k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
+            for k, b in CAR_BOUNDS.items()},
     "policy": {"min_speed": (_NUM, _NUM_NAME), "goal_tolerance": (_NUM, _NUM_NAME),
                "steering_margin": (_NUM, _NUM_NAME),
                "on_zero_speed": ((str,), "'raise' or 'coast'")},
     "physics": {"timestep": (_NUM, _NUM_NAME), "latency": (_NUM, _NUM_NAME),
                 "seed": ((int,), "an integer"),
-                "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)")},
+                "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)"),
+                **{k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
+                   for k, b in PHYSICAL.items()}},
 }
 
 
@@ -150,13 +152,16 @@ def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario
         fields["gains"] = _gains(where, doc["gains"], base.gains if base else None)
     for table, cls, target in (("initial", CarState, "initial"), ("car", CarParams, "params"),
                                ("policy", SingularityPolicy, "policy"),
-                               ("physics", PhysicsOptions, "physics")):
+                               ("physics", PhysicsConfig, "physics")):
         if table not in doc:
             continue
         _check_keys(f"{where} [{table}]", doc[table], _TABLES[table])
         values = dict(doc[table])
         if table == "physics" and "noise_std" in values:
             values["noise_std"] = _numbers(where, "noise_std", values["noise_std"], 4)
+        if table in ("car", "physics"):
+            values = {k: float(v) if k in PHYSICAL or k in CAR_BOUNDS else v
+                      for k, v in values.items()}
         current = fields.get(target)
         if current is not None:
             fields[target] = dataclasses.replace(current, **values)

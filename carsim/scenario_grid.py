@@ -9,10 +9,11 @@ from typing import cast
 
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.kinematics import CarState
-from carsim.scenario import PhysicsOptions, Scenario
+from carsim.physics.config import PhysicsConfig
+from carsim.scenario import Scenario
 
 _SCENARIO_FIELDS = {f.name for f in fields(Scenario)}
-_PHYSICS_FIELDS = {f.name for f in fields(PhysicsOptions)}
+_PHYSICS_FIELDS = {f.name for f in fields(PhysicsConfig)}
 
 
 def _fmt(value: object) -> str:
@@ -38,7 +39,8 @@ def grid(scenario: Scenario, *, initial_offsets: Iterable[Sequence[float]] | Non
     **axes : iterable
         Other values to sweep, by field name of :class:`~carsim.scenario.Scenario`
         (e.g. ``control_period=[0.01, 0.005]``, ``u1=[0.3, 0.5]``) or of
-        :class:`~carsim.scenario.PhysicsOptions` (e.g. ``latency=[0.0, 0.01]``).
+        :class:`~carsim.physics.PhysicsConfig` (e.g. ``latency=[0.0, 0.01]``,
+        ``friction=[0.5, 1.0]``).
 
     Returns
     -------
@@ -67,7 +69,7 @@ def grid(scenario: Scenario, *, initial_offsets: Iterable[Sequence[float]] | Non
     for key, values in axes.items():
         if key == "name" or key not in _SCENARIO_FIELDS | _PHYSICS_FIELDS:
             raise ConfigurationError(
-                f"grid axis {key!r} is not a Scenario or PhysicsOptions field; choose from"
+                f"grid axis {key!r} is not a Scenario or PhysicsConfig field; choose from"
                 f" {', '.join(sorted((_SCENARIO_FIELDS | _PHYSICS_FIELDS) - {'name'}))}")
         dims.append((key, list(values)))
     if "seed" in axes and seeds is not None:
@@ -95,8 +97,8 @@ def grid(scenario: Scenario, *, initial_offsets: Iterable[Sequence[float]] | Non
         name = f"{scenario.name}[{','.join(tags)}]" if tags else scenario.name
         try:
             if physics:
-                # A physics= axis value that is not PhysicsOptions fails in replace (TypeError).
-                base = cast(PhysicsOptions, changes.get("physics", scenario.physics))
+                # A physics= axis value that is not PhysicsConfig fails in replace (TypeError).
+                base = cast(PhysicsConfig, changes.get("physics", scenario.physics))
                 changes["physics"] = replace(base, **physics)  # type: ignore[arg-type]
             out.append(scenario.with_(name=name, **changes))
         except (CarsimError, TypeError, ValueError) as exc:

@@ -258,7 +258,7 @@ def test_grid_product_order_names_and_values() -> None:
 
 def test_grid_errors_name_the_problem() -> None:
     base = get_scenario("lane_change")
-    with pytest.raises(ConfigurationError, match="not a Scenario or PhysicsOptions field"):
+    with pytest.raises(ConfigurationError, match="not a Scenario or PhysicsConfig field"):
         grid(base, wheelbase=[1.0])
     with pytest.raises(ConfigurationError, match="no values"):
         grid(base, seeds=[])

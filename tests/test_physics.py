@@ -450,8 +450,8 @@ def test_missing_site_is_a_clear_error(tmp_path) -> None:
 
 
 def test_uncompilable_model_is_a_clear_error(tmp_path) -> None:
-    cfg = _scene_with(tmp_path, ('site name="front_axle"', 'site name="nose"'))
-    with pytest.raises(ConfigurationError, match="cannot compile .*front_axle"):
+    cfg = _scene_with(tmp_path, ('site="front_axle"', 'site="nose"'))  # sensor of no site
+    with pytest.raises(ConfigurationError, match="cannot compile .*nose"):
         MujocoPlant(cfg)
     (tmp_path / "scene.xml").write_text("<mujoco><worldbody>")
     with pytest.raises(ConfigurationError, match="cannot parse"):

@@ -29,19 +29,47 @@ chassis touching the floor, chassis tilt above :attr:`PhysicsConfig.tilt_limit`.
 
 Modules
 -------
-config        :class:`PhysicsConfig`, :data:`MODELS_DIR`, :data:`DEFAULT_SCENE`, :data:`WHEELS`
-model         :func:`build_model` (the MjSpec with the overrides and variants), :func:`find`
+config        :class:`PhysicsConfig` (no ``mujoco`` import), :data:`PHYSICAL` (parameter
+              ranges), :data:`SHIPPED`, :data:`MODELS_DIR`, :data:`DEFAULT_SCENE`, :data:`WHEELS`
+model         :func:`build_spec` / :func:`build_model` (the MjSpec built to the car's
+              parameters, with the overrides and variants), :func:`find`
 calibration   settling the car: pose, rolling radii, drive feed-forward
 checks        failure detection
 plant         :class:`MujocoPlant` (two knuckle servos): per-step loop, sensor model
 linkage       :class:`LinkagePlant` (steering column + quartic equalities)
 """
 
-from carsim.physics.config import DEFAULT_SCENE, MODELS_DIR, WHEELS, PhysicsConfig
-from carsim.physics.linkage import LinkagePlant
-from carsim.physics.model import build_model, find
-from carsim.physics.plant import MujocoPlant
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+from carsim.physics.config import (
+    DEFAULT_SCENE,
+    MODELS_DIR,
+    PHYSICAL,
+    SHIPPED,
+    WHEELS,
+    PhysicsConfig,
+)
 from carsim.timing import control_steps
 
-__all__ = ["DEFAULT_SCENE", "MODELS_DIR", "WHEELS", "LinkagePlant", "MujocoPlant",
-           "PhysicsConfig", "build_model", "control_steps", "find"]
+if TYPE_CHECKING:
+    from carsim.physics.linkage import LinkagePlant
+    from carsim.physics.model import build_model, build_spec, find
+    from carsim.physics.plant import MujocoPlant
+
+#: Names imported from a submodule on first use: they import ``mujoco``, which
+#: :class:`PhysicsConfig` (held by every scenario) does not need.
+_LAZY = {"LinkagePlant": "linkage", "MujocoPlant": "plant", "build_model": "model",
+         "build_spec": "model", "find": "model"}
+
+__all__ = ["DEFAULT_SCENE", "MODELS_DIR", "PHYSICAL", "SHIPPED", "WHEELS", "LinkagePlant",
+           "MujocoPlant", "PhysicsConfig", "build_model", "build_spec", "control_steps",
+           "find"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(import_module(f"carsim.physics.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'carsim.physics' has no attribute {name!r}")

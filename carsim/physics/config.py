@@ -1,15 +1,30 @@
-"""Options of the MuJoCo plant (:class:`PhysicsConfig`) and where its model files live."""
+"""Options of the MuJoCo car (:class:`PhysicsConfig`) and where its model files live.
+
+:class:`PhysicsConfig` is the one physics-options type: a scenario holds one
+(``Scenario.physics``, the ``[physics]`` table of a scenario file) and
+:class:`~carsim.physics.MujocoPlant` is built from it and the scenario's
+:class:`~carsim.kinematics.CarParams` (wheelbase ``L``, steering limit ``M``). This module
+does not import ``mujoco`` (a scenario can be built and run on the kinematic plant without
+it); :mod:`carsim.physics.model` maps the names below to MuJoCo enums.
+
+The physical parameters (:data:`PHYSICAL`) are ``None`` by default: the shipped model's value
+(:data:`SHIPPED`), and then the compiled model is exactly ``carsim/models/scene.xml``.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from pathlib import Path
-
-import mujoco
+from typing import TYPE_CHECKING, NamedTuple
 
 from carsim.errors import ConfigurationError, check_finite
 from carsim.timing import control_steps
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from carsim.kinematics import CarParams
 
 #: The MJCF ships inside the package (``carsim/models/``; ``models/`` at the repository root
 #: links to it, for ``python -m mujoco.viewer --mjcf models/scene.xml``).
@@ -22,22 +37,99 @@ WHEELS = ("rear_left", "rear_right", "front_left", "front_right")
 STEERING_MODES = ("servo", "linkage")
 WHEEL_SHAPES = ("sphere", "ellipsoid", "cylinder")
 RADIUS_MODES = ("contact", "geometric")
-INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER,
-               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
-CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
-         "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+INTEGRATOR_NAMES = ("Euler", "implicit", "implicitfast")
+CONE_NAMES = ("pyramidal", "elliptic")
+
+#: Physics timestep of the shipped model [s] (``<option timestep>`` of car.xml).
+SHIPPED_TIMESTEP = 1e-3
+
+
+class Bound(NamedTuple):
+    """The allowed range of a physical parameter, for validation and documentation.
+
+    ``lo < value`` when ``lo_open`` else ``lo <= value``; always ``value <= hi``.
+    """
+
+    unit: str
+    lo: float
+    hi: float
+    lo_open: bool
+    what: str
+
+    def text(self) -> str:
+        """The range as an interval, e.g. ``(0, 5]``."""
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]"
+
+    def contains(self, value: float) -> bool:
+        return (value > self.lo if self.lo_open else value >= self.lo) and value <= self.hi
+
+
+#: Ranges of the car's parameters (``[car]`` table, validated by the MuJoCo car build; the
+#: controller's own bounds are :class:`~carsim.kinematics.CarParams`'). L: a car between a
+#: toy and a bus; M: the inner wheel must stay short of 90 degrees (checked with the track).
+CAR_BOUNDS: dict[str, Bound] = {
+    "L": Bound("m", 0.1, 20.0, False, "wheelbase, rear-axle to front-axle midpoint"),
+    "M": Bound("rad", 0.0, math.pi / 2, True, "steering limit of the bicycle angle psi"),
+}
+
+#: Physical parameters of the MuJoCo car that a scenario may set (``[physics]`` table), with
+#: their units and allowed ranges. ``None`` keeps the shipped model's value.
+PHYSICAL: dict[str, Bound] = {
+    "track": Bound("m", 0.1, 3.0, False,
+                   "front and rear track (distance between the left and right wheel centres)"),
+    "wheel_radius": Bound("m", 0.02, 1.0, False,
+                          "tyre radius of all four wheels (hub height above the floor)"),
+    "chassis_mass": Bound("kg", 0.5, 1000.0, False,
+                          "mass of the chassis body (wheels and knuckles not included)"),
+    "com_height": Bound("m", 0.01, 2.0, False,
+                        "height of the chassis centre of mass above the floor"),
+    "friction": Bound("-", 0.01, 5.0, False,
+                      "sliding friction coefficient of every tyre-floor contact"),
+    "contact_timeconst": Bound("s", 0.0, 1.0, True,
+                               "tyre contact stiffness as a time constant (solref[0]),"
+                               " at least 2 timesteps"),
+    "steer_kp": Bound("N m/rad", 0.0, 1e5, True, "steering (knuckle) servo stiffness"),
+    "steer_kv": Bound("N m s/rad", 0.0, 1e3, False, "steering (knuckle) servo damping"),
+    "drive_kv": Bound("N m s/rad", 0.0, 1e4, True,
+                      "drive velocity-servo gain on the mean rear-wheel speed"),
+    "drive_torque_limit": Bound("N m", 0.0, 1e4, True,
+                                "largest total drive torque over both rear wheels"),
+}
+
+#: The shipped model's values of :data:`PHYSICAL` and of ``L``, ``M`` (tests/test_model.py
+#: checks them against car.xml).
+SHIPPED: dict[str, float] = {
+    "L": 1.0, "M": math.pi / 3, "track": 0.6, "wheel_radius": 0.15, "chassis_mass": 20.0,
+    "com_height": 0.2, "friction": 1.0, "contact_timeconst": 0.002, "steer_kp": 300.0,
+    "steer_kv": 6.0, "drive_kv": 30.0, "drive_torque_limit": 40.0,
+}
+
+
+def check_bound(key: str, value: float, bound: Bound) -> None:
+    """Raise :class:`ConfigurationError` naming ``key``, its unit and range if out of range."""
+    if not (isinstance(value, int | float) and not isinstance(value, bool)
+            and math.isfinite(value) and bound.contains(value)):
+        raise ConfigurationError(
+            f"{key} = {value!r} {bound.unit} is out of range: the {bound.what} must lie in"
+            f" {bound.text()} {bound.unit}"
+        )
+
 
 @dataclass(frozen=True, slots=True)
 class PhysicsConfig:
-    """Options of :class:`MujocoPlant`. ``None`` fields keep the value in the MJCF.
+    """Options of the MuJoCo car. ``None`` fields keep the value in the MJCF.
+
+    The car's wheelbase and steering limit are not options: they are the scenario's
+    :class:`~carsim.kinematics.CarParams`, shared with the controller (see
+    :func:`carsim.physics.build_model`).
 
     Attributes
     ----------
     model_path : str or Path, optional
         Scene MJCF; default :data:`DEFAULT_SCENE` (``carsim/models/scene.xml``).
-    timestep : float, optional
-        Physics timestep override [s].
+    timestep : float
+        Physics timestep [s], default 0.001 (the shipped model's); always applied, also to
+        a ``model_path`` scene. A scenario's control period must be a multiple of it.
     integrator : "Euler", "implicit" or "implicitfast", optional
         Integrator override (RK4 cannot be split into ``mj_step1``/``mj_step2``).
     noise_std : (float, float, float, float)
@@ -66,10 +158,16 @@ class PhysicsConfig:
         Add the acceleration feed-forward ``(J / kv) du1/dt`` to the drive servo target
         (``J``: the car's inertia reflected to the differential, from the mass matrix);
         removes the speed lag ``J / kv`` of the velocity servo while accelerating.
+    track, wheel_radius, chassis_mass, com_height : float, optional
+        Car body: track [m], tyre radius [m], chassis mass [kg], chassis centre-of-mass
+        height above the floor [m] (:data:`PHYSICAL` gives the ranges, :data:`SHIPPED` the
+        defaults; what each one moves is listed in :func:`carsim.physics.build_model`).
     steer_kp, steer_kv : float, optional
         Steering servo stiffness [N m/rad] and damping [N m s/rad] overrides.
     drive_kv : float, optional
         Drive velocity-servo gain override [N m s/rad].
+    drive_torque_limit : float, optional
+        Drive torque limit (total over both rear wheels) override [N m].
     wheel_shape : "sphere", "ellipsoid" or "cylinder", optional
         Tyre collision geometry override (ablation).
     tyre_width : float
@@ -83,7 +181,13 @@ class PhysicsConfig:
     noslip_iterations : int, optional
         Noslip solver iterations override.
     friction : float, optional
-        Tyre sliding friction coefficient override [-].
+        Tyre sliding friction coefficient override [-]. The tyres have contact priority
+        over the floor, so this is the coefficient of every tyre-floor contact (the floor's
+        own friction never enters one).
+    contact_timeconst : float, optional
+        Tyre contact time constant override (``solref[0]``, damping ratio kept) [s]; at
+        least twice the timestep (MuJoCo would clamp it silently). Not together with
+        ``contact_solref``.
     settle_time : float
         Duration of the settling run at construction [s].
     airborne_limit : float
@@ -93,7 +197,7 @@ class PhysicsConfig:
     """
 
     model_path: str | Path | None = None
-    timestep: float | None = None
+    timestep: float = SHIPPED_TIMESTEP
     integrator: str | None = None
     noise_std: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     latency: float = 0.0
@@ -102,9 +206,14 @@ class PhysicsConfig:
     steering: str = "servo"
     steer_feedforward: bool = True
     drive_feedforward: bool = True
+    track: float | None = None
+    wheel_radius: float | None = None
+    chassis_mass: float | None = None
+    com_height: float | None = None
     steer_kp: float | None = None
     steer_kv: float | None = None
     drive_kv: float | None = None
+    drive_torque_limit: float | None = None
     wheel_shape: str | None = None
     tyre_width: float = 0.03
     contact_solref: tuple[float, float] | None = None
@@ -113,6 +222,7 @@ class PhysicsConfig:
     impratio: float | None = None
     noslip_iterations: int | None = None
     friction: float | None = None
+    contact_timeconst: float | None = None
     settle_time: float = 0.3
     airborne_limit: float = 0.1
     tilt_limit: float = math.pi / 4
@@ -124,14 +234,27 @@ class PhysicsConfig:
                 f"noise_std must be four finite non-negative standard deviations (x, y, theta,"
                 f" psi), got {self.noise_std!r}"
             )
-        check_finite("PhysicsConfig", latency=self.latency, settle_time=self.settle_time,
-                     airborne_limit=self.airborne_limit, tilt_limit=self.tilt_limit,
-                     tyre_width=self.tyre_width)
+        check_finite("PhysicsConfig", timestep=self.timestep, latency=self.latency,
+                     settle_time=self.settle_time, airborne_limit=self.airborne_limit,
+                     tilt_limit=self.tilt_limit, tyre_width=self.tyre_width)
         if self.latency < 0.0:
             raise ConfigurationError(f"latency {self.latency!r} s must be >= 0")
-        if self.timestep is not None and not (math.isfinite(self.timestep)
-                                              and self.timestep > 0.0):
+        if not self.timestep > 0.0:
             raise ConfigurationError(f"timestep {self.timestep!r} s must be positive")
+        for key in PHYSICAL:
+            value = getattr(self, key)
+            if value is not None:
+                check_bound(f"physics.{key}", value, PHYSICAL[key])
+        tc = self.contact_timeconst
+        if tc is not None and tc < 2.0 * self.timestep:
+            raise ConfigurationError(
+                f"physics.contact_timeconst = {tc!r} s is below twice the timestep"
+                f" ({2.0 * self.timestep:g} s), where MuJoCo clamps it; use at least"
+                f" {2.0 * self.timestep:g} s or a smaller timestep")
+        if tc is not None and self.contact_solref is not None:
+            raise ConfigurationError(
+                "physics.contact_timeconst and contact_solref both set the tyre contact time"
+                " constant; give one of them")
         if self.steering not in STEERING_MODES:
             raise ConfigurationError(
                 f"steering {self.steering!r} is not one of {STEERING_MODES}")
@@ -146,11 +269,11 @@ class PhysicsConfig:
         elif not (math.isfinite(self.rolling_radius) and self.rolling_radius > 0.0):
             raise ConfigurationError(
                 f"rolling_radius {self.rolling_radius!r} m must be positive")
-        if self.integrator is not None and self.integrator not in INTEGRATORS:
+        if self.integrator is not None and self.integrator not in INTEGRATOR_NAMES:
             raise ConfigurationError(
-                f"integrator {self.integrator!r} is not one of {tuple(INTEGRATORS)}")
-        if self.cone is not None and self.cone not in CONES:
-            raise ConfigurationError(f"cone {self.cone!r} is not one of {tuple(CONES)}")
+                f"integrator {self.integrator!r} is not one of {INTEGRATOR_NAMES}")
+        if self.cone is not None and self.cone not in CONE_NAMES:
+            raise ConfigurationError(f"cone {self.cone!r} is not one of {CONE_NAMES}")
         if self.contact_solref is not None and len(self.contact_solref) != 2:
             raise ConfigurationError("contact_solref needs 2 values (timeconst, dampratio)")
         if self.contact_solimp is not None and len(self.contact_solimp) != 5:
@@ -165,10 +288,8 @@ class PhysicsConfig:
         return Path(self.model_path) if self.model_path is not None else DEFAULT_SCENE
 
     def physics_timestep(self) -> float:
-        """The timestep this configuration runs at [s]: the override, else the MJCF's."""
-        if self.timestep is not None:
-            return float(self.timestep)
-        return float(load_spec(self.resolved_model_path()).option.timestep)
+        """The timestep this configuration runs at [s]."""
+        return float(self.timestep)
 
     def steps_per_period(self, period: float) -> int:
         """Physics steps per control period; :class:`ConfigurationError` if not integral.
@@ -177,9 +298,45 @@ class PhysicsConfig:
         """
         return control_steps(period, self.physics_timestep())
 
+    def check_car(self, params: CarParams) -> None:
+        """Check that the MuJoCo car can be built to ``params`` (before any MuJoCo work).
+
+        ``L`` and ``M`` within :data:`CAR_BOUNDS`, and the inner front wheel short of 90
+        degrees at full lock: ``W tan(M) < 2 L`` with this configuration's track ``W``
+        (the shipped 0.6 m when unset; a ``model_path`` scene's own track is checked when
+        it is built).
+
+        Raises
+        ------
+        ConfigurationError
+            Naming the key, its unit and the allowed range.
+        """
+        check_bound("car.L", params.L, CAR_BOUNDS["L"])
+        check_bound("car.M", params.M, CAR_BOUNDS["M"])
+        if self.model_path is None or self.track is not None:
+            track = self.track if self.track is not None else SHIPPED["track"]
+            check_ackermann(params.L, params.M, track)
+
+
+def check_ackermann(L: float, M: float, track: float) -> None:
+    """Raise unless steering to ``M`` [rad] keeps the inner wheel short of 90 degrees.
+
+    The inner wheel's angle ``atan(tan M / (1 - (W / 2L) tan M))`` exists for
+    ``W tan(M) < 2 L``; at 89 degrees the car turns about a point inside its own track.
+    """
+    limit = math.atan(2.0 * L / track)
+    if not limit > M:
+        raise ConfigurationError(
+            f"car.M = {M!r} rad is beyond what the Ackermann steering of a car with"
+            f" car.L = {L!r} m and physics.track = {track!r} m allows: the inner wheel would"
+            f" reach 90 degrees at atan(2 L / W) = {limit:.6g} rad; lower car.M, lower"
+            " physics.track or lengthen car.L")
+
 
 def load_spec(path: Path) -> mujoco.MjSpec:
     """Parse the MJCF scene ``path``; :class:`ConfigurationError` if missing or malformed."""
+    import mujoco
+
     if not path.is_file():
         raise ConfigurationError(f"MJCF scene {str(path)!r} does not exist")
     try:

@@ -16,6 +16,7 @@ import numpy as np
 
 from carsim import ackermann
 from carsim.errors import ConfigurationError
+from carsim.kinematics import CarParams
 from carsim.physics.config import PhysicsConfig
 from carsim.physics.model import find
 from carsim.physics.plant import MujocoPlant
@@ -29,15 +30,18 @@ class LinkagePlant(MujocoPlant):
     ----------
     config : PhysicsConfig, optional
         Must have ``steering="linkage"`` (the default here).
+    params : CarParams, optional
+        Wheelbase and steering limit to build the car to; None keeps the file's.
     """
 
-    def __init__(self, config: PhysicsConfig | None = None) -> None:
+    def __init__(self, config: PhysicsConfig | None = None,
+                 params: CarParams | None = None) -> None:
         config = config if config is not None else PhysicsConfig(steering="linkage")
         if config.steering != "linkage":
             raise ConfigurationError(
                 f"LinkagePlant needs PhysicsConfig(steering='linkage'), got steering"
                 f" {config.steering!r}; use MujocoPlant for the servo steering")
-        super().__init__(config)
+        super().__init__(config, params)
 
     # ------------------------------------------------------------------ steering hooks
 

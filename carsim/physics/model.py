@@ -1,10 +1,14 @@
-"""Building the MuJoCo model of a :class:`PhysicsConfig`, and named access to it.
+"""Building the MuJoCo model of a car (:class:`~carsim.kinematics.CarParams` and a
+:class:`PhysicsConfig`), and named access to it.
 
-:func:`build_model` loads the scene as a :class:`mujoco.MjSpec`, applies the configuration's
-overrides (options, tyre geometry and contact, servo gains) and, for the ``"linkage"``
-steering variant, replaces the two knuckle servos by a steering column tied to the knuckles
-by quartic joint equalities. :func:`find` is MuJoCo's named access (``model.body(name)``)
-with a :class:`ConfigurationError` that lists the names present when one is missing.
+:func:`build_spec` loads the scene as a :class:`mujoco.MjSpec`, builds the car to the
+requested wheelbase, steering limit, track, wheel radius, chassis mass and centre of mass
+(:mod:`carsim.physics.car_spec`), applies the configuration's overrides (options, tyre
+geometry and contact, servo gains, drive torque limit) and, for the ``"linkage"`` steering
+variant, replaces the two knuckle servos by a steering column tied to the knuckles by
+quartic joint equalities; :func:`build_model` compiles it. :func:`find` is MuJoCo's named
+access (``model.body(name)``) with a :class:`ConfigurationError` that lists the names present
+when one is missing.
 """
 
 from __future__ import annotations
@@ -17,7 +21,15 @@ import numpy as np
 
 from carsim import ackermann
 from carsim.errors import ConfigurationError
-from carsim.physics.config import CONES, INTEGRATORS, WHEELS, PhysicsConfig, load_spec
+from carsim.kinematics import CarParams
+from carsim.physics.car_spec import apply_car
+from carsim.physics.config import WHEELS, PhysicsConfig, load_spec
+
+INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER,
+               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
+         "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
 
 #: Mass [kg] and inertia [kg m^2] of the steering column of the "linkage" variant.
 _RACK_MASS, _RACK_INERTIA = 0.2, 1e-3
@@ -69,20 +81,35 @@ def _require(obj: Any, kind: str, name: str, spec: mujoco.MjSpec) -> Any:
     return obj
 
 
-def build_model(config: PhysicsConfig) -> mujoco.MjModel:
-    """Load the scene and apply the configuration's overrides (via :class:`mujoco.MjSpec`).
+def build_spec(config: PhysicsConfig, params: CarParams | None = None) -> mujoco.MjSpec:
+    """The scene as a :class:`mujoco.MjSpec`, built to ``params`` and ``config``.
+
+    Parameters
+    ----------
+    config : PhysicsConfig
+        Scene file, physical parameters and overrides.
+    params : CarParams, optional
+        Wheelbase ``L`` [m] and steering limit ``M`` [rad] the car is built to (what the
+        controller assumes); None keeps the model file's.
 
     Returns
     -------
-    mujoco.MjModel
-        The compiled model; identical to loading the file when no override is set.
+    mujoco.MjSpec
+        Uncompiled; with every parameter at the file's value it compiles to exactly the
+        file's model. Also what a renderer needs to draw this car.
+
+    Raises
+    ------
+    ConfigurationError
+        A missing or malformed file, a missing component, or a car that cannot be built
+        (the message names the key, its unit and the allowed range).
     """
     path = config.resolved_model_path()
     spec = load_spec(path)
     if spec.option.integrator == mujoco.mjtIntegrator.mjINT_RK4 and config.integrator is None:
         raise ConfigurationError(
             f"{path}: integrator RK4 cannot be split into mj_step1/mj_step2; use Euler")
-    if config.timestep is not None:
+    if spec.option.timestep != config.timestep:
         spec.option.timestep = config.timestep
     if config.integrator is not None:
         spec.option.integrator = INTEGRATORS[config.integrator]
@@ -92,6 +119,7 @@ def build_model(config: PhysicsConfig) -> mujoco.MjModel:
         spec.option.impratio = config.impratio
     if config.noslip_iterations is not None:
         spec.option.noslip_iterations = int(config.noslip_iterations)
+    apply_car(spec, config, params)
     for wheel in WHEELS:
         geom = _require(spec.geom(f"{wheel}_tyre"), "geom", f"{wheel}_tyre", spec)
         r = float(geom.size[0])
@@ -107,6 +135,8 @@ def build_model(config: PhysicsConfig) -> mujoco.MjModel:
             geom.quat = [math.sqrt(0.5), -math.sqrt(0.5), 0.0, 0.0]  # axis z -> y
         if config.contact_solref is not None:
             geom.solref = list(config.contact_solref)
+        if config.contact_timeconst is not None:
+            geom.solref = [config.contact_timeconst, float(geom.solref[1])]
         if config.contact_solimp is not None:
             geom.solimp = list(config.contact_solimp)
         if config.friction is not None:
@@ -119,12 +149,29 @@ def build_model(config: PhysicsConfig) -> mujoco.MjModel:
     if config.drive_kv is not None:
         drive.gainprm[0] = config.drive_kv
         drive.biasprm[2] = -config.drive_kv
+    if config.drive_torque_limit is not None:
+        drive.forcerange = [-config.drive_torque_limit, config.drive_torque_limit]
+        drive.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     if config.steering == "linkage":
         _add_linkage(spec, config)
+    return spec
+
+
+def build_model(config: PhysicsConfig, params: CarParams | None = None) -> mujoco.MjModel:
+    """:func:`build_spec`, compiled.
+
+    Returns
+    -------
+    mujoco.MjModel
+        The compiled model; identical to loading the file when every parameter is the
+        file's (``params`` None or equal to the file's ``L``, ``M``; no override set).
+    """
+    spec = build_spec(config, params)
     try:
         return spec.compile()
     except ValueError as err:
-        raise ConfigurationError(f"MuJoCo cannot compile {str(path)!r}: {err}") from None
+        raise ConfigurationError(
+            f"MuJoCo cannot compile {str(config.resolved_model_path())!r}: {err}") from None
 
 
 def _set_position_gains(act: Any, kp: float | None, kv: float | None) -> None:

@@ -26,6 +26,7 @@ from carsim.ackermann import bicycle_angle
 from carsim.errors import ConfigurationError, SimulationError, check_finite
 from carsim.kinematics import CarParams, CarState
 from carsim.physics.calibration import settle
+from carsim.physics.car_spec import read_back
 from carsim.physics.checks import ContactWatch, check_pose, warning_text
 from carsim.physics.config import WHEELS, PhysicsConfig
 from carsim.physics.model import build_model, find
@@ -75,13 +76,16 @@ class MujocoPlant:
     Parameters
     ----------
     config : PhysicsConfig, optional
-        Model file, overrides, noise, latency, checks.
+        Model file, physical parameters, overrides, noise, latency, checks.
+    params : CarParams, optional
+        Wheelbase and steering limit to build the car to (the controller's); None keeps the
+        model file's.
 
     Attributes
     ----------
     params : CarParams
         Wheelbase ``L`` (rear-axle site to front-axle site) and steering limit ``M`` read
-        from the model.
+        back from the compiled model (:meth:`geometry` has the rest).
     config : PhysicsConfig
     model : mujoco.MjModel
     data : mujoco.MjData
@@ -102,17 +106,19 @@ class MujocoPlant:
 
     _steer_acts: tuple[int, ...]
 
-    def __new__(cls, config: PhysicsConfig | None = None) -> MujocoPlant:
+    def __new__(cls, config: PhysicsConfig | None = None,
+                params: CarParams | None = None) -> MujocoPlant:
         if cls is MujocoPlant and config is not None and config.steering == "linkage":
             from carsim.physics.linkage import LinkagePlant  # the subclass imports this module
 
             return super().__new__(LinkagePlant)
         return super().__new__(cls)
 
-    def __init__(self, config: PhysicsConfig | None = None) -> None:
+    def __init__(self, config: PhysicsConfig | None = None,
+                 params: CarParams | None = None) -> None:
         self.config = config if config is not None else PhysicsConfig()
         cfg = self.config
-        m = self.model = build_model(cfg)
+        m = self.model = build_model(cfg, params)
         d = self.data = mujoco.MjData(m)
         self.timestep = float(m.opt.timestep)
         self._latency_steps = (control_steps(cfg.latency, self.timestep, "latency")
@@ -337,6 +343,11 @@ class MujocoPlant:
     def qpos(self) -> np.ndarray:
         """Copy of the model's generalized positions, shape (nq,), logged for rendering."""
         return self.data.qpos.copy()
+
+    def geometry(self) -> dict[str, dict[str, float | str]]:
+        """The car as compiled, read back from the model: ``{name: {"value", "unit"}}``
+        (:func:`carsim.physics.car_spec.read_back` lists the keys)."""
+        return read_back(self.model, self.params, self._steer_acts[0], self.drive_radius)
 
     def diagnostics(self) -> dict[str, float]:
         """Ground-truth signals at the current instant [SI units].
