@@ -96,7 +96,7 @@ PHYSICAL: dict[str, Bound] = {
                                 "largest total drive torque over both rear wheels"),
 }
 
-#: The shipped model's values of :data:`PHYSICAL` and of ``L``, ``M`` (tests/test_model.py
+#: The shipped model's values of :data:`PHYSICAL` and of ``L``, ``M`` (tests/test_car_params.py
 #: checks them against car.xml).
 SHIPPED: dict[str, float] = {
     "L": 1.0, "M": math.pi / 3, "track": 0.6, "wheel_radius": 0.15, "chassis_mass": 20.0,
