@@ -225,7 +225,7 @@ def _closed_job(args: tuple[str, str]) -> tuple[str, str, dict[str, float]]:
     def factory(scenario: object) -> MujocoPlant:
         opts = scenario.physics  # type: ignore[attr-defined]
         return MujocoPlant(replace(cfg, noise_std=opts.noise_std, latency=opts.latency,
-                                   seed=opts.seed))
+                                   seed=opts.seed), scenario.params)  # type: ignore[attr-defined]
 
     try:
         res = run_scenario(sc, "both", physics_factory=factory)

@@ -92,6 +92,7 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
     result = run_scenario(sc, args.plant, progress=_progress(True))
     video = None
     if args.video and "physics" in result.runs:
+        from carsim.physics import build_spec
         from carsim.render import render_video
 
         width, height = _parse_size(args.size)
@@ -101,7 +102,8 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
         def video(path: Path) -> None:
             info = render_video(result.runs["physics"], path, ghost=ghost, fps=args.fps,
                                 speedup=speedup, width=width, height=height,
-                                camera=args.camera, progress=tty)
+                                camera=args.camera, progress=tty,
+                                spec=build_spec(sc.physics, sc.params))  # the car that ran
             print(f"video: {info.frames} frames at {info.fps} fps, {speedup:g}x speed-up")
     elif args.video:
         print("video: skipped (needs the physics plant; use --plant both or physics)")
