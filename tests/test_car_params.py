@@ -165,6 +165,7 @@ def test_linkage_variant_is_built_to_the_car() -> None:
 
 # -- both plants agree on a non-nominal car -----------------------------------------------
 
+@pytest.mark.slow
 def test_long_narrow_steering_car_agrees_on_a_tight_circle() -> None:
     # Steady steering atan(1.5 / 0.75) = 1.107 rad: beyond the shipped car's pi/3.
     result = run_scenario(_tight_circle(L=1.5, M=1.2, R=0.75, horizon=12.0), "both")
@@ -174,6 +175,7 @@ def test_long_narrow_steering_car_agrees_on_a_tight_circle() -> None:
     assert result.physics_car is not None and result.physics_car["L"]["value"] == 1.5
 
 
+@pytest.mark.slow
 def test_quarter_pi_steering_car_agrees_on_a_tight_circle() -> None:
     sc = _tight_circle(L=1.0, M=math.pi / 4, R=1.05, horizon=12.0)
     result = run_scenario(sc, "both")
