@@ -126,7 +126,7 @@ class PhysicsConfig:
     Attributes
     ----------
     model_path : str or Path, optional
-        Scene MJCF; default :data:`DEFAULT_SCENE` (``carsim/models/scene.xml``).
+        Scene MJCF (kept as a string); default :data:`DEFAULT_SCENE` (``carsim/models/scene.xml``).
     timestep : float
         Physics timestep [s], default 0.001 (the shipped model's); always applied, also to
         a ``model_path`` scene. A scenario's control period must be a multiple of it.
@@ -228,6 +228,8 @@ class PhysicsConfig:
     tilt_limit: float = math.pi / 4
 
     def __post_init__(self) -> None:
+        if isinstance(self.model_path, Path):  # a plain string in JSON records
+            object.__setattr__(self, "model_path", str(self.model_path))
         if len(self.noise_std) != 4 or any(not (math.isfinite(s) and s >= 0.0)
                                           for s in self.noise_std):
             raise ConfigurationError(
