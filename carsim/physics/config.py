@@ -47,7 +47,8 @@ SHIPPED_TIMESTEP = 1e-3
 class Bound(NamedTuple):
     """The allowed range of a physical parameter, for validation and documentation.
 
-    ``lo < value`` when ``lo_open`` else ``lo <= value``; always ``value <= hi``.
+    ``lo < value`` when ``lo_open`` else ``lo <= value``; ``value < hi`` when ``hi_open``
+    else ``value <= hi``.
     """
 
     unit: str
@@ -55,13 +56,16 @@ class Bound(NamedTuple):
     hi: float
     lo_open: bool
     what: str
+    hi_open: bool = False
 
     def text(self) -> str:
         """The range as an interval, e.g. ``(0, 5]``."""
-        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]"
+        return (f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}"
+                f"{')' if self.hi_open else ']'}")
 
     def contains(self, value: float) -> bool:
-        return (value > self.lo if self.lo_open else value >= self.lo) and value <= self.hi
+        return ((value > self.lo if self.lo_open else value >= self.lo)
+                and (value < self.hi if self.hi_open else value <= self.hi))
 
 
 #: Ranges of the car's parameters (``[car]`` table, validated by the MuJoCo car build; the
@@ -69,7 +73,8 @@ class Bound(NamedTuple):
 #: toy and a bus; M: the inner wheel must stay short of 90 degrees (checked with the track).
 CAR_BOUNDS: dict[str, Bound] = {
     "L": Bound("m", 0.1, 20.0, False, "wheelbase, rear-axle to front-axle midpoint"),
-    "M": Bound("rad", 0.0, math.pi / 2, True, "steering limit of the bicycle angle psi"),
+    "M": Bound("rad", 0.0, math.pi / 2, True, "steering limit of the bicycle angle psi",
+               hi_open=True),
 }
 
 #: Physical parameters of the MuJoCo car that a scenario may set (``[physics]`` table), with
