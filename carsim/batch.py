@@ -57,7 +57,8 @@ BatchProgress = Callable[[int, int, Scenario], None]
 
 #: Modules the fork server imports once, so that workers start warm (``scipy.integrate``,
 #: which carsim imports lazily, costs a fresh process more than a short run: ~1 s).
-_PRELOAD = ["carsim.experiment", "carsim.physics", "carsim.batch", "scipy.integrate"]
+_PRELOAD = ["carsim.experiment", "carsim.physics.plant", "carsim.physics.linkage",
+            "carsim.batch", "scipy.integrate"]
 
 
 def available_cores() -> int:
