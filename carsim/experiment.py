@@ -132,6 +132,11 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     def cb(label: str) -> ProgressFn | None:
         return progress(label) if progress is not None else None
 
+    if plant in ("physics", "both"):  # built first: a car that cannot run fails at once
+        phys_plant = physics_factory(sc)
+        check_plant_car(phys_plant, sc)
+        geometry = getattr(phys_plant, "geometry", None)
+        physics_car = geometry() if callable(geometry) else None
     if plant in ("kinematic", "both"):
         timed("kinematic-continuous", lambda: run_continuous(
             sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period))
@@ -139,10 +144,6 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1, sc.horizon,
             sc.control_period, "kinematic-sampled", cb("kinematic-sampled")))
     if plant in ("physics", "both"):
-        phys_plant = physics_factory(sc)
-        check_plant_car(phys_plant, sc)
-        geometry = getattr(phys_plant, "geometry", None)
-        physics_car = geometry() if callable(geometry) else None
         timed("physics", lambda: run_sampled(
             sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
             sc.control_period, "physics", cb("physics")))

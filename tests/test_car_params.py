@@ -254,6 +254,27 @@ def test_wrong_types_and_unknown_keys_name_the_unit() -> None:
         PhysicsConfig(contact_timeconst=0.004, contact_solref=(0.002, 1.0))
 
 
+@pytest.mark.parametrize(("physics", "message"), [
+    ({"steer_kv": 15.0}, r"physics\.steer_kv = 15 N m s/rad makes the steering servo unstable"
+                         r".*h kv / I = 2\.1\d must be < 2; use steer_kv below 14\.0"),
+    ({"steer_kp": 40000.0}, r"physics\.steer_kp = 40000 N m/rad makes the steering servo"
+                            r" unstable.* must be < 4; use steer_kp below 1\.6\d\de\+04"),
+])
+def test_unstable_steering_servo_is_refused_before_the_run(physics: dict[str, float],
+                                                           message: str) -> None:
+    # Both ran to the end before, 3.3 cm and 7.7 cm off the kinematic car in a 5 s lane
+    # change, with no MuJoCo warning: the knuckle servo oscillated.
+    sc = scenario_from_dict({"base": "lane_change", "horizon": 5.0, "physics": physics})
+    with pytest.raises(ConfigurationError, match=message):
+        run_scenario(sc, "both", progress=lambda label: pytest.fail(f"{label} ran"))
+
+
+def test_stable_servo_gains_near_the_bound_are_accepted() -> None:
+    # h kv / I = 1.85 (< 2) and h^2 kp / I + 2 h kv / I = 2.99 (< 4).
+    MujocoPlant(PhysicsConfig(steer_kv=13.0))
+    MujocoPlant(PhysicsConfig(steer_kp=20000.0, steer_kv=0.5))
+
+
 def test_floor_friction_never_enters_a_tyre_contact() -> None:
     # Why there is no floor-friction key: the tyres' contact priority makes theirs the
     # coefficient of every tyre-floor contact.

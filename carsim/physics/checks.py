@@ -6,6 +6,10 @@ with the time and the cause.
 * a wheel out of contact with the floor longer than ``airborne_limit``, the chassis touching
   the floor: :class:`ContactWatch` (the per-step loop calls it only when the contact count
   is unusual).
+
+Before any step, :func:`check_steering_servo` refuses (:class:`ConfigurationError`) servo
+gains that the explicit integrator cannot integrate stably: such a servo oscillates without
+any MuJoCo warning, and the run would go on with a wrong steering.
 """
 
 from __future__ import annotations
@@ -14,8 +18,9 @@ import math
 from collections.abc import Sequence
 
 import mujoco
+import numpy as np
 
-from carsim.errors import SimulationError
+from carsim.errors import ConfigurationError, SimulationError
 from carsim.physics.config import WHEELS
 
 
@@ -108,3 +113,48 @@ class ContactWatch:
                         f" {self.air[i] * self.timestep:.3f} s (airborne_limit"
                         f" {self.airborne_limit:g} s)")
         return any_air
+
+
+def check_steering_servo(model: mujoco.MjModel, data: mujoco.MjData, key: int, actuator: int,
+                         dof: int) -> None:
+    """Refuse a knuckle position servo that explicit (Euler) integration makes unstable.
+
+    Symplectic Euler on ``I q'' = -kp q - kv q'`` is stable exactly when ``h kv / I < 2`` and
+    ``h^2 kp / I + 2 h kv / I < 4`` (the eigenvalues of its one-step map), with ``h`` the
+    timestep and ``I`` the effective inertia of the knuckle about its kingpin,
+    ``1 / (M^-1)_kk`` at the ``home`` pose (the shipped car: 0.00703 kg m^2, ratios 0.85
+    and 1.75). Checked only under the Euler integrator, where the servo's damping is
+    explicit (the implicit ones integrate it implicitly).
+
+    Raises
+    ------
+    ConfigurationError
+        Naming ``physics.steer_kv`` or ``physics.steer_kp``, the ratio and the largest
+        stable value at this timestep.
+    """
+    if model.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
+        return
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    mujoco.mj_forward(model, data)
+    unit = np.zeros((1, model.nv))
+    unit[0, dof] = 1.0
+    inv = np.zeros((1, model.nv))
+    mujoco.mj_solveM(model, data, inv, unit)
+    inertia = 1.0 / float(inv[0, dof])
+    act = model.actuator(actuator)
+    kp, kv = float(act.gainprm[0]), -float(act.biasprm[2])
+    h = float(model.opt.timestep)
+    damping, stiffness = h * kv / inertia, h * h * kp / inertia
+    where = (f"under the Euler integrator at timestep {h:g} s (I = {inertia:.4g} kg m^2, the"
+             f" knuckle's inertia about its kingpin)")
+    if not damping < 2.0:
+        raise ConfigurationError(
+            f"physics.steer_kv = {kv:g} N m s/rad makes the steering servo unstable {where}:"
+            f" h kv / I = {damping:.3g} must be < 2; use steer_kv below"
+            f" {2.0 * inertia / h:.4g} N m s/rad or a smaller timestep")
+    if not stiffness + 2.0 * damping < 4.0:
+        raise ConfigurationError(
+            f"physics.steer_kp = {kp:g} N m/rad makes the steering servo unstable {where}:"
+            f" h^2 kp / I + 2 h kv / I = {stiffness + 2.0 * damping:.3g} must be < 4; use"
+            f" steer_kp below {(4.0 - 2.0 * damping) * inertia / (h * h):.4g} N m/rad or a"
+            " smaller timestep")

@@ -27,7 +27,12 @@ from carsim.errors import ConfigurationError, SimulationError, check_finite
 from carsim.kinematics import CarParams, CarState
 from carsim.physics.calibration import settle
 from carsim.physics.car_spec import read_back
-from carsim.physics.checks import ContactWatch, check_pose, warning_text
+from carsim.physics.checks import (
+    ContactWatch,
+    check_pose,
+    check_steering_servo,
+    warning_text,
+)
 from carsim.physics.config import WHEELS, PhysicsConfig
 from carsim.physics.model import build_model, find
 from carsim.plant import Command, Measurement
@@ -214,6 +219,8 @@ class MujocoPlant:
         m = self.model
         acts = (int(find(m, "actuator", "steer_left").id),
                 int(find(m, "actuator", "steer_right").id))
+        for act, dof in zip(acts, self._vk, strict=True):
+            check_steering_servo(m, self.data, self._key, act, dof)
         inner = float(m.joint("front_left_steer").range[1])
         return ackermann.bicycle_from_left(inner, L, self.track), acts
 
