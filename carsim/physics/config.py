@@ -112,8 +112,11 @@ SHIPPED: dict[str, float] = {
 
 def check_bound(key: str, value: float, bound: Bound) -> None:
     """Raise :class:`ConfigurationError` naming ``key``, its unit and range if out of range."""
-    if not (isinstance(value, int | float) and not isinstance(value, bool)
-            and math.isfinite(value) and bound.contains(value)):
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigurationError(
+            f"{key} must be a number ({bound.what}, {bound.unit}, in {bound.text()}), got"
+            f" {type(value).__name__} {value!r}")
+    if not (math.isfinite(value) and bound.contains(value)):
         raise ConfigurationError(
             f"{key} = {value!r} {bound.unit} is out of range: the {bound.what} must lie in"
             f" {bound.text()} {bound.unit}"
@@ -235,8 +238,10 @@ class PhysicsConfig:
     def __post_init__(self) -> None:
         if isinstance(self.model_path, Path):  # a plain string in JSON records
             object.__setattr__(self, "model_path", str(self.model_path))
-        if len(self.noise_std) != 4 or any(not (math.isfinite(s) and s >= 0.0)
-                                          for s in self.noise_std):
+        noise = self.noise_std
+        if (not isinstance(noise, tuple | list) or len(noise) != 4
+                or any(isinstance(s, bool) or not isinstance(s, int | float)
+                       or not (math.isfinite(s) and s >= 0.0) for s in noise)):
             raise ConfigurationError(
                 f"noise_std must be four finite non-negative standard deviations (x, y, theta,"
                 f" psi), got {self.noise_std!r}"
