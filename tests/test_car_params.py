@@ -252,6 +252,11 @@ def test_wrong_types_and_unknown_keys_name_the_unit() -> None:
         scenario_from_dict({"base": "lane_change", "physics": {"floor_friction": 0.5}})
     with pytest.raises(ConfigurationError, match="both set the tyre contact time constant"):
         PhysicsConfig(contact_timeconst=0.004, contact_solref=(0.002, 1.0))
+    # The same from Python, where no schema checks the types first.
+    with pytest.raises(ConfigurationError, match=r"physics\.track must be a number .*got bool"):
+        PhysicsConfig(track=True)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="noise_std must be four finite"):
+        PhysicsConfig(noise_std=("a", 0.0, 0.0, 0.0))  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(("physics", "message"), [
