@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -18,7 +19,7 @@ from carsim.atomic import atomic_path  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
 #: Line style per run label, so that every figure reads the same way.
-STYLES: dict[str, dict[str, object]] = {
+STYLES: dict[str, dict[str, Any]] = {
     # The runs agree to the millimetre: a wide pale line under a dashed one under a thin
     # one keeps all three visible where they overlap.
     "kinematic-continuous": {"color": "#1f77b4", "lw": 4.0, "alpha": 0.35,
@@ -27,13 +28,13 @@ STYLES: dict[str, dict[str, object]] = {
                           "label": "ideal model (sampled, same loop as physics)"},
     "physics": {"color": "#d62728", "lw": 0.9, "label": "MuJoCo car"},
 }
-REFERENCE_STYLE: dict[str, object] = {"color": "k", "lw": 1.0, "ls": ":", "label": "reference"}
+REFERENCE_STYLE: dict[str, Any] = {"color": "k", "lw": 1.0, "ls": ":", "label": "reference"}
 #: A signal has settled once within this fraction of its largest excursion from its end
 #: value (2 %: the usual settling band of control engineering).
 SETTLED_FRACTION = 0.02
 
 
-def _style(traj: Trajectory) -> dict[str, object]:
+def _style(traj: Trajectory) -> dict[str, Any]:
     return dict(STYLES.get(traj.label, {"lw": 1.2, "label": traj.label}))
 
 

@@ -19,7 +19,7 @@ from carsim.kinematics import CarParams, beta, eta1, model11_rhs
 
 # ---- tolerances (each with its reason) ------------------------------------------------------
 
-#: Random states per parameter set for Prop. 1 (the brief asks for at least 1000).
+#: Random states per parameter set for Prop. 1 (at least 1000, to sample the state space densely).
 N_STATES = 1000
 #: Rank threshold on singular values of (9): far below the measured minimum (0.4 at L = 2.5).
 RANK_TOL = 1e-9
