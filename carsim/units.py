@@ -15,39 +15,27 @@ _LENGTH_UNITS = ((1e-2, 1e3, "mm"), (1.0, 1e2, "cm"), (math.inf, 1.0, "m"))
 _SPEED_UNITS = ((0.1, 1e3, "mm/s"), (math.inf, 1.0, "m/s"))
 
 
-def _pick(value: float, table: tuple[tuple[float, float, str], ...]) -> tuple[float, str]:
-    size = abs(value)
+def _scaled(value: float, table: tuple[tuple[float, float, str], ...], si: str, zero: str,
+            digits: int) -> str:
+    """``value`` [``si``] in the first unit of ``table`` whose upper bound exceeds it."""
+    if not math.isfinite(value):
+        return f"{value} {si}"  # shown as it is: nothing hidden
+    if value == 0.0:
+        return zero
     for bound, factor, suffix in table:
-        if size < bound:
-            return value * factor, suffix
+        if abs(value) < bound:
+            return f"{value * factor:.{digits}g} {suffix}"
     raise AssertionError("unreachable: the last bound is infinite")
 
 
-def _fmt(value: float, digits: int) -> str:
-    return f"{value:.{digits}g}"
-
-
 def format_length(metres: float, digits: int = 3) -> str:
-    """A length [m] with the unit that fits it: ``0.568 mm``, ``2.41 cm``, ``15 m``.
-
-    Non-finite values are shown as they are (``nan m``), so nothing is hidden.
-    """
-    if not math.isfinite(metres):
-        return f"{metres} m"
-    if metres == 0.0:
-        return "0 mm"
-    value, suffix = _pick(metres, _LENGTH_UNITS)
-    return f"{_fmt(value, digits)} {suffix}"
+    """A length [m] with the unit that fits it: ``0.568 mm``, ``2.41 cm``, ``15 m``."""
+    return _scaled(metres, _LENGTH_UNITS, "m", "0 mm", digits)
 
 
 def format_speed(metres_per_second: float, digits: int = 3) -> str:
     """A speed [m/s] with the unit that fits it: ``0.186 mm/s``, ``0.75 m/s``."""
-    if not math.isfinite(metres_per_second):
-        return f"{metres_per_second} m/s"
-    if metres_per_second == 0.0:
-        return "0 m/s"
-    value, suffix = _pick(metres_per_second, _SPEED_UNITS)
-    return f"{_fmt(value, digits)} {suffix}"
+    return _scaled(metres_per_second, _SPEED_UNITS, "m/s", "0 m/s", digits)
 
 
 def format_quantity(value: float, unit: str, digits: int = 3) -> str:
