@@ -1,7 +1,9 @@
 """The ``carsim`` command line: ``list``, ``run``, ``validate``.
 
 Scenario scripts under ``scenarios/`` call :func:`scenario_main`, which takes the same
-options as ``carsim run``.
+options as ``carsim run``. Everything a run needs is checked before the simulation starts
+(:func:`plan_run`): the scenario, the options, the memory and video budget, the OpenGL
+backend when a video is asked for, and the report folder (locked, writable, with room).
 """
 
 from __future__ import annotations
@@ -11,20 +13,61 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import NoReturn
 
 from carsim.console import Progress, ProgressFn, format_table
-from carsim.errors import CarsimError
-from carsim.experiment import PLANT_CHOICES, RunResult, run_scenario
+from carsim.errors import CarsimError, ConfigurationError
+from carsim.experiment import PLANT_CHOICES, RunFailedError, RunResult, run_scenario
+from carsim.metric_names import check_tolerance_names, metric_names
 from carsim.metrics import Check, check_tolerances
+from carsim.outputs import claim, default_destination
+from carsim.preflight import (
+    MAX_FPS,
+    Budget,
+    check_budget,
+    check_gl_context,
+    estimate,
+    prepare_gl,
+    video_frames,
+)
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.scenario_file import resolve_scenario
 
-#: Where reports go unless --out says otherwise: renders/<scenario>/ under the repository.
-RENDERS = Path(__file__).resolve().parent.parent / "renders"
 #: Longest default video [s]; longer runs are sped up to fit.
 DEFAULT_VIDEO_SECONDS = 100.0
+
+#: Exit statuses of ``carsim`` and the scenario scripts.
+EXIT_PASSED = 0
+EXIT_CHECK_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_RUN_FAILED = 3
+EXIT_INTERRUPTED = 130
+
+EXIT_HELP = f"""exit status:
+  {EXIT_PASSED}    passed: every run completed and every check passed
+  {EXIT_CHECK_FAILED}    a check failed (a metric above its tolerance)
+  {EXIT_BAD_INPUT}    bad input: invalid option or scenario, a limit exceeded, or a refused
+       report folder; nothing was simulated
+  {EXIT_RUN_FAILED}    a run failed (singular controller, unstable physics); its report has
+       "status": "failed" and says where and why
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C); the previous report is kept
+
+Reports go to renders/<scenario>/ under the working directory unless --out says otherwise.
+carsim replaces only folders it wrote (marked by a .carsim-report file); anything else is
+refused unless --force."""
+
+
+class UsageError(CarsimError):
+    """The command line does not parse (unknown option, missing or malformed value)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are :class:`UsageError` (exit status 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{message} (see {self.prog} --help)")
 
 
 def _progress(enabled: bool) -> Callable[[str], ProgressFn] | None:
@@ -47,14 +90,18 @@ def _progress(enabled: bool) -> Callable[[str], ProgressFn] | None:
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, help="report folder (default: renders/<scenario>/)")
+    p.add_argument("--out", type=Path,
+                   help="report folder (default: renders/<scenario>/ in the working directory)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even if it is a file or a folder carsim did not write")
     p.add_argument("--plant", choices=PLANT_CHOICES, default="both",
                    help="which plants to run (default: both)")
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True,
                    help="render the physics run to video.mp4 (default: on)")
     p.add_argument("--seed", type=int, help="seed of the measurement noise")
     p.add_argument("--horizon", type=float, help="override the length of the run [s]")
-    p.add_argument("--fps", type=int, default=30, help="video frame rate (default 30)")
+    p.add_argument("--fps", type=int, default=30,
+                   help=f"video frame rate, 1..{MAX_FPS} (default 30)")
     p.add_argument("--speedup", type=float,
                    help=f"video playback speed-up (default: fit in {DEFAULT_VIDEO_SECONDS:g} s)")
     p.add_argument("--camera", choices=("chase", "overview"), default="chase",
@@ -78,36 +125,142 @@ def _apply_overrides(sc: Scenario, args: argparse.Namespace) -> Scenario:
     return sc
 
 
-def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
-    """Run a scenario, write its report folder, print the summary."""
-    from carsim.report import summary_table, write_report
+@dataclass(frozen=True)
+class RunPlan:
+    """A run of ``carsim run``, checked before anything is simulated.
 
-    out = args.out if args.out is not None else RENDERS / sc.name
-    tty = sys.stderr.isatty()
-    if args.video and args.plant != "kinematic":
+    Attributes
+    ----------
+    scenario : Scenario
+        With the command line's overrides.
+    plant : str
+        Plant choice.
+    video : bool
+        Whether a video will be rendered (needs the physics plant).
+    width, height, fps : int
+        Video size [px] and frame rate [frame/s].
+    speedup : float
+        Video playback speed-up.
+    camera : str
+        Video camera.
+    out : Path
+        Report folder.
+    force : bool
+        Replace ``out`` even if carsim did not write it.
+    budget : Budget
+        Memory and disk estimate.
+    """
+
+    scenario: Scenario
+    plant: str
+    video: bool
+    width: int
+    height: int
+    fps: int
+    speedup: float
+    camera: str
+    out: Path
+    force: bool
+    budget: Budget
+
+
+def plan_run(sc: Scenario, args: argparse.Namespace) -> RunPlan:
+    """Check every option of a run against the scenario, without simulating or writing.
+
+    Raises
+    ------
+    CarsimError
+        Any bad option, a tolerance the chosen plants cannot check, or a run above the
+        memory or video limits.
+    """
+    check_tolerance_names(f"scenario {sc.name!r}", sc.tolerances,
+                          sc.reference.goal is not None)
+    if not 1 <= args.fps <= MAX_FPS:
+        raise ConfigurationError(f"--fps {args.fps} must lie in 1..{MAX_FPS} frame/s")
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise ConfigurationError(f"--speedup {args.speedup!r} must be a finite number > 0")
+    width, height = _parse_size(args.size)
+    video = bool(args.video) and args.plant != "kinematic"
+    speedup = (args.speedup if args.speedup is not None
+               else max(1.0, math.ceil(sc.horizon / DEFAULT_VIDEO_SECONDS)))
+    prepare_gl(video)  # before anything imports mujoco
+    frames = 0
+    if video:
         from carsim.render import check_video_options
 
-        check_video_options(*_parse_size(args.size), args.fps, args.speedup or 1.0, args.camera)
-    print(f"carsim: running {sc.name!r} ({sc.description}) through plant(s): {args.plant}")
-    result = run_scenario(sc, args.plant, progress=_progress(True))
-    video = None
-    if args.video and "physics" in result.runs:
-        from carsim.render import render_video
+        check_video_options(width, height, args.fps, speedup, args.camera)
+        frames = video_frames(sc.horizon, args.fps, speedup)
+    budget = estimate(sc.horizon, sc.control_period, args.plant, frames, width * height)
+    check_budget(budget, f"scenario {sc.name!r}")
+    out = args.out if args.out is not None else default_destination(sc.name)
+    return RunPlan(sc, args.plant, video, width, height, args.fps, speedup, args.camera, out,
+                   bool(args.force), budget)
 
-        width, height = _parse_size(args.size)
-        speedup = args.speedup or max(1.0, math.ceil(sc.horizon / DEFAULT_VIDEO_SECONDS))
-        ghost = result.runs.get("kinematic-sampled")
 
-        def video(path: Path) -> None:
-            info = render_video(result.runs["physics"], path, ghost=ghost, fps=args.fps,
-                                speedup=speedup, width=width, height=height,
-                                camera=args.camera, progress=tty)
-            print(f"video: {info.frames} frames at {info.fps} fps, {speedup:g}x speed-up")
-    elif args.video:
-        print("video: skipped (needs the physics plant; use --plant both or physics)")
-    write_report(result, out, video)
+def plan_command(argv: Sequence[str]) -> RunPlan:
+    """Parse ``carsim run ...`` arguments (without the ``run``) into a checked plan."""
+    args = build_parser().parse_args(["run", *argv])
+    return plan_run(_apply_overrides(resolve_scenario(args.scenario), args), args)
+
+
+def skipped_checks(sc: Scenario, plant: str) -> list[str]:
+    """Tolerances of ``sc`` on metrics that a run through ``plant`` does not report."""
+    have = metric_names(plant, sc.reference.goal is not None)
+    return [name for name in sc.tolerances if name not in have]
+
+
+def exit_status(result: RunResult) -> int:
+    """The exit status of a finished run (see :data:`EXIT_HELP`)."""
+    if result.failure is not None:
+        return EXIT_RUN_FAILED
+    checks = check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances)
+    failed = [c for c in checks if c.metric in result.metrics and not c.passed]
+    return EXIT_CHECK_FAILED if failed else EXIT_PASSED
+
+
+def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
+    """Check, run a scenario, write its report folder (also for a failed run), print."""
+    from carsim.report import summary_table, write_report
+
+    plan = plan_run(sc, args)
+    if plan.video:
+        check_gl_context()
+    tty = sys.stderr.isatty()
+    with claim(plan.out, sc.name, force=plan.force,
+               needed_bytes=plan.budget.disk_bytes) as dest:
+        skipped = skipped_checks(sc, args.plant)
+        if skipped:
+            print(f"carsim: checks skipped (plant {args.plant!r} does not report their"
+                  f" metrics; use --plant both): {', '.join(skipped)}")
+        for stale in dest.stale_removed:
+            print(f"carsim: removed {stale.name}, left in {stale.parent} by a killed run")
+        print(f"carsim: running {sc.name!r} ({sc.description}) through plant(s): {args.plant}")
+        try:
+            result = run_scenario(sc, args.plant, progress=_progress(True), keep_partial=True)
+        except RunFailedError as exc:
+            result = exc.result
+            print(f"\ncarsim: {exc}", file=sys.stderr)
+        video = None
+        if plan.video and result.failure is None:
+            from carsim.render import render_video
+
+            ghost = result.runs.get("kinematic-sampled")
+
+            def video(path: Path) -> None:
+                info = render_video(result.runs["physics"], path, ghost=ghost, fps=plan.fps,
+                                    speedup=plan.speedup, width=plan.width,
+                                    height=plan.height, camera=plan.camera, progress=tty)
+                print(f"video: {info.frames} frames at {info.fps} fps,"
+                      f" {plan.speedup:g}x speed-up")
+        elif plan.video:
+            print("video: skipped (the run failed)")
+        elif args.video:
+            print("video: skipped (needs the physics plant; use --plant both or physics)")
+        replaced = write_report(result, dest, video)
+    if replaced.describe():
+        print(f"carsim: {replaced.describe()}")
     print(summary_table(result))
-    print(f"report: {out}")
+    print(f"report: {plan.out}")
     return result
 
 
@@ -120,10 +273,7 @@ def _cmd_list(_: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     sc = _apply_overrides(resolve_scenario(args.scenario), args)
-    result = run_and_report(sc, args)
-    failed = [c for c in check_tolerances(sc.name, result.metrics, sc.tolerances)
-              if not c.passed and c.metric in result.metrics]
-    return 1 if failed else 0
+    return exit_status(run_and_report(sc, args))
 
 
 def _format_checks(checks: Sequence[Check]) -> str:
@@ -153,28 +303,35 @@ def _cmd_validate(args: argparse.Namespace) -> int:
               file=sys.stderr)
 
     checks: list[Check] = []
+    run_failed = False
     outcomes = run_batch(scenarios, "both", errors="return", progress=done) if scenarios else []
     for sc, outcome in zip(scenarios, outcomes, strict=True):
         if isinstance(outcome, RunFailure):
             print(f"{sc.name}: run failed: {outcome.error}", file=sys.stderr)
+            run_failed = True
             checks += [Check(sc.name, m, math.nan, tol, "?") for m, tol in sc.tolerances.items()]
         else:
             checks += check_tolerances(sc.name, outcome.metrics, sc.tolerances)
     print(_format_checks(checks))
     failed = [c for c in checks if not c.passed]
     print(f"{len(checks) - len(failed)} passed, {len(failed)} failed")
-    return 1 if failed else 0
+    if run_failed:
+        return EXIT_RUN_FAILED
+    return EXIT_CHECK_FAILED if failed else EXIT_PASSED
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="carsim", description=__doc__.splitlines()[0])
+    p = _Parser(prog="carsim", description=__doc__.splitlines()[0], epilog=EXIT_HELP,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in scenarios").set_defaults(fn=_cmd_list)
-    r = sub.add_parser("run", help="run a scenario (built-in name or FILE.toml)")
+    r = sub.add_parser("run", help="run a scenario (built-in name or FILE.toml)",
+                       epilog=EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="scenario name (see 'carsim list') or a .toml file")
     _add_run_options(r)
     r.set_defaults(fn=_cmd_run)
-    v = sub.add_parser("validate", help="run scenarios through both plants, check tolerances")
+    v = sub.add_parser("validate", help="run scenarios through both plants, check tolerances",
+                       epilog=EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("scenarios", nargs="*", help="names or .toml files (default: all built-in)")
     v.add_argument("--horizon", type=float, help="override every run's length [s]")
     v.set_defaults(fn=_cmd_validate)
@@ -187,29 +344,32 @@ def _guarded(prog: str, fn: Callable[[], int]) -> int:
         return fn()
     except CarsimError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; no partial output was left", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``carsim`` console script."""
-    args = build_parser().parse_args(argv)
-    return _guarded("carsim", lambda: args.fn(args))
+
+    def go() -> int:
+        args = build_parser().parse_args(argv)
+        return args.fn(args)
+
+    return _guarded("carsim", go)
 
 
 def scenario_main(name: str, argv: Sequence[str] | None = None) -> int:
     """Entry point of ``scenarios/<name>.py``: ``carsim run <name>`` with the same options."""
-    p = argparse.ArgumentParser(prog=f"scenarios/{name}.py",
-                                description=f"Run the {name!r} scenario: "
-                                            f"{get_scenario(name).description}")
+    p = _Parser(prog=f"scenarios/{name}.py",
+                description=f"Run the {name!r} scenario: {get_scenario(name).description}",
+                epilog=EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_run_options(p)
-    args = p.parse_args(argv)
 
     def run() -> int:
-        run_and_report(_apply_overrides(get_scenario(name), args), args)
-        return 0
+        args = p.parse_args(argv)
+        return exit_status(run_and_report(_apply_overrides(get_scenario(name), args), args))
 
     return _guarded(name, run)
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from carsim.console import ProgressFn
-from carsim.errors import ConfigurationError
+from carsim.errors import CarsimError, ConfigurationError
 from carsim.kinematic_plant import KinematicPlant
 from carsim.metrics import (
     Metric,
@@ -18,8 +18,9 @@ from carsim.metrics import (
     tracking_metrics,
 )
 from carsim.plant import Plant
+from carsim.preflight import check_budget, estimate
 from carsim.scenario import Scenario
-from carsim.simulate import run_continuous, run_sampled
+from carsim.simulate import run_continuous, run_sampled, take_partial
 from carsim.trajectory import Trajectory
 
 PlantChoice = Literal["kinematic", "physics", "both"]
@@ -34,6 +35,57 @@ def make_physics_plant(scenario: Scenario) -> Plant:
     config = PhysicsConfig(timestep=opts.timestep, noise_std=opts.noise_std,
                            latency=opts.latency, seed=opts.seed)
     return MujocoPlant(config)
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Why a run stopped before its horizon.
+
+    Attributes
+    ----------
+    plant : str
+        Label of the run that raised (``"kinematic-continuous"``, ``"kinematic-sampled"``,
+        ``"physics"``).
+    error : Exception
+        What it raised.
+    """
+
+    plant: str
+    error: Exception
+
+    def as_dict(self) -> dict[str, object]:
+        """The typed error as plain values: class, message, cause, time, state, plant."""
+        err = self.error
+        t = getattr(err, "t", None)
+        state = getattr(err, "state", None)
+        return {
+            "plant": self.plant,
+            "class": type(err).__name__,
+            "message": str(err),
+            "cause": getattr(err, "cause", None) or getattr(err, "what", None),
+            "t": float(t) if isinstance(t, int | float) else None,
+            "state": dict(state) if isinstance(state, dict) else None,
+        }
+
+
+class RunFailedError(CarsimError):
+    """A run of a scenario raised; :attr:`result` holds what was logged up to then.
+
+    Attributes
+    ----------
+    result : RunResult
+        The completed runs with their metrics, the failed run's log up to the failure (in
+        ``runs``, without metrics) and :attr:`RunResult.failure`.
+    """
+
+    def __init__(self, result: RunResult) -> None:
+        self.result = result
+        failure = result.failure
+        assert failure is not None
+        super().__init__(f"the {failure.plant} run failed: {failure.error}")
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.result,))
 
 
 @dataclass(frozen=True)
@@ -56,6 +108,12 @@ class RunResult:
     runs: dict[str, Trajectory]
     metrics: dict[str, Metric]
     wall_time: dict[str, float] = field(default_factory=dict)
+    failure: Failure | None = None
+
+    @property
+    def status(self) -> str:
+        """``"completed"``, or ``"failed"`` when a run raised (see :attr:`failure`)."""
+        return "completed" if self.failure is None else "failed"
 
     def value(self, name: str) -> float:
         """The value of metric ``name``; the error lists the metrics there are."""
@@ -70,7 +128,7 @@ class RunResult:
 def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
                  progress: Callable[[str], ProgressFn | None] | None = None,
                  physics_factory: Callable[[Scenario], Plant] = make_physics_plant,
-                 ) -> RunResult:
+                 keep_partial: bool = False) -> RunResult:
     """Run ``scenario`` through the chosen plants on one time grid and compute metrics.
 
     The kinematic side is run twice: in continuous time (the paper) and in the same
@@ -87,20 +145,42 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
         Gives a progress callback for each run.
     physics_factory : callable(Scenario) -> Plant
         Builds the physics plant (tests substitute variants here).
+    keep_partial : bool
+        When a run raises (anything but a :class:`ConfigurationError`): False re-raises
+        its error; True raises :class:`RunFailedError` with everything logged until then.
 
     Returns
     -------
     RunResult
+
+    Raises
+    ------
+    ConfigurationError
+        Bad input, or a run that would exceed the memory limit (:mod:`carsim.preflight`).
     """
     if plant not in PLANT_CHOICES:
         raise ConfigurationError(f"plant={plant!r}; choose one of {', '.join(PLANT_CHOICES)}")
     sc = scenario
+    check_budget(estimate(sc.horizon, sc.control_period, plant), f"scenario {sc.name!r}")
     runs: dict[str, Trajectory] = {}
     wall: dict[str, float] = {}
 
     def timed(label: str, fn: Callable[[], Trajectory]) -> None:
         t0 = time.perf_counter()
-        runs[label] = fn()
+        try:
+            runs[label] = fn()
+        except ConfigurationError as exc:
+            take_partial(exc)
+            raise
+        except Exception as exc:
+            partial = take_partial(exc)
+            if not keep_partial:
+                raise
+            wall[label] = time.perf_counter() - t0
+            done = dict(runs)
+            logged = dict(done, **({label: partial} if partial is not None else {}))
+            result = RunResult(sc, logged, _metrics(sc, done), wall, Failure(label, exc))
+            raise RunFailedError(result) from exc
         wall[label] = time.perf_counter() - t0
 
     def cb(label: str) -> ProgressFn | None:
@@ -118,16 +198,21 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
             sc.control_period, "physics", cb("physics")))
 
+    return RunResult(sc, runs, _metrics(sc, runs), wall)
+
+
+def _metrics(sc: Scenario, runs: dict[str, Trajectory]) -> dict[str, Metric]:
+    """The metrics of the (complete) runs there are."""
     metrics: list[Metric] = []
     goal = sc.reference.goal
     for label, prefix in (("kinematic-continuous", "continuous"),
                           ("kinematic-sampled", "kinematic"), ("physics", "physics")):
         if label in runs:
             metrics += tracking_metrics(runs[label], prefix, sc.steady_seconds, goal)
-    if "kinematic-sampled" in runs:
+    if "kinematic-sampled" in runs and "kinematic-continuous" in runs:
         metrics += sampling_metrics(runs["kinematic-sampled"], runs["kinematic-continuous"])
     if "physics" in runs:
         metrics += physics_metrics(runs["physics"])
         if "kinematic-sampled" in runs:
             metrics += agreement_metrics(runs["physics"], runs["kinematic-sampled"])
-    return RunResult(sc, runs, {m.name: m for m in metrics}, wall)
+    return {m.name: m for m in metrics}

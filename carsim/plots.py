@@ -45,6 +45,36 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = 150) -> Pa
     return path
 
 
+#: Style of the line and marker at a failure.
+FAILURE_STYLE: dict[str, object] = {"color": "#e31a1c", "lw": 1.2, "ls": "--"}
+
+
+def mark_failure(fig: Figure, t: float, label: str, xy: tuple[float, float] | None) -> None:
+    """Mark a failed run on a figure: a vertical line at ``t`` on every time axis, a cross
+    at ``xy`` on the path axis (one whose x label is ``x [m]``), and a note in the title.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure of :func:`paper_panels` or :func:`difference_panels`.
+    t : float
+        Time of the failure [s].
+    label : str
+        Which run failed.
+    xy : (float, float), optional
+        Where the failed car was [m].
+    """
+    for ax in fig.axes:
+        if ax.get_xlabel() == "t [s]":
+            ax.axvline(t, **FAILURE_STYLE)
+        elif ax.get_xlabel() == "x [m]" and xy is not None:
+            ax.plot(*xy, marker="X", ms=10, color=FAILURE_STYLE["color"], ls="none",
+                    label=f"{label} failed")
+    title = fig.get_suptitle()
+    fig.suptitle(f"{title}\nRUN FAILED: {label} at t = {t:.6g} s (dashed line)",
+                 color=FAILURE_STYLE["color"])
+
+
 def paper_panels(runs: Sequence[Trajectory], title: str) -> Figure:
     """Figure with the panels of the paper's Figs. 2-3 for one or more runs.
 

@@ -1,12 +1,15 @@
-"""The report folder of a run: metrics.json, CSVs, plots and video, written whole or not at all."""
+"""The report folder of a run: metrics.json, CSVs, plots and video, written whole or not at all.
+
+A failed run writes its report too: ``"status": "failed"`` with the typed error, the logs
+up to the failure, and the plots with the failure marked (no video).
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
@@ -14,11 +17,12 @@ from pathlib import Path
 import numpy as np
 
 import carsim
-from carsim.atomic import default_mode
 from carsim.console import format_table
 from carsim.experiment import RunResult
 from carsim.metrics import check_tolerances
-from carsim.plots import difference_panels, paper_panels, save_figure
+from carsim.outputs import Destination, Replacement, claim
+from carsim.plots import difference_panels, mark_failure, paper_panels, save_figure
+from carsim.trajectory import Trajectory
 
 #: File name of each run's CSV in the report folder.
 CSV_NAMES = {"kinematic-sampled": "kinematic.csv", "kinematic-continuous": "continuous.csv",
@@ -56,76 +60,117 @@ def scenario_record(result: RunResult) -> dict[str, object]:
 
 
 def metrics_document(result: RunResult) -> dict[str, object]:
-    """The content of metrics.json."""
+    """The content of metrics.json.
+
+    ``status`` is ``"completed"`` or ``"failed"``; a failed run has ``failure`` (the typed
+    error: plant, class, message, cause, time, state) and no checks (nothing to check).
+    """
     import mujoco
 
-    checks = check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances)
+    checks = ([] if result.failure is not None else
+              check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances))
+    skipped = [c.metric for c in checks if c.metric not in result.metrics]
+    checks = [c for c in checks if c.metric in result.metrics]
     return {
         "carsim_version": carsim.__version__, "mujoco_version": mujoco.__version__,
+        "status": result.status,
+        "failure": _jsonable(result.failure.as_dict()) if result.failure is not None else None,
         "scenario": scenario_record(result),
         "metrics": {k: _jsonable(m.as_dict()) for k, m in result.metrics.items()},
         "checks": [{"metric": c.metric, "value": _jsonable(c.value), "tolerance": c.tolerance,
                     "unit": c.unit, "passed": c.passed} for c in checks],
+        "skipped_checks": skipped,
         "events": {label: [_jsonable(e) for e in tr.events]
                    for label, tr in result.runs.items()},
+        "samples": {label: len(tr.t) for label, tr in result.runs.items()},
         "wall_time_s": result.wall_time,
     }
 
 
-def write_report(result: RunResult, out_dir: str | os.PathLike[str],
-                 video: Callable[[Path], object] | None = None) -> Path:
-    """Write the report folder of ``result`` to ``out_dir``, atomically.
+def _head(traj: Trajectory, m: int) -> Trajectory:
+    """The first ``m`` samples of ``traj``."""
+    if m >= len(traj.t):
+        return traj
+    return dataclasses.replace(
+        traj, t=traj.t[:m], state=traj.state[:m], measured=traj.measured[:m],
+        compensator=traj.compensator[:m], inputs=traj.inputs[:m],
+        reference=traj.reference[:m], signals={k: v[:m] for k, v in traj.signals.items()},
+        qpos=traj.qpos[:m] if traj.qpos is not None else None)
+
+
+def _failure_mark(result: RunResult) -> tuple[float, str, tuple[float, float] | None] | None:
+    """(time, plant, position) of the failure, or None for a completed run."""
+    failure = result.failure
+    if failure is None:
+        return None
+    partial = result.runs.get(failure.plant)
+    t = failure.as_dict()["t"]
+    if not isinstance(t, float):
+        t = float(partial.t[-1]) if partial is not None else 0.0
+    xy = (float(partial.x[-1]), float(partial.y[-1])) if partial is not None else None
+    return t, failure.plant, xy
+
+
+def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object] | None) -> None:
+    doc = metrics_document(result)
+    (folder / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
+    for label, traj in result.runs.items():
+        traj.write_csv(folder / CSV_NAMES[label])
+    mark = _failure_mark(result)
+    title = f"{result.scenario.name}: {result.scenario.description}"
+    order = [lbl for lbl in ("kinematic-continuous", "kinematic-sampled", "physics")
+             if lbl in result.runs]
+    if order:
+        fig = paper_panels([result.runs[lbl] for lbl in order], title)
+        if mark is not None:
+            mark_failure(fig, *mark)
+        save_figure(fig, folder / "paper_panels.png")
+    if "physics" in result.runs and "kinematic-sampled" in result.runs:
+        m = min(len(result.runs["physics"].t), len(result.runs["kinematic-sampled"].t))
+        fig = difference_panels(_head(result.runs["physics"], m),
+                                _head(result.runs["kinematic-sampled"], m),
+                                f"{result.scenario.name}: physics minus kinematic"
+                                " (same sampled-data loop)")
+        if mark is not None:
+            mark_failure(fig, mark[0], mark[1], None)
+        save_figure(fig, folder / "difference.png")
+    if video is not None and result.failure is None:
+        video(folder / "video.mp4")
+
+
+def write_report(result: RunResult, out_dir: str | os.PathLike[str] | Destination,
+                 video: Callable[[Path], object] | None = None, *,
+                 force: bool = False) -> Replacement:
+    """Write the report folder of ``result``, atomically, replacing only carsim's reports.
 
     Everything is written into a temporary sibling folder which then replaces ``out_dir``,
-    so an interrupted run leaves the previous report (or nothing) under that name.
+    so an interrupted run leaves the previous report (or nothing) under that name. The
+    rules of :mod:`carsim.outputs` apply: a folder carsim did not write is refused unless
+    ``force``. A failed run (``result.failure``) gets its report too, without a video.
 
     Parameters
     ----------
     result : RunResult
-        The run.
-    out_dir : path
-        Destination folder (created, or replaced whole).
+        The run (completed or failed).
+    out_dir : path or Destination
+        Destination folder, or one already claimed with :func:`carsim.outputs.claim`
+        before the run (then it is committed here, and its owner closes it).
     video : callable(path), optional
         Writes the video to the given path (``video.mp4`` inside the folder).
+    force : bool
+        Replace a file or a folder that is not a carsim report (``out_dir`` a path only).
 
     Returns
     -------
-    Path
-        ``out_dir``.
+    Replacement
+        The folder, and what the previous report there had (see ``describe()``).
     """
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
-        os.chmod(tmp, default_mode(directory=True))
-        doc = metrics_document(result)
-        (tmp / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
-        for label, traj in result.runs.items():
-            traj.write_csv(tmp / CSV_NAMES[label])
-        title = f"{result.scenario.name}: {result.scenario.description}"
-        order = [lbl for lbl in ("kinematic-continuous", "kinematic-sampled", "physics")
-                 if lbl in result.runs]
-        save_figure(paper_panels([result.runs[lbl] for lbl in order], title),
-                    tmp / "paper_panels.png")
-        if "physics" in result.runs and "kinematic-sampled" in result.runs:
-            save_figure(difference_panels(result.runs["physics"],
-                                          result.runs["kinematic-sampled"],
-                                          f"{result.scenario.name}: physics minus kinematic"
-                                          " (same sampled-data loop)"),
-                        tmp / "difference.png")
-        if video is not None:
-            video(tmp / "video.mp4")
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    if isinstance(out_dir, Destination):
+        _write_files(result, out_dir.tmp, video)
+        return out_dir.commit()
+    with claim(out_dir, result.scenario.name, force=force) as dest:
+        _write_files(result, dest.tmp, video)
+        return dest.commit()
 
 
 def summary_table(result: RunResult) -> str:
@@ -136,8 +181,17 @@ def summary_table(result: RunResult) -> str:
                             "_max_error")) or m.name.startswith(("max_", "sampling_max",
                                                                  "lateral_slip_max")):
             rows.append((m.name, f"{m.value:.4g}", m.unit))
+    if result.failure is not None:
+        f = result.failure.as_dict()
+        at = f" at t = {f['t']:.6g} s" if isinstance(f["t"], float) else ""
+        rows.append((f"run FAILED: {f['plant']}{at}", f["class"], ""))
+        return format_table(rows, right=())
     checks = check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances)
     for c in checks:
-        verdict = ("PASS" if c.passed else "FAIL") if c.metric in result.metrics else "n/a"
-        rows.append((f"check {c.metric} <= {c.tolerance:g}", f"{c.value:.4g}", verdict))
+        if c.metric not in result.metrics:
+            rows.append((f"check {c.metric} <= {c.tolerance:g}", "-",
+                         "skipped (needs --plant both)"))
+            continue
+        rows.append((f"check {c.metric} <= {c.tolerance:g}", f"{c.value:.4g}",
+                     "PASS" if c.passed else "FAIL"))
     return format_table(rows, right=(1,))

@@ -17,6 +17,8 @@ from carsim.controller import (
 )
 from carsim.errors import ConfigurationError, check_finite
 from carsim.kinematics import CarParams, CarState, w_from_steering
+from carsim.metric_names import check_tolerance_names
+from carsim.outputs import check_report_name
 from carsim.references import (
     CircleReference,
     FigureEightReference,
@@ -27,6 +29,19 @@ from carsim.references import (
     WaypointReference,
 )
 from carsim.timing import control_steps
+
+#: Finest physics timestep a scenario may ask for [s]: 1000x finer than the default; a finer
+#: one runs for days and leads the step count out of the float range (1e-320 overflowed).
+MIN_TIMESTEP = 1e-6
+#: Coarsest physics timestep [s]: the contact model is unstable long before this.
+MAX_TIMESTEP = 0.1
+#: Largest seed of the noise generator (numpy seeds are non-negative; 64 bits is plenty).
+MAX_SEED = 2**64 - 1
+#: Longest description [characters]: it is a one-line title (10 MB hung matplotlib).
+MAX_DESCRIPTION_LENGTH = 300
+#: Most control periods in one run: far above any memory budget, so the check of
+#: :mod:`carsim.preflight` speaks first; this one only keeps the count finite.
+MAX_PERIODS = 10**9
 
 
 @dataclass(frozen=True)
@@ -54,8 +69,14 @@ class PhysicsOptions:
     def __post_init__(self) -> None:
         check_finite("PhysicsOptions", timestep=self.timestep, latency=self.latency,
                      **{f"noise_std[{i}]": v for i, v in enumerate(self.noise_std)})
-        if self.timestep <= 0:
-            raise ConfigurationError(f"physics timestep {self.timestep} s must be > 0")
+        if not MIN_TIMESTEP <= self.timestep <= MAX_TIMESTEP:
+            raise ConfigurationError(
+                f"physics timestep {self.timestep!r} s must lie in [{MIN_TIMESTEP:g},"
+                f" {MAX_TIMESTEP:g}] s (the default is 0.001 s)")
+        if (isinstance(self.seed, bool) or not isinstance(self.seed, int)
+                or not 0 <= self.seed <= MAX_SEED):
+            raise ConfigurationError(
+                f"seed {self.seed!r} must be an integer in 0..2**64 - 1")
         if len(self.noise_std) != 4 or any(v < 0 for v in self.noise_std):
             raise ConfigurationError(
                 f"noise_std must be 4 non-negative numbers (x, y, theta, psi), got"
@@ -132,6 +153,13 @@ class Scenario:
         return self.horizon / 4 if self.steady_window is None else self.steady_window
 
     def __post_init__(self) -> None:
+        check_report_name(self.name)
+        if not isinstance(self.description, str):
+            raise ConfigurationError(f"scenario {self.name!r}: description must be a string")
+        if len(self.description) > MAX_DESCRIPTION_LENGTH:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: description is {len(self.description)} characters"
+                f" long; at most {MAX_DESCRIPTION_LENGTH} (it is the plots' title)")
         check_reference(self.reference)
         check_finite(f"scenario {self.name!r}", u1=self.u1, p1=self.p1, horizon=self.horizon,
                      control_period=self.control_period)
@@ -157,10 +185,28 @@ class Scenario:
                 f"scenario {self.name!r}: reference is defined on [{t0}, {t1}] s but the run"
                 f" needs [0, {self.horizon}] s; shorten the horizon or extend the reference"
             )
+        if self.control_period > self.horizon:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: control period {self.control_period:g} s is longer"
+                f" than the horizon {self.horizon:g} s")
+        if self.horizon / self.control_period > MAX_PERIODS:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: horizon / control period ="
+                f" {self.horizon / self.control_period:.3g} periods; at most {MAX_PERIODS:g}")
+        if self.physics.latency >= self.horizon:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: latency {self.physics.latency:g} s must be shorter"
+                f" than the horizon {self.horizon:g} s")
         try:
             control_steps(self.control_period, self.physics.timestep)
+            if self.physics.latency > 0:
+                control_steps(self.physics.latency, self.physics.timestep, what="latency")
         except ConfigurationError as exc:
             raise ConfigurationError(f"scenario {self.name!r}: {exc}") from None
+        if not isinstance(self.tolerances, dict):
+            raise ConfigurationError(f"scenario {self.name!r}: tolerances must be a dict")
+        check_tolerance_names(f"scenario {self.name!r}", self.tolerances,
+                              self.reference.goal is not None)
 
     def controller(self) -> DFLController:
         """A fresh controller for this scenario."""

@@ -25,8 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from carsim.controller import Gains, SingularityPolicy
-from carsim.errors import ConfigurationError
+from carsim.errors import CarsimError, ConfigurationError
 from carsim.kinematics import CarParams, CarState
+from carsim.metric_names import metric_names
 from carsim.references import REFERENCES, make_reference
 from carsim.scenario import (
     SCENARIOS,
@@ -70,6 +71,10 @@ _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
                 "seed": ((int,), "an integer"),
                 "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)")},
 }
+
+
+#: Every metric a tolerance may bound (the plant choice is checked at run time).
+_TOLERANCE_KEYS = metric_names("both", has_goal=True)
 
 
 def _check_type(where: str, key: str, value: Any, spec: tuple[tuple[type, ...], str]) -> None:
@@ -126,8 +131,37 @@ def _gains(where: str, table: dict[str, Any], base: Gains | None) -> Gains:
     return Gains(x, y)  # type: ignore[arg-type]
 
 
+#: Largest scenario file [bytes]: a scenario is a few hundred bytes; this bounds what the
+#: parser and the plots' title are ever given.
+MAX_FILE_BYTES = 1_000_000
+#: Errors that the maths of a reference or a parameter class raise on values the schema
+#: lets through (found by fuzzing: ``start = []`` TypeError, ``speed = 1e88`` scipy
+#: ValueError, overflowing floats). The loader turns them into a ConfigurationError.
+_VALUE_ERRORS = (TypeError, ValueError, ArithmeticError, LookupError, RecursionError)
+
+
 def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario:
-    """Build a validated :class:`Scenario` from a parsed TOML document."""
+    """Build a validated :class:`Scenario` from a parsed TOML document.
+
+    Raises
+    ------
+    ConfigurationError
+        For every document that does not describe a valid scenario, whatever goes wrong.
+    """
+    if not isinstance(doc, dict):
+        raise ConfigurationError(f"{where}: a scenario is a table, got {type(doc).__name__}")
+    try:
+        return _scenario_from_dict(doc, where)
+    except CarsimError:
+        raise
+    except _VALUE_ERRORS as exc:
+        detail = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else "no detail"
+        raise ConfigurationError(
+            f"{where}: invalid value ({type(exc).__name__}: {detail}); check the numbers and"
+            " lists against the README's scenario file format") from None
+
+
+def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
     _check_keys(where, doc, _TOP)
     base = get_scenario(doc["base"]) if "base" in doc else None
     fields: dict[str, Any] = {}
@@ -171,6 +205,10 @@ def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario
     if "tolerances" in doc:
         tol = {}
         for key, value in doc["tolerances"].items():
+            if key not in _TOLERANCE_KEYS:
+                raise ConfigurationError(
+                    f"{where} [tolerances]: unknown key '{key}'; allowed keys (metric"
+                    f" names): {', '.join(sorted(_TOLERANCE_KEYS))}")
             _check_type(f"{where} [tolerances]", key, value, (_NUM, _NUM_NAME))
             if not math.isfinite(value) or value < 0:
                 raise ConfigurationError(
@@ -188,20 +226,46 @@ def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario
 
 
 def load_scenario_file(path: str | Path) -> Scenario:
-    """Read and validate a TOML scenario file."""
+    """Read and validate a TOML scenario file (UTF-8, at most :data:`MAX_FILE_BYTES`)."""
     path = Path(path)
     try:
         with path.open("rb") as fh:
-            doc = tomllib.load(fh)
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ConfigurationError(f"scenario file {path} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigurationError(f"scenario file {path} is a folder; give a .toml file"
+                                 ) from None
+    except OSError as exc:
+        raise ConfigurationError(f"cannot read the scenario file {path}: {exc.strerror}"
+                                 ) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigurationError(f"{path}: larger than {MAX_FILE_BYTES} bytes; a scenario file"
+                                 " is a few hundred bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigurationError(f"{path}: not UTF-8 text (byte {exc.start}); TOML files are"
+                                 " UTF-8") from None
+    return scenario_from_toml(text, str(path))
+
+
+def scenario_from_toml(text: str, where: str = "scenario") -> Scenario:
+    """Parse TOML ``text`` and build the validated scenario it describes."""
+    try:
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
-    return scenario_from_dict(doc, str(path))
+        raise ConfigurationError(f"{where}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigurationError(f"{where}: arrays or tables nested too deeply") from None
+    return scenario_from_dict(doc, where)
 
 
 def resolve_scenario(name_or_path: str) -> Scenario:
     """A built-in scenario by name, or a scenario file by path (``*.toml``)."""
-    if name_or_path.endswith(".toml") or Path(name_or_path).is_file():
+    if "\0" in name_or_path:
+        raise ConfigurationError(f"scenario {name_or_path!r}: contains a NUL character")
+    path = Path(name_or_path)
+    if name_or_path.endswith(".toml") or path.is_file() or path.is_dir():
         return load_scenario_file(name_or_path)
     return get_scenario(name_or_path)

@@ -14,6 +14,7 @@ Two forms:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -30,6 +31,29 @@ from carsim.trajectory import Trajectory
 #: (error within 1e-6 of the closed form of (28)) need the integrator far below that.
 CONTINUOUS_RTOL = 1e-11
 CONTINUOUS_ATOL = 1e-12
+
+
+#: Attribute of an exception raised by a closed loop that holds the log up to the failure.
+PARTIAL_ATTRIBUTE = "partial_trajectory"
+
+
+def attach_partial(exc: BaseException, build: Callable[[], Trajectory]) -> None:
+    """Attach the log up to the failure (``build()``) to ``exc``, if it can be built.
+
+    Building the log must never hide the original error, so any failure to build it just
+    leaves no log.
+    """
+    try:
+        traj = build()
+        if len(traj.t) > 0:
+            setattr(exc, PARTIAL_ATTRIBUTE, traj)
+    except Exception:
+        pass
+
+
+def take_partial(exc: BaseException) -> Trajectory | None:
+    """Remove and return the log a closed loop attached to ``exc`` (None if it has none)."""
+    return exc.__dict__.pop(PARTIAL_ATTRIBUTE, None) if hasattr(exc, "__dict__") else None
 
 
 def _check_initial(controller: DFLController, initial: CarState, u1: float) -> None:
@@ -87,33 +111,52 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
     qpos_log: list[np.ndarray] | None = [] if qpos_of is not None else None
     times = t.tolist()
     report_every = max(1, n // 100)
-    for k in range(n):
-        truth = plant.true_state()
-        state_log.append((truth.x, truth.y, truth.theta, truth.psi))
-        meas_log.append((meas.x, meas.y, meas.theta, meas.psi))
-        if qpos_of is not None:
-            qpos_log.append(qpos_of())  # type: ignore[union-attr]
-        diag = plant.diagnostics()
-        diag_log.append(tuple(diag[name] for name in diag_names))
-        cmd = controller.update(meas, period)
-        cmd_log.append((cmd.u1, cmd.p1, cmd.w, cmd.mu1, cmd.mu2))
-        if k + 1 < n:
-            m = plant.advance(cmd, period)
-            # The controller's clock is the grid: a delayed measurement is still used at
-            # the current instant, as a real controller would.
-            meas = Measurement(times[k + 1], m.x, m.y, m.theta, m.psi)
-        if progress is not None and k % report_every == 0:
-            progress(times[k], horizon)
-    state = np.array(state_log)
-    measured = np.array(meas_log)
-    cmds = np.array(cmd_log)
-    comp, inputs = cmds[:, :3], cmds[:, 3:]
-    diag_arr = np.array(diag_log, dtype=float).reshape(n, len(diag_names))
-    signals = {name: diag_arr[:, i].copy() for i, name in enumerate(diag_names)}
-    qpos = np.array(qpos_log) if qpos_log is not None else None
-    ref = controller.reference.sample_array(t)
-    return Trajectory(label, t, state, measured, comp, inputs, ref, controller.params.M,
-                      period, signals, tuple(controller.events), qpos)
+
+    def log(m: int) -> Trajectory:
+        """The first ``m`` samples as a Trajectory (``m = n`` for a complete run)."""
+        if m == n:
+            tm, states, meass, cmdl, diagl, qposl = (t, state_log, meas_log, cmd_log,
+                                                     diag_log, qpos_log)
+        else:  # a failed run: the controller may not have answered the last instant
+            tm, states, meass, diagl = t[:m], state_log[:m], meas_log[:m], diag_log[:m]
+            cmdl = cmd_log[:m] + [(math.nan,) * 5] * (m - len(cmd_log[:m]))
+            qposl = qpos_log[:m] if qpos_log is not None else None
+        state = np.array(states)
+        measured = np.array(meass)
+        cmds = np.array(cmdl)
+        comp, inputs = cmds[:, :3], cmds[:, 3:]
+        diag_arr = np.array(diagl, dtype=float).reshape(m, len(diag_names))
+        signals = {name: diag_arr[:, i].copy() for i, name in enumerate(diag_names)}
+        qpos = np.array(qposl) if qposl is not None else None
+        ref = controller.reference.sample_array(tm)
+        return Trajectory(label, tm, state, measured, comp, inputs, ref, controller.params.M,
+                          period, signals, tuple(controller.events), qpos)
+
+    try:
+        for k in range(n):
+            truth = plant.true_state()
+            state_log.append((truth.x, truth.y, truth.theta, truth.psi))
+            meas_log.append((meas.x, meas.y, meas.theta, meas.psi))
+            if qpos_of is not None:
+                qpos_log.append(qpos_of())  # type: ignore[union-attr]
+            diag = plant.diagnostics()
+            diag_log.append(tuple(diag[name] for name in diag_names))
+            cmd = controller.update(meas, period)
+            cmd_log.append((cmd.u1, cmd.p1, cmd.w, cmd.mu1, cmd.mu2))
+            if k + 1 < n:
+                m = plant.advance(cmd, period)
+                # The controller's clock is the grid: a delayed measurement is still used at
+                # the current instant, as a real controller would.
+                meas = Measurement(times[k + 1], m.x, m.y, m.theta, m.psi)
+            if progress is not None and k % report_every == 0:
+                progress(times[k], horizon)
+    except Exception as exc:
+        lengths = [len(state_log), len(meas_log), len(diag_log)]
+        if qpos_log is not None:
+            lengths.append(len(qpos_log))
+        attach_partial(exc, lambda: log(min(lengths)))
+        raise
+    return log(n)
 
 
 def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: float,
@@ -161,38 +204,54 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
     segments: list[tuple[float, float, object]] = []  # (t_start, t_end, dense or const)
     s0 = np.array([initial.x, initial.y, initial.theta, w0, u1, p1])
     t0, mode = 0.0, "track"
-    while t0 < horizon:
-        if mode == "stopped":
-            segments.append((t0, horizon, s0.copy()))
-            break
-        rhs = rhs_track if mode == "track" else rhs_coast
-        speed_event.direction = -1.0 if mode == "track" else 1.0  # type: ignore[attr-defined]
-        sol = solve_ivp(rhs, (t0, horizon), s0, method="DOP853", rtol=CONTINUOUS_RTOL,
-                        atol=CONTINUOUS_ATOL, dense_output=True,
-                        events=(speed_event, steering_event))
-        if sol.status < 0:
-            raise SimulationError(float(sol.t[-1]),
-                                  f"continuous integration failed: {sol.message}")
-        segments.append((t0, float(sol.t[-1]), sol.sol))
-        if sol.status == 0:
-            break
-        t0, s0 = float(sol.t[-1]), sol.y[:, -1].copy()
-        if len(sol.t_events[1]):  # the same policy as the sampled loop: park or raise
-            controller.steering_limit(t0, *s0)
-            s0[4] = s0[5] = 0.0
-            mode = "stopped"
-            continue
-        if mode == "coast":
-            mode = "track"
-            controller.law(t0, *s0)  # records the coast_end event
-            continue
-        controller.law(t0, *s0)  # applies the policy: parks, raises, or starts coasting
-        if controller.stopped:
-            s0[4] = s0[5] = 0.0
-            mode = "stopped"
-        else:
-            mode = "coast"
+    try:
+        while t0 < horizon:
+            if mode == "stopped":
+                segments.append((t0, horizon, s0.copy()))
+                break
+            rhs = rhs_track if mode == "track" else rhs_coast
+            speed_event.direction = -1.0 if mode == "track" else 1.0  # type: ignore[attr-defined]
+            sol = solve_ivp(rhs, (t0, horizon), s0, method="DOP853", rtol=CONTINUOUS_RTOL,
+                            atol=CONTINUOUS_ATOL, dense_output=True,
+                            events=(speed_event, steering_event))
+            if sol.status < 0:
+                raise SimulationError(float(sol.t[-1]),
+                                      f"continuous integration failed: {sol.message}")
+            segments.append((t0, float(sol.t[-1]), sol.sol))
+            if sol.status == 0:
+                break
+            t0, s0 = float(sol.t[-1]), sol.y[:, -1].copy()
+            if len(sol.t_events[1]):  # the same policy as the sampled loop: park or raise
+                controller.steering_limit(t0, *s0)
+                s0[4] = s0[5] = 0.0
+                mode = "stopped"
+                continue
+            if mode == "coast":
+                mode = "track"
+                controller.law(t0, *s0)  # records the coast_end event
+                continue
+            controller.law(t0, *s0)  # applies the policy: parks, raises, or starts coasting
+            if controller.stopped:
+                s0[4] = s0[5] = 0.0
+                mode = "stopped"
+            else:
+                mode = "coast"
+    except Exception as exc:
+        done_segments = segments or [(0.0, 0.0, s0.copy())]
+        reached = done_segments[-1][1]
+        attach_partial(exc, lambda: _continuous_log(
+            controller, done_segments, t_grid[t_grid <= reached + 1e-12], horizon, label,
+            check_finite=False))
+        raise
+    return _continuous_log(controller, segments, t_grid, horizon, label)
 
+
+def _continuous_log(controller: DFLController, segments: list[tuple[float, float, object]],
+                    t_grid: np.ndarray, horizon: float, label: str,
+                    check_finite: bool = True) -> Trajectory:
+    """Sample the integrated segments on ``t_grid`` and evaluate the law there."""
+    params = controller.params
+    min_speed = controller.policy.min_speed
     states = np.empty((len(t_grid), 6))
     done = np.zeros(len(t_grid), dtype=bool)
     for _, end, seg in segments:
@@ -203,7 +262,7 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
             states[idx] = seg if isinstance(seg, np.ndarray) else seg(
                 np.minimum(t_grid[idx], end)).T
             done[idx] = True
-    if not np.all(np.isfinite(states)):
+    if check_finite and not np.all(np.isfinite(states)):
         raise SimulationError(horizon, "continuous closed loop produced non-finite states")
 
     inputs = np.empty((len(t_grid), 2))
