@@ -58,6 +58,11 @@ Reports go to renders/<scenario>/ under the working directory unless --out says 
 carsim replaces only folders it wrote (marked by a .carsim-report file); anything else is
 refused unless --force."""
 
+#: Exit statuses of a scenario script (it shows a scenario; it does not gate on checks).
+SCRIPT_EXIT_HELP = (f"exit status: {EXIT_PASSED} the run completed (checks are reported, not"
+                    f" gated: use carsim run), {EXIT_BAD_INPUT} bad input, {EXIT_RUN_FAILED}"
+                    f" the run failed, {EXIT_INTERRUPTED} interrupted")
+
 
 class UsageError(CarsimError):
     """The command line does not parse (unknown option, missing or malformed value)."""
@@ -364,12 +369,15 @@ def scenario_main(name: str, argv: Sequence[str] | None = None) -> int:
     """Entry point of ``scenarios/<name>.py``: ``carsim run <name>`` with the same options."""
     p = _Parser(prog=f"scenarios/{name}.py",
                 description=f"Run the {name!r} scenario: {get_scenario(name).description}",
-                epilog=EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+                epilog=SCRIPT_EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_run_options(p)
 
     def run() -> int:
         args = p.parse_args(argv)
-        return exit_status(run_and_report(_apply_overrides(get_scenario(name), args), args))
+        result = run_and_report(_apply_overrides(get_scenario(name), args), args)
+        # A script shows a scenario (a shortened one fails its checks by design); gating
+        # on checks is `carsim run`'s and `carsim validate`'s job.
+        return EXIT_RUN_FAILED if result.failure is not None else EXIT_PASSED
 
     return _guarded(name, run)
 
