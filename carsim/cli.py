@@ -9,6 +9,7 @@ backend when a video is asked for, and the report folder (locked, writable, with
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 import time
@@ -202,9 +203,14 @@ def plan_run(sc: Scenario, args: argparse.Namespace) -> RunPlan:
                    bool(args.force), budget)
 
 
+@functools.cache
+def _shared_parser() -> argparse.ArgumentParser:
+    return build_parser()
+
+
 def plan_command(argv: Sequence[str]) -> RunPlan:
     """Parse ``carsim run ...`` arguments (without the ``run``) into a checked plan."""
-    args = build_parser().parse_args(["run", *argv])
+    args = _shared_parser().parse_args(["run", *argv])
     return plan_run(_apply_overrides(resolve_scenario(args.scenario), args), args)
 
 
