@@ -19,11 +19,13 @@ from carsim.errors import ConfigurationError
 
 #: Peak memory per logged sample and run [bytes], by run label: the Python tuples of the
 #: loop, the arrays built from them, the CSV columns and the plots' copies.
-#: ``benchmarks/memory_per_sample.py`` measured about 1.3 kB (kinematic runs) and 2.2 kB
-#: (physics, with generalized positions) per sample; these are rounded up by ~1.5x.
-BYTES_PER_SAMPLE: dict[str, int] = {"kinematic-continuous": 2_000, "kinematic-sampled": 2_000,
+#: ``benchmarks/memory_per_sample.py`` (4 001 -> 40 001 samples) measured 489 B per sample
+#: and kinematic run and 1 702 B per physics sample (with generalized positions); these
+#: are about twice that.
+BYTES_PER_SAMPLE: dict[str, int] = {"kinematic-continuous": 1_000, "kinematic-sampled": 1_000,
                                     "physics": 3_500}
-#: Memory of the process before any run (interpreter, numpy, scipy, mujoco, matplotlib).
+#: Memory of the process before any run (interpreter, numpy, scipy, mujoco, matplotlib);
+#: the benchmark's short runs peak at 140-180 MB.
 BASE_BYTES = 300 * 1024**2
 #: Memory per video frame [bytes] while rendering (frame times, trace, interpolation).
 BYTES_PER_FRAME = 200

@@ -123,6 +123,14 @@ def test_a_singular_sampled_run_keeps_the_failing_instant() -> None:
     assert np.all(np.isfinite(partial.inputs[:-1]))
 
 
+@pytest.mark.slow
+def test_validate_exits_3_when_a_run_fails(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SINGULAR_PARKING)
+    assert cli.main(["validate", str(bad)]) == cli.EXIT_RUN_FAILED
+    assert "run failed" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("command", [["run", "--help"], ["validate", "--help"], ["--help"]])
 def test_exit_statuses_are_in_the_help(command: list[str], capsys) -> None:
     with pytest.raises(SystemExit) as info:

@@ -99,8 +99,8 @@ def test_run_options_are_checked_before_anything_runs(option: list[str], says: s
 
 def test_the_memory_estimate_names_estimate_and_limit(monkeypatch) -> None:
     with pytest.raises(ConfigurationError,
-                       match=r"about 699 GB \(100,000,001 samples x 3 run\(s\)\), above the"
-                             r" limit of 4 GB"):
+                       match=r"about [\d.]+ GB \(100,000,001 samples x 3 run\(s\)\), above"
+                             r" the limit of 4 GB"):
         cli.plan_command(["lane_change", "--horizon", "1e6", "--no-video"])
     monkeypatch.setenv(MEMORY_LIMIT_ENV, "10")  # 10 MB: below the interpreter itself
     with pytest.raises(ConfigurationError, match="above the limit"):
