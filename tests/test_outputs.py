@@ -25,6 +25,15 @@ from carsim.scenario_file import scenario_from_toml
 SHORT = 1.0
 
 
+@pytest.fixture(autouse=True)
+def _plots_as_stubs(monkeypatch) -> None:
+    """The folder rules do not depend on the plots' content; drawing them takes ~0.5 s."""
+    monkeypatch.setattr("carsim.report.paper_panels", lambda *a, **k: None)
+    monkeypatch.setattr("carsim.report.difference_panels", lambda *a, **k: None)
+    monkeypatch.setattr("carsim.report.save_figure",
+                        lambda fig, path: Path(path).write_bytes(b"\x89PNG stub"))
+
+
 @pytest.fixture(scope="module")
 def kinematic_result():
     """A one-second kinematic run of the lane change (no physics: fast)."""
@@ -161,7 +170,6 @@ def test_out_dot_is_refused_without_leftovers(tmp_path: Path, monkeypatch, capsy
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.slow
 def test_a_kinematic_rerun_says_it_drops_the_physics_files(tmp_path: Path, capsys) -> None:
     out = str(tmp_path / "rep")
     common = ["--horizon", str(SHORT), "--no-video", "--out", out]
