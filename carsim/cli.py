@@ -306,6 +306,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         if not sc.tolerances:
             print(f"{sc.name}: no tolerances set, nothing to check", file=sys.stderr)
             continue
+        check_budget(estimate(sc.horizon, sc.control_period, "both"), f"scenario {sc.name!r}")
         scenarios.append(sc)
     t0 = time.perf_counter()
 

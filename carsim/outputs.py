@@ -39,8 +39,9 @@ RENDERS_DIRNAME = "renders"
 #: Free space kept on top of the report's estimated size [bytes]: a nearly full disk breaks
 #: more than this report.
 FREE_SPACE_MARGIN = 64 * 1024**2
-#: Longest scenario name [characters] (it becomes a folder name).
-MAX_NAME_LENGTH = 100
+#: Longest scenario name [bytes of UTF-8]: it becomes a folder name, and ``.NAME.tmp-*``
+#: must stay within the 255-byte limit of common filesystems.
+MAX_NAME_BYTES = 200
 
 
 class OutputError(ConfigurationError):
@@ -62,10 +63,10 @@ def check_report_name(name: object, what: str = "scenario name") -> str:
     """
     if not isinstance(name, str) or not name.strip():
         raise ConfigurationError(f"{what} {name!r} must be a non-empty string")
-    if len(name) > MAX_NAME_LENGTH:
+    if len(name.encode("utf-8", "surrogatepass")) > MAX_NAME_BYTES:
         raise ConfigurationError(
-            f"{what} is {len(name)} characters long; at most {MAX_NAME_LENGTH} (it names the"
-            " report folder)")
+            f"{what} is {len(name.encode('utf-8', 'surrogatepass'))} bytes long; at most"
+            f" {MAX_NAME_BYTES} (it names the report folder)")
     if "/" in name or "\\" in name or name.startswith(".") or not name.isprintable():
         raise ConfigurationError(
             f"{what} {name!r} must be a plain folder name: no path separators (/ \\), no"

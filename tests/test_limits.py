@@ -157,3 +157,8 @@ def test_a_bogus_gl_backend_is_reported_before_the_simulation(tmp_path: Path) ->
     assert proc.returncode == cli.EXIT_BAD_INPUT
     assert "MUJOCO_GL='bogus' cannot render a video" in proc.stderr
     assert "running" not in proc.stdout and not (tmp_path / "renders").exists()
+
+
+def test_validate_refuses_an_oversized_run_before_starting_any(capsys) -> None:
+    assert cli.main(["validate", "lane_change", "--horizon", "1e6"]) == cli.EXIT_BAD_INPUT
+    assert "above the limit" in capsys.readouterr().err

@@ -151,7 +151,8 @@ def test_an_unwritable_destination_fails_before_the_simulation(tmp_path: Path, m
 
 
 @pytest.mark.parametrize("name", ["", "   ", "/abs/dir", "../../x", "a/b", "..", ".", "a\\b",
-                                  ".hidden", "tab\there", "x" * 101])
+                                  ".hidden", "tab\there", "x" * 201,
+                                  "\u00e9" * 101])
 def test_scenario_names_that_are_not_plain_folder_names_are_refused(name: str) -> None:
     with pytest.raises(ConfigurationError, match="name"):
         scenario_from_toml(f'base = "lane_change"\nname = {json.dumps(name)}\n')
