@@ -298,6 +298,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from carsim.batch import RunFailure, run_batch
 
     names = args.scenarios or list(SCENARIOS)
+    prepare_gl(video=False)  # the workers import mujoco and never render
     scenarios = []
     for name in names:
         sc = resolve_scenario(name)

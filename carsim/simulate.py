@@ -92,7 +92,10 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
     Raises
     ------
     ControllerSingularityError, SimulationError
-        As raised by the controller's policy or the plant's checks.
+        As raised by the controller's policy or the plant's checks. Any exception raised
+        during the loop carries the log up to the failure (see :func:`take_partial`): its
+        last sample is the failing instant, with ``nan`` commands if the controller
+        raised there.
     """
     _check_initial(controller, initial, u1)
     t = time_grid(horizon, period)
@@ -170,6 +173,8 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
     coasting runs integrate the coasting law until ``|u1|`` is back above ``min_speed``.
 
     Parameters and returns as :func:`run_sampled` (``period`` only sets the output grid).
+    An exception raised during the integration carries the log of the segments integrated
+    until then, sampled on the grid (see :func:`take_partial`).
     """
     from scipy.integrate import solve_ivp  # only here: scipy dominates carsim's import time
 
@@ -284,4 +289,5 @@ def _continuous_log(controller: DFLController, segments: list[tuple[float, float
                       inputs, ref, params.M, None, {}, tuple(controller.events))
 
 
-__all__ = ["run_continuous", "run_sampled", "time_grid"]
+__all__ = ["PARTIAL_ATTRIBUTE", "attach_partial", "run_continuous", "run_sampled",
+           "take_partial", "time_grid"]
