@@ -181,3 +181,37 @@ def test_a_kinematic_rerun_says_it_drops_the_physics_files(tmp_path: Path, capsy
     said = capsys.readouterr().out
     assert "replaced the previous report" in said
     assert "difference.png, physics.csv" in said
+
+
+@pytest.mark.slow
+def test_a_killed_run_blocks_nobody_and_its_leftovers_go(tmp_path: Path) -> None:
+    """Real processes: a running carsim holds the folder; SIGKILL frees it; the next run
+    removes the killed run's temporary folder and says so."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+    cmd = [sys.executable, "-m", "carsim.cli", "run", "circle", "--no-video"]
+    first = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        renders = tmp_path / "renders"
+        deadline = time.monotonic() + 120
+        while not list(renders.glob(".circle.tmp-*")) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert list(renders.glob(".circle.tmp-*")), "the first run never started"
+        second = subprocess.run([*cmd, "--horizon", "1"], cwd=tmp_path, env=env,
+                                capture_output=True, text=True, timeout=120)
+        assert second.returncode == cli.EXIT_BAD_INPUT
+        assert f"another carsim run (pid {first.pid})" in second.stderr
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    third = subprocess.run([*cmd, "--horizon", "1", "--plant", "kinematic"], cwd=tmp_path,
+                           env=env, capture_output=True, text=True, timeout=120)
+    assert third.returncode == cli.EXIT_PASSED, third.stderr
+    assert "left in" in third.stdout and "by a killed run" in third.stdout
+    assert sorted(p.name for p in renders.iterdir()) == ["circle"]
+    assert is_report_folder(renders / "circle")
