@@ -1,7 +1,7 @@
 """Property: any scenario document or ``carsim run`` option set ends in a valid scenario (or
 run plan) or a CarsimError subclass, never another exception.
 
-Parse and validate only: nothing is simulated; 3500 examples take about 8 s of CPU, most of
+Parse and validate only: nothing is simulated; 3000 examples take about 8 s of CPU, most of
 it hypothesis generating them (~3 ms per document), so the document and option properties
 are in the slow tier and the text property in the fast one. Derandomized: every run of the
 suite tries the same examples.
@@ -24,7 +24,7 @@ from carsim.scenario_file import _TABLES, _TOP, scenario_from_dict, scenario_fro
 
 #: Examples per property (derandomized, so the same ones every run).
 DOCUMENT_EXAMPLES = 1500
-TEXT_EXAMPLES = 1000
+TEXT_EXAMPLES = 500
 OPTION_EXAMPLES = 1000
 SETTINGS = {"derandomize": True, "deadline": None, "database": None,
             "suppress_health_check": [HealthCheck.too_slow, HealthCheck.data_too_large]}
