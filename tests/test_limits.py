@@ -162,3 +162,16 @@ def test_a_bogus_gl_backend_is_reported_before_the_simulation(tmp_path: Path) ->
 def test_validate_refuses_an_oversized_run_before_starting_any(capsys) -> None:
     assert cli.main(["validate", "lane_change", "--horizon", "1e6"]) == cli.EXIT_BAD_INPUT
     assert "above the limit" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_backend_that_cannot_render_is_found_before_the_simulation(tmp_path: Path) -> None:
+    # glfw without a display never renders on Linux; the check must speak before the run.
+    env_display = {"DISPLAY": "", "WAYLAND_DISPLAY": ""}
+    env = dict(os.environ, MUJOCO_GL="glfw", PYTHONPATH=str(ROOT), **env_display)
+    proc = subprocess.run([sys.executable, "-m", "carsim.cli", "run", "lane_change",
+                           "--horizon", "1"], capture_output=True, text=True, cwd=tmp_path,
+                          env=env, timeout=300)
+    assert proc.returncode == cli.EXIT_BAD_INPUT
+    assert "cannot create an off-screen OpenGL context" in proc.stderr
+    assert "running" not in proc.stdout and not (tmp_path / "renders").exists()
