@@ -28,7 +28,6 @@ from carsim.preflight import (
     MAX_FPS,
     Budget,
     check_budget,
-    check_gl_context,
     estimate,
     prepare_gl,
     video_frames,
@@ -235,6 +234,8 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
 
     plan = plan_run(sc, args)
     if plan.video:
+        from carsim.render.gl import check_gl_context
+
         check_gl_context()
     tty = sys.stderr.isatty()
     with claim(plan.out, sc.name, force=plan.force,

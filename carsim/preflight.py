@@ -168,19 +168,6 @@ def prepare_gl(video: bool) -> None:
         raise ConfigurationError(
             f"MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} cannot render a video; use egl"
             " (headless, the default), osmesa or glfw (needs a display), or pass --no-video")
+    from carsim.render.gl import check_gl_context  # imports mujoco: after MUJOCO_GL is set
+
     check_gl_context()
-
-
-def check_gl_context() -> None:
-    """Open (and close) a tiny off-screen renderer, as the video will.
-
-    Uses the renderer's own opening path (``carsim.render``), so the error is the one the
-    video would raise, and a backend that failed once is not tried again.
-    """
-    from carsim import render
-
-    if render.mujoco is None:
-        raise render.RenderUnavailableError(
-            render._unavailable_message(render._MUJOCO_IMPORT_ERROR))  # type: ignore[arg-type]
-    model = render.mujoco.MjModel.from_xml_string("<mujoco/>")
-    render._open_renderer(model, 16, 16).close()

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from carsim.batch import BatchError, BatchPool, RunFailure, iter_batch, run_batch
+from carsim.cli import UsageError
 from carsim.controller import SingularityPolicy
 from carsim.errors import (
     CarsimError,
@@ -24,8 +25,9 @@ from carsim.errors import (
     ControllerSingularityError,
     SimulationError,
 )
-from carsim.experiment import RunResult, run_scenario
+from carsim.experiment import RunFailedError, RunResult, run_scenario
 from carsim.kinematics import CarState
+from carsim.outputs import DestinationBusyError, OutputError
 from carsim.references import LaneChangeReference, ShuttleReference
 from carsim.render import RenderUnavailableError
 from carsim.scenario import Scenario, get_scenario
@@ -277,12 +279,22 @@ def test_progress_reports_every_run(batch, pool) -> None:
     assert sorted(n for _, _, n in seen) == sorted(sc.name for sc in batch)
 
 
+def _failed_run_error() -> RunFailedError:
+    """A real failed run: parking from theta0 = 0.3 rad goes singular within 2 s."""
+    sc = get_scenario("parking").with_(initial=CarState(1.0, 10.0, 0.3, 0.0), horizon=5.0)
+    with pytest.raises(RunFailedError) as info:
+        run_scenario(sc, "kinematic", keep_partial=True)
+    return info.value
+
+
 def test_every_error_a_run_can_raise_pickles(batch) -> None:
     failure = RunFailure(1, batch[0], SimulationError(1.0, "diverged"), "Traceback ...")
     errors = [CarsimError("plain"), ConfigurationError("bad value"),
               ControllerSingularityError(1.5, {"x": 1.0, "u1": 0.0}, "speed", "u1 -> 0"),
               SimulationError(2.0, "diverged"), RenderUnavailableError("no EGL"),
-              BatchError([failure], 3, [2])]
+              BatchError([failure], 3, [2]), OutputError("refused"),
+              DestinationBusyError("held by pid 1"), UsageError("bad option"),
+              _failed_run_error()]
     # A new carsim error class must be added here (and pickle) for this test to pass.
     assert {type(e) for e in errors} == {CarsimError} | _subclasses(CarsimError)
     for err in errors:

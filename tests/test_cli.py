@@ -157,12 +157,14 @@ def test_metrics_document_is_strict_json_with_every_check() -> None:
     assert set(doc["events"]) == {"kinematic-continuous", "kinematic-sampled"}
     checks = {c["metric"]: c for c in doc["checks"]}
     assert checks["kinematic_max_error"]["passed"]
-    # the physics metric of a kinematic-only run is missing: a failed check, value "nan"
-    assert not checks["physics_steady_error"]["passed"]
-    assert checks["physics_steady_error"]["value"] == "nan"
+    # the physics metric of a kinematic-only run does not exist: the check is skipped, named
+    # as such, and never counted as passed
+    assert "physics_steady_error" not in checks
+    assert doc["skipped_checks"] == ["physics_steady_error"]
     table = summary_table(result)
     assert "check kinematic_max_error <= 10" in table and "PASS" in table
-    assert "check physics_steady_error <= 1" in table and "n/a" in table
+    skipped_row = next(r for r in table.splitlines() if "physics_steady_error" in r)
+    assert "skipped" in skipped_row and "PASS" not in skipped_row
 
 
 @pytest.mark.slow

@@ -87,3 +87,16 @@ def open_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
     except Exception as err:
         _GL_FAILURE = unavailable_message(err)
         raise RenderUnavailableError(_GL_FAILURE) from err
+
+
+def check_gl_context() -> None:
+    """Open (and close) a tiny off-screen renderer, as a video will, before any work.
+
+    Raises
+    ------
+    RenderUnavailableError
+        With the same message the video would give (a backend that failed once is not
+        tried again).
+    """
+    require_mujoco()
+    open_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
