@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn, cast
 
 from carsim.console import Progress, ProgressFn, format_table
 from carsim.errors import CarsimError, ConfigurationError
@@ -34,6 +34,9 @@ from carsim.preflight import (
 )
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.scenario_file import resolve_scenario
+
+if TYPE_CHECKING:
+    from carsim.render import CameraName
 
 #: Longest default video [s]; longer runs are sped up to fit.
 DEFAULT_VIDEO_SECONDS = 100.0
@@ -237,7 +240,6 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
         from carsim.render.gl import check_gl_context
 
         check_gl_context()
-    tty = sys.stderr.isatty()
     with claim(plan.out, sc.name, force=plan.force,
                needed_bytes=plan.budget.disk_bytes) as dest:
         skipped = skipped_checks(sc, args.plant)
@@ -261,7 +263,8 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
             def video(path: Path) -> None:
                 info = render_video(result.runs["physics"], path, ghost=ghost, fps=plan.fps,
                                     speedup=plan.speedup, width=plan.width,
-                                    height=plan.height, camera=plan.camera, progress=tty)
+                                    height=plan.height,
+                                    camera=cast("CameraName", plan.camera), progress=None)
                 print(f"video: {info.frames} frames at {info.fps} fps,"
                       f" {plan.speedup:g}x speed-up")
         elif plan.video:

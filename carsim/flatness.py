@@ -7,6 +7,11 @@ Extended state ``(x, y, theta, w, u1, p1)``: model (11) with the dynamic compens
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from carsim.kinematics import CarParams, beta, eta1
 
@@ -56,7 +61,7 @@ def third_derivatives(theta: float, w: float, u1: float, p1: float, mu1: float, 
     return (a1 + r11 * mu1 + r12 * mu2, a2 + r21 * mu1 + r22 * mu2)
 
 
-def extended_rhs(s: tuple[float, ...], mu1: float, mu2: float,
+def extended_rhs(s: Sequence[float] | np.ndarray, mu1: float, mu2: float,
                  params: CarParams) -> tuple[float, float, float, float, float, float]:
     """Right-hand side of the extended system, state ``(x, y, theta, w, u1, p1)``."""
     _, _, th, w, u1, p1 = s

@@ -120,7 +120,7 @@ def estimate(horizon: float, control_period: float, plant: str, frames: int = 0,
     runs = RUNS[plant]
     memory = BASE_BYTES + samples * sum(BYTES_PER_SAMPLE[r] for r in runs)
     memory += frames * BYTES_PER_FRAME
-    disk = samples * len(runs) * CSV_COLUMNS * CSV_BYTES_PER_VALUE + PLOT_BYTES
+    disk = float(samples * len(runs) * CSV_COLUMNS * CSV_BYTES_PER_VALUE + PLOT_BYTES)
     disk += frames * VIDEO_BYTES_PER_FRAME * max(1.0, pixels / (640 * 480))
     return Budget(samples, runs, frames, int(memory), int(disk))
 

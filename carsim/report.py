@@ -32,7 +32,7 @@ CSV_NAMES = {"kinematic-sampled": "kinematic.csv", "kinematic-continuous": "cont
 
 def _jsonable(obj: object) -> object:
     if is_dataclass(obj) and not isinstance(obj, type):
-        d = {"kind": type(obj).__name__}
+        d: dict[str, object] = {"kind": type(obj).__name__}
         d.update({k: _jsonable(v) for k, v in asdict(obj).items()})
         return d
     if isinstance(obj, dict):
@@ -188,7 +188,7 @@ def summary_table(result: RunResult) -> str:
     if result.failure is not None:
         f = result.failure.as_dict()
         at = f" at t = {f['t']:.6g} s" if isinstance(f["t"], float) else ""
-        rows.append((f"run FAILED: {f['plant']}{at}", f["class"], ""))
+        rows.append((f"run FAILED: {f['plant']}{at}", str(f["class"]), ""))
         return format_table(rows, right=())
     checks = check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances)
     for c in checks:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from carsim.controller import (
     PAPER_CIRCLE_GAINS,
@@ -213,7 +214,7 @@ class Scenario:
         return DFLController(self.params, self.gains, self.reference, self.policy,
                              self.w_source)
 
-    def with_(self, **changes: object) -> Scenario:
+    def with_(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated again).
 
         A new, shorter ``horizon`` drops a ``steady_window`` that no longer fits (back to

@@ -37,6 +37,10 @@ CONTINUOUS_ATOL = 1e-12
 PARTIAL_ATTRIBUTE = "partial_trajectory"
 
 
+#: One piece of the continuous-time solution: (t_start, t_end, dense output callable
+#: t -> states of shape (6, n), or the constant state of a parked car, shape (6,)).
+Segment = tuple[float, float, "Callable[[np.ndarray], np.ndarray] | np.ndarray"]
+
 def attach_partial(exc: BaseException, build: Callable[[], Trajectory]) -> None:
     """Attach the log up to the failure (``build()``) to ``exc``, if it can be built.
 
@@ -206,7 +210,7 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
     steering_event.terminal = True  # type: ignore[attr-defined]
     steering_event.direction = -1.0  # type: ignore[attr-defined]
 
-    segments: list[tuple[float, float, object]] = []  # (t_start, t_end, dense or const)
+    segments: list[Segment] = []
     s0 = np.array([initial.x, initial.y, initial.theta, w0, u1, p1])
     t0, mode = 0.0, "track"
     try:
@@ -251,7 +255,7 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
     return _continuous_log(controller, segments, t_grid, horizon, label)
 
 
-def _continuous_log(controller: DFLController, segments: list[tuple[float, float, object]],
+def _continuous_log(controller: DFLController, segments: list[Segment],
                     t_grid: np.ndarray, horizon: float, label: str,
                     check_finite: bool = True) -> Trajectory:
     """Sample the integrated segments on ``t_grid`` and evaluate the law there."""
