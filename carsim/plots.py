@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -18,7 +19,7 @@ from carsim.atomic import atomic_path  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
 #: Line style per run label, so that every figure reads the same way.
-STYLES: dict[str, dict[str, object]] = {
+STYLES: dict[str, dict[str, Any]] = {
     # The runs agree to the millimetre: a wide pale line under a dashed one under a thin
     # one keeps all three visible where they overlap.
     "kinematic-continuous": {"color": "#1f77b4", "lw": 4.0, "alpha": 0.35,
@@ -27,13 +28,13 @@ STYLES: dict[str, dict[str, object]] = {
                           "label": "ideal model (sampled, same loop as physics)"},
     "physics": {"color": "#d62728", "lw": 0.9, "label": "MuJoCo car"},
 }
-REFERENCE_STYLE: dict[str, object] = {"color": "k", "lw": 1.0, "ls": ":", "label": "reference"}
+REFERENCE_STYLE: dict[str, Any] = {"color": "k", "lw": 1.0, "ls": ":", "label": "reference"}
 #: A signal has settled once within this fraction of its largest excursion from its end
 #: value (2 %: the usual settling band of control engineering).
 SETTLED_FRACTION = 0.02
 
 
-def _style(traj: Trajectory) -> dict[str, object]:
+def _style(traj: Trajectory) -> dict[str, Any]:
     return dict(STYLES.get(traj.label, {"lw": 1.2, "label": traj.label}))
 
 
@@ -46,6 +47,36 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = 150) -> Pa
     finally:
         plt.close(fig)
     return path
+
+
+#: Style of the line and marker at a failure.
+FAILURE_STYLE: dict[str, Any] = {"color": "#e31a1c", "lw": 1.2, "ls": "--"}
+
+
+def mark_failure(fig: Figure, t: float, label: str, xy: tuple[float, float] | None) -> None:
+    """Mark a failed run on a figure: a vertical line at ``t`` on every time axis, a cross
+    at ``xy`` on the path axis (one whose x label is ``x [m]``), and a note in the title.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure of :func:`paper_panels` or :func:`difference_panels`.
+    t : float
+        Time of the failure [s].
+    label : str
+        Which run failed.
+    xy : (float, float), optional
+        Where the failed car was [m].
+    """
+    for ax in fig.axes:
+        if ax.get_xlabel() == "t [s]":
+            ax.axvline(t, **FAILURE_STYLE)
+        elif ax.get_xlabel() == "x [m]" and xy is not None:
+            ax.plot(*xy, marker="X", ms=10, color=FAILURE_STYLE["color"], ls="none",
+                    label=f"{label} failed")
+    title = fig.get_suptitle()
+    fig.suptitle(f"{title}\nRUN FAILED: {label} at t = {t:.6g} s (dashed line)",
+                 color=FAILURE_STYLE["color"])
 
 
 def _active_window(t: np.ndarray, *signals: np.ndarray) -> tuple[float, float]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from carsim.controller import (
     PAPER_CIRCLE_GAINS,
@@ -17,6 +18,11 @@ from carsim.controller import (
 )
 from carsim.errors import ConfigurationError, check_finite
 from carsim.kinematics import CarParams, CarState, w_from_steering
+from carsim.metric_names import check_tolerance_names
+from carsim.outputs import check_report_name
+from carsim.physics.config import MAX_SEED as MAX_SEED  # re-exported: physics bounds
+from carsim.physics.config import MAX_TIMESTEP as MAX_TIMESTEP
+from carsim.physics.config import MIN_TIMESTEP as MIN_TIMESTEP
 from carsim.physics.config import PhysicsConfig
 from carsim.references import (
     CircleReference,
@@ -31,6 +37,12 @@ from carsim.timing import control_steps
 
 #: Former name of the physics options, kept for imports (one type: PhysicsConfig).
 PhysicsOptions = PhysicsConfig
+
+#: Longest description [characters]: it is a one-line title (10 MB hung matplotlib).
+MAX_DESCRIPTION_LENGTH = 300
+#: Most control periods in one run: far above any memory budget, so the check of
+#: :mod:`carsim.preflight` speaks first; this one only keeps the count finite.
+MAX_PERIODS = 10**9
 
 
 def fitted_steady_window(window: float | None, horizon: float) -> float | None:
@@ -101,6 +113,13 @@ class Scenario:
         return self.horizon / 4 if self.steady_window is None else self.steady_window
 
     def __post_init__(self) -> None:
+        check_report_name(self.name)
+        if not isinstance(self.description, str):
+            raise ConfigurationError(f"scenario {self.name!r}: description must be a string")
+        if len(self.description) > MAX_DESCRIPTION_LENGTH:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: description is {len(self.description)} characters"
+                f" long; at most {MAX_DESCRIPTION_LENGTH} (it is the plots' title)")
         check_reference(self.reference)
         check_finite(f"scenario {self.name!r}", u1=self.u1, p1=self.p1, horizon=self.horizon,
                      control_period=self.control_period)
@@ -126,18 +145,36 @@ class Scenario:
                 f"scenario {self.name!r}: reference is defined on [{t0}, {t1}] s but the run"
                 f" needs [0, {self.horizon}] s; shorten the horizon or extend the reference"
             )
+        if self.control_period > self.horizon:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: control period {self.control_period:g} s is longer"
+                f" than the horizon {self.horizon:g} s")
+        if self.horizon / self.control_period > MAX_PERIODS:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: horizon / control period ="
+                f" {self.horizon / self.control_period:.3g} periods; at most {MAX_PERIODS:g}")
+        if self.physics.latency >= self.horizon:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: latency {self.physics.latency:g} s must be shorter"
+                f" than the horizon {self.horizon:g} s")
         try:
             control_steps(self.control_period, self.physics.timestep)
+            if self.physics.latency > 0:
+                control_steps(self.physics.latency, self.physics.timestep, what="latency")
             self.physics.check_car(self.params)
         except ConfigurationError as exc:
             raise ConfigurationError(f"scenario {self.name!r}: {exc}") from None
+        if not isinstance(self.tolerances, dict):
+            raise ConfigurationError(f"scenario {self.name!r}: tolerances must be a dict")
+        check_tolerance_names(f"scenario {self.name!r}", self.tolerances,
+                              self.reference.goal is not None)
 
     def controller(self) -> DFLController:
         """A fresh controller for this scenario."""
         return DFLController(self.params, self.gains, self.reference, self.policy,
                              self.w_source)
 
-    def with_(self, **changes: object) -> Scenario:
+    def with_(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated again).
 
         A new, shorter ``horizon`` drops a ``steady_window`` that no longer fits (back to

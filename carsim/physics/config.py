@@ -42,6 +42,13 @@ CONE_NAMES = ("pyramidal", "elliptic")
 
 #: Physics timestep of the shipped model [s] (``<option timestep>`` of car.xml).
 SHIPPED_TIMESTEP = 1e-3
+#: Finest physics timestep a scenario may ask for [s]: 1000x finer than the default; a finer
+#: one runs for days and leads the step count out of the float range (1e-320 overflowed).
+MIN_TIMESTEP = 1e-6
+#: Coarsest physics timestep [s]: the contact model is unstable long before this.
+MAX_TIMESTEP = 0.1
+#: Largest seed of the noise generator (numpy seeds are non-negative; 64 bits is plenty).
+MAX_SEED = 2**64 - 1
 
 
 class Bound(NamedTuple):
@@ -136,8 +143,9 @@ class PhysicsConfig:
     model_path : str or Path, optional
         Scene MJCF (kept as a string); default :data:`DEFAULT_SCENE` (``carsim/models/scene.xml``).
     timestep : float
-        Physics timestep [s], default 0.001 (the shipped model's); always applied, also to
-        a ``model_path`` scene. A scenario's control period must be a multiple of it.
+        Physics timestep [s] in [:data:`MIN_TIMESTEP`, :data:`MAX_TIMESTEP`], default 0.001
+        (the shipped model's); always applied, also to a ``model_path`` scene. A scenario's
+        control period must be a multiple of it.
     integrator : "Euler", "implicit" or "implicitfast", optional
         Integrator override (RK4 cannot be split into ``mj_step1``/``mj_step2``).
     noise_std : (float, float, float, float)
@@ -148,8 +156,8 @@ class PhysicsConfig:
         returned at time ``t`` holds the sensor values of ``t - latency`` (its ``t`` field
         says so).
     seed : int
-        Seed of the noise generator (re-seeded at every :meth:`MujocoPlant.reset`, so a run
-        is reproducible bit for bit).
+        Seed of the noise generator, in 0 .. :data:`MAX_SEED` (re-seeded at every
+        :meth:`MujocoPlant.reset`, so a run is reproducible bit for bit).
     rolling_radius : "contact", "geometric" or float
         Wheel radius used to convert speed to wheel angular speed: ``"contact"`` measures
         each wheel's effective radius (hub height above its contact point) in the settled
@@ -251,8 +259,14 @@ class PhysicsConfig:
                      tilt_limit=self.tilt_limit, tyre_width=self.tyre_width)
         if self.latency < 0.0:
             raise ConfigurationError(f"latency {self.latency!r} s must be >= 0")
-        if not self.timestep > 0.0:
-            raise ConfigurationError(f"timestep {self.timestep!r} s must be positive")
+        if not MIN_TIMESTEP <= self.timestep <= MAX_TIMESTEP:
+            raise ConfigurationError(
+                f"physics timestep {self.timestep!r} s must lie in [{MIN_TIMESTEP:g},"
+                f" {MAX_TIMESTEP:g}] s (the default is 0.001 s)")
+        if (isinstance(self.seed, bool) or not isinstance(self.seed, int)
+                or not 0 <= self.seed <= MAX_SEED):
+            raise ConfigurationError(
+                f"seed {self.seed!r} must be an integer in 0..2**64 - 1")
         for key in PHYSICAL:
             value = getattr(self, key)
             if value is not None:
