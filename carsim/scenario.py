@@ -20,9 +20,6 @@ from carsim.errors import ConfigurationError, check_finite
 from carsim.kinematics import CarParams, CarState, w_from_steering
 from carsim.metric_names import check_tolerance_names
 from carsim.outputs import check_report_name
-from carsim.physics.config import MAX_SEED as MAX_SEED  # re-exported: physics bounds
-from carsim.physics.config import MAX_TIMESTEP as MAX_TIMESTEP
-from carsim.physics.config import MIN_TIMESTEP as MIN_TIMESTEP
 from carsim.physics.config import PhysicsConfig
 from carsim.references import (
     CircleReference,
@@ -34,9 +31,6 @@ from carsim.references import (
     WaypointReference,
 )
 from carsim.timing import control_steps
-
-#: Former name of the physics options, kept for imports (one type: PhysicsConfig).
-PhysicsOptions = PhysicsConfig
 
 #: Longest description [characters]: it is a one-line title (10 MB hung matplotlib).
 MAX_DESCRIPTION_LENGTH = 300
