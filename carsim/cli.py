@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, cast
 
+import carsim
 from carsim.console import Progress, ProgressFn, format_table
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.experiment import PLANT_CHOICES, RunFailedError, RunResult, run_scenario
@@ -129,8 +130,33 @@ def _apply_overrides(sc: Scenario, args: argparse.Namespace) -> Scenario:
     if args.seed is not None:
         sc = sc.with_(physics=replace(sc.physics, seed=args.seed))
     if args.horizon is not None:
+        before = sc.steady_window
         sc = sc.with_(horizon=args.horizon)
+        if before is not None and sc.steady_window is None:
+            print(f"carsim: note: the steady window of {before:g} s does not fit the"
+                  f" {sc.horizon:g} s horizon; the steady error is taken over the last quarter"
+                  f" ({sc.steady_seconds:g} s) instead")
     return sc
+
+
+def run_banner(sc: Scenario, plant: str) -> str:
+    """What will run, from the scenario as it is (overrides included), in a few lines."""
+    s = sc.initial
+    period = sc.control_period
+    lines = [
+        f"carsim: running {sc.name!r} through plant(s): {plant}",
+        f"  reference: {sc.reference.describe()}",
+        f"  start: x = {s.x:g} m, y = {s.y:g} m, theta = {s.theta:g} rad, psi = {s.psi:g} rad,"
+        f" u1(0) = {sc.u1:g} m/s",
+        f"  horizon {sc.horizon:g} s, control every {period * 1e3:g} ms ({1.0 / period:g} Hz),"
+        f" physics step {sc.physics.timestep * 1e3:g} ms, steady window {sc.steady_seconds:g} s",
+        f"  car: L = {sc.params.L:g} m, M = {sc.params.M:.4g} rad",
+    ]
+    noise, latency = sc.physics.noise_std, sc.physics.latency
+    if any(noise) or latency:
+        lines.append(f"  sensing: noise std (x, y, theta, psi) = {tuple(noise)}, latency"
+                     f" {latency:g} s, seed {sc.physics.seed}")
+    return "\n".join(lines)
 
 
 @dataclass(frozen=True)
@@ -248,7 +274,7 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
                   f" metrics; use --plant both): {', '.join(skipped)}")
         for stale in dest.stale_removed:
             print(f"carsim: removed {stale.name}, left in {stale.parent} by a killed run")
-        print(f"carsim: running {sc.name!r} ({sc.description}) through plant(s): {args.plant}")
+        print(run_banner(sc, args.plant))
         try:
             result = run_scenario(sc, args.plant, progress=_progress(True), keep_partial=True)
         except RunFailedError as exc:
@@ -337,9 +363,27 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_CHECK_FAILED if failed else EXIT_PASSED
 
 
+#: The top-level help's description (plain text: the help is not rendered as reST).
+DESCRIPTION = ("carsim: validate a car-like robot's tracking controller (dynamic feedback"
+               " linearization,\nsteering limited to |psi| <= M) on the ideal kinematic model and"
+               " on a MuJoCo car, side by side.")
+
+
+def _mujoco_version() -> str:
+    """mujoco's version, read from its package metadata (without importing it)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mujoco")
+    except PackageNotFoundError:
+        return "not installed"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="carsim", description=__doc__.splitlines()[0], epilog=EXIT_HELP,
+    p = _Parser(prog="carsim", description=DESCRIPTION, epilog=EXIT_HELP,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version",
+                   version=f"carsim {carsim.__version__} (mujoco {_mujoco_version()})")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in scenarios").set_defaults(fn=_cmd_list)
     r = sub.add_parser("run", help="run a scenario (built-in name or FILE.toml)",

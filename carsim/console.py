@@ -62,6 +62,7 @@ class Progress:
         self.start = time.perf_counter()
         self._last = -float("inf")
         self._open = False
+        self._finished = False
         self.done = 0.0
 
     def _text(self, done: float, now: float) -> str:
@@ -77,6 +78,8 @@ class Progress:
 
     def update(self, done: float, note: str = "") -> None:
         """Report that ``done`` units are finished (``note`` is appended to the line)."""
+        if self._finished:
+            return
         self.done = done
         if self.mode == "off":
             return
@@ -86,6 +89,7 @@ class Progress:
         if not finished and now - self._last < every:
             return
         self._last = now
+        self._finished = finished
         text = self._text(done, now) + (f"  {note}" if note else "")
         if self.mode == "bar":
             frac = min(1.0, done / self.total) if self.total > 0 else 1.0
@@ -95,8 +99,10 @@ class Progress:
             self._open = not finished
             if finished:
                 self.stream.write("\n")
-        elif finished or now - self.start >= LOG_EVERY:
+        elif now - self.start >= LOG_EVERY:
             self.stream.write(text + "\n")  # a log gets no line for work done in seconds
+        else:
+            return
         self.stream.flush()
 
     def close(self) -> None:

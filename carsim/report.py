@@ -23,7 +23,8 @@ from carsim.metrics import check_tolerances
 from carsim.outputs import Destination, Replacement, claim
 from carsim.plots import difference_panels, mark_failure, paper_panels, save_figure
 from carsim.references import WaypointReference
-from carsim.trajectory import Trajectory
+from carsim.trajectory import COLUMN_UNITS, Trajectory
+from carsim.units import format_quantity
 
 #: File name of each run's CSV in the report folder.
 CSV_NAMES = {"kinematic-sampled": "kinematic.csv", "kinematic-continuous": "continuous.csv",
@@ -84,6 +85,9 @@ def metrics_document(result: RunResult) -> dict[str, object]:
         "events": {label: [_jsonable(e) for e in tr.events]
                    for label, tr in result.runs.items()},
         "samples": {label: len(tr.t) for label, tr in result.runs.items()},
+        "csv_columns": {CSV_NAMES[label]: {name: COLUMN_UNITS.get(name, "?")
+                                           for name in tr.columns()}
+                        for label, tr in result.runs.items()},
         "wall_time_s": result.wall_time,
     }
 
@@ -178,24 +182,33 @@ def write_report(result: RunResult, out_dir: str | os.PathLike[str] | Destinatio
 
 
 def summary_table(result: RunResult) -> str:
-    """A short plain-text table of the headline metrics and checks."""
-    rows = [("metric", "value", "unit")]
+    """A short plain-text table of the headline metrics, checks and events.
+
+    Lengths and speeds are shown in the unit that fits them (mm below 1 cm).
+    """
+    rows = [("metric", "value", "")]
     for m in result.metrics.values():
         if m.name.endswith(("_steady_error", "_final_error", "_final_goal_distance",
                             "_max_error")) or m.name.startswith(("max_", "sampling_max",
                                                                  "lateral_slip_max")):
-            rows.append((m.name, f"{m.value:.4g}", m.unit))
+            rows.append((m.name, format_quantity(m.value, m.unit), ""))
     if result.failure is not None:
         f = result.failure.as_dict()
         at = f" at t = {f['t']:.6g} s" if isinstance(f["t"], float) else ""
         rows.append((f"run FAILED: {f['plant']}{at}", str(f["class"]), ""))
-        return format_table(rows, right=())
+        return format_table(rows, right=()) + _event_lines(result)
     checks = check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances)
     for c in checks:
+        name = f"check {c.metric} <= {format_quantity(c.tolerance, c.unit)}"
         if c.metric not in result.metrics:
-            rows.append((f"check {c.metric} <= {c.tolerance:g}", "-",
-                         "skipped (needs --plant both)"))
+            rows.append((name, "-", "skipped (needs --plant both)"))
             continue
-        rows.append((f"check {c.metric} <= {c.tolerance:g}", f"{c.value:.4g}",
-                     "PASS" if c.passed else "FAIL"))
-    return format_table(rows, right=(1,))
+        rows.append((name, format_quantity(c.value, c.unit), "PASS" if c.passed else "FAIL"))
+    return format_table(rows, right=(1,)) + _event_lines(result)
+
+
+def _event_lines(result: RunResult) -> str:
+    """The controller's events (parked, coast), one line each, after the table."""
+    lines = [f"event: {label}: t = {e.t:.6g} s, {e.kind} ({e.detail})"
+             for label, tr in result.runs.items() for e in tr.events]
+    return "".join("\n" + line for line in lines)

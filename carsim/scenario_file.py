@@ -33,7 +33,6 @@ from carsim.scenario import (
     SCENARIOS,
     PhysicsOptions,
     Scenario,
-    fitted_steady_window,
     get_scenario,
 )
 
@@ -173,9 +172,13 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
     for key in ("horizon", "control_period", "u1", "p1", "steady_window"):
         if key in doc:
             fields[key] = float(doc[key])
-    if "steady_window" not in doc and "horizon" in fields:
-        fields["steady_window"] = fitted_steady_window(fields.get("steady_window"),
-                                                       fields["horizon"])
+    window = fields.get("steady_window")
+    if ("steady_window" not in doc and "horizon" in doc and window is not None
+            and window > fields["horizon"]):
+        raise ConfigurationError(
+            f"{where}: the steady window of base {doc['base']!r} ({window:g} s) is longer than"
+            f" horizon = {fields['horizon']:g} s; set steady_window (at most the horizon, e.g."
+            f" {fields['horizon'] / 4:g} s, the last quarter) or a longer horizon")
     fields.setdefault("name", Path(where).stem)
     fields.setdefault("description", f"user scenario from {where}")
     if "reference" in doc:
@@ -202,8 +205,8 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
                 raise ConfigurationError(
                     f"{where} [{table}]: needs keys {', '.join(names)} ({exc})"
                 ) from None
-    if "tolerances" in doc:
-        tol = {}
+    if "tolerances" in doc:  # extends (and may tighten or loosen) the base's checks
+        tol = dict(fields.get("tolerances", {}))
         for key, value in doc["tolerances"].items():
             if key not in _TOLERANCE_KEYS:
                 raise ConfigurationError(

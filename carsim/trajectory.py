@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,22 @@ import numpy as np
 
 from carsim.atomic import atomic_path
 from carsim.events import PolicyEvent
+
+#: Decimals of the time column in CSV files (1 ns: far below any control period).
+TIME_DIGITS = 9
+
+#: Unit of every CSV column (SI), by name: the logged state and commands, then the plant
+#: signals (the MuJoCo plant's diagnostics; the kinematic plant logs only ``speed``).
+COLUMN_UNITS: dict[str, str] = {
+    "t": "s", "x": "m", "y": "m", "theta": "rad", "psi": "rad",
+    "u1": "m/s", "p1": "m/s^2", "w": "-", "psi_cmd": "rad", "u2": "rad/s",
+    "mu1": "m/s^3", "mu2": "1/s", "x_ref": "m", "y_ref": "m", "vx_ref": "m/s", "vy_ref": "m/s",
+    "e_x": "m", "e_y": "m", "e_norm": "m",
+    "x_meas": "m", "y_meas": "m", "theta_meas": "rad", "psi_meas": "rad",
+    "speed": "m/s", "lateral_slip": "m/s", "front_slip": "m/s", "yaw_rate": "rad/s",
+    "speed_cmd": "m/s", "wheel_speed": "m/s", "drive_slip": "m/s", "drive_torque": "N m",
+    "steer_error": "rad", "tilt": "rad", "min_wheel_load": "N",
+}
 
 
 @dataclass(frozen=True)
@@ -120,14 +135,20 @@ class Trajectory:
         return cols
 
     def write_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`columns` to ``path`` atomically (temporary file, then rename)."""
+        """Write :meth:`columns` to ``path`` atomically (temporary file, then rename).
+
+        Every value is written in its shortest exact form (``repr``), so it reads back bit
+        for bit, except the time column: the grid ``k * T`` carries float noise
+        (``99.99000000000001``), so times are written rounded to :data:`TIME_DIGITS`
+        decimals (1 ns), which gives the intended instants (``99.99``).
+        """
         path = Path(path)
         cols = self.columns()
         names = list(cols)
         data = np.column_stack([np.asarray(cols[n], dtype=float) for n in names])
+        data[:, names.index("t")] = np.round(data[:, names.index("t")], TIME_DIGITS)
         with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(names)
-            writer.writerows([repr(float(v)) if math.isfinite(v) else "nan" for v in row]
-                             for row in data)
+            writer.writerows([repr(v) for v in row] for row in data.tolist())
         return path

@@ -14,6 +14,7 @@ from carsim.cli import main, scenario_main
 from carsim.experiment import run_scenario
 from carsim.report import metrics_document, summary_table, write_report
 from carsim.scenario import SCENARIOS, get_scenario
+from carsim.scenario_file import resolve_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Columns every CSV must carry (issue: at least these, theta unwrapped).
@@ -101,10 +102,13 @@ def test_validate_fails_on_a_broken_tolerance(tmp_path: Path, capsys) -> None:
 
 def test_validate_passes_on_a_sound_scenario(tmp_path: Path, capsys) -> None:
     sound = tmp_path / "sound.toml"
+    # [tolerances] extends the base's checks: lane_change's steady-error bound is kept, and
+    # loosened here because 5 s is too short to settle
     sound.write_text('name = "sound"\nbase = "lane_change"\nhorizon = 5.0\n'
-                     "[tolerances]\nmax_trajectory_distance = 0.02\n")
+                     "[tolerances]\nmax_trajectory_distance = 0.02\n"
+                     "physics_steady_error = 1.0\n")
     assert main(["validate", str(sound)]) == 0
-    assert "1 passed, 0 failed" in capsys.readouterr().out
+    assert "2 passed, 0 failed" in capsys.readouterr().out
 
 
 def test_bad_scenario_file_exits_2_with_the_reason(tmp_path: Path, capsys) -> None:
@@ -185,3 +189,45 @@ def test_main_job_parking_with_video(tmp_path: Path) -> None:
     frames = iio.imread(out / "video.mp4", index=None)
     assert frames.shape == (3001, 480, 640, 3)
     assert frames[-1].std() > 10.0  # a picture, not a blank frame
+
+
+def test_banner_shows_the_scenario_as_it_will_run(tmp_path: Path) -> None:
+    from carsim.cli import run_banner
+
+    shortened = get_scenario("parking").with_(horizon=5.0)
+    text = run_banner(shortened, "both")
+    assert "horizon 5 s" in text and "100 s" not in text
+    moved = tmp_path / "moved.toml"
+    moved.write_text('base = "parking"\n[initial]\nx = 3.0\ny = 7.0\n')
+    text = run_banner(resolve_scenario(str(moved)), "kinematic")
+    assert "x = 3 m, y = 7 m" in text and "(1, 10)" not in text.split("reference")[0]
+    assert "through plant(s): kinematic" in text
+
+
+def test_a_shortened_run_says_its_steady_window_changed(capsys) -> None:
+    from carsim.cli import _apply_overrides, build_parser
+
+    args = build_parser().parse_args(["run", "circle", "--horizon", "50"])
+    sc = _apply_overrides(get_scenario("circle"), args)
+    assert sc.steady_seconds == 12.5
+    note = capsys.readouterr().out
+    assert "steady window of 100 s does not fit the 50 s horizon" in note and "12.5 s" in note
+
+
+def test_version_names_carsim_and_mujoco(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("carsim 0.") and "mujoco 4." in out
+
+
+def test_summary_shows_mm_scale_lengths_in_mm() -> None:
+    sc = get_scenario("lane_change").with_(horizon=2.0, tolerances={})
+    result = run_scenario(sc, "kinematic")
+    value = result.value("sampling_max_distance")
+    assert 1e-4 < value < 1e-2  # the precondition: a sub-centimetre length
+    row = next(r for r in summary_table(result).splitlines()
+               if r.startswith("sampling_max_distance"))
+    number, unit = row.split()[-2:]
+    assert unit == "mm" and abs(float(number) * 1e-3 - value) <= 5e-3 * value, row

@@ -44,19 +44,26 @@ def test_unknown_mode_is_rejected() -> None:
         Progress("x", 10, "frames", stream=io.StringIO(), mode="fancy")
 
 
-def test_lines_mode_is_silent_for_quick_work_and_prints_the_end(clock) -> None:
+def test_lines_mode_is_silent_for_quick_work(clock) -> None:
     out = io.StringIO()
     p = Progress("render", 10, "frames", stream=out)
-    for k in range(1, 10):
+    for k in range(1, 11):
         clock.now += 0.1
         p.update(k)
+    p.update(10)  # a second report of the end changes nothing
     assert out.getvalue() == ""  # under LOG_EVERY: no line for work done in seconds
-    clock.now += 0.1
+
+
+def test_lines_mode_prints_the_end_of_long_work_once(clock) -> None:
+    out = io.StringIO()
+    p = Progress("render", 10, "frames", stream=out)
+    clock.now += LOG_EVERY + 1.0
+    p.update(10)
     p.update(10)
     lines = out.getvalue().splitlines()
     assert len(lines) == 1 and "\r" not in out.getvalue()
     assert lines[0].startswith("render 100.0%  10/10 frames")
-    assert "10.0 frames/s" in lines[0]  # 10 frames in 1 s
+    assert "1.7 frames/s" in lines[0]  # 10 frames in 6 s
 
 
 def test_lines_mode_prints_every_log_interval_during_long_work(clock) -> None:

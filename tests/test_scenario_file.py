@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from carsim.errors import ConfigurationError
+from carsim.scenario import get_scenario
 from carsim.scenario_file import load_scenario_file, resolve_scenario
 
 FULL = """
@@ -69,9 +70,29 @@ def test_full_file_sets_every_parameter(tmp_path: Path) -> None:
 
 def test_base_scenario_is_overridden_key_by_key(tmp_path: Path) -> None:
     sc = load_scenario_file(_write(tmp_path, 'base = "circle"\nhorizon = 60.0\n'
-                                             '[initial]\nx = 2.5\n'))
+                                             'steady_window = 15.0\n[initial]\nx = 2.5\n'))
     assert sc.horizon == 60.0 and sc.initial.x == 2.5 and sc.initial.y == 3.0
-    assert sc.gains.x == (0.3, 0.03, 0.001)
+    assert sc.gains.x == (0.3, 0.03, 0.001) and sc.steady_window == 15.0
+
+
+def test_a_base_steady_window_longer_than_the_new_horizon_is_refused(tmp_path: Path) -> None:
+    # circle's steady window is the last 100 s: at 60 s it cannot be honoured, and silently
+    # taking another window would turn a check into a FAIL nobody asked for
+    with pytest.raises(ConfigurationError, match=r"steady window of base 'circle' \(100 s\)"
+                       r".*set steady_window"):
+        load_scenario_file(_write(tmp_path, 'base = "circle"\nhorizon = 60.0\n'))
+    sc = load_scenario_file(_write(tmp_path, 'base = "circle"\nhorizon = 150.0\n'))
+    assert sc.steady_window == 100.0  # it fits: kept
+
+
+def test_tolerances_extend_the_base_checks(tmp_path: Path) -> None:
+    sc = load_scenario_file(_write(tmp_path, 'base = "circle"\n[tolerances]\n'
+                                             'max_trajectory_distance = 0.005\n'
+                                             'lateral_slip_max = 0.001\n'))
+    base = get_scenario("circle").tolerances
+    assert set(sc.tolerances) == set(base) | {"lateral_slip_max"}
+    assert sc.tolerances["max_trajectory_distance"] == 0.005  # tightened
+    assert sc.tolerances["physics_steady_error"] == base["physics_steady_error"]  # kept
 
 
 @pytest.mark.parametrize(("text", "match"), [

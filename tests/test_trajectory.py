@@ -83,8 +83,26 @@ def test_csv_round_trip_is_exact(make_trajectory, tmp_path: Path) -> None:
     assert header == list(cols)
     for i, name in enumerate(header):
         expected = np.asarray(cols[name], dtype=float)
+        if name == "t":  # times are written to the nanosecond (no float noise)
+            expected = np.round(expected, 9)
         assert np.array_equal(data[:, i], expected), name
         assert np.array_equal(np.signbit(data[:, i]), np.signbit(expected)), name  # -0.0
+
+
+def test_csv_times_have_no_float_noise(make_trajectory, tmp_path: Path) -> None:
+    t = np.arange(10001) * 0.01  # the control grid of a 100 s run at 100 Hz
+    assert repr(float(t[9999])) == "99.99000000000001"  # the noise the file must not show
+    tr = make_trajectory(t=t, xy=np.zeros((len(t), 2)))
+    lines = (tr.write_csv(tmp_path / "run.csv")).read_text().splitlines()
+    assert lines[10000].split(",")[0] == "99.99" and lines[10001].split(",")[0] == "100.0"
+
+
+def test_every_column_has_a_unit(make_trajectory) -> None:
+    from carsim.physics import MujocoPlant
+    from carsim.trajectory import COLUMN_UNITS
+
+    tr = make_trajectory(t=[0.0], xy=[[0.0, 0.0]], signals=MujocoPlant().diagnostics())
+    assert set(tr.columns()) <= set(COLUMN_UNITS)
 
 
 def test_csv_writes_nan_as_nan(make_trajectory, tmp_path: Path) -> None:
@@ -95,8 +113,6 @@ def test_csv_writes_nan_as_nan(make_trajectory, tmp_path: Path) -> None:
     assert math.isnan(col[0]) and col[1] == 1.0
 
 
-@pytest.mark.xfail(reason="write_csv writes every non-finite value as 'nan', so +-inf reads "
-                          "back as nan (repr would give 'inf' and '-inf')", strict=True)
 def test_csv_keeps_infinities(make_trajectory, tmp_path: Path) -> None:
     tr = make_trajectory(t=[0.0, 0.01], xy=[[0.0, 0.0], [1.0, 1.0]],
                          signals={"speed": [math.inf, -math.inf]})
