@@ -18,6 +18,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, cast
 
+import numpy as np
+
 import carsim
 from carsim.console import Progress, ProgressFn, format_table
 from carsim.errors import CarsimError, ConfigurationError
@@ -25,6 +27,7 @@ from carsim.experiment import PLANT_CHOICES, RunFailedError, RunResult, run_scen
 from carsim.metric_names import check_tolerance_names, metric_names
 from carsim.metrics import Check, check_tolerances
 from carsim.outputs import claim, default_destination
+from carsim.plant import Plant
 from carsim.preflight import (
     MAX_FPS,
     Budget,
@@ -38,6 +41,7 @@ from carsim.scenario_file import resolve_scenario
 
 if TYPE_CHECKING:
     from carsim.render import CameraName
+    from carsim.viewer import ViewedPlant
 
 #: Longest default video [s]; longer runs are sped up to fit.
 DEFAULT_VIDEO_SECONDS = 100.0
@@ -116,6 +120,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", choices=("chase", "overview"), default="chase",
                    help="video camera (default: chase)")
     p.add_argument("--size", default="640x480", help="video size WxH (default 640x480)")
+    p.add_argument("--viewer", action="store_true",
+                   help="watch the MuJoCo run live in MuJoCo's viewer (needs a display;"
+                        " paced by --speedup, default real time)")
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -198,6 +205,34 @@ class RunPlan:
     budget: Budget
 
 
+def _check_viewer(plant: str) -> None:
+    """Refuse ``--viewer`` where it cannot show anything, in one line, before any work."""
+    from carsim.viewer import viewer_unavailable
+
+    if plant == "kinematic":
+        raise ConfigurationError("--viewer shows the MuJoCo car: use --plant both or physics")
+    reason = viewer_unavailable()
+    if reason is not None:
+        raise ConfigurationError(f"--viewer: {reason}; run without --viewer (the report and"
+                                 " the video need no display)")
+
+
+def _viewed_physics(sc: Scenario, speedup: float,
+                    shown: list[ViewedPlant]) -> Callable[[Scenario], Plant]:
+    """A physics-plant factory whose plant is shown live in the viewer (kept in ``shown``)."""
+    from carsim.experiment import make_physics_plant
+    from carsim.viewer import ViewedPlant
+
+    grid = np.linspace(0.0, sc.horizon, 2000)
+    path = sc.reference.sample_array(grid)[:, 0, :]
+
+    def factory(s: Scenario) -> Plant:
+        shown.append(ViewedPlant(make_physics_plant(s), path, speedup))
+        return shown[-1]
+
+    return factory
+
+
 def plan_run(sc: Scenario, args: argparse.Namespace) -> RunPlan:
     """Check every option of a run against the scenario, without simulating or writing.
 
@@ -218,6 +253,8 @@ def plan_run(sc: Scenario, args: argparse.Namespace) -> RunPlan:
     speedup = (args.speedup if args.speedup is not None
                else max(1.0, math.ceil(sc.horizon / DEFAULT_VIDEO_SECONDS)))
     prepare_gl(video)  # before anything imports mujoco
+    if getattr(args, "viewer", False):
+        _check_viewer(args.plant)
     frames = 0
     if video:
         from carsim.render import check_video_options
@@ -276,7 +313,15 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
             print(f"carsim: removed {stale.name}, left in {stale.parent} by a killed run")
         print(run_banner(sc, args.plant))
         try:
-            result = run_scenario(sc, args.plant, progress=_progress(True), keep_partial=True)
+            shown: list[ViewedPlant] = []
+            extra = ({"physics_factory": _viewed_physics(sc, args.speedup or 1.0, shown)}
+                     if getattr(args, "viewer", False) else {})
+            try:
+                result = run_scenario(sc, args.plant, progress=_progress(True),
+                                      keep_partial=True, **extra)
+            finally:
+                for plant in shown:
+                    plant.close()
         except RunFailedError as exc:
             result = exc.result
             print(f"\ncarsim: {exc}", file=sys.stderr)

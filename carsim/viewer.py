@@ -59,15 +59,12 @@ class ViewedPlant:
 
     def __init__(self, plant: Any, reference_xy: np.ndarray, speedup: float = 1.0) -> None:
         self._plant = plant
+        self.params: CarParams = plant.params
         self._reference = np.asarray(reference_xy, dtype=float)
         self._speedup = float(speedup)
         self._handle: Any = None
         self._threads: list[threading.Thread] = []
         self._wall0 = 0.0
-
-    @property
-    def params(self) -> CarParams:
-        return self._plant.params  # type: ignore[no-any-return]
 
     def _open(self) -> None:
         import mujoco

@@ -53,3 +53,25 @@ def test_viewed_run_has_the_logs_of_an_unviewed_run() -> None:
                           "-c", script], capture_output=True, text=True,
                          timeout=VIEWER_RUN_TIMEOUT)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
+
+
+def test_viewer_without_a_display_is_refused_before_anything_runs(
+        tmp_path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is for Linux (X11 / Wayland)")
+    from carsim.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    out = tmp_path / "never"
+    assert main(["run", "lane_change", "--viewer", "--no-video", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--viewer: no display here" in err[0]
+    assert not out.exists()  # refused before the simulation and before any output
+
+
+def test_viewer_needs_the_physics_plant(capsys) -> None:
+    from carsim.cli import main
+
+    assert main(["run", "lane_change", "--viewer", "--plant", "kinematic"]) == 2
+    assert "use --plant both or physics" in capsys.readouterr().err
