@@ -18,12 +18,16 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, cast
 
+import numpy as np
+
+import carsim
 from carsim.console import Progress, ProgressFn, format_table
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.experiment import PLANT_CHOICES, RunFailedError, RunResult, run_scenario
 from carsim.metric_names import check_tolerance_names, metric_names
 from carsim.metrics import Check, check_tolerances
 from carsim.outputs import claim, default_destination
+from carsim.plant import Plant
 from carsim.preflight import (
     MAX_FPS,
     Budget,
@@ -37,6 +41,7 @@ from carsim.scenario_file import resolve_scenario
 
 if TYPE_CHECKING:
     from carsim.render import CameraName
+    from carsim.viewer import ViewedPlant
 
 #: Longest default video [s]; longer runs are sped up to fit.
 DEFAULT_VIDEO_SECONDS = 100.0
@@ -115,6 +120,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", choices=("chase", "overview"), default="chase",
                    help="video camera (default: chase)")
     p.add_argument("--size", default="640x480", help="video size WxH (default 640x480)")
+    p.add_argument("--viewer", action="store_true",
+                   help="watch the MuJoCo run live in MuJoCo's viewer (needs a display;"
+                        " paced by --speedup, default real time)")
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -129,8 +137,33 @@ def _apply_overrides(sc: Scenario, args: argparse.Namespace) -> Scenario:
     if args.seed is not None:
         sc = sc.with_(physics=replace(sc.physics, seed=args.seed))
     if args.horizon is not None:
+        before = sc.steady_window
         sc = sc.with_(horizon=args.horizon)
+        if before is not None and sc.steady_window is None:
+            print(f"carsim: note: the steady window of {before:g} s does not fit the"
+                  f" {sc.horizon:g} s horizon; the steady error is taken over the last quarter"
+                  f" ({sc.steady_seconds:g} s) instead")
     return sc
+
+
+def run_banner(sc: Scenario, plant: str) -> str:
+    """What will run, from the scenario as it is (overrides included), in a few lines."""
+    s = sc.initial
+    period = sc.control_period
+    lines = [
+        f"carsim: running {sc.name!r} through plant(s): {plant}",
+        f"  reference: {sc.reference.describe()}",
+        f"  start: x = {s.x:g} m, y = {s.y:g} m, theta = {s.theta:g} rad, psi = {s.psi:g} rad,"
+        f" u1(0) = {sc.u1:g} m/s",
+        f"  horizon {sc.horizon:g} s, control every {period * 1e3:g} ms ({1.0 / period:g} Hz),"
+        f" physics step {sc.physics.timestep * 1e3:g} ms, steady window {sc.steady_seconds:g} s",
+        f"  car: L = {sc.params.L:g} m, M = {sc.params.M:.4g} rad",
+    ]
+    noise, latency = sc.physics.noise_std, sc.physics.latency
+    if any(noise) or latency:
+        lines.append(f"  sensing: noise std (x, y, theta, psi) = {tuple(noise)}, latency"
+                     f" {latency:g} s, seed {sc.physics.seed}")
+    return "\n".join(lines)
 
 
 @dataclass(frozen=True)
@@ -172,6 +205,34 @@ class RunPlan:
     budget: Budget
 
 
+def _check_viewer(plant: str) -> None:
+    """Refuse ``--viewer`` where it cannot show anything, in one line, before any work."""
+    from carsim.viewer import viewer_unavailable
+
+    if plant == "kinematic":
+        raise ConfigurationError("--viewer shows the MuJoCo car: use --plant both or physics")
+    reason = viewer_unavailable()
+    if reason is not None:
+        raise ConfigurationError(f"--viewer: {reason}; run without --viewer (the report and"
+                                 " the video need no display)")
+
+
+def _viewed_physics(sc: Scenario, speedup: float,
+                    shown: list[ViewedPlant]) -> Callable[[Scenario], Plant]:
+    """A physics-plant factory whose plant is shown live in the viewer (kept in ``shown``)."""
+    from carsim.experiment import make_physics_plant
+    from carsim.viewer import ViewedPlant
+
+    grid = np.linspace(0.0, sc.horizon, 2000)
+    path = sc.reference.sample_array(grid)[:, 0, :]
+
+    def factory(s: Scenario) -> Plant:
+        shown.append(ViewedPlant(make_physics_plant(s), path, speedup))
+        return shown[-1]
+
+    return factory
+
+
 def plan_run(sc: Scenario, args: argparse.Namespace) -> RunPlan:
     """Check every option of a run against the scenario, without simulating or writing.
 
@@ -192,6 +253,8 @@ def plan_run(sc: Scenario, args: argparse.Namespace) -> RunPlan:
     speedup = (args.speedup if args.speedup is not None
                else max(1.0, math.ceil(sc.horizon / DEFAULT_VIDEO_SECONDS)))
     prepare_gl(video)  # before anything imports mujoco
+    if getattr(args, "viewer", False):
+        _check_viewer(args.plant)
     frames = 0
     if video:
         from carsim.render import check_video_options
@@ -248,9 +311,17 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
                   f" metrics; use --plant both): {', '.join(skipped)}")
         for stale in dest.stale_removed:
             print(f"carsim: removed {stale.name}, left in {stale.parent} by a killed run")
-        print(f"carsim: running {sc.name!r} ({sc.description}) through plant(s): {args.plant}")
+        print(run_banner(sc, args.plant))
         try:
-            result = run_scenario(sc, args.plant, progress=_progress(True), keep_partial=True)
+            shown: list[ViewedPlant] = []
+            extra = ({"physics_factory": _viewed_physics(sc, args.speedup or 1.0, shown)}
+                     if getattr(args, "viewer", False) else {})
+            try:
+                result = run_scenario(sc, args.plant, progress=_progress(True),
+                                      keep_partial=True, **extra)
+            finally:
+                for plant in shown:
+                    plant.close()
         except RunFailedError as exc:
             result = exc.result
             print(f"\ncarsim: {exc}", file=sys.stderr)
@@ -339,9 +410,27 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_CHECK_FAILED if failed else EXIT_PASSED
 
 
+#: The top-level help's description (plain text: the help is not rendered as reST).
+DESCRIPTION = ("carsim: validate a car-like robot's tracking controller (dynamic feedback"
+               " linearization,\nsteering limited to |psi| <= M) on the ideal kinematic model and"
+               " on a MuJoCo car, side by side.")
+
+
+def _mujoco_version() -> str:
+    """mujoco's version, read from its package metadata (without importing it)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mujoco")
+    except PackageNotFoundError:
+        return "not installed"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="carsim", description=__doc__.splitlines()[0], epilog=EXIT_HELP,
+    p = _Parser(prog="carsim", description=DESCRIPTION, epilog=EXIT_HELP,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version",
+                   version=f"carsim {carsim.__version__} (mujoco {_mujoco_version()})")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in scenarios").set_defaults(fn=_cmd_list)
     r = sub.add_parser("run", help="run a scenario (built-in name or FILE.toml)",
