@@ -124,6 +124,10 @@ class ViewedPlant:
     def qpos(self) -> np.ndarray:
         return self._plant.qpos()  # type: ignore[no-any-return]
 
+    def geometry(self) -> dict[str, dict[str, float | str]]:
+        """The shown car as compiled (recorded in metrics.json)."""
+        return self._plant.geometry()  # type: ignore[no-any-return]
+
     def close(self) -> None:
         """Close the window (if the user has not already)."""
         if self._handle is not None:
