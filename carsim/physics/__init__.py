@@ -33,8 +33,9 @@ config        :class:`PhysicsConfig` (no ``mujoco`` import), :data:`PHYSICAL` (p
               ranges), :data:`SHIPPED`, :data:`MODELS_DIR`, :data:`DEFAULT_SCENE`, :data:`WHEELS`
 model         :func:`build_spec` / :func:`build_model` (the MjSpec built to the car's
               parameters, with the overrides and variants), :func:`find`
+car_spec      the car built to L, M and the physical parameters (MjSpec edits); read-back
 calibration   settling the car: pose, rolling radii, drive feed-forward
-checks        failure detection
+checks        failure detection; steering-servo stability before the run
 plant         :class:`MujocoPlant` (two knuckle servos): per-step loop, sensor model
 linkage       :class:`LinkagePlant` (steering column + quartic equalities)
 """

@@ -180,7 +180,7 @@ def _set_wheel_radius(spec: mujoco.MjSpec, r: float, r0: float) -> None:
     chassis.pos = [float(chassis.pos[0]), float(chassis.pos[1]), float(chassis.pos[2]) + r - r0]
     key = _get(spec, "key", "home")
     q = list(key.qpos)
-    q[2] += r - r0
+    q[2] += r - r0  # the chassis free joint comes first: qpos[0:3] is its position
     key.qpos = q
     drive = _get(spec, "actuator", "drive")
     lo, hi = (float(v) for v in drive.ctrlrange)
