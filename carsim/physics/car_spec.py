@@ -178,9 +178,14 @@ def _set_wheel_radius(spec: mujoco.MjSpec, r: float, r0: float) -> None:
         body.inertia = [ip * kp, ia * (r / r0) ** 2, ip * kp]
     chassis = _get(spec, "body", "chassis")
     chassis.pos = [float(chassis.pos[0]), float(chassis.pos[1]), float(chassis.pos[2]) + r - r0]
+    first = spec.joints[0] if spec.joints else None
+    if first is None or first.type != mujoco.mjtJoint.mjJNT_FREE or first.parent.name != "chassis":
+        raise ConfigurationError(
+            "physics.wheel_radius needs the chassis free joint to be the model's first joint"
+            " (its keyframe height is qpos[2])")
     key = _get(spec, "key", "home")
     q = list(key.qpos)
-    q[2] += r - r0  # the chassis free joint comes first: qpos[0:3] is its position
+    q[2] += r - r0
     key.qpos = q
     drive = _get(spec, "actuator", "drive")
     lo, hi = (float(v) for v in drive.ctrlrange)
