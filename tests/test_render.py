@@ -1,7 +1,8 @@
 """Tests of carsim.render: headless frames and MP4 videos of a run.
 
 Rendering tests check properties, not pixels (MuJoCo's own practice): frames are not blank,
-the car moves in a fixed camera, the ghost and the car both show in their colours, and the
+the car moves in a fixed camera, the ghost and the car both show in their colours (also
+where they coincide, as the real runs do), the inset and the scale bar are drawn, and the
 file decodes as H.264/yuv420p with the expected frame count, size and rate. They skip, with
 the reason, when no off-screen GL context can be made. Validation tests need no GL.
 """
@@ -126,9 +127,21 @@ def car_pixels(img: np.ndarray) -> np.ndarray:
 
 
 def ghost_pixels(img: np.ndarray) -> np.ndarray:
-    """Mask of the translucent green ghost over the grey-blue floor."""
+    """Mask of the ideal car's magenta wire boxes (rgba 1 0.12 0.85)."""
     r, g, b = (img[..., k].astype(int) for k in range(3))
-    return (g > r + 40) & (g > b + 15)
+    return (r > 150) & (b > 110) & (g < r - 90) & (g < b - 60)
+
+
+def gold_pixels(img: np.ndarray) -> np.ndarray:
+    """Mask of the gold goal and waypoint rings (rgba 1 0.84 0; lit from above, yellow)."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (r > 180) & (g > 150) & (b < 100)
+
+
+def cyan_pixels(img: np.ndarray) -> np.ndarray:
+    """Mask of the cyan offset arrow and scale bar of the inset (rgba 0.25 0.9 1)."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (g > 150) & (b > 150) & (r < g - 80)
 
 
 def trace_pixels(img: np.ndarray) -> np.ndarray:
@@ -464,8 +477,9 @@ def test_real_physics_run_renders(tmp_path: Path) -> None:
             img = r.frame(1.5)
     except RenderUnavailableError as err:
         pytest.skip(f"no off-screen GL context: {err}")
-    # The two cars nearly coincide: the ghost tints the MuJoCo car green.
-    assert (car_pixels(img) | ghost_pixels(img)).sum() > MIN_CLASS_PIXELS
+    # The two cars coincide to the millimetre: the solid car and the wire boxes both show.
+    assert car_pixels(img).sum() > MIN_CLASS_PIXELS
+    assert ghost_pixels(img).sum() > MIN_CLASS_PIXELS
     assert img.std() > MIN_PIXEL_STD
 
 
@@ -489,3 +503,132 @@ def test_trace_blocks_cover_exactly_the_driven_prefix() -> None:
                 ratio = TRACE_BLOCKS[level - 1] // TRACE_BLOCKS[level]
                 assert sum(1 for lv, _ in blocks if lv == level) < ratio
 
+
+
+# --------------------------------------------------------------------------- the comparison
+
+#: Offset [m] of the ghost in the inset tests: millimetres, like the real runs.
+SMALL_OFFSET = 0.002
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("camera", ["overview", "chase"])
+def test_coinciding_cars_are_both_visible(physics: Trajectory, camera: str) -> None:
+    """The real case: the ideal car sits on the MuJoCo car; both colours must show."""
+    same = replace(physics, label="kinematic-sampled", qpos=None)
+    try:
+        with TrajectoryRenderer(physics, ghost=same, camera=camera, overlay=False) as r:
+            img = r.frame(1.0)
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    assert car_pixels(img).sum() > MIN_CLASS_PIXELS
+    assert ghost_pixels(img).sum() > MIN_CLASS_PIXELS
+
+
+@pytest.mark.render
+def test_inset_shows_both_cars_and_its_scale(physics: Trajectory) -> None:
+    from carsim.render.inset import magnification_label
+
+    ghost = synthetic_run(offset=SMALL_OFFSET, with_qpos=False, label="kinematic-sampled")
+    try:
+        with TrajectoryRenderer(physics, ghost=ghost, camera="overview") as r:
+            img = r.frame(1.0)
+            inset = r.inset
+            assert inset is not None and r.overlay is not None
+            pad, n = r.overlay.pad, r.inset_size
+            box = img[pad:pad + n, r.width - pad - n:r.width - pad]
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    # A 2 mm sideways offset, magnified to about a third of the inset's half width.
+    assert inset.label == magnification_label(inset.k)
+    assert 0.1 * inset.half_width < SMALL_OFFSET * inset.k <= 0.35 * inset.half_width
+    assert car_pixels(box).sum() > MIN_CLASS_PIXELS
+    assert ghost_pixels(box).sum() > MIN_CLASS_PIXELS
+    assert cyan_pixels(box).sum() > 40  # the offset arrow and the scale bar
+
+
+def test_magnification_is_a_1_2_5_number_that_fits_the_largest_offset() -> None:
+    from carsim.render.inset import magnification, magnification_label, nice_below
+
+    assert [nice_below(x) for x in (160.4, 0.7, 2.0, 3.0, 1e-3)] == [100, 0.5, 2, 2, 1e-3]
+    # The paper's parking: 2.4 mm largest distance, 0.1 degrees, a 1.1 m half-width view:
+    # 0.35 * 1.1 / 2.4e-3 = 160 and 25 deg / 0.104 deg = 240, so x100.
+    assert magnification(2.4e-3, 1.8e-3, 1.1) == 100
+    assert magnification_label(100) == "ideal car offset \u00d7100"
+    assert magnification(2.0, 0.0, 1.1) == 1  # metres apart: true size
+    assert magnification(0.0, 0.0, 1.1) == 1e6  # identical runs: the largest factor
+
+
+def test_overlay_units_fit_the_magnitude() -> None:
+    from carsim.render.overlay import panel_rows
+
+    rows = dict(panel_rows(100.0, 5.68e-4, 5.72e-6, 5.7e-5, 1.0))
+    assert rows == {"t": "100.0 s", "error": "0.568 mm", "to ideal": "0.00572 mm",
+                    "speed": "0.057 mm/s"}
+    rows = dict(panel_rows(8.0, 4.68, 1.44e-3, -0.735, 10.0))
+    assert rows == {"t": "8.0 s", "error": "4.68 m", "to ideal": "1.44 mm",
+                    "speed": "-0.735 m/s", "playback": "10x"}
+    assert dict(panel_rows(1.0, 0.024, None, 0.3, 1.0))["error"] == "2.4 cm"
+    assert "to ideal" not in dict(panel_rows(1.0, 0.024, None, 0.3, 1.0))
+
+
+def test_scale_bar_length() -> None:
+    from carsim.render.overlay import scale_bar
+
+    # 0.18 * 640 px * 0.08 m/px = 9.2 m -> a 5 m bar of 62.5 px.
+    assert scale_bar(0.08, 640) == (5.0, pytest.approx(62.5), "5 m")
+    assert scale_bar(0.01, 640)[::2] == (1.0, "1 m")
+
+
+@pytest.mark.render
+def test_overview_has_a_scale_bar_and_the_goal(physics: Trajectory, ghost: Trajectory) -> None:
+    goal = (0.0, 0.0)  # the circle's centre, inside the view
+    try:
+        with TrajectoryRenderer(physics, ghost=ghost, camera="overview", goal=goal,
+                                waypoints=[(3.0, 0.0), (-3.0, 0.0)]) as r:
+            img = r.frame(1.0)
+            ov = r.overlay
+            assert ov is not None and ov.bar is not None
+            _, bar_px, _ = ov.bar
+            strip = img[ov.legend_top - 4 * ov.pad:ov.legend_top, ov.pad:ov.pad + 3 * ov.pad
+                        + round(bar_px)]
+        with TrajectoryRenderer(physics, camera="chase", overlay=True) as chase:
+            assert chase.overlay is not None and chase.overlay.bar is None
+    except RenderUnavailableError as err:
+        pytest.skip(f"no off-screen GL context: {err}")
+    white = np.all(strip > 240, axis=-1).sum(axis=1)
+    assert white.max() >= 0.9 * bar_px  # one row of the bar, end to end
+    assert gold_pixels(img).sum() > MIN_CLASS_PIXELS
+
+
+def test_goal_and_waypoints_are_checked_and_taken_from_references() -> None:
+    from carsim.references import ParkingReference, WaypointReference
+    from carsim.render import reference_marks
+
+    with pytest.raises(ConfigurationError, match="goal"):
+        TrajectoryRenderer(synthetic_run(with_qpos=True), goal=(0.0, math.nan))
+    with pytest.raises(ConfigurationError, match="waypoints"):
+        TrajectoryRenderer(synthetic_run(with_qpos=True), waypoints=[1.0, 2.0])
+    wp = WaypointReference.example()
+    assert reference_marks(wp) == {"goal": wp.goal, "waypoints": wp.points}
+    park = ParkingReference.example()
+    assert reference_marks(park) == {"goal": park.goal, "waypoints": None}
+
+
+def test_event_banner_shows_for_a_few_seconds_then_the_list_stays() -> None:
+    from carsim.render.overlay import BANNER_SECONDS, FrameEvent, Overlay
+
+    event = FrameEvent(10.0, "MuJoCo", "coast_start", "|u1| = 0.0199 m/s: steering frozen")
+    ov = Overlay(640, 480, 2.0, True, None, events=[event])
+    grey = np.full((480, 640, 3), 100, np.uint8)
+
+    def banner_and_list(t: float) -> tuple[bool, bool]:
+        img = grey.copy()
+        ov.draw(img, t, 0.01, 0.001, 0.2)
+        banner = img[ov.pad:ov.pad + ov.line, 200:440]
+        below = img[ov.panel[3]:ov.panel[3] + 3 * ov.small_line, ov.panel[0]:ov.panel[2]]
+        return bool(np.any(banner != 100)), bool(np.any(below != 100))
+
+    assert banner_and_list(9.0) == (False, False)
+    assert banner_and_list(10.5) == (True, True)
+    assert banner_and_list(10.0 + 2.0 * BANNER_SECONDS + 1.0) == (False, True)  # 2x speed-up

@@ -3,7 +3,8 @@
 ``"chase"`` follows the car from behind and above at a three-quarter angle; its target and
 heading are Gaussian-smoothed over the whole run (non-causal, hence without lag) so the
 picture does not jitter when the car turns on the spot. ``"overview"`` is an orthographic
-top-down map that fits the whole reference path, the trace and the ghost.
+top-down map that fits the whole reference path, the trace, the ghost and the scenario's
+marks into the frame less a column at the right (kept for the inset and the strip chart).
 """
 
 from __future__ import annotations
@@ -51,11 +52,14 @@ class CameraRig:
         Other points the overview must show (the reference, the ghost's path) [m].
     shape : CarShape
         The car (its reach around the rear axle, its wheelbase).
+    reserve_right : int
+        Width [px] of a column at the right edge that the overview's map leaves free (for
+        the inset and the strip chart).
     """
 
     def __init__(self, name: str, width: int, height: int, speedup: float, t: np.ndarray,
                  xy: np.ndarray, yaw: np.ndarray, extra: Sequence[np.ndarray],
-                 shape: CarShape) -> None:
+                 shape: CarShape, reserve_right: int = 0) -> None:
         self.name = name
         self.height = height
         #: Metres per pixel of the overview (0 for the chase camera, whose scale varies).
@@ -64,15 +68,18 @@ class CameraRig:
         self.ortho_extent = 0.0
         self.ortho_center = np.zeros(2)
         if name == "overview":
-            aspect = width / height
+            map_w = max(width - reserve_right, width // 2)
+            aspect = map_w / height
             allp = np.concatenate([*extra, xy])
             reach = float(np.max(np.abs(shape.body_pos[:2])) + np.max(shape.body_half))
             lo, hi = allp.min(axis=0) - reach, allp.max(axis=0) + reach
             size = hi - lo
             extent = max(size[1], size[0] / aspect) * (1.0 + 2.0 * OVERVIEW_MARGIN)
-            self.ortho_center = 0.5 * (lo + hi)
             self.ortho_extent = float(max(extent, 2.0))
             self.m_per_px = self.ortho_extent / height
+            # The map's centre at the centre of the free part (image right = world +x).
+            self.ortho_center = 0.5 * (lo + hi) + np.array(
+                [0.5 * (width - map_w) * self.m_per_px, 0.0])
             return
         # Chase: smooth the car's centre and heading on a uniform grid of simulation time.
         span = float(t[-1] - t[0])

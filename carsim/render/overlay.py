@@ -1,13 +1,60 @@
-"""The text overlay of a frame: time, tracking error, speed, and a legend (drawn with PIL)."""
+"""The 2-D layer of a frame (drawn with PIL): text panel, legend, scale bar and events.
+
+Layout at any frame size (margins and text scale with the height): the text panel (time,
+tracking error, distance to the ideal car, speed) top left with the list of past events
+under it; a banner for a few seconds of video after each event, top centre; the deviation
+inset (:mod:`carsim.render.inset`) top right; the strip chart (:mod:`carsim.render.chart`)
+bottom right; the legend along the bottom; in the top-down view a scale bar above the
+legend. Lengths and speeds are printed in the unit that fits them
+(:func:`carsim.units.format_length`, :func:`~carsim.units.format_speed`): a final error of
+0.57 mm reads ``0.568 mm``, not ``0.1 cm``.
+"""
 
 from __future__ import annotations
 
 import importlib.util
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from carsim.render.scene import GHOST_BODY_RGBA, GHOST_WHEEL_RGBA, REFERENCE_RGBA, TRACE_RGBA
+from carsim.render.inset import GAP_RGBA, nice_below
+from carsim.render.marks import MARK_RGBA
+from carsim.render.scene import GHOST_RGBA, REFERENCE_RGBA, TRACE_RGBA
+from carsim.units import format_length, format_speed
+
+if TYPE_CHECKING:
+    from PIL.ImageFont import FreeTypeFont, ImageFont
+
+    Font = FreeTypeFont | ImageFont
+
+#: How long an event's banner stays [s of video time].
+BANNER_SECONDS = 3.0
+#: Past events listed under the text panel at most (the latest).
+MAX_LISTED_EVENTS = 4
+#: The scale bar is the longest 1-2-5 length up to this fraction of the frame width.
+SCALE_BAR_FRACTION = 0.18
+#: Side length of one floor square [m] (scene.xml's checker, texrepeat 1 with texuniform).
+FLOOR_SQUARE = 1.0
+#: Words for the event kinds of :class:`carsim.events.PolicyEvent` (others: the kind).
+EVENT_WORDS = {"parked": "parked", "coast_start": "coasting starts",
+               "coast_end": "coasting ends", "singular": "singular"}
+
+
+@dataclass(frozen=True)
+class FrameEvent:
+    """An event as the overlay shows it: time [s], which car, what, why."""
+
+    t: float
+    car: str
+    kind: str
+    detail: str
+
+    @property
+    def words(self) -> str:
+        return EVENT_WORDS.get(self.kind, self.kind.replace("_", " "))
 
 
 def font_path() -> str | None:
@@ -19,8 +66,41 @@ def font_path() -> str | None:
     return str(path) if path.is_file() else None
 
 
+def load_font(size: int) -> Font:
+    """DejaVu Sans at ``size`` px, else Pillow's own scalable font."""
+    from PIL import ImageFont
+
+    path = font_path()
+    if path is not None:
+        return ImageFont.truetype(path, size)
+    return ImageFont.load_default(size)
+
+
+def panel_rows(t: float, error: float | None, gap: float | None, speed: float,
+               speedup: float) -> list[tuple[str, str]]:
+    """The text panel's (label, value) rows; ``gap`` None without an ideal car."""
+    rows = [("t", f"{t:.1f} s"),
+            ("error", "n/a" if error is None else format_length(error))]
+    if gap is not None:
+        rows.append(("to ideal", format_length(gap)))
+    rows.append(("speed", format_speed(speed)))
+    if speedup != 1.0:
+        rows.append(("playback", f"{speedup:g}x"))
+    return rows
+
+
+def scale_bar(m_per_px: float, width: int) -> tuple[float, float, str]:
+    """(length [m], length [px], label) of the top-down view's scale bar."""
+    length = nice_below(SCALE_BAR_FRACTION * width * m_per_px)
+    return length, length / m_per_px, format_length(length)
+
+
+def _col(rgba: Sequence[float]) -> tuple[int, int, int]:
+    return (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
+
+
 class Overlay:
-    """Text panel (time, error, speed) and a legend, drawn with PIL onto RGB frames.
+    """Text panel, legend, scale bar and events, drawn with PIL onto RGB frames.
 
     Parameters
     ----------
@@ -29,9 +109,16 @@ class Overlay:
     speedup : float
         Simulation seconds per video second; shown as "playback" unless 1.
     ghost : bool
-        Whether the legend names the ideal kinematic car.
+        Whether there is an ideal car (legend, distance row).
     title : str, optional
         First line of the panel.
+    m_per_px : float
+        Metres per pixel of a top-down view (draws a scale bar), 0 for the chase camera
+        (the legend then gives the floor squares' size).
+    goal, waypoints : bool
+        Whether the legend names them.
+    events : sequence of FrameEvent
+        Shown as banners when they happen and listed afterwards.
 
     Raises
     ------
@@ -40,32 +127,30 @@ class Overlay:
     """
 
     def __init__(self, width: int, height: int, speedup: float, ghost: bool,
-                 title: str | None) -> None:
-        from PIL import Image, ImageDraw, ImageFont
+                 title: str | None, *, m_per_px: float = 0.0, goal: bool = False,
+                 waypoints: bool = False, events: Sequence[FrameEvent] = ()) -> None:
+        from PIL import Image, ImageDraw
 
         self._Image, self._ImageDraw = Image, ImageDraw
-        scale = height / 480.0
+        self.width, self.height = width, height
+        self.scale = scale = height / 480.0
         size = max(10, round(15 * scale))
         small = max(9, round(12.5 * scale))
-        path = font_path()
-        self.font: ImageFont.FreeTypeFont | ImageFont.ImageFont
-        self.small: ImageFont.FreeTypeFont | ImageFont.ImageFont
-        if path is not None:
-            self.font = ImageFont.truetype(path, size)
-            self.small = ImageFont.truetype(path, small)
-        else:  # Pillow's own font (scalable since Pillow 10.1)
-            self.font = ImageFont.load_default(size)
-            self.small = ImageFont.load_default(small)
+        self.font = load_font(size)
+        self.small = load_font(small)
         self.small_size = small  # [px]
         self.speedup = speedup
         self.title = title
+        self.ghost = ghost
         self.pad = round(8 * scale)
         self.line = round(size * 1.35)
+        self.small_line = round(small * 1.3)
         probe = ImageDraw.Draw(Image.new("RGB", (8, 8)))
-        self.labels = ["t", "error", "speed"] + (["playback"] if speedup != 1.0 else [])
+        self.labels = [lab for lab, _ in panel_rows(0.0, 0.0, 0.0 if ghost else None, 0.0,
+                                                    speedup)]
         label_w = max(probe.textlength(lab, font=self.font) for lab in self.labels)
-        value_w = max(probe.textlength(v, font=self.font)
-                      for v in ("8888.8 s", "888.8 cm", "-8.88 m/s", f"{speedup:g}x"))
+        value_w = max(probe.textlength(v, font=self.font)  # type: ignore[arg-type]
+                      for v in ("8888.8 s", "0.00888 mm", "-888 mm/s", f"{speedup:g}x"))
         self.value_right = self.pad + round(label_w + value_w) + round(12 * scale)
         text_w = self.value_right - self.pad
         if title:
@@ -75,8 +160,10 @@ class Overlay:
                       self.pad + rows * self.line + self.pad)
         self.panel_mask = self._rounded_mask(self.panel[2] - self.panel[0],
                                              self.panel[3] - self.panel[1], 0.55)
-        self.legend, self.legend_alpha, self.legend_at = self._legend(width, height, ghost,
-                                                                       scale)
+        self.events = sorted(events, key=lambda e: e.t)
+        self.legend, self.legend_alpha, self.legend_at = self._legend(
+            width, height, ghost, goal, waypoints, m_per_px == 0.0)
+        self.bar = scale_bar(m_per_px, width) if m_per_px > 0 else None
 
     def _rounded_mask(self, w: int, h: int, alpha: float) -> np.ndarray:
         img = self._Image.new("L", (w, h), 0)
@@ -84,18 +171,29 @@ class Overlay:
                                                     fill=round(255 * alpha))
         return (np.asarray(img, dtype=np.float32) / 255.0)[..., None]
 
-    def _legend(self, width: int, height: int, ghost: bool,
-                scale: float) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    @property
+    def legend_top(self) -> int:
+        """Top edge of the legend strip [px]."""
+        return self.legend_at[1]
+
+    def _legend(self, width: int, height: int, ghost: bool, goal: bool, waypoints: bool,
+                squares: bool) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
         """Pre-rendered legend strip (RGB and alpha) for the bottom-left corner."""
-        Image, ImageDraw = self._Image, self._ImageDraw
+        Image, ImageDraw, scale = self._Image, self._ImageDraw, self.scale
         items: list[tuple[str, str]] = [("dash", "reference"), ("line", "MuJoCo car, trace")]
         if ghost:
-            items.append(("box", "ideal kinematic car"))
+            items.append(("wire", "ideal car"))
+        if goal:
+            items.append(("ring", "goal"))
+        if waypoints:
+            items.append(("dot", "waypoints"))
+        if squares:
+            items.append(("none", f"squares {format_length(FLOOR_SQUARE)}"))
         probe = ImageDraw.Draw(Image.new("RGB", (8, 8)))
-        sw = round(26 * scale)
-        gap = round(14 * scale)
-        widths = [sw + round(6 * scale) + round(probe.textlength(t, font=self.small))
-                  for _, t in items]
+        sw = round(22 * scale)
+        gap = round(12 * scale)
+        widths = [(0 if kind == "none" else sw + round(5 * scale))
+                  + round(probe.textlength(t, font=self.small)) for kind, t in items]
         w = sum(widths) + gap * (len(items) - 1) + 2 * self.pad
         h = round(self.small_size * 1.3) + 2 * round(0.6 * self.pad)
         w = min(w, width - 2 * self.pad)
@@ -106,26 +204,29 @@ class Overlay:
         draw, adraw = ImageDraw.Draw(rgb), ImageDraw.Draw(alpha)
         x, cy = self.pad, h // 2
         lw = max(2, round(3 * scale))
-
-        def col(rgba: tuple[float, ...]) -> tuple[int, int, int]:
-            return tuple(round(255 * c) for c in rgba[:3])  # type: ignore[return-value]
-
+        r = round(5 * scale)
         for (kind, text), iw in zip(items, widths, strict=True):
+            box = (x, cy - lw // 2, x + sw, cy + lw // 2)
             if kind == "dash":
                 for k in range(3):
                     x0 = x + k * sw // 3
-                    box = (x0, cy - lw // 2, x0 + sw // 5, cy + lw // 2)
-                    draw.rectangle(box, fill=col(REFERENCE_RGBA))
-                    adraw.rectangle(box, fill=255)
+                    dash = (x0, cy - lw // 2, x0 + sw // 5, cy + lw // 2)
+                    draw.rectangle(dash, fill=_col(REFERENCE_RGBA))
+                    adraw.rectangle(dash, fill=255)
             elif kind == "line":
-                box = (x, cy - lw // 2, x + sw, cy + lw // 2)
-                draw.rectangle(box, fill=col(TRACE_RGBA))
+                draw.rectangle(box, fill=_col(TRACE_RGBA))
                 adraw.rectangle(box, fill=255)
-            else:
-                box = (x, cy - round(5 * scale), x + sw, cy + round(5 * scale))
-                draw.rectangle(box, fill=col(GHOST_BODY_RGBA), outline=col(GHOST_WHEEL_RGBA))
-                adraw.rectangle(box, fill=200)
-            tx = x + sw + round(6 * scale)
+            elif kind == "wire":
+                box = (x, cy - r, x + sw, cy + r)
+                draw.rectangle(box, outline=_col(GHOST_RGBA), width=max(1, lw - 1))
+                adraw.rectangle(box, outline=255, width=max(1, lw - 1))
+            elif kind in ("ring", "dot"):
+                c = x + sw // 2
+                rr = r if kind == "ring" else max(2, r // 2 + 1)
+                ring = (c - rr, cy - rr, c + rr, cy + rr)
+                draw.ellipse(ring, outline=_col(MARK_RGBA), width=max(1, lw - 1))
+                adraw.ellipse(ring, outline=255, width=max(1, lw - 1))
+            tx = x + (0 if kind == "none" else sw + round(5 * scale))
             draw.text((tx, cy), text, font=self.small, fill=(235, 235, 235), anchor="lm")
             adraw.text((tx, cy), text, font=self.small, fill=255, anchor="lm")
             x += iw + gap
@@ -133,20 +234,20 @@ class Overlay:
         return (np.asarray(rgb, dtype=np.float32),
                 (np.asarray(alpha, dtype=np.float32) / 255.0)[..., None], at)
 
-    def draw(self, frame: np.ndarray, t: float, error: float | None, speed: float) -> None:
+    def draw(self, frame: np.ndarray, t: float, error: float | None, gap: float | None,
+             speed: float) -> None:
         """Draw the overlay onto ``frame`` (H, W, 3) uint8, in place."""
         x0, y0, x1, y1 = self.panel
         region = frame[y0:y1, x0:x1].astype(np.float32)
         region *= 1.0 - self.panel_mask
         img = self._Image.fromarray(region.astype(np.uint8))
         draw = self._ImageDraw.Draw(img)
-        values = [f"{t:.1f} s", "n/a" if error is None else f"{100.0 * error:.1f} cm",
-                  f"{speed:.2f} m/s", f"{self.speedup:g}x"]
         row = 0
         if self.title:
             draw.text((self.pad, self.pad), self.title, font=self.font, fill=(255, 255, 255))
             row = 1
-        for label, value in zip(self.labels, values, strict=False):
+        for label, value in panel_rows(t, error, gap if self.ghost else None, speed,
+                                       self.speedup):
             y = self.pad + row * self.line
             draw.text((self.pad, y), label, font=self.font, fill=(190, 190, 190))
             draw.text((self.value_right, y), value, font=self.font, fill=(250, 250, 250),
@@ -158,3 +259,90 @@ class Overlay:
         sub = frame[ly:ly + lh, lx:lx + lw].astype(np.float32)
         frame[ly:ly + lh, lx:lx + lw] = (sub * (1.0 - self.legend_alpha)
                                          + self.legend * self.legend_alpha).astype(np.uint8)
+        if self.bar is not None:
+            self._draw_scale_bar(frame)
+        if self.events:
+            self._draw_events(frame, t)
+
+    def _text_box(self, frame: np.ndarray, box: tuple[int, int, int, int],
+                  lines: Sequence[tuple[str, tuple[int, int, int], Font]],
+                  alpha: float = 0.6) -> None:
+        """Lines of text in a darkened box (x0, y0, x1, y1), clipped to the frame."""
+        x0, y0, x1, y1 = box
+        x0, y0 = max(0, x0), max(0, y0)
+        x1, y1 = min(self.width, x1), min(self.height, y1)
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return
+        region = frame[y0:y1, x0:x1].astype(np.float32) * (1.0 - alpha)
+        img = self._Image.fromarray(region.astype(np.uint8))
+        draw = self._ImageDraw.Draw(img)
+        y = round(0.4 * self.pad)
+        for text, fill, font in lines:
+            draw.text((round(0.6 * self.pad), y), text, font=font, fill=fill)
+            y += self.line if font is self.font else self.small_line
+        frame[y0:y1, x0:x1] = np.asarray(img)
+
+    def _fit(self, text: str, font: Font, width: float) -> str:
+        """``text``, cut with an ellipsis to ``width`` [px]."""
+        probe = self._ImageDraw.Draw(self._Image.new("RGB", (8, 8)))
+        if probe.textlength(text, font=font) <= width:  # type: ignore[arg-type]
+            return text
+        while text and probe.textlength(text + "\u2026", font=font) > width:  # type: ignore[arg-type]
+            text = text[:-1]
+        return text + "\u2026"
+
+    def _draw_events(self, frame: np.ndarray, t: float) -> None:
+        past = [e for e in self.events if e.t <= t + 1e-9]
+        if not past:
+            return
+        # The list under the panel.
+        shown = past[-MAX_LISTED_EVENTS:]
+        x0, _, x1, y1 = self.panel
+        lines = [("events", (190, 190, 190), self.small)]
+        lines += [(self._fit(f"{e.t:.1f} s {e.words} ({e.car})", self.small, x1 - x0 -
+                             self.pad), (250, 250, 250), self.small) for e in shown]
+        top = y1 + round(0.5 * self.pad)
+        self._text_box(frame, (x0, top, x1, top + len(lines) * self.small_line + self.pad),
+                       lines)
+        # The banner of the latest event, for BANNER_SECONDS of video.
+        last = past[-1]
+        if t - last.t > BANNER_SECONDS * self.speedup:
+            return
+        bw = round(0.42 * self.width)
+        bx = (self.width - bw) // 2
+        head = self._fit(f"{last.t:.1f} s: {last.words} ({last.car})", self.font, bw - 2 *
+                         self.pad)
+        detail = self._fit(last.detail, self.small, bw - 2 * self.pad)
+        self._text_box(frame, (bx, self.pad, bx + bw,
+                               self.pad + self.line + self.small_line + self.pad),
+                       [(head, _col(MARK_RGBA), self.font), (detail, (240, 240, 240),
+                                                             self.small)], alpha=0.7)
+
+    def _draw_scale_bar(self, frame: np.ndarray) -> None:
+        assert self.bar is not None
+        _, length_px, label = self.bar
+        h = self.small_line + round(1.2 * self.pad)
+        x0 = self.pad
+        y1 = self.legend_top - round(0.5 * self.pad)
+        x1 = x0 + round(length_px) + 2 * self.pad
+        region = frame[y1 - h:y1, x0:x1]
+        if region.shape[0] != h or region.shape[1] != x1 - x0:
+            return
+        dark = (region.astype(np.float32) * 0.45).astype(np.uint8)
+        img = self._Image.fromarray(dark)
+        draw = self._ImageDraw.Draw(img)
+        by = h - round(0.5 * self.pad) - 1
+        bx0, bx1 = self.pad, self.pad + round(length_px)
+        lw = max(2, round(3 * self.scale))
+        draw.rectangle((bx0, by - lw + 1, bx1, by), fill=(255, 255, 255))
+        for x in (bx0, bx1):
+            draw.line([(x, by - 3 * lw), (x, by)], fill=(255, 255, 255), width=max(1, lw // 2))
+        draw.text((0.5 * (bx0 + bx1), by - lw - 1), label, font=self.small,
+                  fill=(255, 255, 255), anchor="md")
+        region[:] = np.asarray(img)
+
+
+def chart_colours() -> tuple[tuple[int, int, int], tuple[int, int, int], tuple[int, int, int]]:
+    """(MuJoCo error, ideal error, distance) colours of the strip chart (0..255)."""
+    return _col(TRACE_RGBA), _col(GHOST_RGBA), _col(GAP_RGBA)
+

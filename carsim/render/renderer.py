@@ -1,4 +1,5 @@
-"""The renderer of one run: poses the MuJoCo car, adds the markings and the ghost, draws.
+"""The renderer of one run: poses the MuJoCo car, adds the markings and the ghost, draws,
+and adds the 2-D layer (text, legend, scale bar, events, deviation inset, strip chart).
 
 Frames are sampled from simulation time, not one per physics step (see
 :func:`~carsim.render.options.frame_times`). A frame whose scene has not moved by
@@ -17,7 +18,10 @@ import numpy as np
 
 from carsim.errors import ConfigurationError
 from carsim.render.camera import CHASE_DISTANCE, CameraRig
+from carsim.render.chart import StripChart
 from carsim.render.gl import mujoco, open_renderer, require_mujoco
+from carsim.render.inset import DeviationInset
+from carsim.render.marks import add_marks, check_goal, check_waypoints
 from carsim.render.options import (
     DEFAULT_QUALITY,
     CameraName,
@@ -28,10 +32,11 @@ from carsim.render.options import (
     check_positive,
     check_size,
 )
-from carsim.render.overlay import Overlay
+from carsim.render.overlay import FrameEvent, Overlay, chart_colours
 from carsim.render.qpos import Interp, interpolate_qpos, quaternion_slots
 from carsim.render.scene import (
     DEFAULT_MODEL_PATH,
+    GHOST_LINE_WIDTH,
     CarShape,
     Markings,
     add_ghost,
@@ -44,6 +49,10 @@ from carsim.trajectory import Trajectory
 #: frame drawn (car, ghost, desired point, camera) repeats that frame instead of drawing it:
 #: invisible, and a parked or creeping car (the end of the parking run) costs no rendering.
 REUSE_PIXELS = 0.05
+#: Side of the deviation inset, and height of the strip chart, as fractions of the frame
+#: height; both sit in a column at the right edge, as wide as the inset.
+INSET_FRACTION = 0.36
+CHART_FRACTION = 0.42
 
 
 class TrajectoryRenderer:
@@ -56,15 +65,17 @@ class TrajectoryRenderer:
     physics : Trajectory
         A MuJoCo-plant run with ``qpos`` logged, shape (N, nq) of the model.
     ghost : Trajectory, optional
-        The ideal kinematic run over the same time span, drawn as a translucent car.
+        The ideal kinematic run over the same time span, drawn as a magenta wireframe car
+        (and magnified in the deviation inset).
     model_path : path-like
         The scene the run was simulated in.
     width, height : int
         Frame size [px], even, in ``MIN_FRAME_SIDE..MAX_FRAME_SIDE``.
     camera : {"chase", "overview"}
     overlay : bool
-        Draw time, error, speed and a legend (needs Pillow; skipped with a warning if
-        it cannot be imported).
+        Draw the 2-D layer: time, errors, speed, legend, scale bar, events, the deviation
+        inset and the strip chart (needs Pillow; skipped with a warning if it cannot be
+        imported).
     speedup : float
         Simulation seconds per video second (sets the chase camera's smoothing and the
         overlay's speed note).
@@ -77,6 +88,10 @@ class TrajectoryRenderer:
     reuse : bool
         Repeat the last picture when the scene has not moved by :data:`REUSE_PIXELS`
         (benchmarks turn this off to time every frame).
+    goal : (x, y), optional
+        Where the reference comes to rest [m] (``reference.goal``), drawn as a gold ring.
+    waypoints : array_like, shape (M, 2), optional
+        Waypoints of the reference [m] (``WaypointReference.points``), gold rings.
 
     Raises
     ------
@@ -91,7 +106,7 @@ class TrajectoryRenderer:
                  height: int = 480, camera: CameraName = "chase", overlay: bool = True,
                  speedup: float = 1.0, quality: RenderQuality = DEFAULT_QUALITY,
                  title: str | None = None, spec: mujoco.MjSpec | None = None,
-                 reuse: bool = True) -> None:
+                 reuse: bool = True, goal: object = None, waypoints: object = None) -> None:
         self._renderer: mujoco.Renderer | None = None
         self.reuse = reuse
         require_mujoco()
@@ -115,6 +130,7 @@ class TrajectoryRenderer:
             raise ConfigurationError(f"cannot load the model {self.model_path}: {err}") from err
         self.qpos = check_physics(physics, base.nq, self.model_path)
         check_ghost(ghost, physics)
+        goal_xy, points = check_goal(goal), check_waypoints(waypoints)
         self.physics, self.ghost = physics, ghost
         self.t = np.asarray(physics.t, dtype=float)
         self._interp = Interp(self.t)
@@ -125,11 +141,24 @@ class TrajectoryRenderer:
         self._xy, self._ref = xy, ref
         self._error = np.asarray(physics.error_norm, dtype=float)
         self._speed = self._signed_speed()
+        # The ideal car at the physics run's instants, and the distance between the cars.
+        self._ghost_at_t: np.ndarray | None = None
+        if ghost is not None:
+            gt, gs = np.asarray(ghost.t, dtype=float), np.asarray(ghost.state, dtype=float)
+            self._ghost_at_t = np.column_stack([np.interp(self.t, gt, gs[:, i])
+                                                for i in range(4)])
+        self._gap = (np.hypot(*(self._ghost_at_t[:, :2] - xy).T)
+                     if self._ghost_at_t is not None else None)
         extra = [ref] + ([np.asarray(ghost.state[:, :2], dtype=float)] if ghost else [])
+        extra += [p for p in (None if goal_xy is None else goal_xy[None], points)
+                  if p is not None]
+        self.inset_size = round(INSET_FRACTION * self.height) if overlay else 0
+        reserve = self.inset_size + round(0.04 * self.height) if overlay else 0
         self.rig = CameraRig(self.camera_name, self.width, self.height, self.speedup, self.t,
                              xy, np.asarray(physics.state[:, 2], dtype=float), extra,
-                             self.shape)
+                             self.shape, reserve_right=reserve)
         self.markings = Markings(spec, self.t, ref, xy, self.rig.m_per_px)
+        add_marks(spec, goal_xy, points, self.rig.m_per_px)
         coarsen_planes(spec)
         model = spec.compile()
         coarsen_cylinders(model)
@@ -149,12 +178,15 @@ class TrajectoryRenderer:
         if quality.shadows:
             model.light_castshadow[:] = 1
         self.rig.configure(model)
+        vis.global_.linewidth = GHOST_LINE_WIDTH * max(1.0, self.height / 480.0)
         self.overlay: Overlay | None = None
+        self.inset: DeviationInset | None = None
+        self.chart: StripChart | None = None
         if overlay:
             try:
-                self.overlay = Overlay(self.width, self.height, self.speedup, ghost is not None,
-                                       title)
+                self._make_overlay(base, title, goal_xy is not None, points is not None)
             except ImportError:
+                self.overlay = self.inset = self.chart = None
                 print("carsim.render: Pillow is not importable; frames have no overlay",
                       file=sys.stderr)
         self._renderer = open_renderer(model, self.width, self.height)
@@ -169,6 +201,55 @@ class TrajectoryRenderer:
         self.drawn = 0
 
     # -- set-up --------------------------------------------------------------------
+
+    def _make_overlay(self, base: mujoco.MjModel, title: str | None, goal: bool,
+                      waypoints: bool) -> None:
+        """The 2-D layer: text, legend and events; the inset and the strip chart."""
+        events = [FrameEvent(float(e.t), "MuJoCo", str(e.kind), str(e.detail))
+                  for e in self.physics.events]
+        if self.ghost is not None:
+            events += [FrameEvent(float(e.t), "ideal", str(e.kind), str(e.detail))
+                       for e in self.ghost.events]
+        self.overlay = ov = Overlay(self.width, self.height, self.speedup,
+                                    self.ghost is not None, title,
+                                    m_per_px=self.rig.m_per_px, goal=goal,
+                                    waypoints=waypoints, events=events)
+        size = self.inset_size
+        if self._ghost_at_t is not None and size >= 48:
+            gid = mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_GEOM, "chassis_body")
+            rgba = base.geom_rgba[gid] if gid >= 0 else (0.2, 0.35, 0.7, 1.0)
+            car_rgb = (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
+            self.inset = DeviationInset(size, self.shape, car_rgb, self.t,
+                                        np.asarray(self.physics.state, dtype=float),
+                                        self._ghost_at_t, ov.small)
+        chart_h = round(CHART_FRACTION * self.height)
+        if size >= 48 and chart_h >= 48:
+            c_phys, c_kin, c_gap = chart_colours()
+            series = [("MuJoCo error", self._error, c_phys)]
+            if self.ghost is not None and self._gap is not None:
+                kin_err = np.interp(self.t, np.asarray(self.ghost.t, dtype=float),
+                                    np.asarray(self.ghost.error_norm, dtype=float))
+                series += [("ideal error", kin_err, c_kin), ("cars apart", self._gap, c_gap)]
+            self.chart = StripChart(size, chart_h, self.t, series, ov.small)
+
+    def _draw_2d(self, img: np.ndarray, tq: float) -> None:
+        """The 2-D layer at simulation time ``tq`` onto ``img``, in place."""
+        assert self.overlay is not None
+        error = float(self._interp.rows(self._error[:, None], tq)[0])
+        speed = float(self._interp.rows(self._speed[:, None], tq)[0])
+        gap = (float(self._interp.rows(self._gap[:, None], tq)[0])
+               if self._gap is not None else None)
+        self.overlay.draw(img, tq, error if math.isfinite(error) else None, gap, speed)
+        pad = self.overlay.pad
+        x = self.width - pad - self.inset_size
+        y = pad
+        if self.inset is not None:
+            k, a = self._interp.weights(tq)
+            self.inset.draw(img, (x, y), k, a)
+            y += self.inset_size + pad
+        if self.chart is not None:
+            y = min(y, self.overlay.legend_top - pad - self.chart.height)
+            self.chart.draw(img, (x, max(0, y)), tq)
 
     def _pixel_scales(self, model: mujoco.MjModel) -> np.ndarray:
         """Pixels per unit of each entry of the frame key (see :data:`REUSE_PIXELS`).
@@ -228,9 +309,7 @@ class TrajectoryRenderer:
             self._last_key, self._last_image = key, img.copy()
             self.drawn += 1
         if self.overlay is not None:
-            error = float(self._interp.rows(self._error[:, None], tq)[0])
-            speed = float(self._interp.rows(self._speed[:, None], tq)[0])
-            self.overlay.draw(img, tq, error if math.isfinite(error) else None, speed)
+            self._draw_2d(img, tq)
         return img
 
     def _pose(self, tq: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -309,10 +388,12 @@ def render_frame(physics: Trajectory, t: float, *, ghost: Trajectory | None = No
                  model_path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, width: int = 640,
                  height: int = 480, camera: CameraName = "chase", overlay: bool = True,
                  speedup: float = 1.0, quality: RenderQuality = DEFAULT_QUALITY,
-                 title: str | None = None, spec: mujoco.MjSpec | None = None) -> np.ndarray:
+                 title: str | None = None, spec: mujoco.MjSpec | None = None,
+                 goal: object = None, waypoints: object = None) -> np.ndarray:
     """One frame at simulation time ``t`` [s], as in :func:`~carsim.render.render_video`;
     (H, W, 3) uint8."""
     with TrajectoryRenderer(physics, ghost=ghost, model_path=model_path, width=width,
                             height=height, camera=camera, overlay=overlay, speedup=speedup,
-                            quality=quality, title=title, spec=spec) as renderer:
+                            quality=quality, title=title, spec=spec, goal=goal,
+                            waypoints=waypoints) as renderer:
         return renderer.frame(t)

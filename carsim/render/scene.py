@@ -1,5 +1,15 @@
 """What is drawn besides the MuJoCo car: the floor markings, the ghost, the car's shape.
 
+The ghost, and why a wireframe
+------------------------------
+The ideal car and the MuJoCo car agree to the millimetre, so any solid or translucent
+ghost sits exactly on the car and tints it (a translucent green ghost made the blue car
+look teal, and the two could not be told apart). The ghost is therefore drawn as magenta
+wire boxes (:data:`GHOST_RGBA`, ``mjGEOM_LINEBOX``: one draw call each) around the body and
+the four wheels, slightly outside the MuJoCo car's surfaces: the solid blue car shows
+through, the magenta edges show where the ideal car is, and the front wheel boxes show its
+steering. Millimetre offsets are shown magnified by :mod:`carsim.render.inset`.
+
 How the paths are drawn, and why
 --------------------------------
 On the Mesa CPU renderer every scene geom costs a draw call of about 15 us (no MSAA) to
@@ -65,19 +75,18 @@ CYLINDER_STACKS = 2
 # Colours, RGBA in [0, 1].
 REFERENCE_RGBA = (0.95, 0.95, 0.95, 1.0)
 TRACE_RGBA = (1.0, 0.45, 0.08, 1.0)
-GHOST_BODY_RGBA = (0.30, 1.0, 0.45, 0.20)
-GHOST_WHEEL_RGBA = (0.20, 0.85, 0.35, 0.45)
+#: The ideal car's wire boxes: magenta, a hue nothing else in the scene has.
+GHOST_RGBA = (1.0, 0.12, 0.85, 1.0)
+#: Line width of the wire boxes [px at 480 px frame height] (scaled with the frame).
+GHOST_LINE_WIDTH = 2.0
 
 # Heights of the floor markings above the floor [m]: the thin dashed reference is drawn
 # over the wider trace, so that both show where the car tracks well (as in the paper's plots).
 Z_TRACE = 0.006
 Z_REFERENCE = 0.012
 Z_DISC = 0.016
-#: The ghost is a shell this much [m] outside the MuJoCo car, where the two coincide.
-GHOST_INFLATE = 0.012
-
-_AXLE_TO_Z = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # z_geom -> y_body
-
+#: The ghost's boxes are this much [m] outside the MuJoCo car, where the two coincide.
+GHOST_INFLATE = 0.015
 
 def yaw_matrix(yaw: float) -> np.ndarray:
     """Rotation about the vertical by ``yaw`` [rad], shape (3, 3)."""
@@ -420,17 +429,17 @@ def add_geom(scene: mujoco.MjvScene, kind: int, size: Sequence[float] | np.ndarr
 
 
 def add_ghost(scene: mujoco.MjvScene, shape: CarShape, state: np.ndarray) -> None:
-    """The ideal car at ``state`` = (x, y, theta, psi): a translucent box and four wheels."""
+    """The ideal car at ``state`` = (x, y, theta, psi): wire boxes of the body and wheels."""
     x, y, th, psi = state
     sh = shape
     R = yaw_matrix(float(th))
     origin = np.array([x, y, sh.ride_height])
     inflate = GHOST_INFLATE
-    add_geom(scene, mujoco.mjtGeom.mjGEOM_BOX, sh.body_half + inflate,
-             origin + R @ sh.body_pos, R, GHOST_BODY_RGBA)
+    box = mujoco.mjtGeom.mjGEOM_LINEBOX
+    add_geom(scene, box, sh.body_half + inflate, origin + R @ sh.body_pos, R, GHOST_RGBA)
     left, right = sh.knuckles(float(psi))
+    wheel_half = (sh.wheel_radius + inflate, sh.wheel_half_width + inflate,
+                  sh.wheel_radius + inflate)
     for k, steer in enumerate((0.0, 0.0, left, right)):
-        Rw = yaw_matrix(float(th) + steer) @ _AXLE_TO_Z
-        add_geom(scene, mujoco.mjtGeom.mjGEOM_CYLINDER,
-                 (sh.wheel_radius + inflate, sh.wheel_half_width + inflate, 0.0),
-                 origin + R @ sh.wheels[k], Rw, GHOST_WHEEL_RGBA)
+        add_geom(scene, box, wheel_half, origin + R @ sh.wheels[k],
+                 yaw_matrix(float(th) + steer), GHOST_RGBA)

@@ -117,7 +117,8 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                  speedup: float = 1.0, width: int = 640, height: int = 480,
                  camera: CameraName = "chase", overlay: bool = True,
                  progress: ProgressArg = None, quality: RenderQuality = DEFAULT_QUALITY,
-                 title: str | None = None, spec: mujoco.MjSpec | None = None) -> VideoInfo:
+                 title: str | None = None, spec: mujoco.MjSpec | None = None,
+                 goal: object = None, waypoints: object = None) -> VideoInfo:
     """Render a MuJoCo run to an MP4 video (H.264, yuv420p), written atomically.
 
     Parameters
@@ -127,7 +128,8 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     out_path : path-like
         Destination ``*.mp4``; replaced only once the video is complete.
     ghost : Trajectory, optional
-        Ideal kinematic run on the same time span, drawn as a translucent car.
+        Ideal kinematic run on the same time span, drawn as a magenta wireframe car and,
+        magnified, in the deviation inset.
     model_path : path-like
         Scene the run was simulated in (default: the MuJoCo plant's scene).
     fps : float
@@ -139,7 +141,7 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     camera : {"chase", "overview"}
         Chase camera behind the car, or a top-down map of the whole run.
     overlay : bool
-        Time, tracking error, speed and legend.
+        Time, errors, speed, legend, scale bar, events, deviation inset, strip chart.
     progress : bool, callable or None
         Progress on stderr (:class:`carsim.console.Progress`): ``None`` a bar on a
         terminal and a plain line every few seconds otherwise; ``True`` / ``False`` a bar
@@ -151,6 +153,11 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
         First line of the overlay.
     spec : mujoco.MjSpec, optional
         Model built in code, rendered instead of ``model_path`` (copied).
+    goal : (x, y), optional
+        The reference's resting point [m] (``reference.goal``), drawn as a gold ring.
+    waypoints : array_like, shape (M, 2), optional
+        The reference's waypoints [m] (``WaypointReference.points``).
+        :func:`carsim.render.reference_marks` gives both from a reference.
 
     Returns
     -------
@@ -174,7 +181,8 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     callback = progress if callable(progress) else None
     with TrajectoryRenderer(physics, ghost=ghost, model_path=model_path, width=width,
                             height=height, camera=camera, overlay=overlay, speedup=speedup,
-                            quality=quality, title=title, spec=spec) as renderer:
+                            quality=quality, title=title, spec=spec, goal=goal,
+                            waypoints=waypoints) as renderer:
         times = frame_times(*renderer.t_span, fps, speedup)
         n = len(times)
         bar = Progress(f"video {path.name}", n, "frames", mode=_progress_mode(progress))

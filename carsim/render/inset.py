@@ -1,0 +1,231 @@
+"""The deviation inset: a top-down view centred on the MuJoCo car, in which the ideal car's
+offset from it is drawn magnified.
+
+The two cars agree to the millimetre, far below a pixel of any view that shows a whole
+car, so the inset draws the MuJoCo car at true size, heading up, and the ideal car (magenta
+outline) at the MuJoCo car's pose plus ``k`` times their difference in position and in
+heading, ``k`` being the printed magnification. ``k`` is one value for the whole run (a
+1-2-5 number, chosen so that the largest offset of the run fills about a third of the
+inset), so that a shrinking or growing offset shows as such. A cyan arrow joins the two
+rear axles, a fading cyan trail shows where the magnified offset has been over the last
+seconds, and a scale bar gives the true length of the magnified offset.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from carsim.render.scene import GHOST_RGBA, CarShape
+from carsim.units import format_length
+
+if TYPE_CHECKING:
+    from PIL.ImageFont import FreeTypeFont, ImageFont
+
+    Font = FreeTypeFont | ImageFont
+
+#: Colour of the offset between the cars (arrow, trail, scale bar; the strip chart's gap).
+GAP_RGBA = (0.25, 0.9, 1.0, 1.0)
+#: Largest magnified offset as a fraction of the inset's half width.
+TARGET_FRACTION = 0.35
+#: Largest magnified heading difference [rad] that :func:`magnification` allows.
+TARGET_ANGLE = math.radians(25.0)
+#: Drawn heading differences are clipped to this [rad] (a larger one would be unreadable).
+MAX_DRAWN_ANGLE = math.radians(60.0)
+#: Magnification bounds.
+MIN_MAGNIFICATION = 1.0
+MAX_MAGNIFICATION = 1e6
+#: Length of the offset's trail [s of simulation time].
+TRAIL_SECONDS = 5.0
+#: Samples of the trail drawn at most.
+TRAIL_POINTS = 60
+#: Supersampling of the inset's shapes (PIL draws polygons without anti-aliasing).
+SUPERSAMPLE = 2
+#: Half width of the view around the car's body centre, in car lengths.
+VIEW_HALF_LENGTHS = 0.85
+
+
+def nice_below(x: float) -> float:
+    """Largest 1-2-5 number (..., 0.5, 1, 2, 5, 10, ...) not above ``x`` > 0."""
+    e = math.floor(math.log10(x))
+    for m in (5.0, 2.0, 1.0):
+        if m * 10.0 ** e <= x * (1 + 1e-12):
+            return m * 10.0 ** e
+    return 10.0 ** e  # unreachable: 1 * 10**e <= x
+
+
+def magnification(max_gap: float, max_angle: float, half_width: float) -> float:
+    """The 1-2-5 magnification that draws the run's largest offset visibly but inside.
+
+    Parameters
+    ----------
+    max_gap : float
+        Largest distance between the cars' rear axles over the run [m].
+    max_angle : float
+        Largest heading difference [rad].
+    half_width : float
+        Half width of the inset's view [m].
+    """
+    limits = [MAX_MAGNIFICATION]
+    if max_gap > 0:
+        limits.append(TARGET_FRACTION * half_width / max_gap)
+    if max_angle > 0:
+        limits.append(TARGET_ANGLE / max_angle)
+    k = min(limits)
+    if k < MIN_MAGNIFICATION:
+        return MIN_MAGNIFICATION
+    return nice_below(k)
+
+
+def magnification_label(k: float) -> str:
+    """``"ideal car offset ×200"``."""
+    return f"ideal car offset \u00d7{k:g}"
+
+
+def _rgb(rgba: tuple[float, ...]) -> tuple[int, int, int]:
+    return (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
+
+
+def _rect(center: tuple[float, float], half: tuple[float, float], yaw: float) -> np.ndarray:
+    """Corners (4, 2) of a rectangle in the car frame."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    hx, hy = half
+    local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    return np.column_stack([center[0] + c * local[:, 0] - s * local[:, 1],
+                            center[1] + s * local[:, 0] + c * local[:, 1]])
+
+
+class DeviationInset:
+    """The inset of one run (see the module docstring).
+
+    Parameters
+    ----------
+    size : int
+        Side of the square inset [px].
+    shape : CarShape
+        The car.
+    car_rgb : tuple of int
+        Colour of the MuJoCo car's body (0..255).
+    t : ndarray, shape (N,)
+        Times of the physics run [s].
+    physics, ghost : ndarray, shape (N, 4)
+        ``(x, y, theta, psi)`` of the MuJoCo car and of the ideal car at ``t``.
+    font : PIL font
+        For the labels.
+    """
+
+    def __init__(self, size: int, shape: CarShape, car_rgb: tuple[int, int, int],
+                 t: np.ndarray, physics: np.ndarray, ghost: np.ndarray, font: Font) -> None:
+        from PIL import Image, ImageDraw
+
+        self._Image, self._ImageDraw = Image, ImageDraw
+        self.size, self.shape, self.car_rgb, self.font = size, shape, car_rgb, font
+        self.t = t
+        d = ghost[:, :2] - physics[:, :2]
+        c, s = np.cos(physics[:, 2]), np.sin(physics[:, 2])
+        #: Offset of the ideal car's rear axle in the MuJoCo car's frame (forward, left) [m].
+        self.rel = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+        self.dtheta = ghost[:, 2] - physics[:, 2]
+        self.gap = np.hypot(d[:, 0], d[:, 1])
+        self.psi_phys, self.psi_ghost = physics[:, 3], ghost[:, 3]
+        length = 2.0 * float(shape.body_half[0])
+        self.half_width = VIEW_HALF_LENGTHS * max(length, float(shape.wheelbase) + 2 *
+                                                  shape.wheel_radius)
+        self.center = (float(shape.body_pos[0]), 0.0)  # the body's centre, car frame [m]
+        self.px_per_m = 0.5 * size / self.half_width
+        self.k = magnification(float(np.max(self.gap)), float(np.max(np.abs(self.dtheta))),
+                               self.half_width)
+        self.label = magnification_label(self.k)
+        # Scale bar: a 1-2-5 true length whose magnified bar is at most 40 % of the inset.
+        self.bar_m = nice_below(0.4 * size / (self.k * self.px_per_m))
+        self.bar_px = self.bar_m * self.k * self.px_per_m
+        self.bar_label = f"{format_length(self.bar_m)} offset"
+        self.alpha = self._panel_alpha()
+
+    def _panel_alpha(self) -> np.ndarray:
+        img = self._Image.new("L", (self.size, self.size), 0)
+        self._ImageDraw.Draw(img).rounded_rectangle((0, 0, self.size - 1, self.size - 1),
+                                                    radius=max(3, self.size // 20), fill=200)
+        return (np.asarray(img, dtype=np.float32) / 255.0)[..., None]
+
+    def _to_px(self, pts: np.ndarray, scale: float) -> list[tuple[float, float]]:
+        """Car-frame points (n, 2) [m] to inset pixels (heading up, left to the left)."""
+        half = 0.5 * self.size * scale
+        ppm = self.px_per_m * scale
+        u = half - (pts[:, 1] - self.center[1]) * ppm
+        v = half - (pts[:, 0] - self.center[0]) * ppm
+        return list(zip(u.tolist(), v.tolist(), strict=True))
+
+    def _car(self, draw: object, origin: tuple[float, float], yaw: float, psi: float,
+             scale: float, fill: tuple[int, int, int] | None,
+             outline: tuple[int, int, int] | None, width: int) -> None:
+        """Footprint of a car (body and wheels) whose rear axle is at ``origin``."""
+        sh = self.shape
+        c, s = math.cos(yaw), math.sin(yaw)
+
+        def at(p: np.ndarray) -> tuple[float, float]:
+            return (origin[0] + c * p[0] - s * p[1], origin[1] + s * p[0] + c * p[1])
+
+        left, right = sh.knuckles(psi)
+        wheel_half = (sh.wheel_radius, sh.wheel_half_width)
+        for k, steer in enumerate((0.0, 0.0, left, right)):
+            corners = _rect(at(sh.wheels[k]), wheel_half, yaw + steer)
+            draw.polygon(self._to_px(corners, scale),  # type: ignore[attr-defined]
+                         fill=(95, 95, 95) if fill is not None else None, outline=outline,
+                         width=width)
+        body = _rect(at(sh.body_pos), (float(sh.body_half[0]), float(sh.body_half[1])), yaw)
+        draw.polygon(self._to_px(body, scale), fill=fill, outline=outline,  # type: ignore[attr-defined]
+                     width=width)
+
+    def draw(self, frame: np.ndarray, at: tuple[int, int], k_index: int, a: float) -> None:
+        """Draw the inset with its top-left corner at ``at`` (x, y) [px] onto ``frame``.
+
+        ``k_index``, ``a`` are the interval and weight of the frame's time in ``t``
+        (:meth:`carsim.render.qpos.Interp.weights`).
+        """
+        x0, y0 = at
+        n = self.size
+        region = frame[y0:y0 + n, x0:x0 + n]
+        if region.shape[:2] != (n, n):
+            return  # the frame is too small for the inset
+        k1 = min(k_index + 1, self.t.shape[0] - 1)
+
+        def lerp(v: np.ndarray) -> float:
+            return float((1.0 - a) * v[k_index] + a * v[k1])
+
+        rel = np.array([lerp(self.rel[:, 0]), lerp(self.rel[:, 1])]) * self.k
+        dth = max(-MAX_DRAWN_ANGLE, min(MAX_DRAWN_ANGLE, self.k * lerp(self.dtheta)))
+        ss = SUPERSAMPLE
+        bg = (region.astype(np.float32) * (1.0 - self.alpha) + 18.0 * self.alpha)
+        img = self._Image.fromarray(bg.astype(np.uint8)).resize((n * ss, n * ss),
+                                                                self._Image.Resampling.NEAREST)
+        draw = self._ImageDraw.Draw(img)
+        ghost_rgb = _rgb(GHOST_RGBA)
+        gap_rgb = _rgb(GAP_RGBA)
+        self._car(draw, (0.0, 0.0), 0.0, lerp(self.psi_phys), ss, self.car_rgb, None, 1)
+        # Trail of the magnified offset over the last TRAIL_SECONDS.
+        tq = (1.0 - a) * self.t[k_index] + a * self.t[k1]
+        lo = int(np.searchsorted(self.t, tq - TRAIL_SECONDS))
+        idx = np.unique(np.linspace(lo, k_index, min(TRAIL_POINTS, k_index - lo + 1))
+                        .round().astype(int)) if k_index > lo else np.zeros(0, dtype=int)
+        if idx.size >= 2:
+            pts = self._to_px(np.vstack([self.rel[idx] * self.k, rel]), ss)
+            draw.line(pts, fill=(gap_rgb[0] // 2, gap_rgb[1] // 2, gap_rgb[2] // 2), width=ss)
+        draw.line(self._to_px(np.array([[0.0, 0.0], rel]), ss), fill=gap_rgb, width=2 * ss)
+        self._car(draw, (float(rel[0]), float(rel[1])), dth, lerp(self.psi_ghost), ss, None,
+                  ghost_rgb, 2 * ss)
+        img = img.reduce(ss)
+        draw = self._ImageDraw.Draw(img)
+        pad = max(3, n // 30)
+        draw.text((pad, pad), self.label, font=self.font, fill=(245, 245, 245))
+        # Scale bar of the magnified offset, bottom left.
+        by = n - pad - 2
+        bx1 = pad + round(self.bar_px)
+        draw.line([(pad, by), (bx1, by)], fill=gap_rgb, width=2)
+        for x in (pad, bx1):
+            draw.line([(x, by - 4), (x, by)], fill=gap_rgb, width=1)
+        draw.text((bx1 + 4, by + 1), self.bar_label, font=self.font, fill=(235, 235, 235),
+                  anchor="ld")
+        region[:] = np.asarray(img)
