@@ -6,6 +6,10 @@ checkout::
     python benchmarks/render_speed.py            # tables + a full 3001-frame video
     python benchmarks/render_speed.py --no-full  # tables only (~1 min)
     python benchmarks/render_speed.py --quick    # default and no-MSAA rows, one preset (~15 s)
+    python benchmarks/render_speed.py --video-only  # only the full 3001-frame video
+
+``--video-only`` also runs against another checkout (``PYTHONPATH=/other/checkout``), so
+that two versions of :mod:`carsim.render` can be timed in turn on a loaded machine.
 
 Prints three tables (Markdown):
 
@@ -14,7 +18,9 @@ Prints three tables (Markdown):
    this process: Mesa's llvmpipe rasterizes on every core);
 2. x264 encode frames/s and bitrate for presets, fed with frames rendered here;
 3. the projected and the measured wall time of the 100 s parking video (30 frame/s,
-   3001 frames) with the defaults, :data:`carsim.render.DEFAULT_QUALITY`.
+   3001 frames) with the defaults, :data:`carsim.render.DEFAULT_QUALITY`, the goal shown,
+   and the CPU time per frame of this process (rendering, overlay, inset, chart) and of
+   the encoder (ffmpeg, a child process).
 
 The run to render is synthetic (the MuJoCo plant may not be there): the ideal kinematic
 closed loop of the paper's parking scenario, and a "physics" copy of it displaced sideways
@@ -26,6 +32,7 @@ since other processes share the machine; the load average is printed with the ta
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import sys
 import tempfile
@@ -148,6 +155,28 @@ def encode_rate(frames: list[np.ndarray], preset: str, crf: int) -> tuple[float,
     return len(frames) / dt, kbit_s
 
 
+def full_video(phys: Trajectory, ghost: Trajectory) -> str:
+    """Render the 100 s parking video with the defaults; one line of figures."""
+    kwargs: dict[str, object] = {}
+    if "goal" in inspect.signature(render_video).parameters:  # older versions lack it
+        kwargs["goal"] = get_scenario("parking").reference.goal
+    with tempfile.TemporaryDirectory() as tmp:
+        c0, k0 = cpu_seconds(), os.times()
+        info = render_video(phys, Path(tmp) / "parking.mp4", ghost=ghost, progress=False,
+                            title="parking", **kwargs)  # type: ignore[arg-type]
+        k1 = os.times()
+        cpu = cpu_seconds() - c0
+        enc = (k1.children_user + k1.children_system) - (k0.children_user + k0.children_system)
+        size = info.path.stat().st_size
+    return (f"Measured: {info.frames} frames ({info.drawn_frames} drawn, the rest repeat a"
+            f" parked car) in {info.wall_time:.1f} s wall ({info.throughput:.1f} frame/s end"
+            f" to end; posing, drawing and 2-D layer {info.render_seconds:.1f} s, waiting for"
+            f" the encoder {info.encode_wait:.1f} s); CPU {1000 * cpu / info.frames:.1f}"
+            f" ms/frame in this process, {1000 * enc / info.frames:.1f} ms/frame in the"
+            f" encoder; file {size / 1e6:.1f} MB; load average"
+            f" {os.getloadavg()[0]:.2f}.")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-full", action="store_true", help="skip the full 3001-frame video")
@@ -157,8 +186,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="also write the tables to this file")
     ap.add_argument("--synthetic", action="store_true",
                     help="use a synthetic run even if the MuJoCo plant logs qpos")
+    ap.add_argument("--video-only", action="store_true",
+                    help="only the full 3001-frame parking video (wall and CPU time)")
     args = ap.parse_args(argv)
     lines: list[str] = []
+    if args.video_only:
+        phys, ghost, what = parking_runs(args.synthetic)
+        import carsim.render
+
+        print(f"{carsim.render.__file__} ({what}):")
+        print(full_video(phys, ghost), flush=True)
+        return 0
 
     def emit(text: str = "") -> None:
         print(text, flush=True)
@@ -227,14 +265,7 @@ def main(argv: list[str] | None = None) -> int:
          f" {serial:.0f} s (they overlap: the encoder is another process).")
     full = not (args.no_full or args.quick)
     if full and serial < FULL_VIDEO_LIMIT:
-        with tempfile.TemporaryDirectory() as tmp:
-            info = render_video(phys, Path(tmp) / "parking.mp4", ghost=ghost, progress=None,
-                                title="parking")
-            size = info.path.stat().st_size
-        emit(f"Measured: {info.frames} frames ({info.drawn_frames} drawn, the rest repeat a"
-             f" parked car) in {info.wall_time:.1f} s wall ({info.throughput:.1f} frame/s end"
-             f" to end; posing, drawing and overlay {info.render_seconds:.1f} s, waiting for"
-             f" the encoder {info.encode_wait:.1f} s); file {size / 1e6:.1f} MB.")
+        emit(full_video(phys, ghost))
     elif full:
         emit(f"Full video skipped: projected {serial:.0f} s > {FULL_VIDEO_LIMIT:.0f} s.")
     emit()

@@ -3,7 +3,8 @@
 A log-scale length axis (the errors fall from metres to below a millimetre, the distance
 between the cars is micrometres to millimetres), time on the other axis over the whole
 run, the curves drawn up to the frame's time. Each series is reduced once to one value per
-pixel column (its largest in the column, so that no peak is lost).
+pixel column (its largest in the column, so that no peak is lost). The chart is opaque, so
+its picture depends only on how many columns are drawn and is reused between frames.
 """
 
 from __future__ import annotations
@@ -96,18 +97,16 @@ class StripChart:
             ys = py1 - (np.log10(red) - self.lo) / (self.hi - self.lo) * (py1 - py0)
             ys = np.clip(ys, py0, py1)
             self.series.append((xs, ys, rgb))
-        self.background, self.alpha = self._background(series, font, pad, line_h)
+        self.background = self._background(series, font, pad, line_h)
+        self._cache: tuple[int, np.ndarray] | None = None
 
     def _background(self, series: Sequence[tuple[str, np.ndarray, tuple[int, int, int]]],
-                    font: Font, pad: int, line_h: int) -> tuple[np.ndarray, np.ndarray]:
-        """Panel, grid, decade labels, time labels and the legend (RGB, alpha)."""
+                    font: Font, pad: int, line_h: int) -> np.ndarray:
+        """Panel, grid, decade labels, time labels and the legend, (h, w, 3) uint8."""
         Image, ImageDraw = self._Image, self._ImageDraw
         w, h = self.width, self.height
-        rgb = Image.new("RGB", (w, h), (18, 18, 18))
-        alpha = Image.new("L", (w, h), 0)
-        ImageDraw.Draw(alpha).rounded_rectangle((0, 0, w - 1, h - 1), radius=pad + 2,
-                                                fill=190)
-        draw, adraw = ImageDraw.Draw(rgb), ImageDraw.Draw(alpha)
+        rgb = Image.new("RGB", (w, h), (22, 24, 28))
+        draw = ImageDraw.Draw(rgb)
         px0, py0, px1, py1 = self.plot
         step = (py1 - py0) / (self.hi - self.lo)  # [px per decade]
         every = 1 if step >= 1.4 * line_h else 2 if step >= 0.7 * line_h else 3
@@ -118,6 +117,7 @@ class StripChart:
                 draw.text((px0 - 4, y), DECADE_LABELS.get(e, f"1e{e} m"), font=font,
                           fill=(200, 200, 200), anchor="rm")
         draw.rectangle((px0, py0, px1, py1), outline=(110, 110, 110))
+        draw.rectangle((0, 0, w - 1, h - 1), outline=(110, 110, 110))
         draw.text((px0, py1 + 2), f"{self.t0:g} s", font=font, fill=(200, 200, 200),
                   anchor="la")
         draw.text((px1, py1 + 2), f"{self.t1:g} s", font=font, fill=(200, 200, 200),
@@ -125,9 +125,7 @@ class StripChart:
         for (label, _, col), (x, y) in zip(series, self.legend_at, strict=True):
             draw.line([(x, y), (x + 12, y)], fill=col, width=3)
             draw.text((x + 15, y), label, font=font, fill=(230, 230, 230), anchor="lm")
-        adraw.rectangle((px0, py0, px1, py1), fill=215)
-        return (np.asarray(rgb, dtype=np.float32),
-                (np.asarray(alpha, dtype=np.float32) / 255.0)[..., None])
+        return np.asarray(rgb, dtype=np.uint8)
 
     def draw(self, frame: np.ndarray, at: tuple[int, int], tq: float) -> None:
         """Draw the chart up to time ``tq`` [s] with its top-left corner at ``at`` [px]."""
@@ -136,11 +134,13 @@ class StripChart:
         region = frame[y0:y0 + h, x0:x0 + w]
         if region.shape[:2] != (h, w):
             return
-        mixed = region.astype(np.float32) * (1.0 - self.alpha) + self.background * self.alpha
-        img = self._Image.fromarray(mixed.astype(np.uint8))
-        draw = self._ImageDraw.Draw(img)
         span = max(self.t1 - self.t0, 1e-12)
         n = min(self.columns, max(1, math.ceil((tq - self.t0) / span * self.columns)))
+        if self._cache is not None and self._cache[0] == n:
+            region[:] = self._cache[1]
+            return
+        img = self._Image.fromarray(self.background)
+        draw = self._ImageDraw.Draw(img)
         for i, (xs, ys, rgb) in enumerate(self.series):
             y = ys[:n]
             ok = np.isfinite(y)
@@ -151,4 +151,6 @@ class StripChart:
             if pts:
                 cx, cy = pts[-1]
                 draw.ellipse((cx - 2, cy - 2, cx + 2, cy + 2), fill=rgb)
-        region[:] = np.asarray(img)
+        picture = np.asarray(img)
+        self._cache = (n, picture)
+        region[:] = picture

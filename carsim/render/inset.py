@@ -22,6 +22,7 @@ from carsim.render.scene import GHOST_RGBA, CarShape
 from carsim.units import format_length
 
 if TYPE_CHECKING:
+    from PIL import Image
     from PIL.ImageFont import FreeTypeFont, ImageFont
 
     Font = FreeTypeFont | ImageFont
@@ -142,13 +143,29 @@ class DeviationInset:
         self.bar_m = nice_below(0.4 * size / (self.k * self.px_per_m))
         self.bar_px = self.bar_m * self.k * self.px_per_m
         self.bar_label = f"{format_length(self.bar_m)} offset"
-        self.alpha = self._panel_alpha()
+        self.background = self._background()
 
-    def _panel_alpha(self) -> np.ndarray:
-        img = self._Image.new("L", (self.size, self.size), 0)
-        self._ImageDraw.Draw(img).rounded_rectangle((0, 0, self.size - 1, self.size - 1),
-                                                    radius=max(3, self.size // 20), fill=200)
-        return (np.asarray(img, dtype=np.float32) / 255.0)[..., None]
+    def _background(self) -> Image.Image:
+        """The static part at SUPERSAMPLE x size: opaque panel, label, scale bar."""
+        ss, n = SUPERSAMPLE, self.size
+        from PIL import ImageFont
+
+        big = (self.font.font_variant(size=ss * self.font.size)
+               if isinstance(self.font, ImageFont.FreeTypeFont) else self.font)
+        img = self._Image.new("RGB", (n * ss, n * ss), (22, 24, 28))
+        draw = self._ImageDraw.Draw(img)
+        draw.rectangle((0, 0, n * ss - 1, n * ss - 1), outline=(110, 110, 110), width=ss)
+        pad = ss * max(3, n // 30)
+        draw.text((pad, pad), self.label, font=big, fill=(245, 245, 245))
+        gap_rgb = _rgb(GAP_RGBA)
+        by = n * ss - pad - 2 * ss
+        bx1 = pad + round(ss * self.bar_px)
+        draw.line([(pad, by), (bx1, by)], fill=gap_rgb, width=2 * ss)
+        for x in (pad, bx1):
+            draw.line([(x, by - 4 * ss), (x, by)], fill=gap_rgb, width=ss)
+        draw.text((bx1 + 4 * ss, by + ss), self.bar_label, font=big, fill=(235, 235, 235),
+                  anchor="ld")
+        return img
 
     def _to_px(self, pts: np.ndarray, scale: float) -> list[tuple[float, float]]:
         """Car-frame points (n, 2) [m] to inset pixels (heading up, left to the left)."""
@@ -198,9 +215,7 @@ class DeviationInset:
         rel = np.array([lerp(self.rel[:, 0]), lerp(self.rel[:, 1])]) * self.k
         dth = max(-MAX_DRAWN_ANGLE, min(MAX_DRAWN_ANGLE, self.k * lerp(self.dtheta)))
         ss = SUPERSAMPLE
-        bg = (region.astype(np.float32) * (1.0 - self.alpha) + 18.0 * self.alpha)
-        img = self._Image.fromarray(bg.astype(np.uint8)).resize((n * ss, n * ss),
-                                                                self._Image.Resampling.NEAREST)
+        img = self.background.copy()
         draw = self._ImageDraw.Draw(img)
         ghost_rgb = _rgb(GHOST_RGBA)
         gap_rgb = _rgb(GAP_RGBA)
@@ -216,16 +231,4 @@ class DeviationInset:
         draw.line(self._to_px(np.array([[0.0, 0.0], rel]), ss), fill=gap_rgb, width=2 * ss)
         self._car(draw, (float(rel[0]), float(rel[1])), dth, lerp(self.psi_ghost), ss, None,
                   ghost_rgb, 2 * ss)
-        img = img.reduce(ss)
-        draw = self._ImageDraw.Draw(img)
-        pad = max(3, n // 30)
-        draw.text((pad, pad), self.label, font=self.font, fill=(245, 245, 245))
-        # Scale bar of the magnified offset, bottom left.
-        by = n - pad - 2
-        bx1 = pad + round(self.bar_px)
-        draw.line([(pad, by), (bx1, by)], fill=gap_rgb, width=2)
-        for x in (pad, bx1):
-            draw.line([(x, by - 4), (x, by)], fill=gap_rgb, width=1)
-        draw.text((bx1 + 4, by + 1), self.bar_label, font=self.font, fill=(235, 235, 235),
-                  anchor="ld")
-        region[:] = np.asarray(img)
+        region[:] = np.asarray(img.reduce(ss))

@@ -1,30 +1,46 @@
 """Regenerate the pictures the top-level README shows: ``python renders/samples/regenerate.py``.
 
-Runs the paper's parking through both plants and writes, beside this script, the paper's
-panels (``parking_panels.png``) and two video frames (``parking_chase.png`` at t = 8 s,
-``circle_overview.png`` at the end of the paper's circle).
+Runs the paper's parking, the paper's circle and the shuttle through both plants and
+writes, beside this script, the paper's panels (``parking_panels.png``) and video frames
+(640 x 480, as the video has them, with the goal and waypoints the scenario has):
+
+* ``parking_chase.png`` (t = 8 s) and ``parking_overview.png`` (t = 100 s, the end);
+* ``circle_overview.png`` and ``circle_chase.png`` (t = 150 s);
+* ``shuttle_chase.png`` (t = 30.5 s, just after the car starts to coast: the banner).
 """
 
 from pathlib import Path
 
 from carsim.experiment import run_scenario
 from carsim.plots import paper_panels, save_figure
-from carsim.render import save_still
+from carsim.render import reference_marks, save_still
 from carsim.scenario import get_scenario
 
 HERE = Path(__file__).resolve().parent
 
+#: (scenario, [(file name, camera, t [s]), ...]).
+FRAMES = (
+    ("parking", [("parking_chase.png", "chase", 8.0),
+                 ("parking_overview.png", "overview", 100.0)]),
+    ("circle", [("circle_overview.png", "overview", 150.0),
+                ("circle_chase.png", "chase", 150.0)]),
+    ("shuttle", [("shuttle_chase.png", "chase", 30.5)]),
+)
+
 
 def main() -> None:
-    parking = run_scenario(get_scenario("parking"), "both")
-    runs = [parking.runs[k] for k in ("kinematic-continuous", "kinematic-sampled", "physics")]
-    save_figure(paper_panels(runs, "parking: paper Sim. 4.1, ideal model and MuJoCo car"),
-                HERE / "parking_panels.png", dpi=110)
-    save_still(parking.runs["physics"], HERE / "parking_chase.png", t=8.0,
-               ghost=parking.runs["kinematic-sampled"], camera="chase")
-    circle = run_scenario(get_scenario("circle"), "both")
-    save_still(circle.runs["physics"], HERE / "circle_overview.png", t=150.0,
-               ghost=circle.runs["kinematic-sampled"], camera="overview")
+    for name, frames in FRAMES:
+        sc = get_scenario(name)
+        result = run_scenario(sc, "both")
+        if name == "parking":
+            runs = [result.runs[k]
+                    for k in ("kinematic-continuous", "kinematic-sampled", "physics")]
+            save_figure(paper_panels(runs, "parking: paper Sim. 4.1, ideal model and MuJoCo car"),
+                        HERE / "parking_panels.png", dpi=110)
+        for file_name, camera, t in frames:
+            save_still(result.runs["physics"], HERE / file_name, t=t,
+                       ghost=result.runs["kinematic-sampled"], camera=camera,
+                       **reference_marks(sc.reference))
     print(f"wrote {', '.join(p.name for p in sorted(HERE.glob('*.png')))}")
 
 
