@@ -563,13 +563,15 @@ def test_overlay_units_fit_the_magnitude() -> None:
     from carsim.render.overlay import panel_rows
 
     rows = dict(panel_rows(100.0, 5.68e-4, 5.72e-6, 5.7e-5, 1.0))
-    assert rows == {"t": "100.0 s", "error": "0.568 mm", "to ideal": "0.00572 mm",
+    assert rows == {"t": "100.0 s", "error": "0.568 mm", "to ideal": "5.72 \u00b5m",
                     "speed": "0.057 mm/s"}
     rows = dict(panel_rows(8.0, 4.68, 1.44e-3, -0.735, 10.0))
     assert rows == {"t": "8.0 s", "error": "4.68 m", "to ideal": "1.44 mm",
                     "speed": "-0.735 m/s", "playback": "10x"}
     assert dict(panel_rows(1.0, 0.024, None, 0.3, 1.0))["error"] == "2.4 cm"
     assert "to ideal" not in dict(panel_rows(1.0, 0.024, None, 0.3, 1.0))
+    assert dict(panel_rows(1.0, 2.0e-5, 0.0, 0.0, 1.0))["error"] == "0.02 mm"
+    assert dict(panel_rows(1.0, 9.0e-3, 0.0, 0.0, 1.0))["error"] == "9 mm"
 
 
 def test_scale_bar_length() -> None:
@@ -632,3 +634,13 @@ def test_event_banner_shows_for_a_few_seconds_then_the_list_stays() -> None:
     assert banner_and_list(9.0) == (False, False)
     assert banner_and_list(10.5) == (True, True)
     assert banner_and_list(10.0 + 2.0 * BANNER_SECONDS + 1.0) == (False, True)  # 2x speed-up
+
+
+def test_the_same_event_of_both_cars_is_shown_once() -> None:
+    from carsim.render.overlay import FrameEvent, merge_events
+
+    a = FrameEvent(29.82, "MuJoCo", "coast_start", "|u1| = 0.0199 m/s")
+    b = FrameEvent(29.82, "ideal", "coast_start", "|u1| = 0.0199 m/s")
+    c = FrameEvent(33.02, "MuJoCo", "coast_end", "|u1| = 0.02 m/s")
+    assert [(e.t, e.car, e.kind) for e in merge_events([c, b, a])] == [
+        (29.82, "ideal, MuJoCo", "coast_start"), (33.02, "MuJoCo", "coast_end")]

@@ -21,11 +21,11 @@ if TYPE_CHECKING:
     Font = FreeTypeFont | ImageFont
 
 #: Smallest length the axis shows [m]; smaller values (and zeros) sit on the bottom line.
-FLOOR = 1e-6
+FLOOR = 1e-8
 #: Most decades on the axis (the top decade is the largest value's).
 MAX_DECADES = 8
 #: Decade labels [m] -> text.
-DECADE_LABELS = {-7: "0.1 \u00b5m", -6: "1 \u00b5m", -5: "10 \u00b5m", -4: "0.1 mm",
+DECADE_LABELS = {-8: "10 nm", -7: "0.1 \u00b5m", -6: "1 \u00b5m", -5: "10 \u00b5m", -4: "0.1 mm",
                  -3: "1 mm", -2: "1 cm", -1: "10 cm", 0: "1 m", 1: "10 m", 2: "100 m",
                  3: "1 km"}
 

@@ -136,7 +136,9 @@ class DeviationInset:
                                                   shape.wheel_radius)
         self.center = (float(shape.body_pos[0]), 0.0)  # the body's centre, car frame [m]
         self.px_per_m = 0.5 * size / self.half_width
-        self.k = magnification(float(np.max(self.gap)), float(np.max(np.abs(self.dtheta))),
+        finite = np.isfinite(self.gap) & np.isfinite(self.dtheta)
+        self.k = magnification(float(np.max(self.gap[finite], initial=0.0)),
+                               float(np.max(np.abs(self.dtheta[finite]), initial=0.0)),
                                self.half_width)
         self.label = magnification_label(self.k)
         # Scale bar: a 1-2-5 true length whose magnified bar is at most 40 % of the inset.
@@ -214,6 +216,7 @@ class DeviationInset:
 
         rel = np.array([lerp(self.rel[:, 0]), lerp(self.rel[:, 1])]) * self.k
         dth = max(-MAX_DRAWN_ANGLE, min(MAX_DRAWN_ANGLE, self.k * lerp(self.dtheta)))
+        ok = bool(np.all(np.isfinite(rel))) and math.isfinite(dth)
         ss = SUPERSAMPLE
         img = self.background.copy()
         draw = self._ImageDraw.Draw(img)
@@ -221,12 +224,17 @@ class DeviationInset:
         gap_rgb = _rgb(GAP_RGBA)
         self._car(draw, (0.0, 0.0), 0.0, lerp(self.psi_phys), ss, self.car_rgb, None, 1)
         # Trail of the magnified offset over the last TRAIL_SECONDS.
+        if not ok:  # a failed run's states: the MuJoCo car only
+            region[:] = np.asarray(img.reduce(ss))
+            return
         tq = (1.0 - a) * self.t[k_index] + a * self.t[k1]
         lo = int(np.searchsorted(self.t, tq - TRAIL_SECONDS))
         idx = np.unique(np.linspace(lo, k_index, min(TRAIL_POINTS, k_index - lo + 1))
                         .round().astype(int)) if k_index > lo else np.zeros(0, dtype=int)
-        if idx.size >= 2:
-            pts = self._to_px(np.vstack([self.rel[idx] * self.k, rel]), ss)
+        trail = self.rel[idx] * self.k
+        trail = trail[np.all(np.isfinite(trail), axis=1)]
+        if trail.shape[0] >= 2:
+            pts = self._to_px(np.vstack([trail, rel]), ss)
             draw.line(pts, fill=(gap_rgb[0] // 2, gap_rgb[1] // 2, gap_rgb[2] // 2), width=ss)
         draw.line(self._to_px(np.array([[0.0, 0.0], rel]), ss), fill=gap_rgb, width=2 * ss)
         self._car(draw, (float(rel[0]), float(rel[1])), dth, lerp(self.psi_ghost), ss, None,

@@ -13,6 +13,7 @@ legend. Lengths and speeds are printed in the unit that fits them
 from __future__ import annotations
 
 import importlib.util
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +39,8 @@ MAX_LISTED_EVENTS = 4
 SCALE_BAR_FRACTION = 0.18
 #: Side length of one floor square [m] (scene.xml's checker, texrepeat 1 with texuniform).
 FLOOR_SQUARE = 1.0
+#: Events of the two cars of one kind at most this far apart [s] are shown as one.
+SAME_EVENT_SECONDS = 0.5
 #: Words for the event kinds of :class:`carsim.events.PolicyEvent` (others: the kind).
 EVENT_WORDS = {"parked": "parked", "coast_start": "coasting starts",
                "coast_end": "coasting ends", "singular": "singular"}
@@ -55,6 +58,29 @@ class FrameEvent:
     @property
     def words(self) -> str:
         return EVENT_WORDS.get(self.kind, self.kind.replace("_", " "))
+
+
+def merge_events(events: Sequence[FrameEvent]) -> list[FrameEvent]:
+    """Events sorted by time; the same event of both cars within
+    :data:`SAME_EVENT_SECONDS` becomes one, naming both cars."""
+    out: list[FrameEvent] = []
+    for e in sorted(events, key=lambda e: e.t):
+        same = next((i for i, o in enumerate(out) if o.kind == e.kind
+                     and abs(o.t - e.t) <= SAME_EVENT_SECONDS and e.car not in o.car), None)
+        if same is None:
+            out.append(e)
+        else:
+            o = out[same]
+            out[same] = FrameEvent(o.t, f"{o.car}, {e.car}", o.kind, o.detail)
+    return out
+
+
+def overlay_length(metres: float) -> str:
+    """:func:`carsim.units.format_length`, with micrometres below 0.01 mm (``0.116 µm``,
+    not ``0.000116 mm``, which would not fit the panel)."""
+    if math.isfinite(metres) and 0.0 < abs(metres) < 1e-5:
+        return f"{metres * 1e6:.3g} \u00b5m"
+    return format_length(metres)
 
 
 def font_path() -> str | None:
@@ -80,9 +106,9 @@ def panel_rows(t: float, error: float | None, gap: float | None, speed: float,
                speedup: float) -> list[tuple[str, str]]:
     """The text panel's (label, value) rows; ``gap`` None without an ideal car."""
     rows = [("t", f"{t:.1f} s"),
-            ("error", "n/a" if error is None else format_length(error))]
+            ("error", "n/a" if error is None else overlay_length(error))]
     if gap is not None:
-        rows.append(("to ideal", format_length(gap)))
+        rows.append(("to ideal", overlay_length(gap)))
     rows.append(("speed", format_speed(speed)))
     if speedup != 1.0:
         rows.append(("playback", f"{speedup:g}x"))
@@ -150,7 +176,8 @@ class Overlay:
                                                     speedup)]
         label_w = max(probe.textlength(lab, font=self.font) for lab in self.labels)
         value_w = max(probe.textlength(v, font=self.font)  # type: ignore[arg-type]
-                      for v in ("8888.8 s", "0.00888 mm", "-888 mm/s", f"{speedup:g}x"))
+                      for v in ("8888.8 s", "0.00888 mm", "-888 mm/s", "888 \u00b5m",
+                                f"{speedup:g}x"))
         self.value_right = self.pad + round(label_w + value_w) + round(12 * scale)
         text_w = self.value_right - self.pad
         if title:
@@ -160,7 +187,12 @@ class Overlay:
                       self.pad + rows * self.line + self.pad)
         self.panel_mask = self._rounded_mask(self.panel[2] - self.panel[0],
                                              self.panel[3] - self.panel[1], 0.55)
-        self.events = sorted(events, key=lambda e: e.t)
+        self.events = merge_events(events)
+        probe_w = max([probe.textlength(self._event_line(e), font=self.small)
+                       for e in self.events] + [0.0])
+        #: Width of the event list [px]: its longest line, within 45 % of the frame.
+        self.events_w = min(round(0.45 * width), round(probe_w) + 2 * self.pad)
+        self.events_w = max(self.events_w, self.panel[2] - self.panel[0])
         self.legend, self.legend_alpha, self.legend_at = self._legend(
             width, height, ghost, goal, waypoints, m_per_px == 0.0)
         self.bar = scale_bar(m_per_px, width) if m_per_px > 0 else None
@@ -291,16 +323,21 @@ class Overlay:
             text = text[:-1]
         return text + "\u2026"
 
+    @staticmethod
+    def _event_line(e: FrameEvent) -> str:
+        return f"{e.t:.1f} s {e.words} ({e.car})"
+
     def _draw_events(self, frame: np.ndarray, t: float) -> None:
         past = [e for e in self.events if e.t <= t + 1e-9]
         if not past:
             return
         # The list under the panel.
         shown = past[-MAX_LISTED_EVENTS:]
-        x0, _, x1, y1 = self.panel
+        x0, _, _, y1 = self.panel
+        x1 = x0 + self.events_w
         lines = [("events", (190, 190, 190), self.small)]
-        lines += [(self._fit(f"{e.t:.1f} s {e.words} ({e.car})", self.small, x1 - x0 -
-                             self.pad), (250, 250, 250), self.small) for e in shown]
+        lines += [(self._fit(self._event_line(e), self.small, x1 - x0 - self.pad),
+                   (250, 250, 250), self.small) for e in shown]
         top = y1 + round(0.5 * self.pad)
         self._text_box(frame, (x0, top, x1, top + len(lines) * self.small_line + self.pad),
                        lines)
