@@ -627,7 +627,7 @@ def test_event_banner_shows_for_a_few_seconds_then_the_list_stays() -> None:
     def banner_and_list(t: float) -> tuple[bool, bool]:
         img = grey.copy()
         ov.draw(img, t, 0.01, 0.001, 0.2)
-        banner = img[ov.pad:ov.pad + ov.line, 200:440]
+        banner = img[ov.pad:ov.pad + ov.line, ov.panel[2] + ov.pad:ov.panel[2] + 200]
         below = img[ov.panel[3]:ov.panel[3] + 3 * ov.small_line, ov.panel[0]:ov.panel[2]]
         return bool(np.any(banner != 100)), bool(np.any(below != 100))
 

@@ -345,11 +345,10 @@ class Overlay:
         last = past[-1]
         if t - last.t > BANNER_SECONDS * self.speedup:
             return
-        bw = round(0.42 * self.width)
-        bx = (self.width - bw) // 2
-        head = self._fit(f"{last.t:.1f} s: {last.words} ({last.car})", self.font, bw - 2 *
-                         self.pad)
-        detail = self._fit(last.detail, self.small, bw - 2 * self.pad)
+        bw = round(0.40 * self.width)
+        bx = self.panel[2] + self.pad
+        head = self._fit(f"{last.t:.1f} s: {last.words}", self.font, bw - 2 * self.pad)
+        detail = self._fit(f"{last.car}: {last.detail}", self.small, bw - 2 * self.pad)
         self._text_box(frame, (bx, self.pad, bx + bw,
                                self.pad + self.line + self.small_line + self.pad),
                        [(head, _col(MARK_RGBA), self.font), (detail, (240, 240, 240),
