@@ -145,7 +145,7 @@ class StripChart:
             y = ys[:n]
             ok = np.isfinite(y)
             pts = list(zip(xs[:n][ok].tolist(), y[ok].tolist(), strict=True))
-            width = 3 if i == 0 else 1 if i == 1 else 2
+            width = (3 if i == 0 else 1 if i == 1 else 2) * max(1, round(h / 200))
             if len(pts) >= 2:
                 draw.line(pts, fill=rgb, width=width)
             if pts:

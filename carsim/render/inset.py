@@ -158,7 +158,10 @@ class DeviationInset:
         draw = self._ImageDraw.Draw(img)
         draw.rectangle((0, 0, n * ss - 1, n * ss - 1), outline=(110, 110, 110), width=ss)
         pad = ss * max(3, n // 30)
-        draw.text((pad, pad), self.label, font=big, fill=(245, 245, 245))
+        label = self.label
+        if draw.textlength(label, font=big) > n * ss - 2 * pad:  # a small frame
+            label = f"offset \u00d7{self.k:g}"
+        draw.text((pad, pad), label, font=big, fill=(245, 245, 245))
         gap_rgb = _rgb(GAP_RGBA)
         by = n * ss - pad - 2 * ss
         bx1 = pad + round(ss * self.bar_px)
@@ -218,15 +221,16 @@ class DeviationInset:
         dth = max(-MAX_DRAWN_ANGLE, min(MAX_DRAWN_ANGLE, self.k * lerp(self.dtheta)))
         ok = bool(np.all(np.isfinite(rel))) and math.isfinite(dth)
         ss = SUPERSAMPLE
+        lw = ss * max(1, round(n / 170))  # line width of the 170 px inset at 480 px
         img = self.background.copy()
         draw = self._ImageDraw.Draw(img)
         ghost_rgb = _rgb(GHOST_RGBA)
         gap_rgb = _rgb(GAP_RGBA)
         self._car(draw, (0.0, 0.0), 0.0, lerp(self.psi_phys), ss, self.car_rgb, None, 1)
-        # Trail of the magnified offset over the last TRAIL_SECONDS.
         if not ok:  # a failed run's states: the MuJoCo car only
             region[:] = np.asarray(img.reduce(ss))
             return
+        # Trail of the magnified offset over the last TRAIL_SECONDS.
         tq = (1.0 - a) * self.t[k_index] + a * self.t[k1]
         lo = int(np.searchsorted(self.t, tq - TRAIL_SECONDS))
         idx = np.unique(np.linspace(lo, k_index, min(TRAIL_POINTS, k_index - lo + 1))
@@ -235,8 +239,8 @@ class DeviationInset:
         trail = trail[np.all(np.isfinite(trail), axis=1)]
         if trail.shape[0] >= 2:
             pts = self._to_px(np.vstack([trail, rel]), ss)
-            draw.line(pts, fill=(gap_rgb[0] // 2, gap_rgb[1] // 2, gap_rgb[2] // 2), width=ss)
-        draw.line(self._to_px(np.array([[0.0, 0.0], rel]), ss), fill=gap_rgb, width=2 * ss)
+            draw.line(pts, fill=(gap_rgb[0] // 2, gap_rgb[1] // 2, gap_rgb[2] // 2), width=lw)
+        draw.line(self._to_px(np.array([[0.0, 0.0], rel]), ss), fill=gap_rgb, width=2 * lw)
         self._car(draw, (float(rel[0]), float(rel[1])), dth, lerp(self.psi_ghost), ss, None,
-                  ghost_rgb, 2 * ss)
+                  ghost_rgb, 2 * lw)
         region[:] = np.asarray(img.reduce(ss))

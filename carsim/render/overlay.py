@@ -270,8 +270,9 @@ class Overlay:
              speed: float) -> None:
         """Draw the overlay onto ``frame`` (H, W, 3) uint8, in place."""
         x0, y0, x1, y1 = self.panel
+        x1, y1 = min(x1, self.width), min(y1, self.height)  # a tiny frame clips the panel
         region = frame[y0:y1, x0:x1].astype(np.float32)
-        region *= 1.0 - self.panel_mask
+        region *= 1.0 - self.panel_mask[:y1 - y0, :x1 - x0]
         img = self._Image.fromarray(region.astype(np.uint8))
         draw = self._ImageDraw.Draw(img)
         row = 0
@@ -288,9 +289,10 @@ class Overlay:
         frame[y0:y1, x0:x1] = np.asarray(img)
         lx, ly = self.legend_at
         lh, lw = self.legend.shape[:2]
-        sub = frame[ly:ly + lh, lx:lx + lw].astype(np.float32)
-        frame[ly:ly + lh, lx:lx + lw] = (sub * (1.0 - self.legend_alpha)
-                                         + self.legend * self.legend_alpha).astype(np.uint8)
+        if ly >= 0:
+            sub = frame[ly:ly + lh, lx:lx + lw].astype(np.float32)
+            frame[ly:ly + lh, lx:lx + lw] = (sub * (1.0 - self.legend_alpha)
+                                             + self.legend * self.legend_alpha).astype(np.uint8)
         if self.bar is not None:
             self._draw_scale_bar(frame)
         if self.events:
