@@ -7,6 +7,7 @@ checkout::
     python benchmarks/render_speed.py --no-full  # tables only (~1 min)
     python benchmarks/render_speed.py --quick    # default and no-MSAA rows, one preset (~15 s)
     python benchmarks/render_speed.py --video-only  # only the full 3001-frame video
+    python benchmarks/render_speed.py --layers   # CPU ms per frame of each 2-D layer part
 
 ``--video-only`` also runs against another checkout (``PYTHONPATH=/other/checkout``), so
 that two versions of :mod:`carsim.render` can be timed in turn on a loaded machine.
@@ -177,6 +178,32 @@ def full_video(phys: Trajectory, ghost: Trajectory) -> str:
             f" {os.getloadavg()[0]:.2f}.")
 
 
+#: Frames timed per part of the 2-D layer by ``--layers``.
+LAYER_FRAMES = 300
+
+
+def layer_costs(phys: Trajectory, ghost: Trajectory) -> str:
+    """CPU ms per frame of the text panel and legend, the inset and the strip chart."""
+    with TrajectoryRenderer(phys, ghost=ghost, camera="chase",
+                            goal=get_scenario("parking").reference.goal) as r:
+        img = r.frame(8.0)
+        ov, inset, chart = r.overlay, r.inset, r.chart
+        assert ov is not None and inset is not None and chart is not None
+        times = np.linspace(0.0, float(phys.t[-1]), LAYER_FRAMES)
+        parts = {
+            "text panel and legend": lambda t: ov.draw(img, t, 0.01, 0.001, 0.3),
+            "deviation inset": lambda t: inset.draw(img, (460, 8), *r._interp.weights(t)),
+            "strip chart": lambda t: chart.draw(img, (460, 190), t),
+        }
+        out = []
+        for name, draw in parts.items():
+            c0 = time.process_time()
+            for tq in times:
+                draw(float(tq))
+            out.append(f"{name} {1000 * (time.process_time() - c0) / LAYER_FRAMES:.2f}")
+    return f"2-D layer, CPU ms/frame over {LAYER_FRAMES} frames: " + ", ".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-full", action="store_true", help="skip the full 3001-frame video")
@@ -188,8 +215,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="use a synthetic run even if the MuJoCo plant logs qpos")
     ap.add_argument("--video-only", action="store_true",
                     help="only the full 3001-frame parking video (wall and CPU time)")
+    ap.add_argument("--layers", action="store_true",
+                    help="only the CPU time per frame of each part of the 2-D layer")
     args = ap.parse_args(argv)
     lines: list[str] = []
+    if args.layers:
+        phys, ghost, _ = parking_runs(args.synthetic)
+        print(layer_costs(phys, ghost))
+        return 0
     if args.video_only:
         phys, ghost, what = parking_runs(args.synthetic)
         import carsim.render
