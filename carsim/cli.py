@@ -328,7 +328,7 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
         video = None
         if plan.video and result.failure is None:
             from carsim.physics import build_spec
-            from carsim.render import render_video
+            from carsim.render import reference_marks, render_video
 
             ghost = result.runs.get("kinematic-sampled")
 
@@ -337,7 +337,8 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
                                     speedup=plan.speedup, width=plan.width,
                                     height=plan.height,
                                     camera=cast("CameraName", plan.camera), progress=None,
-                                    spec=build_spec(sc.physics, sc.params))  # the car that ran
+                                    spec=build_spec(sc.physics, sc.params),  # the car that ran
+                                    **reference_marks(sc.reference))
                 print(f"video: {info.frames} frames at {info.fps} fps,"
                       f" {plan.speedup:g}x speed-up")
         elif plan.video:
