@@ -1,0 +1,15 @@
+"""Sweeps: the validity envelope of the ideal model, over any scenario key.
+
+``carsim sweep FILE`` (or ``python -m carsim.sweep FILE``) reads a sweep file
+(:mod:`~carsim.sweep.spec`), runs every point not yet stored through the local pool or Ray
+(:mod:`~carsim.sweep.execute`, rows from :mod:`~carsim.sweep.runrow`), keeps one row per
+run in SQLite (:mod:`~carsim.sweep.store`), and draws the pictures and ``summary.md``
+(:mod:`~carsim.sweep.pictures`, :mod:`~carsim.sweep.summary`).
+"""
+
+from carsim.sweep.command import add_sweep_command
+from carsim.sweep.spec import SweepSpec, load_sweep, parse_sweep
+from carsim.sweep.timescale import TimeScaledReference
+
+__all__ = ["SweepSpec", "TimeScaledReference", "add_sweep_command", "load_sweep",
+           "parse_sweep"]

@@ -1,0 +1,66 @@
+"""Canonical JSON of resolved scenarios and parameters, and the run keys made from it.
+
+Two scenarios that run the same way give the same text: dataclasses become objects with
+their type and fields (keys sorted), tuples and arrays become lists, floats keep every bit
+(``repr`` round-trips). ``name`` and ``description`` are left out: they label a run, they
+do not change it, so renaming a sweep does not invalidate its stored rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from carsim.scenario import Scenario
+
+#: Scenario fields that do not change what a run computes.
+_LABELS = ("name", "description")
+
+
+def to_plain(obj: Any) -> Any:
+    """``obj`` as JSON-ready data (dataclasses tagged with their type)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out: dict[str, Any] = {"__type__": f"{type(obj).__module__}.{type(obj).__qualname__}"}
+        for f in dataclasses.fields(obj):
+            out[f.name] = to_plain(getattr(obj, f.name))
+        return out
+    if isinstance(obj, dict):
+        return {str(k): to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        return to_plain(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return repr(obj)  # JSON has no inf/nan; the text keeps it distinct
+    return obj
+
+
+def dumps(obj: Any) -> str:
+    """Canonical JSON text: sorted keys, no spaces, exact floats."""
+    return json.dumps(to_plain(obj), sort_keys=True, separators=(",", ":"),
+                      allow_nan=False)
+
+
+def scenario_json(sc: Scenario) -> str:
+    """Canonical JSON of everything in ``sc`` that affects its run."""
+    plain = to_plain(sc)
+    for key in _LABELS:
+        plain.pop(key, None)
+    return json.dumps(plain, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def run_key(scenario_text: str, plant: str, versions: dict[str, str]) -> str:
+    """Key of a stored run: SHA-256 of the resolved scenario, the plants and the versions."""
+    h = hashlib.sha256()
+    h.update(scenario_text.encode())
+    h.update(b"\0" + plant.encode())
+    for name in sorted(versions):
+        h.update(f"\0{name}={versions[name]}".encode())
+    return h.hexdigest()[:32]

@@ -1,0 +1,234 @@
+"""``carsim sweep FILE``: validate, run (resumably), store, draw and summarise a sweep.
+
+:func:`add_sweep_command` adds the subcommand to ``carsim``'s parser;
+``python -m carsim.sweep FILE ...`` runs the same handler on its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from carsim.console import Progress
+from carsim.errors import CarsimError, ConfigurationError
+from carsim.sweep import canon
+from carsim.sweep.execute import BACKENDS, run_local, run_ray
+from carsim.sweep.runrow import run_row, versions
+from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep
+from carsim.sweep.store import SweepStore
+
+#: Default folder of a sweep's database, pictures and summary: renders/sweeps/<name>/.
+RENDERS = Path(__file__).resolve().parents[2] / "renders" / "sweeps"
+#: Longest horizon of the dry run's calibration run [s] (enough to time the steps).
+CALIBRATION_HORIZON = 2.0
+
+
+@functools.cache
+def _versions() -> dict[str, str]:
+    return versions()
+
+
+def flatten_row(spec: SweepSpec, point: SweepPoint, row: dict[str, Any],
+                scenario_text: str) -> dict[str, Any]:
+    """The stored row of one run: fixed columns, swept parameters, metrics, derived values."""
+    row = dict(row)
+    metrics = row.pop("metrics", {}) or {}
+    vers = row.pop("versions", None) or _versions()
+    out: dict[str, Any] = {
+        "key": canon.run_key(scenario_text, spec.plant, vers), "idx": point.index,
+        "name": point.scenario.name, "plant": spec.plant,
+        "carsim_version": vers.get("carsim"), "mujoco_version": vers.get("mujoco"),
+        "params_json": canon.dumps(point.coords), "scenario_json": scenario_text,
+        "metrics_json": canon.dumps(metrics),
+    }
+    for k in ("status", "error_class", "error_cause", "error_time", "error_plant",
+              "error_message", "failed_checks", "wall_time"):
+        out[k] = row.pop(k, None)
+    out.update(point.coords)
+    out.update(row)
+    out.update(metrics)
+    return out
+
+
+def prepare(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
+    """Points, their canonical scenario texts and their keys (this process's versions)."""
+    points = spec.points()
+    texts = [canon.scenario_json(p.scenario) for p in points]
+    keys = [canon.run_key(t, spec.plant, _versions()) for t in texts]
+    return points, texts, keys
+
+
+def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
+    """CPU seconds the runs should take, from one short timed run of the first point.
+
+    The calibration run gives the cost of a control step of the ideal plant and of a
+    physics step; each run's estimate scales them by its own horizon and rates.
+    """
+    from carsim.experiment import run_scenario
+
+    sc0 = points[0].scenario
+    cal = sc0.with_(horizon=min(sc0.horizon, CALIBRATION_HORIZON))
+    kin_rate = phys_rate = 0.0
+    if spec.plant in ("kinematic", "both"):
+        try:
+            w = run_scenario(cal, "kinematic").wall_time
+            kin_rate = sum(w.values()) / (cal.horizon / cal.control_period)
+        except CarsimError:
+            kin_rate = 0.0
+    if spec.plant in ("physics", "both"):
+        try:
+            w = run_scenario(cal, "physics").wall_time
+            phys_rate = w["physics"] / (cal.horizon / cal.physics.timestep)
+        except CarsimError:
+            phys_rate = 0.0
+    return sum(kin_rate * p.scenario.horizon / p.scenario.control_period
+               + phys_rate * p.scenario.horizon / p.scenario.physics.timestep for p in points)
+
+
+def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
+              workers: int | None = None, address: str | None = None,
+              stream: TextIO | None = None, progress_mode: str = "auto",
+              ) -> dict[str, int]:
+    """Run every point of ``spec`` not yet stored in ``out_dir/sweep.sqlite``.
+
+    Returns counts: ``total``, ``stored`` (before this call), ``ran``, ``failed``.
+    """
+    stream = stream if stream is not None else sys.stderr
+    points, texts, keys = prepare(spec)
+    with SweepStore(out_dir / "sweep.sqlite") as store:
+        if spec.path is not None:
+            store.set_meta("sweep_file", spec.path.read_text())
+        store.set_meta("name", spec.name)
+        have = store.keys()
+        todo = [i for i, k in enumerate(keys) if k not in have]
+        counts = {"total": len(points), "stored": len(points) - len(todo), "ran": 0,
+                  "failed": 0}
+        if not todo:
+            return counts
+        run = functools.partial(run_row, plant=spec.plant, converge_tol=spec.converge_tol)
+        scs = [points[i].scenario for i in todo]
+        bar = Progress(f"sweep {spec.name}", len(todo), "runs", stream=stream,
+                       mode=progress_mode)
+        it = (run_ray(scs, run, address) if backend == "ray"
+              else run_local(scs, run, spec.plant, workers))
+        try:
+            for j, row in it:
+                i = todo[j]
+                flat = flatten_row(spec, points[i], row, texts[i])
+                store.insert(flat)
+                counts["ran"] += 1
+                counts["failed"] += flat["status"] == "failed"
+                bar.update(counts["ran"], f"{counts['failed']} failed")
+        finally:
+            bar.close()
+            close = getattr(it, "close", None)
+            if close is not None:
+                close()
+    return counts
+
+
+def _default_out(spec: SweepSpec) -> Path:
+    return RENDERS / spec.name
+
+
+def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
+    """The subcommand's handler; returns the exit status."""
+    out = out if out is not None else sys.stdout
+    spec = load_sweep(args.file)
+    out_dir = Path(args.out) if args.out else _default_out(spec)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigurationError(f"--workers {args.workers}: must be >= 1")
+    if args.address and args.backend != "ray":
+        raise ConfigurationError("--address goes with --backend ray")
+    if args.dry_run:
+        t0 = time.perf_counter()
+        points, _, keys = prepare(spec)
+        db = out_dir / "sweep.sqlite"
+        stored = 0
+        if db.exists():
+            with SweepStore(db) as store:
+                stored = len(set(keys) & store.keys())
+        cpu = estimate_cpu(spec, [p for p, k in zip(points, keys, strict=True)])
+        from carsim.batch import available_cores
+
+        cores = args.workers or available_cores()
+        print(f"sweep {spec.name}: {len(points)} runs ({spec.mode}, axes"
+              f" {', '.join(spec.axis_keys)}), {stored} already stored in {db}", file=out)
+        print(f"estimated CPU time {cpu:.0f} s for all runs (~{cpu / cores:.0f} s wall on"
+              f" {cores} cores); checked in {time.perf_counter() - t0:.1f} s", file=out)
+        return 0
+    if args.export:
+        points, _, keys = prepare(spec)
+        with SweepStore(out_dir / "sweep.sqlite") as store:
+            path = out_dir / "sweep.csv"
+            n = store.export_csv(path, keys)
+        print(f"wrote {n} rows to {path}", file=out)
+        return 0
+    t0 = time.perf_counter()
+    counts = run_sweep(spec, out_dir, backend=args.backend, workers=args.workers,
+                       address=args.address)
+    print(f"sweep {spec.name}: {counts['total']} runs, {counts['stored']} already stored,"
+          f" {counts['ran']} run now ({counts['failed']} failed) in"
+          f" {time.perf_counter() - t0:.1f} s; database {out_dir / 'sweep.sqlite'}", file=out)
+    if args.pictures:
+        from carsim.sweep.pictures import draw_all
+        from carsim.sweep.summary import write_summary
+
+        points, _, keys = prepare(spec)
+        with SweepStore(out_dir / "sweep.sqlite") as store:
+            rows = store.rows(keys)
+        files = draw_all(spec, rows, out_dir)
+        summary = write_summary(spec, rows, out_dir, files)
+        print(f"pictures: {', '.join(str(f.name) for f in files)}; summary: {summary}",
+              file=out)
+    return 0
+
+
+def configure_parser(p: argparse.ArgumentParser) -> None:
+    """The options of ``carsim sweep``."""
+    p.add_argument("file", type=Path, help="sweep file (TOML; see sweeps/)")
+    p.add_argument("--out", type=Path,
+                   help="folder of the database, pictures and summary (default:"
+                        " renders/sweeps/<name>/)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="validate, print the run count and a CPU-time estimate, run nothing")
+    p.add_argument("--export", choices=("csv",), help="write the stored table (sweep.csv)")
+    p.add_argument("--backend", choices=BACKENDS, default="local",
+                   help="local process pool (default) or ray")
+    p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--workers", type=int, help="runs at a time (local; default: all cores)")
+    p.add_argument("--pictures", action=argparse.BooleanOptionalAction, default=True,
+                   help="draw the pictures and summary.md after running (default: on)")
+
+
+def add_sweep_command(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``sweep`` to ``carsim``'s subcommands; the handler is ``args.func``."""
+    p = subparsers.add_parser(
+        "sweep", help="run a parameter sweep (the validity envelope)",
+        description="Run every point of a sweep file through the plants, store one row per"
+                    " run in an SQLite database (resumable), draw the pictures and write"
+                    " summary.md.")
+    configure_parser(p)
+    p.set_defaults(fn=handle, func=handle)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m carsim.sweep FILE ...``."""
+    parser = argparse.ArgumentParser(prog="carsim sweep")
+    configure_parser(parser)
+    args = parser.parse_args(argv)
+    try:
+        return handle(args)
+    except CarsimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: the runs stored so far are kept; rerun to resume",
+              file=sys.stderr)
+        return 130

@@ -1,0 +1,98 @@
+"""Where sweep runs execute: the local process pool (``carsim.batch``) or a Ray cluster.
+
+Both backends take resolved scenarios and a picklable ``run`` callable (a
+:func:`functools.partial` of :func:`carsim.sweep.runrow.run_row`) and yield
+``(index, row)`` as runs finish; the driver alone writes the results store. Ray is
+imported only when the Ray backend is used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from carsim.errors import ConfigurationError
+from carsim.scenario import Scenario
+
+BACKENDS = ("local", "ray")
+
+
+def _iter_batch() -> Callable[..., Iterator[tuple[int, Any]]]:
+    try:
+        from carsim.batch import iter_batch  # type: ignore[attr-defined]
+    except ImportError:  # until carsim.batch provides it
+        from carsim.sweep._batch_shim import iter_batch
+    return iter_batch
+
+
+def failure_row(exc: BaseException) -> dict[str, Any]:
+    """The row of a run whose worker could not return one (it died, or Ray lost it)."""
+    return {"status": "failed", "error_class": type(exc).__name__, "error_cause": "worker",
+            "error_time": None, "error_plant": None,
+            "error_message": str(exc).splitlines()[0][:500] if str(exc) else "", "metrics": {}}
+
+
+def run_local(scenarios: Sequence[Scenario], run: Callable[[Scenario], dict[str, Any]],
+              plant: str, workers: int | None) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Every core of this machine (``workers`` runs at a time)."""
+    from carsim.batch import RunFailure
+
+    for i, out in _iter_batch()(scenarios, plant, workers=workers, run=run):
+        yield i, failure_row(out.error) if isinstance(out, RunFailure) else out
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        raise ConfigurationError(
+            "--backend ray needs Ray: pip install 'carsim[ray]' (on every node of the"
+            " cluster)") from None
+    return ray
+
+
+def run_ray(scenarios: Sequence[Scenario], run: Callable[[Scenario], dict[str, Any]],
+            address: str | None, max_in_flight: int | None = None,
+            ) -> Iterator[tuple[int, dict[str, Any]]]:
+    """One Ray task per scenario (one CPU each); ``address`` None starts a local Ray.
+
+    At most ``max_in_flight`` tasks are submitted at once (default: twice the cluster's
+    CPUs), so an interrupted driver loses only those.
+    """
+    ray = _ray()
+    started_here = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 configure_logging=False)
+        started_here = True
+    try:
+        task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+        limit = max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
+        run_ref = ray.put(run)
+        pending: dict[Any, int] = {}
+        todo = iter(range(len(scenarios)))
+
+        def fill() -> None:
+            while len(pending) < limit:
+                i = next(todo, None)
+                if i is None:
+                    return
+                pending[task.remote(run_ref, scenarios[i])] = i
+
+        fill()
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                i = pending.pop(ref)
+                try:
+                    yield i, ray.get(ref)
+                except Exception as exc:  # the task or its worker died
+                    yield i, failure_row(exc)
+            fill()
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def _ray_task(run: Callable[[Scenario], dict[str, Any]], scenario: Scenario) -> dict[str, Any]:
+    return run(scenario)

@@ -1,0 +1,521 @@
+"""Sweep files (TOML): parsing, validation and expansion into resolved scenarios.
+
+A sweep names a base scenario and axes over any scenario key; every point becomes a
+scenario document ``{"base": ..., <overrides>}`` read by the one scenario loader
+(:func:`carsim.scenario_file.scenario_from_dict`), so every key a scenario file accepts is
+sweepable and validated in one place. Example::
+
+    name = "latency_noise"
+    base = "lane_change"            # a built-in scenario, or a scenario file (*.toml)
+    plant = "both"                  # kinematic | physics | both
+    mode = "grid"                   # grid | random | lhs  (random/lhs need samples)
+
+    [set]                           # fixed overrides of every run
+    horizon = 5.0
+
+    [axes]
+    "physics.latency" = {linspace = [0.0, 0.1, 11]}           # start, stop, count
+    "physics.noise_std" = {logspace = [1e-4, 1e-2, 5], vector = [1, 1, 1, 0]}
+    speed_scale = [0.5, 1.0, 2.0]   # replay the reference faster (see timescale.py)
+
+    [start_poses]                   # a start-pose grid: initial.x, initial.y, initial.theta
+    x = {linspace = [-1, 1, 5]}
+    theta = [0.0, 0.3]
+    relative = true                 # offsets from the base's initial pose
+
+Value forms of an axis: a list; ``{values = [...]}``; ``{linspace = [a, b, n]}``;
+``{logspace = [a, b, n]}`` (n values from a to b, evenly spaced in log; a, b > 0);
+``{range = [a, b], log = false}`` (random/lhs only). ``vector = [c0, c1, ...]`` turns each
+scalar value v into the list ``[v*c0, v*c1, ...]`` (e.g. one noise level for x, y, theta).
+Errors (unknown keys, empty axes, invalid combinations, a point that is not a valid
+scenario) are raised as :class:`~carsim.errors.ConfigurationError` before anything runs.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import itertools
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from carsim.errors import CarsimError, ConfigurationError
+from carsim.experiment import PLANT_CHOICES
+from carsim.references import REFERENCES
+from carsim.scenario import SCENARIOS, Scenario
+from carsim.scenario_file import scenario_from_dict
+from carsim.sweep.canon import scenario_json
+from carsim.sweep.timescale import TimeScaledReference
+
+MODES = ("grid", "random", "lhs")
+#: Sweep keys that are not scenario keys; applied after the scenario is resolved.
+SPEED_KEY = "speed_scale"
+#: Default distance to the goal (or final tracking error) under which a run converged [m]:
+#: the paper's parking tolerance of 1 cm.
+DEFAULT_CONVERGE_TOL = 0.01
+#: Upper bound on the number of runs of one sweep (a typo in a count should not queue 1e9).
+MAX_RUNS = 200_000
+
+_TOP = {
+    "name": "a string", "description": "a string",
+    "base": f"a built-in scenario ({', '.join(SCENARIOS)}) or a scenario file path",
+    "plant": f"one of {', '.join(PLANT_CHOICES)}", "mode": f"one of {', '.join(MODES)}",
+    "samples": "a positive integer (random/lhs)", "seed": "an integer",
+    "scale_horizon": "true or false", "converge_tol": "a number of metres > 0",
+    "metrics": "a list of metric names to plot", "set": "a table of fixed overrides",
+    "axes": "a table of axes", "start_poses": "a table with x, y, theta (and relative)",
+}
+_VALUE_FORMS = ("values", "linspace", "logspace", "range", "log", "vector")
+_START_KEYS = {"x": "initial.x", "y": "initial.y", "theta": "initial.theta"}
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept key.
+
+    Attributes
+    ----------
+    key : str
+        Dotted scenario key (``"physics.latency"``) or ``"speed_scale"``.
+    values : tuple or None
+        Discrete values (grid points; random/lhs pick among them); None for a range.
+    bounds : (float, float) or None
+        Continuous interval for random/lhs sampling (from linspace/logspace/range).
+    log : bool
+        Sample the interval uniformly in log.
+    vector : tuple of float or None
+        Each value v resolves to ``[v * c for c in vector]``.
+    offset : float or None
+        Added to each value (start poses relative to the base's initial pose).
+    """
+
+    key: str
+    values: tuple[Any, ...] | None
+    bounds: tuple[float, float] | None = None
+    log: bool = False
+    vector: tuple[float, ...] | None = None
+    offset: float | None = None
+
+    def resolve(self, value: Any) -> Any:
+        """The scenario value of coordinate ``value``."""
+        if self.offset is not None:
+            value = float(value) + self.offset
+        if self.vector is not None:
+            return [float(value) * c for c in self.vector]
+        return value
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One run of a sweep: its coordinates and its resolved scenario."""
+
+    index: int
+    coords: dict[str, Any]
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed, validated sweep file."""
+
+    name: str
+    description: str
+    path: Path | None
+    base: str
+    plant: str
+    mode: str
+    samples: int | None
+    seed: int
+    scale_horizon: bool
+    converge_tol: float
+    metrics: tuple[str, ...]
+    fixed: dict[str, Any]
+    axes: tuple[Axis, ...]
+    start_pose: bool
+    base_doc: dict[str, Any] = field(repr=False)
+
+    @property
+    def axis_keys(self) -> list[str]:
+        return [a.key for a in self.axes]
+
+    def coordinates(self) -> list[dict[str, Any]]:
+        """The coordinates of every point, in run order."""
+        if self.mode == "grid":
+            combos = itertools.product(*(a.values for a in self.axes))  # type: ignore[misc]
+            return [dict(zip(self.axis_keys, c, strict=True)) for c in combos]
+        rng = np.random.default_rng(self.seed)
+        n = int(self.samples)  # type: ignore[arg-type]
+        cols: dict[str, list[Any]] = {}
+        for axis in self.axes:
+            strata = rng.permutation(n) if self.mode == "lhs" else np.zeros(n)
+            u = (strata + rng.random(n)) / (n if self.mode == "lhs" else 1)
+            cols[axis.key] = [_pick(axis, float(v)) for v in u]
+        return [{k: cols[k][i] for k in self.axis_keys} for i in range(n)]
+
+    def points(self) -> list[SweepPoint]:
+        """Every point resolved into a validated scenario (errors name the point)."""
+        out = []
+        seen: dict[str, int] = {}
+
+        for i, coords in enumerate(self.coordinates()):
+            sc = resolve_point(self, i, coords)
+            text = scenario_json(sc)
+            if text in seen:
+                raise ConfigurationError(
+                    f"{self._where()}: points #{seen[text]} and #{i} ({_fmt(coords)}) are the"
+                    " same scenario; remove the duplicate axis values")
+            seen[text] = i
+            out.append(SweepPoint(i, coords, sc))
+        return out
+
+    def _where(self) -> str:
+        return str(self.path) if self.path is not None else f"sweep {self.name!r}"
+
+
+def _pick(axis: Axis, u: float) -> Any:
+    """The value at quantile ``u`` in [0, 1) of an axis (discrete or continuous)."""
+    if axis.bounds is None:
+        vals = axis.values or ()
+        return vals[min(int(u * len(vals)), len(vals) - 1)]
+    a, b = axis.bounds
+    if axis.log:
+        return float(math.exp(math.log(a) + u * (math.log(b) - math.log(a))))
+    return float(a + u * (b - a))
+
+
+def _fmt(coords: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                     for k, v in coords.items())
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def _num(where: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ConfigurationError(f"{where}: {v!r} must be a finite number")
+    return float(v)
+
+
+def _count(where: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise ConfigurationError(f"{where}: the count {v!r} must be an integer >= 1")
+    return v
+
+
+def _triple(where: str, form: str, v: Any) -> tuple[float, float, int]:
+    if not isinstance(v, list) or len(v) != 3:
+        raise ConfigurationError(f"{where}: {form} needs [start, stop, count], got {v!r}")
+    return _num(where, v[0]), _num(where, v[1]), _count(f"{where} {form}", v[2])
+
+
+def parse_axis(key: str, spec: Any, where: str, offset: float | None = None) -> Axis:
+    """An :class:`Axis` from its TOML value (see the module docstring for the forms)."""
+    w = f"{where} axis {key!r}"
+    vector: tuple[float, ...] | None = None
+    log = False
+    bounds: tuple[float, float] | None = None
+    if isinstance(spec, list):
+        values: tuple[Any, ...] | None = tuple(spec)
+    elif isinstance(spec, dict):
+        unknown = [k for k in spec if k not in _VALUE_FORMS]
+        if unknown:
+            raise ConfigurationError(
+                f"{w}: unknown key(s) {', '.join(map(repr, unknown))}; use one of"
+                f" {', '.join(_VALUE_FORMS)}")
+        forms = [k for k in ("values", "linspace", "logspace", "range") if k in spec]
+        if len(forms) != 1:
+            raise ConfigurationError(
+                f"{w}: give exactly one of values, linspace, logspace, range (got"
+                f" {', '.join(forms) or 'none'})")
+        form = forms[0]
+        raw = spec[form]
+        if "log" in spec and form != "range":
+            raise ConfigurationError(f"{w}: 'log' goes with range only (logspace is log)")
+        if form == "values":
+            if not isinstance(raw, list):
+                raise ConfigurationError(f"{w}: values must be a list, got {raw!r}")
+            values = tuple(raw)
+        elif form == "linspace":
+            a, b, n = _triple(w, form, raw)
+            values = tuple(float(v) for v in np.linspace(a, b, n))
+            bounds = (a, b)
+        elif form == "logspace":
+            a, b, n = _triple(w, form, raw)
+            if a <= 0 or b <= 0:
+                raise ConfigurationError(
+                    f"{w}: logspace runs from a to b > 0 (the values, not exponents), got"
+                    f" {raw!r}")
+            values = tuple(float(v) for v in np.geomspace(a, b, n))
+            bounds, log = (a, b), True
+        else:
+            if not isinstance(raw, list) or len(raw) != 2:
+                raise ConfigurationError(f"{w}: range needs [low, high], got {raw!r}")
+            bounds = (_num(w, raw[0]), _num(w, raw[1]))
+            log = bool(spec.get("log", False))
+            if not isinstance(spec.get("log", False), bool):
+                raise ConfigurationError(f"{w}: log must be true or false")
+            if log and min(bounds) <= 0:
+                raise ConfigurationError(f"{w}: a log range needs bounds > 0, got {raw!r}")
+            values = None
+        if "vector" in spec:
+            vec = spec["vector"]
+            if not isinstance(vec, list) or not vec:
+                raise ConfigurationError(f"{w}: vector must be a non-empty list of numbers")
+            vector = tuple(_num(w, c) for c in vec)
+    else:
+        raise ConfigurationError(
+            f"{w}: {spec!r} is a single value; an axis needs a list or a table (values,"
+            " linspace, logspace, range). Put fixed values under [set].")
+    if values is not None and not values:
+        raise ConfigurationError(f"{w}: has no values")
+    if (vector is not None or offset is not None) and values is not None:
+        for v in values:
+            _num(f"{w} (a scalar per value with vector/relative)", v)
+    return Axis(key, values, bounds, log, vector, offset)
+
+
+def _flatten(where: str, table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"physics": {"latency": 0.01}}`` -> ``{"physics.latency": 0.01}`` (dotted keys kept)."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and not prefix and k not in ("tolerances",):
+            out.update(_flatten(where, v, f"{key}."))
+        else:
+            out[key] = v
+    return out
+
+
+def _axes_table(where: str, table: dict[str, Any]) -> dict[str, Any]:
+    """Axes by dotted key, whether written ``"physics.latency" = ...`` or ``[axes.physics]``."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        is_value_table = isinstance(v, dict) and any(f in v for f in _VALUE_FORMS)
+        if isinstance(v, dict) and not is_value_table and "." not in k:
+            for sub, spec in v.items():
+                out[f"{k}.{sub}"] = spec
+        else:
+            out[k] = v
+    return out
+
+
+def load_base_doc(base: str, relative_to: Path | None) -> dict[str, Any]:
+    """The base as a scenario document: ``{"base": name}`` or a scenario file's contents."""
+    if base in SCENARIOS:
+        return {"base": base}
+    path = Path(base)
+    if not path.is_absolute() and relative_to is not None:
+        path = relative_to / path
+    if not path.is_file():
+        raise ConfigurationError(
+            f"base {base!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) nor a"
+            f" scenario file ({path} does not exist)")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"base scenario file {path}: not valid TOML: {exc}") from None
+
+
+def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
+    """Validate a parsed sweep document into a :class:`SweepSpec` (no scenario resolved)."""
+    where = str(path) if path is not None else "sweep"
+    for key in doc:
+        if key not in _TOP:
+            raise ConfigurationError(
+                f"{where}: unknown key {key!r}; allowed keys: {', '.join(_TOP)}")
+
+    def typed(key: str, types: tuple[type, ...], default: Any) -> Any:
+        v = doc.get(key, default)
+        if isinstance(v, bool) and bool not in types or not isinstance(v, types):
+            raise ConfigurationError(f"{where}: {key} must be {_TOP[key]}, got {v!r}")
+        return v
+
+    name = typed("name", (str,), path.stem if path is not None else "sweep")
+    description = typed("description", (str,), "")
+    if "base" not in doc:
+        raise ConfigurationError(
+            f"{where}: needs base = a built-in scenario ({', '.join(SCENARIOS)}) or a"
+            " scenario file")
+    base = typed("base", (str,), "")
+    plant = typed("plant", (str,), "both")
+    if plant not in PLANT_CHOICES:
+        raise ConfigurationError(f"{where}: plant = {plant!r}; choose one of"
+                                 f" {', '.join(PLANT_CHOICES)}")
+    mode = typed("mode", (str,), "grid")
+    if mode not in MODES:
+        raise ConfigurationError(f"{where}: mode = {mode!r}; choose one of {', '.join(MODES)}")
+    samples = doc.get("samples")
+    if mode == "grid" and samples is not None:
+        raise ConfigurationError(
+            f"{where}: samples = {samples!r} goes with mode = 'random' or 'lhs'; a grid runs"
+            " every combination of its axes")
+    if mode != "grid":
+        if samples is None:
+            raise ConfigurationError(f"{where}: mode = {mode!r} needs samples = N")
+        samples = _count(f"{where}: samples", samples)
+    seed = typed("seed", (int,), 0)
+    scale_horizon = typed("scale_horizon", (bool,), False)
+    converge_tol = _num(f"{where}: converge_tol",
+                        typed("converge_tol", (int, float), DEFAULT_CONVERGE_TOL))
+    if converge_tol <= 0:
+        raise ConfigurationError(f"{where}: converge_tol = {converge_tol} must be > 0")
+    metrics = typed("metrics", (list,), [])
+    if not all(isinstance(m, str) for m in metrics):
+        raise ConfigurationError(f"{where}: metrics must be a list of metric names")
+
+    fixed = _flatten(where, typed("set", (dict,), {}))
+    raw_axes = _axes_table(where, typed("axes", (dict,), {}))
+    axes = [parse_axis(k, v, where) for k, v in raw_axes.items()]
+    base_doc = load_base_doc(base, path.parent if path is not None else None)
+
+    start = typed("start_poses", (dict,), None) if "start_poses" in doc else None
+    if start is not None:
+        unknown = [k for k in start if k not in (*_START_KEYS, "relative")]
+        if unknown:
+            raise ConfigurationError(
+                f"{where} [start_poses]: unknown key(s) {', '.join(map(repr, unknown))};"
+                " use x, y, theta, relative")
+        relative = start.get("relative", False)
+        if not isinstance(relative, bool):
+            raise ConfigurationError(f"{where} [start_poses]: relative must be true or false")
+        if not any(k in start for k in _START_KEYS):
+            raise ConfigurationError(f"{where} [start_poses]: give at least one of x, y, theta")
+        initial = None
+        if relative:
+            initial = scenario_from_dict(copy.deepcopy(base_doc), f"{where} base").initial
+        for short, key in _START_KEYS.items():
+            if short in start:
+                off = getattr(initial, short) if initial is not None else None
+                axes.append(parse_axis(key, start[short], f"{where} [start_poses]", off))
+
+    if not axes:
+        raise ConfigurationError(
+            f"{where}: no axes; add an [axes] table (e.g. \"physics.latency\" = [0, 0.01])"
+            " or [start_poses]")
+    keys = [a.key for a in axes]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise ConfigurationError(f"{where}: key(s) {', '.join(dup)} swept twice (axes and"
+                                 " start_poses?)")
+    both = sorted(set(keys) & set(fixed))
+    if both:
+        raise ConfigurationError(
+            f"{where}: key(s) {', '.join(both)} both fixed under [set] and swept; keep one")
+    for a in axes:
+        if mode == "grid" and a.values is None:
+            raise ConfigurationError(
+                f"{where}: axis {a.key!r} is a range without a count; a grid needs values"
+                " (use linspace/logspace, or mode = 'random'/'lhs')")
+        if a.key == SPEED_KEY:
+            for v in a.values or a.bounds or ():
+                if _num(f"{where} axis speed_scale", v) <= 0:
+                    raise ConfigurationError(f"{where}: speed_scale {v!r} must be > 0")
+    if SPEED_KEY in fixed and _num(f"{where} [set] speed_scale", fixed[SPEED_KEY]) <= 0:
+        raise ConfigurationError(f"{where}: speed_scale must be > 0")
+    n = math.prod(len(a.values or ()) for a in axes) if mode == "grid" else int(samples)
+    if n > MAX_RUNS:
+        raise ConfigurationError(f"{where}: {n} runs is more than {MAX_RUNS}; check the counts")
+    return SweepSpec(name, description, path, base, plant, mode, samples, seed,
+                     scale_horizon, converge_tol, tuple(metrics), fixed, tuple(axes),
+                     start is not None, base_doc)
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file (points are resolved by :meth:`SweepSpec.points`)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigurationError(f"sweep file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
+    return parse_sweep(doc, path)
+
+
+# --------------------------------------------------------------------------- resolution
+
+
+def _set_path(doc: dict[str, Any], key: str, value: Any, where: str) -> None:
+    parts = key.split(".")
+    if len(parts) > 2 or not all(parts):
+        raise ConfigurationError(
+            f"{where}: key {key!r} must be 'name' or 'table.name' (e.g. physics.latency)")
+    if len(parts) == 1:
+        doc[key] = value
+        return
+    table = doc.setdefault(parts[0], {})
+    if not isinstance(table, dict):
+        raise ConfigurationError(f"{where}: {parts[0]!r} is not a table, cannot set {key!r}")
+    table[parts[1]] = value
+
+
+def _reference_table(scenario: Scenario) -> dict[str, Any]:
+    """The base reference as a ``[reference]`` table, so one parameter can be overridden."""
+    ref = scenario.reference
+    if not dataclasses.is_dataclass(ref) or REFERENCES.get(ref.name) is not type(ref):
+        raise ConfigurationError(
+            f"the base reference {ref.describe()} cannot be edited key by key; give the whole"
+            " [reference] table (kind and its parameters)")
+    return {"kind": ref.name, **{f.name: _plain(getattr(ref, f.name))
+                                 for f in dataclasses.fields(ref) if f.init}}
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenario:
+    """The scenario of one point: base document + [set] + axis values, then the speed scale."""
+    where = f"{spec._where()} point #{index} ({_fmt(coords)})"
+    values = dict(spec.fixed)
+    for axis in spec.axes:
+        values[axis.key] = axis.resolve(coords[axis.key])
+    scale = values.pop(SPEED_KEY, 1.0)
+    doc = copy.deepcopy(spec.base_doc)
+    doc.pop("name", None)
+    ref_keys = {k: v for k, v in values.items() if k.startswith("reference.")}
+    try:
+        if ref_keys and "kind" not in {k.split(".", 1)[1] for k in ref_keys}:
+            base_ref = doc.get("reference")
+            if base_ref is None:
+                doc["reference"] = _reference_table(
+                    scenario_from_dict(copy.deepcopy(spec.base_doc), f"{where} base"))
+        for key, v in values.items():
+            _set_path(doc, key, copy.deepcopy(v), where)
+        doc["name"] = f"{spec.name}#{index}"
+        sc = scenario_from_dict(doc, where)
+        if scale != 1.0:
+            sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
+    except ConfigurationError:
+        raise
+    except (CarsimError, TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{where}: {type(exc).__name__}: {exc}") from None
+    return sc
+
+
+def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
+    """``sc`` with its reference replayed ``s`` times as fast.
+
+    The compensator's initial speed and acceleration scale with the reference (``u1 s``,
+    ``p1 s^2``) so the start is as consistent with the reference as in the base. With
+    ``scale_horizon`` the run covers the same path (horizon and steady window / ``s``).
+    """
+    changes: dict[str, Any] = {"reference": TimeScaledReference(sc.reference, s),
+                               "u1": sc.u1 * s, "p1": sc.p1 * s * s}
+    if scale_horizon:
+        changes["horizon"] = sc.horizon / s
+        changes["steady_window"] = (None if sc.steady_window is None
+                                    else sc.steady_window / s)
+    return sc.with_(**changes)

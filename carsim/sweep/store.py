@@ -1,0 +1,145 @@
+"""The results store of a sweep: one SQLite database (WAL), one row per run.
+
+Table ``runs``: fixed columns (key, index, status and error fields, outcomes, versions,
+wall time, canonical JSON of the parameters, the scenario and the metrics), one column per
+swept parameter (named by its key, e.g. ``physics.latency``) and one per metric or derived
+number, added as they first appear. Each row is committed on its own, so a killed driver
+loses only the runs in flight, never a stored row; the primary key (a hash of the resolved
+scenario, the plants and the versions) makes a second insert of the same run a no-op.
+Only the driver process writes.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sqlite3
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from carsim.atomic import atomic_path
+from carsim.errors import ConfigurationError
+
+#: Columns every row has, in table order (params and metrics follow).
+FIXED = ("key", "idx", "name", "status", "error_class", "error_cause", "error_time",
+         "error_plant", "error_message", "failed_checks", "plant", "wall_time",
+         "carsim_version", "mujoco_version", "params_json", "scenario_json", "metrics_json")
+#: Columns that differ between two runs of the same scenario.
+NONDETERMINISTIC = ("wall_time",)
+
+
+def _quote(name: str) -> str:
+    return '"' + name.replace('"', '""') + '"'
+
+
+def _sql_type(value: Any) -> str:
+    if isinstance(value, bool | int):
+        return "INTEGER"
+    if isinstance(value, float):
+        return "REAL"
+    return "TEXT"
+
+
+def _cell(value: Any) -> Any:
+    """A Python value as SQLite stores it (lists as JSON text, non-finite floats as NULL)."""
+    if isinstance(value, list | tuple | dict):
+        return json.dumps(value, separators=(",", ":"))
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class SweepStore:
+    """A sweep's SQLite database.
+
+    Parameters
+    ----------
+    path : str or Path
+        Database file; created (with its folder) if missing.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")  # durable across a killed process
+            self.db.execute("CREATE TABLE IF NOT EXISTS meta (k TEXT PRIMARY KEY, v TEXT)")
+            self.db.execute(
+                "CREATE TABLE IF NOT EXISTS runs (key TEXT PRIMARY KEY, idx INTEGER, name TEXT,"
+                " status TEXT NOT NULL, error_class TEXT, error_cause TEXT, error_time REAL,"
+                " error_plant TEXT, error_message TEXT, failed_checks TEXT, plant TEXT,"
+                " wall_time REAL, carsim_version TEXT, mujoco_version TEXT,"
+                " params_json TEXT, scenario_json TEXT, metrics_json TEXT)")
+        except sqlite3.DatabaseError as exc:
+            raise ConfigurationError(
+                f"{self.path}: not a usable sweep database ({exc}); move it away to start"
+                " afresh") from None
+        self._columns = self._read_columns()
+
+    def _read_columns(self) -> set[str]:
+        return {r[1] for r in self.db.execute("PRAGMA table_info(runs)")}
+
+    def close(self) -> None:
+        self.db.close()
+
+    def __enter__(self) -> SweepStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- meta
+
+    def set_meta(self, key: str, value: str) -> None:
+        self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, value))
+
+    def meta(self, key: str) -> str | None:
+        r = self.db.execute("SELECT v FROM meta WHERE k = ?", (key,)).fetchone()
+        return None if r is None else r[0]
+
+    # -- rows
+
+    def keys(self) -> set[str]:
+        """Keys of every stored run."""
+        return {r[0] for r in self.db.execute("SELECT key FROM runs")}
+
+    def insert(self, row: dict[str, Any]) -> bool:
+        """Store one run (one transaction); False if its key was stored already."""
+        for name, value in row.items():
+            if name not in self._columns:
+                self.db.execute(f"ALTER TABLE runs ADD COLUMN {_quote(name)} {_sql_type(value)}")
+                self._columns.add(name)
+        names = list(row)
+        sql = (f"INSERT OR IGNORE INTO runs ({', '.join(map(_quote, names))})"
+               f" VALUES ({', '.join('?' * len(names))})")
+        cur = self.db.execute(sql, [_cell(row[n]) for n in names])
+        return cur.rowcount == 1
+
+    def columns(self) -> list[str]:
+        """Column names in table order."""
+        return [r[1] for r in self.db.execute("PRAGMA table_info(runs)")]
+
+    def rows(self, keys: Iterable[str] | None = None) -> list[dict[str, Any]]:
+        """Stored rows as dicts, by sweep index (only ``keys`` if given)."""
+        cur = self.db.execute("SELECT * FROM runs ORDER BY idx, key")
+        names = [d[0] for d in cur.description]
+        out = [dict(zip(names, r, strict=True)) for r in cur]
+        if keys is not None:
+            wanted = set(keys)
+            out = [r for r in out if r["key"] in wanted]
+        return out
+
+    def export_csv(self, path: str | Path, keys: Sequence[str] | None = None) -> int:
+        """Write the table (all columns, by index) to ``path`` atomically; rows written."""
+        rows = self.rows(keys)
+        cols = self.columns()
+        with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for r in rows:
+                w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
+        return len(rows)
