@@ -138,6 +138,8 @@ class SweepSpec:
     axes: tuple[Axis, ...]
     start_pose: bool
     base_doc: dict[str, Any] = field(repr=False)
+    #: Scenario documents of the values of a ``base`` axis, by value.
+    base_docs: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
 
     @property
     def axis_keys(self) -> list[str]:
@@ -339,11 +341,19 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
 
     name = typed("name", (str,), path.stem if path is not None else "sweep")
     description = typed("description", (str,), "")
-    if "base" not in doc:
+    raw_axes = _axes_table(where, typed("axes", (dict,), {}))
+    if "base" not in doc and "base" not in raw_axes:
         raise ConfigurationError(
             f"{where}: needs base = a built-in scenario ({', '.join(SCENARIOS)}) or a"
-            " scenario file")
-    base = typed("base", (str,), "")
+            " scenario file (or a base axis: several of them)")
+    if "base" in doc and "base" in raw_axes:
+        raise ConfigurationError(f"{where}: base is both set and swept; keep one")
+    base_axis = raw_axes.get("base")
+    if base_axis is not None and (not isinstance(base_axis, list) or not base_axis
+                                  or not all(isinstance(b, str) for b in base_axis)):
+        raise ConfigurationError(
+            f"{where}: axis 'base' must be a non-empty list of scenario names or files")
+    base = typed("base", (str,), "") if "base" in doc else base_axis[0]  # type: ignore[index]
     plant = typed("plant", (str,), "both")
     if plant not in PLANT_CHOICES:
         raise ConfigurationError(f"{where}: plant = {plant!r}; choose one of"
@@ -371,9 +381,10 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(f"{where}: metrics must be a list of metric names")
 
     fixed = _flatten(where, typed("set", (dict,), {}))
-    raw_axes = _axes_table(where, typed("axes", (dict,), {}))
     axes = [parse_axis(k, v, where) for k, v in raw_axes.items()]
-    base_doc = load_base_doc(base, path.parent if path is not None else None)
+    here = path.parent if path is not None else None
+    base_doc = load_base_doc(base, here)
+    base_docs = {b: load_base_doc(b, here) for b in (base_axis or ())}
 
     start = typed("start_poses", (dict,), None) if "start_poses" in doc else None
     if start is not None:
@@ -424,7 +435,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(f"{where}: {n} runs is more than {MAX_RUNS}; check the counts")
     return SweepSpec(name, description, path, base, plant, mode, samples, seed,
                      scale_horizon, converge_tol, tuple(metrics), fixed, tuple(axes),
-                     start is not None, base_doc)
+                     start is not None, base_doc, base_docs)
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -483,7 +494,9 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
     for axis in spec.axes:
         values[axis.key] = axis.resolve(coords[axis.key])
     scale = values.pop(SPEED_KEY, 1.0)
-    doc = copy.deepcopy(spec.base_doc)
+    base = values.pop("base", None)
+    base_doc = spec.base_docs[base] if base is not None else spec.base_doc
+    doc = copy.deepcopy(base_doc)
     doc.pop("name", None)
     ref_keys = {k: v for k, v in values.items() if k.startswith("reference.")}
     try:
@@ -491,7 +504,7 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
             base_ref = doc.get("reference")
             if base_ref is None:
                 doc["reference"] = _reference_table(
-                    scenario_from_dict(copy.deepcopy(spec.base_doc), f"{where} base"))
+                    scenario_from_dict(copy.deepcopy(base_doc), f"{where} base"))
         for key, v in values.items():
             _set_path(doc, key, copy.deepcopy(v), where)
         doc["name"] = f"{spec.name}#{index}"
