@@ -43,6 +43,10 @@ def _g(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.3g}"
 
 
+def _v(v: Any) -> str:
+    return _g(v) if isinstance(v, float) else str(v)
+
+
 def _coord(r: dict[str, Any], spec: SweepSpec) -> str:
     try:
         coords = json.loads(r["params_json"])
@@ -85,7 +89,8 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
                        f" {_g(ay[-1][0])} μg.")
         else:
             below = [a for a, _ in ay if a < first_out]
-            out.append(f"- Max distance ≤ {tol * 100:g} cm while a_y ≤ {_g(max(below, default=0.0))}"
+            last_in = max(below, default=0.0)
+            out.append(f"- Max distance ≤ {tol * 100:g} cm while a_y ≤ {_g(last_in)}"
                        f" μg; the first run beyond it has a_y = {_g(first_out)} μg.")
     for axis in spec.axes:
         if axis.key == SPEED_KEY and use_ay or axis.values is None or spec.mode != "grid":
@@ -94,11 +99,10 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
                    if all(_within(r, tol) for r in have if r.get(axis.key) == v)]
         if len(ok_vals) == len(axis.values):
             out.append(f"- `{axis.key}`: within tolerance at every value tried"
-                       f" ({_g(axis.values[0]) if isinstance(axis.values[0], float) else axis.values[0]}"
-                       f" … {axis.values[-1]}).")
+                       f" ({_v(axis.values[0])} … {_v(axis.values[-1])}).")
         elif ok_vals:
             out.append(f"- `{axis.key}`: every run within tolerance only at "
-                       + ", ".join(_g(v) if isinstance(v, float) else str(v) for v in ok_vals)
+                       + ", ".join(_v(v) for v in ok_vals)
                        + ".")
         else:
             out.append(f"- `{axis.key}`: no value keeps every run within tolerance.")
@@ -138,7 +142,7 @@ def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
         out.append(f"- {label}: converges (final goal distance < {spec.converge_tol:g} m) from"
                    f" {c.get('converged', 0)} of {len(oc)} start poses"
                    f" ({100 * c.get('converged', 0) / len(oc):.1f} %); {parts}.")
-    if any("initial.theta" == a.key for a in spec.axes):
+    if any(a.key == "initial.theta" for a in spec.axes):
         heads = sorted({r["initial.theta"] for r in rows})
         cells = []
         for h in heads:
