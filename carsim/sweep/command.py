@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import sys
 import time
@@ -66,13 +67,16 @@ def prepare(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
 def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
     """CPU seconds the runs should take, from one short timed run of the first point.
 
-    The calibration run gives the cost of a control step of the ideal plant and of a
+    An upper bound where runs fail early (a singular run stops there). The calibration
+    run (after a warm-up) gives the cost of a control step of the ideal plant and of a
     physics step; each run's estimate scales them by its own horizon and rates.
     """
     from carsim.experiment import run_scenario
 
     sc0 = points[0].scenario
     cal = sc0.with_(horizon=min(sc0.horizon, CALIBRATION_HORIZON))
+    with contextlib.suppress(CarsimError):  # warm-up: imports, first model compile, caches
+        run_scenario(cal.with_(horizon=min(cal.horizon, 10 * cal.control_period)), spec.plant)
     kin_rate = phys_rate = 0.0
     if spec.plant in ("kinematic", "both"):
         try:

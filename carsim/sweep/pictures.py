@@ -43,7 +43,7 @@ MAX_ANNOTATED = 80
 LOG_SPAN = 10.0
 
 OUTCOME_STYLE = {  # outcome -> (colour, legend text); "converged" is coloured by final error
-    "not_converged": ("#ff7f0e", "did not converge (check failed)"),
+    "not_converged": ("#ff7f0e", "did not converge"),
     "singular": ("#d62728", "controller singular"),
     "sim_failure": ("#000000", "simulation failure"),
     "error": ("#e377c2", "other error"),
@@ -105,39 +105,51 @@ def draw_1d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
     def xval(r: dict[str, Any]) -> float:
         return float(cats.index(r[xkey])) if categorical else float(r[xkey])
 
-    n = len(metrics)
+    panels = [metrics] if spec.plot == "overlay" else [[m] for m in metrics]
+    n = len(panels)
     ncol = 2 if n > 1 else 1
     nrow = math.ceil(n / ncol)
-    fig, axs = plt.subplots(nrow, ncol, figsize=(6.2 * ncol, 3.3 * nrow), squeeze=False)
+    size = (6.2 * ncol, 3.3 * nrow) if spec.plot != "overlay" else (7.5, 4.8)
+    fig, axs = plt.subplots(nrow, ncol, figsize=size, squeeze=False)
     rs = sorted(rows, key=xval)
-    for k, name in enumerate(metrics):
+    xs_num = [xval(r) for r in rs]
+    log_x = not categorical and not use_ay and (axis.log or (
+        min(xs_num) > 0 and max(xs_num) >= 50 * min(xs_num)))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, names in enumerate(panels):
         ax = axs[k // ncol][k % ncol]
-        ok = [(xval(r), _num(r.get(name))) for r in rs if r["status"] != "failed"]
-        ok = [(x, y) for x, y in ok if y is not None]
-        if ok:
-            xs, ys = zip(*ok, strict=True)
-            ax.plot(xs, ys, "o-", ms=3.5, lw=1.0, color="#1f77b4", label="run")
-        bad = [(xval(r), _num(r.get(name))) for r in rs if r["status"] == "check_failed"]
-        bad = [(x, y) for x, y in bad if y is not None]
-        if bad:
-            xs, ys = zip(*bad, strict=True)
-            ax.plot(xs, ys, "o", ms=6, mfc="none", color="#ff7f0e", label="check failed")
+        ys_all: list[float] = []
+        for c, name in enumerate(names):
+            colour = colours[c % len(colours)]
+            ok = [(xval(r), _num(r.get(name))) for r in rs if r["status"] != "failed"]
+            ok = [(x, y) for x, y in ok if y is not None]
+            if ok:
+                xs, ys = zip(*ok, strict=True)
+                ax.plot(xs, ys, "o-", ms=3.5, lw=1.0, color=colour,
+                        label=name if len(names) > 1 else "run")
+            bad = [(xval(r), _num(r.get(name))) for r in rs if r["status"] == "check_failed"]
+            bad = [(x, y) for x, y in bad if y is not None]
+            if bad and len(names) == 1:
+                xs, ys = zip(*bad, strict=True)
+                ax.plot(xs, ys, "o", ms=6, mfc="none", color="#ff7f0e", label="check failed")
+            if name in tol:
+                ax.axhline(tol[name], color=colour if len(names) > 1 else "k", ls="--", lw=0.8,
+                           label=f"tolerance {tol[name]:g}" + (f" ({name})" if len(names) > 1
+                                                                else ""))
+            ys_all += [y for _, y in ok]
         fails = [xval(r) for r in rs if r["status"] == "failed"]
         if fails:
             ax.plot(fails, [0.02] * len(fails), "x", color="#d62728", ms=7, mew=2,
                     transform=ax.get_xaxis_transform(), label="run failed", clip_on=False)
-        if name in tol:
-            ax.axhline(tol[name], color="k", ls="--", lw=0.8, label=f"tolerance {tol[name]:g}")
-        ys_all = [y for _, y in ok + bad]
         if ys_all and min(ys_all) > 0 and max(ys_all) > LOG_SPAN * min(ys_all):
             ax.set_yscale("log")
-        if axis.log and not use_ay and not categorical:
+        if log_x:
             ax.set_xscale("log")
         if categorical:
             ax.set_xticks(range(len(cats)), cats)
-        ax.set_title(name, fontsize=9)
+        ax.set_title(names[0] if len(names) == 1 else "metrics [SI units]", fontsize=9)
         ax.set_xlabel("a_y / (mu g)" if use_ay else _label(axis), fontsize=8)
-        ax.grid(alpha=0.3)
+        ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     for k in range(n, nrow * ncol):
         axs[k // ncol][k % ncol].set_visible(False)
@@ -257,12 +269,14 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
                 oc = r.get(f"outcome_{p}") or "not_run"
                 counts[oc] = counts.get(oc, 0) + 1
                 yv = r[yk] if yk is not None else 0.0
-                if oc == "converged":
-                    fe = _final(r, p)
-                    colour = cmap(norm(fe)) if fe is not None and fe > 0 else cmap(0.0)
+                fe = _final(r, p)
+                if oc in ("converged", "not_converged") and fe is not None and fe > 0:
+                    ax.scatter([r[xk]], [yv], color=[cmap(norm(fe))], s=ms, linewidths=0,
+                               marker="s" if oc == "converged" else "o")
                 else:
                     colour = OUTCOME_STYLE.get(oc, OUTCOME_STYLE["error"])[0]
-                ax.scatter([r[xk]], [yv], color=[colour], marker="s", s=ms, linewidths=0)
+                    ax.scatter([r[xk]], [yv], color=[colour], marker="X", s=ms * 0.8,
+                               linewidths=0)
             conv = counts.get("converged", 0)
             plant_name = "ideal model" if p == "kinematic" else "MuJoCo car"
             head = f"{fk} = {_fmt(fv)}: " if fk is not None else ""
@@ -271,13 +285,18 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
             ax.set_ylabel(yk or "", fontsize=8)
             ax.tick_params(labelsize=7)
             ax.set_aspect("equal", adjustable="datalim")
-    handles = [Line2D([], [], marker="s", ls="", color=c, label=t)
-               for c, t in OUTCOME_STYLE.values() if c != "#bbbbbb"]
-    handles.insert(0, Line2D([], [], marker="s", ls="", color=cmap(0.6),
-                             label=f"converged (< {spec.converge_tol:g} m), colour = final error"))
+    handles = [Line2D([], [], marker="s", ls="", color=cmap(0.5),
+                      label=f"converged: final goal distance < {spec.converge_tol:g} m"),
+               Line2D([], [], marker="o", ls="", color=cmap(0.9),
+                      label="ran to the end, not converged")]
+    handles += [Line2D([], [], marker="X", ls="", color=c, label=t)
+                for k, (c, t) in OUTCOME_STYLE.items() if k not in ("not_converged", "not_run")]
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.6, label="final distance to goal [m]")
+    cb = fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.6,
+                      label="final distance to goal [m] (colour of the runs that ended)")
+    if norm.vmin <= spec.converge_tol <= norm.vmax:
+        cb.ax.axhline(spec.converge_tol, color="w", lw=2)
     fig.suptitle(f"region of attraction, sweep {spec.name}: {len(rows)} start poses",
                  fontsize=10)
     fig.subplots_adjust(bottom=0.08 + 0.02 * (nrow < 3), right=0.78, hspace=0.45)

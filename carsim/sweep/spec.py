@@ -67,7 +67,9 @@ _TOP = {
     "plant": f"one of {', '.join(PLANT_CHOICES)}", "mode": f"one of {', '.join(MODES)}",
     "samples": "a positive integer (random/lhs)", "seed": "an integer",
     "scale_horizon": "true or false", "converge_tol": "a number of metres > 0",
-    "metrics": "a list of metric names to plot", "set": "a table of fixed overrides",
+    "metrics": "a list of metric names to plot",
+    "plot": "'panels' (one per metric) or 'overlay' (all metrics on one axes, 1-D)",
+    "set": "a table of fixed overrides",
     "axes": "a table of axes", "start_poses": "a table with x, y, theta (and relative)",
 }
 _VALUE_FORMS = ("values", "linspace", "logspace", "range", "log", "vector")
@@ -134,6 +136,7 @@ class SweepSpec:
     scale_horizon: bool
     converge_tol: float
     metrics: tuple[str, ...]
+    plot: str
     fixed: dict[str, Any]
     axes: tuple[Axis, ...]
     start_pose: bool
@@ -380,6 +383,9 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     if not all(isinstance(m, str) for m in metrics):
         raise ConfigurationError(f"{where}: metrics must be a list of metric names")
 
+    plot = typed("plot", (str,), "panels")
+    if plot not in ("panels", "overlay"):
+        raise ConfigurationError(f"{where}: plot = {plot!r}; choose 'panels' or 'overlay'")
     fixed = _flatten(where, typed("set", (dict,), {}))
     axes = [parse_axis(k, v, where) for k, v in raw_axes.items()]
     here = path.parent if path is not None else None
@@ -434,7 +440,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     if n > MAX_RUNS:
         raise ConfigurationError(f"{where}: {n} runs is more than {MAX_RUNS}; check the counts")
     return SweepSpec(name, description, path, base, plant, mode, samples, seed,
-                     scale_horizon, converge_tol, tuple(metrics), fixed, tuple(axes),
+                     scale_horizon, converge_tol, tuple(metrics), plot, fixed, tuple(axes),
                      start is not None, base_doc, base_docs)
 
 
@@ -511,8 +517,10 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
         sc = scenario_from_dict(doc, where)
         if scale != 1.0:
             sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
-    except ConfigurationError:
-        raise
+    except ConfigurationError as exc:
+        if where in str(exc):
+            raise
+        raise ConfigurationError(f"{where}: {exc}") from None
     except (CarsimError, TypeError, ValueError) as exc:
         raise ConfigurationError(f"{where}: {type(exc).__name__}: {exc}") from None
     return sc

@@ -1,0 +1,173 @@
+"""Sweep runs end to end: rows, failures as rows, resumption, pictures, backends."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from carsim.kinematics import CarState
+from carsim.scenario import get_scenario
+from carsim.sweep.command import main, run_sweep
+from carsim.sweep.runrow import run_row
+from carsim.sweep.spec import load_sweep
+from carsim.sweep.store import NONDETERMINISTIC, SweepStore
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Longest wait for a killed sweep's first rows or for a subprocess to finish [s].
+SUBPROCESS_TIMEOUT = 240.0
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def table(db: Path) -> list[dict]:
+    with SweepStore(db) as st:
+        return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC} for r in st.rows()]
+
+
+def test_a_singular_run_is_stored_as_a_failed_row():
+    sc = get_scenario("parking").with_(initial=CarState(1.0, 10.0, 0.3, 0.0), horizon=3.0)
+    row = run_row(sc, "kinematic")
+    assert row["status"] == "failed"
+    assert row["error_class"] == "ControllerSingularityError"
+    assert row["error_cause"] == "steering_limit"
+    assert row["error_plant"] == "kinematic-continuous"
+    assert 0.0 < row["error_time"] < 3.0
+    assert row["outcome_kinematic"] == "singular"
+    ok = run_row(sc.with_(initial=CarState(1.0, 10.0, 0.0, 0.0)), "kinematic")
+    assert ok["status"] in ("ok", "check_failed") and ok["outcome_kinematic"] == "not_converged"
+    assert ok["metrics"]["kinematic_final_goal_distance"] > 0.01  # 3 s is far from parked
+
+
+def test_start_pose_sweep_stores_rows_and_draws_the_region_of_attraction(tmp_path):
+    f = write(tmp_path / "roa.toml", """
+base = "parking"
+plant = "kinematic"
+[set]
+horizon = 2.0
+[start_poses]
+x = [0.5, 1.5]
+y = [9.5, 10.5]
+theta = [0.0, 0.4]
+""")
+    assert main([str(f), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
+    rows = table(tmp_path / "o" / "sweep.sqlite")
+    assert len(rows) == 8 and len({r["key"] for r in rows}) == 8
+    assert {r["status"] for r in rows if r["initial.theta"] == 0.4} == {"failed"}
+    assert (tmp_path / "o" / "roa.png").stat().st_size > 10_000
+    text = (tmp_path / "o" / "summary.md").read_text()
+    assert "converges (final goal distance < 0.01 m) from 0 of 8 start poses" in text
+    assert "ControllerSingularityError (steering_limit)" in text
+
+
+@pytest.mark.slow
+def test_one_and_two_axis_sweeps_draw_their_pictures(tmp_path):
+    one = write(tmp_path / "one.toml", """
+base = "lane_change"
+[set]
+horizon = 2.0
+[axes]
+"physics.latency" = [0.0, 0.01, 0.02]
+""")
+    two = write(tmp_path / "two.toml", """
+base = "lane_change"
+[set]
+horizon = 2.0
+[axes]
+"physics.latency" = [0.0, 0.02]
+"physics.noise_std" = {values = [0.0, 0.01], vector = [1, 1, 1, 0]}
+""")
+    assert main([str(one), "--out", str(tmp_path / "o1"), "--workers", "1"]) == 0
+    assert main([str(two), "--out", str(tmp_path / "o2"), "--workers", "1"]) == 0
+    assert (tmp_path / "o1" / "sweep_1d.png").stat().st_size > 10_000
+    assert (tmp_path / "o2" / "sweep_2d.png").stat().st_size > 10_000
+    assert "Max distance physics–kinematic" in (tmp_path / "o2" / "summary.md").read_text()
+    assert main([str(two), "--out", str(tmp_path / "o2"), "--export", "csv"]) == 0
+    assert len((tmp_path / "o2" / "sweep.csv").read_text().splitlines()) == 1 + 4
+
+
+def test_bad_sweep_file_is_an_error_before_anything_runs(tmp_path, capsys):
+    f = write(tmp_path / "bad.toml", 'base = "lane_change"\n[axes]\nphysics.colour = [1, 2]\n')
+    assert main([str(f), "--out", str(tmp_path / "o")]) == 2
+    assert "unknown key 'colour'" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+RESUME = """
+base = "lane_change"
+[set]
+horizon = 2.0
+[axes]
+"physics.latency" = {linspace = [0.0, 0.03, 16]}
+u1 = [0.6, 0.8]
+"""
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+@pytest.mark.slow
+def test_a_sweep_killed_mid_run_resumes_without_duplicates_or_losses(tmp_path):
+    f = write(tmp_path / "resume.toml", RESUME)
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "carsim.sweep", str(f), "--out", str(killed),
+           "--workers", "2", "--no-pictures"]
+    proc = subprocess.Popen(cmd, env=_env(), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    db = killed / "sweep.sqlite"
+    deadline = time.monotonic() + SUBPROCESS_TIMEOUT
+    stored = 0
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if db.exists():
+                try:
+                    stored = sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+                except sqlite3.OperationalError:
+                    stored = 0
+                if stored >= 4:
+                    break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the sweep finished before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, mid-sweep
+    finally:
+        proc.wait(timeout=SUBPROCESS_TIMEOUT)
+    partial = table(db)
+    assert 4 <= len(partial) < 32
+    subprocess.run(cmd, env=_env(), check=True, timeout=SUBPROCESS_TIMEOUT,
+                   capture_output=True)
+    resumed = table(db)
+    fresh_dir = tmp_path / "fresh"
+    run_sweep(load_sweep(f), fresh_dir, workers=1, progress_mode="off")
+    fresh = table(fresh_dir / "sweep.sqlite")
+    assert len(resumed) == len({r["key"] for r in resumed}) == 32
+    assert {r["key"]: r for r in partial}.items() <= {r["key"]: r for r in resumed}.items()
+    assert resumed == fresh
+
+
+@pytest.mark.slow
+def test_ray_and_local_rows_are_bit_identical(tmp_path):
+    pytest.importorskip("ray", reason="the Ray backend needs the ray extra (carsim[ray])")
+    f = write(tmp_path / "ray.toml", """
+base = "lane_change"
+[set]
+horizon = 2.0
+[axes]
+"physics.latency" = [0.0, 0.02]
+"physics.noise_std" = {values = [0.0, 0.01], vector = [1, 1, 1, 0]}
+""")
+    spec = load_sweep(f)
+    run_sweep(spec, tmp_path / "local", workers=2, progress_mode="off")
+    run_sweep(spec, tmp_path / "ray", backend="ray", progress_mode="off")
+    local, ray = table(tmp_path / "local" / "sweep.sqlite"), table(tmp_path / "ray" / "sweep.sqlite")
+    assert len(local) == 4
+    assert local == ray
