@@ -48,6 +48,7 @@ def test_a_singular_run_is_stored_as_a_failed_row():
     assert ok["metrics"]["kinematic_final_goal_distance"] > 0.01  # 3 s is far from parked
 
 
+@pytest.mark.slow
 def test_start_pose_sweep_stores_rows_and_draws_the_region_of_attraction(tmp_path):
     f = write(tmp_path / "roa.toml", """
 base = "parking"
@@ -168,6 +169,7 @@ horizon = 2.0
     spec = load_sweep(f)
     run_sweep(spec, tmp_path / "local", workers=2, progress_mode="off")
     run_sweep(spec, tmp_path / "ray", backend="ray", progress_mode="off")
-    local, ray = table(tmp_path / "local" / "sweep.sqlite"), table(tmp_path / "ray" / "sweep.sqlite")
+    local = table(tmp_path / "local" / "sweep.sqlite")
+    ray = table(tmp_path / "ray" / "sweep.sqlite")
     assert len(local) == 4
     assert local == ray
