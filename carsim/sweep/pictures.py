@@ -39,6 +39,8 @@ MAX_HEATMAPS = 3
 MAX_FACETS = 8
 #: Heat maps with at most this many cells print each cell's value.
 MAX_ANNOTATED = 80
+#: Start headings side by side in a region-of-attraction figure.
+ROA_COLUMNS = 4
 #: Log colour scale when the finite positive values span more than this factor.
 LOG_SPAN = 10.0
 
@@ -256,14 +258,21 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
     norm = (LogNorm(finals.min(), max(finals.max(), finals.min() * 1.01)) if finals.size
             else Normalize(0, 1))
     cmap = plt.get_cmap("viridis")
-    nrow, ncol = len(facets), len(plants)
-    fig, axs = plt.subplots(nrow, ncol, figsize=(5.0 * ncol, 3.8 * nrow), squeeze=False)
+    # Facets (start headings) in columns, ROA_COLUMNS at most; each facet row of the figure
+    # is one row per plant, so ideal and physics of a heading sit one above the other.
+    fcols = min(ROA_COLUMNS, len(facets))
+    frows = math.ceil(len(facets) / fcols)
+    nrow, ncol = frows * len(plants), fcols
+    fig, axs = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.9 * nrow + 1.2), squeeze=False)
+    for k in range(len(facets), frows * fcols):
+        for pi in range(len(plants)):
+            axs[(k // fcols) * len(plants) + pi][k % fcols].set_visible(False)
     xs_all = _values(rows, xk)
-    ms = max(10.0, min(120.0, 9000.0 / max(1, len(xs_all)) ** 2))
-    for ri, fv in enumerate(facets):
+    ms = max(8.0, min(100.0, 4000.0 / max(1, len(xs_all)) ** 2))
+    for fi, fv in enumerate(facets):
         sub = [r for r in rows if fk is None or r[fk] == fv]
-        for ci, p in enumerate(plants):
-            ax = axs[ri][ci]
+        for pi, p in enumerate(plants):
+            ax = axs[(fi // fcols) * len(plants) + pi][fi % fcols]
             counts: dict[str, int] = {}
             for r in sub:
                 oc = r.get(f"outcome_{p}") or "not_run"
@@ -279,8 +288,9 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
                                linewidths=0)
             conv = counts.get("converged", 0)
             plant_name = "ideal model" if p == "kinematic" else "MuJoCo car"
-            head = f"{fk} = {_fmt(fv)}: " if fk is not None else ""
-            ax.set_title(f"{plant_name}, {head}{conv}/{len(sub)} converged", fontsize=8)
+            short = {"initial.theta": "θ0", "initial.x": "x0", "initial.y": "y0"}.get(fk, fk)
+            head = f", {short} = {_fmt(fv)}" if fk is not None else ""
+            ax.set_title(f"{plant_name}{head}: {conv}/{len(sub)} converged", fontsize=8)
             ax.set_xlabel(xk, fontsize=8)
             ax.set_ylabel(yk or "", fontsize=8)
             ax.tick_params(labelsize=7)
@@ -292,14 +302,16 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
     handles += [Line2D([], [], marker="X", ls="", color=c, label=t)
                 for k, (c, t) in OUTCOME_STYLE.items() if k not in ("not_converged", "not_run")]
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    height = fig.get_figheight()
+    fig.subplots_adjust(top=1 - 0.7 / height, bottom=0.9 / height, left=0.06, right=0.88,
+                        hspace=0.5, wspace=0.3)
+    cax = fig.add_axes((0.91, 0.3, 0.015, 0.4))
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-    cb = fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.6,
-                      label="final distance to goal [m] (colour of the runs that ended)")
+    cb = fig.colorbar(sm, cax=cax, label="final distance to goal [m] (runs that ended)")
     if norm.vmin <= spec.converge_tol <= norm.vmax:
         cb.ax.axhline(spec.converge_tol, color="w", lw=2)
     fig.suptitle(f"region of attraction, sweep {spec.name}: {len(rows)} start poses",
-                 fontsize=10)
-    fig.subplots_adjust(bottom=0.08 + 0.02 * (nrow < 3), right=0.78, hspace=0.45)
+                 fontsize=10, y=1 - 0.25 / height)
     return save_figure(fig, out_dir / "roa.png")
 
 

@@ -76,11 +76,14 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
     if not have or spec.plant != "both":
         return []
     n_in = sum(_within(r, tol) for r in have)
+    ran = [r for r in have if r["status"] != "failed"]
+    largest = max(((_num(r.get(ENVELOPE_METRIC)) or 0.0) for r in ran), default=None)
     out = [f"- Max distance physics–kinematic ≤ {tol * 100:g} cm in {n_in} of {len(have)} runs"
-           f" (largest {_g(max((_num(r.get(ENVELOPE_METRIC)) or 0) for r in have))} m)."]
+           f" ({len(have) - len(ran)} failed, see Failures); largest over the runs that ended"
+           f" {_g(largest)} m."]
     ay = [(_num(r.get("ay_over_mu_g")), r) for r in have]
     ay = [(a, r) for a, r in ay if a is not None]
-    use_ay = any(a > 0 for a, _ in ay)
+    use_ay = SPEED_KEY in spec.axis_keys and any(a > 0 for a, _ in ay)
     if use_ay:
         ay.sort(key=lambda p: p[0])
         first_out = next((a for a, r in ay if not _within(r, tol)), None)
@@ -93,7 +96,8 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
             out.append(f"- Max distance ≤ {tol * 100:g} cm while a_y ≤ {_g(last_in)}"
                        f" μg; the first run beyond it has a_y = {_g(first_out)} μg.")
     for axis in spec.axes:
-        if axis.key == SPEED_KEY and use_ay or axis.values is None or spec.mode != "grid":
+        if (axis.key == SPEED_KEY and use_ay or axis.values is None or spec.mode != "grid"
+                or spec.start_pose):
             continue
         ok_vals = [v for v in axis.values
                    if all(_within(r, tol) for r in have if r.get(axis.key) == v)]
@@ -101,7 +105,7 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
             out.append(f"- `{axis.key}`: within tolerance at every value tried"
                        f" ({_v(axis.values[0])} … {_v(axis.values[-1])}).")
         elif ok_vals:
-            out.append(f"- `{axis.key}`: every run within tolerance only at "
+            out.append(f"- `{axis.key}`: every run ended within tolerance only at "
                        + ", ".join(_v(v) for v in ok_vals)
                        + ".")
         else:
@@ -120,8 +124,9 @@ def failure_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
     for (cls, cause, plant), n in groups.most_common():
         first = next(r for r in failed if (r.get("error_class"), r.get("error_cause"),
                                            r.get("error_plant")) == (cls, cause, plant))
-        times = [t for r in failed if (r.get("error_class"), r.get("error_cause"))
-                 == (cls, cause) and (t := _num(r.get("error_time"))) is not None]
+        times = [t for r in failed if (r.get("error_class"), r.get("error_cause"),
+                                       r.get("error_plant")) == (cls, cause, plant)
+                 and (t := _num(r.get("error_time"))) is not None]
         when = f", at t = {_g(min(times))}–{_g(max(times))} s" if times else ""
         out.append(f"- {n} × {cls} ({cause}) in the {plant} run{when}; e.g. {first['name']}"
                    f" ({_coord(first, None)}).")  # type: ignore[arg-type]
