@@ -174,8 +174,13 @@ def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
         print(f"wrote {n} rows to {path}", file=out)
         return 0
     t0 = time.perf_counter()
-    counts = run_sweep(spec, out_dir, backend=args.backend, workers=args.workers,
-                       address=args.address)
+    try:
+        counts = run_sweep(spec, out_dir, backend=args.backend, workers=args.workers,
+                           address=args.address)
+    except KeyboardInterrupt:
+        print(f"interrupted: the runs stored so far are kept in {out_dir / 'sweep.sqlite'};"
+              " run the same command again to resume", file=sys.stderr)
+        return 130
     print(f"sweep {spec.name}: {counts['total']} runs, {counts['stored']} already stored,"
           f" {counts['ran']} run now ({counts['failed']} failed) in"
           f" {time.perf_counter() - t0:.1f} s; database {out_dir / 'sweep.sqlite'}", file=out)
@@ -233,6 +238,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted: the runs stored so far are kept; rerun to resume",
-              file=sys.stderr)
+        print("interrupted", file=sys.stderr)
         return 130
