@@ -69,15 +69,21 @@ def main() -> None:
         for w in sorted({1, args.workers}):
             s = parse_sweep(sweep_doc(args.runs, args.horizon, f"w{w}"))
             t0 = time.perf_counter()
+            c0 = time.process_time()
             run_sweep(s, Path(tmp) / f"w{w}", workers=w, progress_mode="off")
             walls[w] = time.perf_counter() - t0
+            driver_cpu = time.process_time() - c0
             with SweepStore(Path(tmp) / f"w{w}" / "sweep.sqlite") as st:
-                own_w = sum(r["wall_time"] for r in st.rows())
+                got = st.rows()
+            own_w = sum(r["wall_time"] for r in got)
+            cpu_w = sum(r["cpu_time"] for r in got)
             machinery = walls[w] * w - own_w
             print(f"run_sweep {w} worker(s): {walls[w]:6.2f} s  {len(points) / walls[w]:6.2f}"
                   f" runs/s  {steps / walls[w] / w:9.0f} physics steps/s per core;"
-                  f" machinery {100 * machinery / own_w:5.1f} % of the runs' own time"
-                  f" ({own_w:.2f} s)")
+                  f" machinery {100 * machinery / own_w:5.1f} % of the runs' own wall time"
+                  f" ({own_w:.2f} s); runs' CPU {cpu_w:.2f} s"
+                  f" ({100 * cpu_w / own_w:.0f} % of their wall time: the rest is waiting for"
+                  f" a core), driver CPU {driver_cpu:.2f} s")
         if args.workers > 1:
             print(f"speed-up {args.workers} workers vs 1: {walls[1] / walls[args.workers]:.2f}x")
 

@@ -5,7 +5,7 @@ class, cause, time and plant), each plant's outcome (for region-of-attraction ma
 lateral-acceleration coordinate ``a_y / (mu g)`` and the soft-contact creep prediction of the
 error budget. It is a pure function of the scenario (plus the versions it reports), which
 is what makes run keys, resumption and bit-identical backends possible; only ``wall_time``
-differs between two runs of the same scenario.
+and ``cpu_time`` differ between two runs of the same scenario.
 """
 
 from __future__ import annotations
@@ -118,6 +118,7 @@ def run_row(scenario: Scenario, plant: str = "both",
     """
     sc = scenario
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     row: dict[str, Any] = {"status": "ok", "error_class": None, "error_cause": None,
                            "error_time": None, "error_plant": None, "error_message": None}
     metrics: dict[str, float] = {}
@@ -170,6 +171,7 @@ def run_row(scenario: Scenario, plant: str = "both",
     row["metrics"] = metrics
     row["versions"] = versions()
     row["wall_time"] = time.perf_counter() - t_start
+    row["cpu_time"] = time.process_time() - cpu_start
     return row
 
 

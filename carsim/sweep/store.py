@@ -27,7 +27,7 @@ FIXED = ("key", "idx", "name", "status", "error_class", "error_cause", "error_ti
          "error_plant", "error_message", "failed_checks", "plant", "wall_time",
          "carsim_version", "mujoco_version", "params_json", "scenario_json", "metrics_json")
 #: Columns that differ between two runs of the same scenario.
-NONDETERMINISTIC = ("wall_time",)
+NONDETERMINISTIC = ("wall_time", "cpu_time")
 
 
 def _quote(name: str) -> str:
