@@ -96,6 +96,23 @@ horizon = 2.0
     assert len((tmp_path / "o2" / "sweep.csv").read_text().splitlines()) == 1 + 4
 
 
+def test_dry_run_counts_runs_and_estimates_cpu_time(tmp_path, capsys):
+    f = write(tmp_path / "dry.toml", """
+base = "lane_change"
+plant = "kinematic"
+[set]
+horizon = 0.5
+[axes]
+u1 = {linspace = [0.5, 1.0, 3]}
+"physics.seed" = [1, 2]
+""")
+    assert main([str(f), "--out", str(tmp_path / "o"), "--dry-run", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "sweep dry: 6 runs (grid, axes u1, physics.seed), 0 already stored" in out
+    assert "estimated CPU time" in out
+    assert not (tmp_path / "o" / "sweep.sqlite").exists()
+
+
 def test_bad_sweep_file_is_an_error_before_anything_runs(tmp_path, capsys):
     f = write(tmp_path / "bad.toml", 'base = "lane_change"\n[axes]\nphysics.colour = [1, 2]\n')
     assert main([str(f), "--out", str(tmp_path / "o")]) == 2

@@ -405,8 +405,12 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         if not any(k in start for k in _START_KEYS):
             raise ConfigurationError(f"{where} [start_poses]: give at least one of x, y, theta")
         initial = None
-        if relative:
-            initial = scenario_from_dict(copy.deepcopy(base_doc), f"{where} base").initial
+        if relative:  # offsets from the initial pose of the base with [set] applied
+            start_doc = copy.deepcopy(base_doc)
+            for key, v in fixed.items():
+                if key != SPEED_KEY:
+                    _set_path(start_doc, key, copy.deepcopy(v), where)
+            initial = scenario_from_dict(start_doc, f"{where} base").initial
         for short, key in _START_KEYS.items():
             if short in start:
                 off = getattr(initial, short) if initial is not None else None
