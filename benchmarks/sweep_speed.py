@@ -65,7 +65,8 @@ def main() -> None:
           f"  {steps / serial:9.0f} physics steps/s (one core, ideal + physics runs)")
 
     with tempfile.TemporaryDirectory() as tmp:
-        walls = {}
+        walls: dict[int, float] = {}
+        cpus: dict[int, float] = {}
         for w in sorted({1, args.workers}):
             s = parse_sweep(sweep_doc(args.runs, args.horizon, f"w{w}"))
             t0 = time.perf_counter()
@@ -77,6 +78,7 @@ def main() -> None:
                 got = st.rows()
             own_w = sum(r["wall_time"] for r in got)
             cpu_w = sum(r["cpu_time"] for r in got)
+            cpus[w] = cpu_w
             machinery = walls[w] * w - own_w
             print(f"run_sweep {w} worker(s): {walls[w]:6.2f} s  {len(points) / walls[w]:6.2f}"
                   f" runs/s  {steps / walls[w] / w:9.0f} physics steps/s per core;"
@@ -85,7 +87,10 @@ def main() -> None:
                   f" ({100 * cpu_w / own_w:.0f} % of their wall time: the rest is waiting for"
                   f" a core), driver CPU {driver_cpu:.2f} s")
         if args.workers > 1:
-            print(f"speed-up {args.workers} workers vs 1: {walls[1] / walls[args.workers]:.2f}x")
+            n = args.workers
+            print(f"speed-up {n} workers vs 1: {walls[1] / walls[n]:.2f}x measured (wall);"
+                  f" {cpus[1] / (cpus[n] / n):.2f}x implied by the runs' CPU time if each"
+                  " worker had a core of its own (the runs' total CPU divided evenly)")
 
         # store: inserting a typical row, one transaction each
         text = canon.scenario_json(points[0].scenario)
