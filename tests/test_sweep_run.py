@@ -190,3 +190,18 @@ horizon = 2.0
     ray = table(tmp_path / "ray" / "sweep.sqlite")
     assert len(local) == 4
     assert local == ray
+
+
+def test_the_subcommand_plugs_into_a_parser(tmp_path, capsys):
+    import argparse
+
+    from carsim.sweep import add_sweep_command
+
+    parser = argparse.ArgumentParser(prog="carsim")
+    add_sweep_command(parser.add_subparsers(dest="command", required=True))
+    f = write(tmp_path / "p.toml", 'base = "lane_change"\nplant = "kinematic"\n'
+              '[set]\nhorizon = 0.2\n[axes]\nu1 = [0.5, 0.7]\n')
+    args = parser.parse_args(["sweep", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
+                              "--no-pictures"])
+    assert args.fn(args) == 0
+    assert "2 runs, 0 already stored, 2 run now (0 failed)" in capsys.readouterr().out
