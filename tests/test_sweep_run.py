@@ -205,3 +205,24 @@ def test_the_subcommand_plugs_into_a_parser(tmp_path, capsys):
                               "--no-pictures"])
     assert args.fn(args) == 0
     assert "2 runs, 0 already stored, 2 run now (0 failed)" in capsys.readouterr().out
+
+
+def _dies_in_a_worker(sc):
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        os._exit(1)  # a native crash, as far as the pool can tell
+    return {"status": "ok", "metrics": {}, "u1": sc.u1}
+
+
+@pytest.mark.slow
+def test_runs_whose_worker_dies_come_back_lost_and_the_rest_still_run():
+    from carsim.sweep.execute import LOST, run_local
+
+    base = get_scenario("lane_change").with_(horizon=0.1)
+    scs = [base.with_(u1=0.5 + 0.01 * i) for i in range(8)]
+    out = dict(run_local(scs, _dies_in_a_worker, "kinematic", workers=2))
+    assert sorted(out) == list(range(8))
+    lost = [i for i, r in out.items() if r.get("error_cause") == LOST]
+    assert lost and all(out[i]["status"] == "failed" for i in lost)
+    assert all(out[i]["u1"] == scs[i].u1 for i in out if i not in lost)

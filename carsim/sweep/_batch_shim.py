@@ -14,6 +14,7 @@ import multiprocessing
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from carsim.batch import RunFailure, available_cores
@@ -55,12 +56,17 @@ def iter_batch(scenarios: Sequence[Scenario], plant: str = "both", *,
     futures: dict[Future, int] = {}
     todo = iter(range(len(scs)))
     try:
+        broken: list[int] = []
+
         def fill() -> None:
-            while len(futures) < 2 * n:
+            while len(futures) < 2 * n and not broken:
                 i = next(todo, None)
                 if i is None:
                     return
-                futures[ex.submit(_call, fn, scs[i])] = i
+                try:
+                    futures[ex.submit(_call, fn, scs[i])] = i
+                except BrokenProcessPool:  # a worker died: the rest runs in this process
+                    broken.append(i)
 
         fill()
         while futures:
@@ -73,5 +79,8 @@ def iter_batch(scenarios: Sequence[Scenario], plant: str = "both", *,
                     ok, out = False, (exc, "".join(traceback.format_exception(exc)))
                 yield i, out if ok else RunFailure(i, scs[i], out[0], out[1])
             fill()
+        for i in [*broken, *todo]:
+            ok, out = _call(fn, scs[i])
+            yield i, out if ok else RunFailure(i, scs[i], out[0], out[1])
     finally:
         ex.shutdown(wait=False, cancel_futures=True)

@@ -18,7 +18,7 @@ from typing import Any, TextIO
 from carsim.console import Progress
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.sweep import canon
-from carsim.sweep.execute import BACKENDS, run_local, run_ray
+from carsim.sweep.execute import BACKENDS, LOST, run_local, run_ray
 from carsim.sweep.runrow import run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep
 from carsim.sweep.store import SweepStore
@@ -100,7 +100,8 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
               ) -> dict[str, int]:
     """Run every point of ``spec`` not yet stored in ``out_dir/sweep.sqlite``.
 
-    Returns counts: ``total``, ``stored`` (before this call), ``ran``, ``failed``.
+    Returns counts: ``total``, ``stored`` (before this call), ``ran``, ``failed`` and
+    ``lost`` (runs whose worker died or was lost: not stored, so a rerun retries them).
     """
     stream = stream if stream is not None else sys.stderr
     points, texts, keys = prepare(spec)
@@ -111,7 +112,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
         have = store.keys()
         todo = [i for i, k in enumerate(keys) if k not in have]
         counts = {"total": len(points), "stored": len(points) - len(todo), "ran": 0,
-                  "failed": 0}
+                  "failed": 0, "lost": 0}
         if not todo:
             return counts
         run = functools.partial(run_row, plant=spec.plant, converge_tol=spec.converge_tol)
@@ -123,11 +124,17 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
         try:
             for j, row in it:
                 i = todo[j]
+                if row.get("error_cause") == LOST:  # not the run's outcome: rerun next time
+                    counts["lost"] += 1
+                    print(f"\n{points[i].scenario.name}: the worker was lost"
+                          f" ({row.get('error_message')}); not stored, rerun to retry",
+                          file=stream)
+                    continue
                 flat = flatten_row(spec, points[i], row, texts[i])
                 store.insert(flat)
                 counts["ran"] += 1
                 counts["failed"] += flat["status"] == "failed"
-                bar.update(counts["ran"], f"{counts['failed']} failed")
+                bar.update(counts["ran"] + counts["lost"], f"{counts['failed']} failed")
         finally:
             bar.close()
             close = getattr(it, "close", None)
@@ -182,7 +189,8 @@ def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
               " run the same command again to resume", file=sys.stderr)
         return 130
     print(f"sweep {spec.name}: {counts['total']} runs, {counts['stored']} already stored,"
-          f" {counts['ran']} run now ({counts['failed']} failed) in"
+          f" {counts['ran']} run now ({counts['failed']} failed"
+          + (f", {counts['lost']} lost with their worker" if counts["lost"] else "") + ") in"
           f" {time.perf_counter() - t0:.1f} s; database {out_dir / 'sweep.sqlite'}", file=out)
     if args.pictures:
         from carsim.sweep.pictures import draw_all

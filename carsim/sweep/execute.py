@@ -15,6 +15,8 @@ from carsim.errors import ConfigurationError
 from carsim.scenario import Scenario
 
 BACKENDS = ("local", "ray")
+#: ``error_cause`` of a run whose worker died or was lost: not the run's outcome.
+LOST = "worker_lost"
 
 
 def _iter_batch() -> Callable[..., Iterator[tuple[int, Any]]]:
@@ -27,7 +29,7 @@ def _iter_batch() -> Callable[..., Iterator[tuple[int, Any]]]:
 
 def failure_row(exc: BaseException) -> dict[str, Any]:
     """The row of a run whose worker could not return one (it died, or Ray lost it)."""
-    return {"status": "failed", "error_class": type(exc).__name__, "error_cause": "worker",
+    return {"status": "failed", "error_class": type(exc).__name__, "error_cause": LOST,
             "error_time": None, "error_plant": None,
             "error_message": str(exc).splitlines()[0][:500] if str(exc) else "", "metrics": {}}
 
