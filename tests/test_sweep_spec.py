@@ -56,6 +56,9 @@ def test_a_point_that_is_no_valid_scenario_is_named_before_running():
     with pytest.raises(ConfigurationError) as err:
         spec.points()
     assert "point #1 (control_period=0.0105)" in str(err.value)
+    spec = parse_sweep(doc(axes={"horizon": [2.0, 2.005]}, set={}))
+    with pytest.raises(ConfigurationError, match=r"point #1 \(horizon=2.005\).*integer multiple"):
+        spec.points()
     spec = parse_sweep(doc(axes={"physics.colour": [1, 2]}))
     with pytest.raises(ConfigurationError, match="unknown key 'colour'"):
         spec.points()
@@ -116,8 +119,9 @@ def test_start_poses_relative_to_the_base_pose():
 
 def test_speed_scale_replays_the_reference_faster():
     spec = parse_sweep({"base": "circle", "set": {"horizon": 10.0}, "scale_horizon": True,
-                        "axes": {"speed_scale": [1.0, 2.0]}})
-    one, two = (p.scenario for p in spec.points())
+                        "axes": {"speed_scale": [1.0, 2.0, 3.0]}})
+    one, two, three = (p.scenario for p in spec.points())
+    assert three.horizon == 3.33  # 10 s / 3, in whole control periods
     assert one.reference == CircleReference()  # s = 1 keeps the base exactly
     assert isinstance(two.reference, TimeScaledReference)
     assert two.horizon == 5.0 and two.u1 == 2 * one.u1

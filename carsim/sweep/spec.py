@@ -51,6 +51,7 @@ from carsim.scenario import SCENARIOS, Scenario
 from carsim.scenario_file import scenario_from_dict
 from carsim.sweep.canon import scenario_json
 from carsim.sweep.timescale import TimeScaledReference
+from carsim.timing import time_grid
 
 MODES = ("grid", "random", "lhs")
 #: Sweep keys that are not scenario keys; applied after the scenario is resolved.
@@ -521,6 +522,7 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
         sc = scenario_from_dict(doc, where)
         if scale != 1.0:
             sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
+        time_grid(sc.horizon, sc.control_period)  # checked here, not when the run starts
     except ConfigurationError as exc:
         if where in str(exc):
             raise
@@ -535,12 +537,14 @@ def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
 
     The compensator's initial speed and acceleration scale with the reference (``u1 s``,
     ``p1 s^2``) so the start is as consistent with the reference as in the base. With
-    ``scale_horizon`` the run covers the same path (horizon and steady window / ``s``).
+    ``scale_horizon`` the run covers the same path (horizon and steady window / ``s``, the
+    horizon rounded to a whole number of control periods).
     """
     changes: dict[str, Any] = {"reference": TimeScaledReference(sc.reference, s),
                                "u1": sc.u1 * s, "p1": sc.p1 * s * s}
     if scale_horizon:
-        changes["horizon"] = sc.horizon / s
+        periods = max(1, round(sc.horizon / s / sc.control_period))
+        changes["horizon"] = periods * sc.control_period
         changes["steady_window"] = (None if sc.steady_window is None
-                                    else sc.steady_window / s)
+                                    else min(sc.steady_window / s, changes["horizon"]))
     return sc.with_(**changes)
