@@ -1,9 +1,10 @@
 """Sweeps: the validity envelope of the ideal model, over any scenario key.
 
 ``carsim sweep FILE`` (or ``python -m carsim.sweep FILE``) reads a sweep file
-(:mod:`~carsim.sweep.spec`), runs every point not yet stored through the local pool or Ray
-(:mod:`~carsim.sweep.execute`, rows from :mod:`~carsim.sweep.runrow`), keeps one row per
-run in SQLite (:mod:`~carsim.sweep.store`), and draws the pictures and ``summary.md``
+(:mod:`~carsim.sweep.spec`; points resolved by :mod:`~carsim.sweep.resolve`), runs every
+point not yet stored through the local pool or Ray (:mod:`~carsim.sweep.execute`, rows
+from :mod:`~carsim.sweep.runrow`), keeps one row per run in SQLite
+(:mod:`~carsim.sweep.store`), and draws the pictures and ``summary.md``
 (:mod:`~carsim.sweep.pictures`, :mod:`~carsim.sweep.summary`).
 """
 

@@ -1,0 +1,112 @@
+"""Sweep points resolved into scenarios through the one scenario loader.
+
+Each point becomes a scenario document: the base (``{"base": name}`` or a scenario file's
+contents), the ``[set]`` overrides and the point's axis values, read by
+:func:`carsim.scenario_file.scenario_from_dict`; then the speed scale is applied
+(:func:`time_scaled`). A ``reference.*`` key without ``reference.kind`` edits the base
+reference parameter by parameter.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from carsim.errors import CarsimError, ConfigurationError
+from carsim.references import REFERENCES
+from carsim.scenario import Scenario
+from carsim.scenario_file import scenario_from_dict
+from carsim.sweep.canon import scenario_json
+from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set_path
+from carsim.sweep.timescale import TimeScaledReference
+from carsim.timing import time_grid
+
+
+def expand(spec: SweepSpec) -> list[SweepPoint]:
+    """Every point of ``spec`` resolved and validated; duplicates are an error."""
+    out = []
+    seen: dict[str, int] = {}
+    for i, coords in enumerate(spec.coordinates()):
+        sc = resolve_point(spec, i, coords)
+        text = scenario_json(sc)
+        if text in seen:
+            raise ConfigurationError(
+                f"{spec.where()}: points #{seen[text]} and #{i} ({_fmt(coords)}) are the"
+                " same scenario; remove the duplicate axis values")
+        seen[text] = i
+        out.append(SweepPoint(i, coords, sc))
+    return out
+
+
+def _reference_table(scenario: Scenario) -> dict[str, Any]:
+    """The base reference as a ``[reference]`` table, so one parameter can be overridden."""
+    ref = scenario.reference
+    if not dataclasses.is_dataclass(ref) or REFERENCES.get(ref.name) is not type(ref):
+        raise ConfigurationError(
+            f"the base reference {ref.describe()} cannot be edited key by key; give the whole"
+            " [reference] table (kind and its parameters)")
+    return {"kind": ref.name, **{f.name: _plain(getattr(ref, f.name))
+                                 for f in dataclasses.fields(ref) if f.init}}
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenario:
+    """The scenario of one point: base document + [set] + axis values, then the speed scale."""
+    where = f"{spec.where()} point #{index} ({_fmt(coords)})"
+    values = dict(spec.fixed)
+    for axis in spec.axes:
+        values[axis.key] = axis.resolve(coords[axis.key])
+    scale = values.pop(SPEED_KEY, 1.0)
+    base = values.pop("base", None)
+    base_doc = spec.base_docs[base] if base is not None else spec.base_doc
+    doc = copy.deepcopy(base_doc)
+    doc.pop("name", None)
+    ref_keys = {k: v for k, v in values.items() if k.startswith("reference.")}
+    try:
+        if ref_keys and "kind" not in {k.split(".", 1)[1] for k in ref_keys}:
+            base_ref = doc.get("reference")
+            if base_ref is None:
+                doc["reference"] = _reference_table(
+                    scenario_from_dict(copy.deepcopy(base_doc), f"{where} base"))
+        for key, v in values.items():
+            _set_path(doc, key, copy.deepcopy(v), where)
+        doc["name"] = f"{spec.name}#{index}"
+        sc = scenario_from_dict(doc, where)
+        if scale != 1.0:
+            sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
+        time_grid(sc.horizon, sc.control_period)  # checked here, not when the run starts
+    except ConfigurationError as exc:
+        if where in str(exc):
+            raise
+        raise ConfigurationError(f"{where}: {exc}") from None
+    except (CarsimError, TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{where}: {type(exc).__name__}: {exc}") from None
+    return sc
+
+
+def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
+    """``sc`` with its reference replayed ``s`` times as fast.
+
+    The compensator's initial speed and acceleration scale with the reference (``u1 s``,
+    ``p1 s^2``) so the start is as consistent with the reference as in the base. With
+    ``scale_horizon`` the run covers the same path (horizon and steady window / ``s``, the
+    horizon rounded to a whole number of control periods).
+    """
+    changes: dict[str, Any] = {"reference": TimeScaledReference(sc.reference, s),
+                               "u1": sc.u1 * s, "p1": sc.p1 * s * s}
+    if scale_horizon:
+        periods = max(1, round(sc.horizon / s / sc.control_period))
+        changes["horizon"] = periods * sc.control_period
+        changes["steady_window"] = (None if sc.steady_window is None
+                                    else min(sc.steady_window / s, changes["horizon"]))
+    return sc.with_(**changes)
