@@ -444,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("scenarios", nargs="*", help="names or .toml files (default: all built-in)")
     v.add_argument("--horizon", type=float, help="override every run's length [s]")
     v.set_defaults(fn=_cmd_validate)
+    from carsim.sweep import add_sweep_command  # light: imports nothing heavy until it runs
+
+    add_sweep_command(sub)
     return p
 
 
