@@ -327,8 +327,9 @@ def test_progress_display(tmp_path: Path, capsys: pytest.CaptureFixture[str],
         assert err.startswith("\r[") and err.endswith("\n")
         assert f"video v.mp4 100.0%  {n}/{n} frames" in err.rsplit("\r", 1)[-1]
     elif progress is None:
-        assert "\r" not in err and "[" not in err
-        assert err.splitlines() == [err.strip()] and f"{n}/{n} frames" in err
+        # auto, not a terminal: plain lines only, and none for work done in seconds
+        # (the lines themselves: tests/test_console.py)
+        assert "\r" not in err and "[" not in err and err == ""
     else:
         assert err == ""
     assert calls == ([(k, n) for k in range(1, n + 1)] if progress == "callback" else [])
