@@ -62,6 +62,10 @@ def test_a_point_that_is_no_valid_scenario_is_named_before_running():
     spec = parse_sweep(doc(axes={"physics.colour": [1, 2]}))
     with pytest.raises(ConfigurationError, match="unknown key 'colour'"):
         spec.points()
+    # a horizon shorter than the circle's 100 s steady window needs its own window
+    spec = parse_sweep({"base": "circle", "axes": {"horizon": [10.0, 20.0]}})
+    with pytest.raises(ConfigurationError, match=r"point #0 \(horizon=10\).*set steady_window"):
+        spec.points()
 
 
 def test_unknown_base_is_named():
@@ -118,13 +122,15 @@ def test_start_poses_relative_to_the_base_pose():
 
 
 def test_speed_scale_replays_the_reference_faster():
-    spec = parse_sweep({"base": "circle", "set": {"horizon": 10.0}, "scale_horizon": True,
+    spec = parse_sweep({"base": "circle", "set": {"horizon": 10.0, "steady_window": 2.5},
+                        "scale_horizon": True,
                         "axes": {"speed_scale": [1.0, 2.0, 3.0]}})
     one, two, three = (p.scenario for p in spec.points())
     assert three.horizon == 3.33  # 10 s / 3, in whole control periods
     assert one.reference == CircleReference()  # s = 1 keeps the base exactly
     assert isinstance(two.reference, TimeScaledReference)
     assert two.horizon == 5.0 and two.u1 == 2 * one.u1
+    assert two.steady_window == 1.25  # the steady window shrinks with the horizon
     check_reference(two.reference)
 
 
