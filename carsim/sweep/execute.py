@@ -12,6 +12,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from carsim.errors import ConfigurationError
+from carsim.experiment import PlantChoice
 from carsim.scenario import Scenario
 
 BACKENDS = ("local", "ray")
@@ -27,7 +28,7 @@ def failure_row(exc: BaseException) -> dict[str, Any]:
 
 
 def run_local(scenarios: Sequence[Scenario], run: Callable[[Scenario], dict[str, Any]],
-              plant: str, workers: int | None) -> Iterator[tuple[int, dict[str, Any]]]:
+              plant: PlantChoice, workers: int | None) -> Iterator[tuple[int, dict[str, Any]]]:
     """Every core of this machine (``workers`` runs at a time)."""
     from carsim.batch import RunFailure, iter_batch
 

@@ -123,14 +123,14 @@ def draw_1d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
         ys_all: list[float] = []
         for c, name in enumerate(names):
             colour = colours[c % len(colours)]
-            ok = [(xval(r), _num(r.get(name))) for r in rs if r["status"] != "failed"]
-            ok = [(x, y) for x, y in ok if y is not None]
+            ok = [(xval(r), y) for r in rs
+                  if r["status"] != "failed" and (y := _num(r.get(name))) is not None]
             if ok:
                 xs, ys = zip(*ok, strict=True)
                 ax.plot(xs, ys, "o-", ms=3.5, lw=1.0, color=colour,
                         label=name if len(names) > 1 else "run")
-            bad = [(xval(r), _num(r.get(name))) for r in rs if r["status"] == "check_failed"]
-            bad = [(x, y) for x, y in bad if y is not None]
+            bad = [(xval(r), y) for r in rs
+                   if r["status"] == "check_failed" and (y := _num(r.get(name))) is not None]
             if bad and len(names) == 1:
                 xs, ys = zip(*bad, strict=True)
                 ax.plot(xs, ys, "o", ms=6, mfc="none", color="#ff7f0e", label="check failed")
@@ -255,8 +255,9 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
     plants = [p for p in ("kinematic", "physics") if any(f"outcome_{p}" in r for r in rows)]
     finals = np.array([v for r in rows for p in plants
                        if (v := _final(r, p)) is not None and v > 0])
-    norm = (LogNorm(finals.min(), max(finals.max(), finals.min() * 1.01)) if finals.size
-            else Normalize(0, 1))
+    lo, hi = ((float(finals.min()), max(float(finals.max()), float(finals.min()) * 1.01))
+              if finals.size else (0.0, 1.0))
+    norm = LogNorm(lo, hi) if finals.size else Normalize(lo, hi)
     cmap = plt.get_cmap("viridis")
     # Facets (start headings) in columns, ROA_COLUMNS at most; each facet row of the figure
     # is one row per plant, so ideal and physics of a heading sit one above the other.
@@ -288,8 +289,10 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
                                linewidths=0)
             conv = counts.get("converged", 0)
             plant_name = "ideal model" if p == "kinematic" else "MuJoCo car"
-            short = {"initial.theta": "θ0", "initial.x": "x0", "initial.y": "y0"}.get(fk, fk)
-            head = f", {short} = {_fmt(fv)}" if fk is not None else ""
+            head = ""
+            if fk is not None:
+                short = {"initial.theta": "θ0", "initial.x": "x0", "initial.y": "y0"}.get(fk, fk)
+                head = f", {short} = {_fmt(fv)}"
             ax.set_title(f"{plant_name}{head}: {conv}/{len(sub)} converged", fontsize=8)
             ax.set_xlabel(xk, fontsize=8)
             ax.set_ylabel(yk or "", fontsize=8)
@@ -308,7 +311,7 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
     cax = fig.add_axes((0.91, 0.3, 0.015, 0.4))
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
     cb = fig.colorbar(sm, cax=cax, label="final distance to goal [m] (runs that ended)")
-    if norm.vmin <= spec.converge_tol <= norm.vmax:
+    if lo <= spec.converge_tol <= hi:
         cb.ax.axhline(spec.converge_tol, color="w", lw=2)
     fig.suptitle(f"region of attraction, sweep {spec.name}: {len(rows)} start poses",
                  fontsize=10, y=1 - 0.25 / height)

@@ -21,8 +21,8 @@ import numpy as np
 
 import carsim
 from carsim.errors import ControllerSingularityError, SimulationError
-from carsim.experiment import RunResult, run_scenario
-from carsim.metrics import agreement_metrics, check_tolerances
+from carsim.experiment import PlantChoice, RunResult, run_scenario
+from carsim.metrics import Metric, agreement_metrics, check_tolerances
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
 
@@ -108,7 +108,7 @@ def _creep(result: RunResult, tau_c: float) -> dict[str, float]:
             "slip_ratio": slip_rms / pred_rms if pred_rms > 0 else math.nan}
 
 
-def run_row(scenario: Scenario, plant: str = "both",
+def run_row(scenario: Scenario, plant: PlantChoice = "both",
             converge_tol: float = 0.01) -> dict[str, Any]:
     """Run ``scenario`` through the chosen plants; the row of the results store.
 
@@ -121,7 +121,7 @@ def run_row(scenario: Scenario, plant: str = "both",
     cpu_start = time.process_time()
     row: dict[str, Any] = {"status": "ok", "error_class": None, "error_cause": None,
                            "error_time": None, "error_plant": None, "error_message": None}
-    metrics: dict[str, float] = {}
+    named: dict[str, Metric] = {}
     results: dict[str, RunResult] = {}
     errors: dict[str, BaseException] = {}
     if plant in ("kinematic", "both"):
@@ -143,15 +143,16 @@ def run_row(scenario: Scenario, plant: str = "both",
             if not errors.get("kinematic"):
                 row.update(_error_fields("physics", exc))
     for res in results.values():
-        metrics.update({k: m.value for k, m in res.metrics.items()})
+        named.update(res.metrics)
     if "kinematic" in results and "physics" in results:
-        metrics.update({m.name: m.value for m in agreement_metrics(
+        named.update({m.name: m for m in agreement_metrics(
             results["physics"].runs["physics"], results["kinematic"].runs["kinematic-sampled"])})
+    metrics = {k: m.value for k, m in named.items()}
     mu, tau_c = contact_of(sc)
     if "physics" in results:
         row.update(_creep(results["physics"], tau_c))
     failed_checks = [c.metric for c in check_tolerances(
-        sc.name, {k: _M(v) for k, v in metrics.items()}, sc.tolerances) if not c.passed]
+        sc.name, named, sc.tolerances) if not c.passed]
     row["failed_checks"] = ",".join(failed_checks) or None
     if errors:
         row["status"] = "failed"
@@ -174,12 +175,3 @@ def run_row(scenario: Scenario, plant: str = "both",
     row["cpu_time"] = time.process_time() - cpu_start
     return row
 
-
-class _M:
-    """The one attribute of a Metric that ``check_tolerances`` reads (and its unit)."""
-
-    __slots__ = ("unit", "value")
-
-    def __init__(self, value: float) -> None:
-        self.value = value
-        self.unit = ""

@@ -39,12 +39,12 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
 from carsim.errors import ConfigurationError
-from carsim.experiment import PLANT_CHOICES
+from carsim.experiment import PLANT_CHOICES, PlantChoice
 from carsim.scenario import SCENARIOS, Scenario
 from carsim.scenario_file import scenario_from_dict
 
@@ -125,7 +125,7 @@ class SweepSpec:
     description: str
     path: Path | None
     base: str
-    plant: str
+    plant: PlantChoice
     mode: str
     samples: int | None
     seed: int
@@ -147,10 +147,20 @@ class SweepSpec:
     def coordinates(self) -> list[dict[str, Any]]:
         """The coordinates of every point, in run order."""
         if self.mode == "grid":
-            combos = itertools.product(*(a.values for a in self.axes))  # type: ignore[misc]
+            grid: list[tuple[Any, ...]] = []
+            for a in self.axes:
+                if a.values is None:
+                    raise ConfigurationError(
+                        f"sweep {self.name!r}: axis {a.key!r} is a range without a count; a"
+                        " grid needs values")
+                grid.append(a.values)
+            combos = itertools.product(*grid)
             return [dict(zip(self.axis_keys, c, strict=True)) for c in combos]
+        if self.samples is None:
+            raise ConfigurationError(
+                f"sweep {self.name!r}: mode = {self.mode!r} needs samples = N")
+        n = self.samples
         rng = np.random.default_rng(self.seed)
-        n = int(self.samples)  # type: ignore[arg-type]
         cols: dict[str, list[Any]] = {}
         for axis in self.axes:
             strata = rng.permutation(n) if self.mode == "lhs" else np.zeros(n)
@@ -192,6 +202,11 @@ def _num(where: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise ConfigurationError(f"{where}: {v!r} must be a finite number")
     return float(v)
+
+
+def is_plant(v: object) -> TypeGuard[PlantChoice]:
+    """Whether ``v`` names a plant choice (``carsim.experiment.PLANT_CHOICES``)."""
+    return isinstance(v, str) and v in PLANT_CHOICES
 
 
 def _count(where: str, v: Any) -> int:
@@ -343,23 +358,24 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
                                   or not all(isinstance(b, str) for b in base_axis)):
         raise ConfigurationError(
             f"{where}: axis 'base' must be a non-empty list of scenario names or files")
-    base = typed("base", (str,), "") if "base" in doc else base_axis[0]  # type: ignore[index]
+    base = typed("base", (str,), "") if "base" in doc or base_axis is None else base_axis[0]
     plant = typed("plant", (str,), "both")
-    if plant not in PLANT_CHOICES:
+    if not is_plant(plant):
         raise ConfigurationError(f"{where}: plant = {plant!r}; choose one of"
                                  f" {', '.join(PLANT_CHOICES)}")
     mode = typed("mode", (str,), "grid")
     if mode not in MODES:
         raise ConfigurationError(f"{where}: mode = {mode!r}; choose one of {', '.join(MODES)}")
-    samples = doc.get("samples")
-    if mode == "grid" and samples is not None:
+    raw_samples = doc.get("samples")
+    if mode == "grid" and raw_samples is not None:
         raise ConfigurationError(
-            f"{where}: samples = {samples!r} goes with mode = 'random' or 'lhs'; a grid runs"
-            " every combination of its axes")
+            f"{where}: samples = {raw_samples!r} goes with mode = 'random' or 'lhs'; a grid"
+            " runs every combination of its axes")
+    samples: int | None = None
     if mode != "grid":
-        if samples is None:
+        if raw_samples is None:
             raise ConfigurationError(f"{where}: mode = {mode!r} needs samples = N")
-        samples = _count(f"{where}: samples", samples)
+        samples = _count(f"{where}: samples", raw_samples)
     seed = typed("seed", (int,), 0)
     scale_horizon = typed("scale_horizon", (bool,), False)
     converge_tol = _num(f"{where}: converge_tol",
@@ -427,7 +443,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
                     raise ConfigurationError(f"{where}: speed_scale {v!r} must be > 0")
     if SPEED_KEY in fixed and _num(f"{where} [set] speed_scale", fixed[SPEED_KEY]) <= 0:
         raise ConfigurationError(f"{where}: speed_scale must be > 0")
-    n = math.prod(len(a.values or ()) for a in axes) if mode == "grid" else int(samples)
+    n = (math.prod(len(a.values or ()) for a in axes) if samples is None else samples)
     if n > MAX_RUNS:
         raise ConfigurationError(f"{where}: {n} runs is more than {MAX_RUNS}; check the counts")
     return SweepSpec(name, description, path, base, plant, mode, samples, seed,

@@ -28,9 +28,10 @@ DEFAULT_DISTANCE_TOL = 0.02
 CREEP_BAND = (0.5, 2.0)
 #: Below this predicted creep [m/s] the slip is at the solver's noise floor; not judged.
 CREEP_FLOOR = 1e-7
-#: Steering within this fraction of the limit pi/3 counts as saturated.
+#: Steering within this fraction of the scenario's limit ``car.M`` counts as saturated.
 STEER_SATURATION = 0.99
-_M = math.pi / 3
+#: The steering limit of a row whose scenario JSON does not name one: the paper's pi/3 [rad].
+_DEFAULT_M = math.pi / 3
 
 
 def _num(v: Any) -> float | None:
@@ -47,12 +48,21 @@ def _v(v: Any) -> str:
     return _g(v) if isinstance(v, float) else str(v)
 
 
-def _coord(r: dict[str, Any], spec: SweepSpec) -> str:
+def _coord(r: dict[str, Any]) -> str:
     try:
         coords = json.loads(r["params_json"])
     except (KeyError, ValueError, TypeError):
         return r.get("name", "?")
     return ", ".join(f"{k} = {_g(v) if isinstance(v, float) else v}" for k, v in coords.items())
+
+
+def _steer_limit(r: dict[str, Any]) -> float:
+    """The steering limit ``car.M`` [rad] of the row's resolved scenario."""
+    try:
+        m = _num(json.loads(r["scenario_json"])["params"]["M"])
+    except (KeyError, ValueError, TypeError):
+        m = None
+    return _DEFAULT_M if m is None else m
 
 
 def _tolerance(rows: Sequence[dict[str, Any]]) -> float:
@@ -81,8 +91,7 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
     out = [f"- Max distance physics–kinematic ≤ {tol * 100:g} cm in {n_in} of {len(have)} runs"
            f" ({len(have) - len(ran)} failed, see Failures); largest over the runs that ended"
            f" {_g(largest)} m."]
-    ay = [(_num(r.get("ay_over_mu_g")), r) for r in have]
-    ay = [(a, r) for a, r in ay if a is not None]
+    ay = [(a, r) for r in have if (a := _num(r.get("ay_over_mu_g"))) is not None]
     use_ay = SPEED_KEY in spec.axis_keys and any(a > 0 for a, _ in ay)
     if use_ay:
         ay.sort(key=lambda p: p[0])
@@ -129,7 +138,7 @@ def failure_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
                  and (t := _num(r.get("error_time"))) is not None]
         when = f", at t = {_g(min(times))}–{_g(max(times))} s" if times else ""
         out.append(f"- {n} × {cls} ({cause}) in the {plant} run{when}; e.g. {first['name']}"
-                   f" ({_coord(first, None)}).")  # type: ignore[arg-type]
+                   f" ({_coord(first)}).")
     return out
 
 
@@ -166,9 +175,9 @@ def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
 
 def creep_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     """The error budget: measured slip against the creep prediction a_c tau_c / 2."""
-    judged = [(r, _num(r.get("slip_ratio"))) for r in rows
-              if (_num(r.get("creep_pred_rms")) or 0) > CREEP_FLOOR]
-    judged = [(r, q) for r, q in judged if q is not None]
+    judged = [(r, q) for r in rows
+              if (_num(r.get("creep_pred_rms")) or 0) > CREEP_FLOOR
+              and (q := _num(r.get("slip_ratio"))) is not None]
     if not judged:
         return ["- No run turned enough to test the creep prediction (predicted creep below"
                 f" {CREEP_FLOOR:g} m/s everywhere, or no physics run)."]
@@ -184,11 +193,11 @@ def creep_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
                    " range.")
     else:
         outside = [(r, q) for r, q in judged if not lo <= q <= hi]
-        sat = sum((_num(r.get("steering_max_abs")) or 0) >= STEER_SATURATION * _M
+        sat = sum((_num(r.get("steering_max_abs")) or 0) >= STEER_SATURATION * _steer_limit(r)
                   for r, _ in outside)
         slide = sum((_num(r.get("ay_over_mu_g")) or 0) > 0.5 for r, _ in outside)
         first = min(outside, key=lambda p: p[0]["idx"])[0]
-        out.append(f"- It stops following it in {len(outside)} runs (e.g. {_coord(first, spec)},"
+        out.append(f"- It stops following it in {len(outside)} runs (e.g. {_coord(first)},"
                    f" ratio {_g(_num(first.get('slip_ratio')))}); of these {sat} have the"
                    f" steering at its limit and {slide} exceed a_y = 0.5 μg (sliding).")
     dist = [(_num(r.get(ENVELOPE_METRIC)), _num(r.get("creep_pred_rms"))) for r, _ in judged]
