@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 
 import matplotlib.image as mpimg
+import pytest
 
+from carsim.errors import ConfigurationError
 from carsim.scenario import get_scenario
 from carsim.sweep.canon import scenario_json
 from carsim.sweep.execute import run_local
@@ -47,6 +49,27 @@ def test_one_axis_picture_is_written(tmp_path):
     assert path.name == "sweep_1d.png"
     h, w = mpimg.imread(path).shape[:2]
     assert h > 200 and w > 200
+
+
+def test_lines_picture_draws_one_line_per_combination_of_the_other_axes(tmp_path):
+    spec = parse_sweep({"base": "circle", "plot": "lines", "axes": {
+        "speed_scale": [1.0, 2.0, 3.0, 4.0], "physics.friction": [0.5, 1.0]}})
+    two = []
+    for mu in (0.5, 1.0):
+        for r in rows():
+            r = dict(r, key=f"{mu}-{r['key']}", ay_over_mu_g=r["ay_over_mu_g"] / mu)
+            r["physics.friction"] = mu
+            two.append(r)
+    paths = draw_all(spec, two, tmp_path)
+    assert [p.name for p in paths] == ["sweep_2d.png", "sweep_lines.png"]
+    img = mpimg.imread(paths[1])
+    assert img.shape[0] > 200 and img.shape[1] > 200 and img.std() > 0.01  # not blank
+
+
+def test_an_unknown_plot_kind_names_the_choices():
+    with pytest.raises(ConfigurationError, match="plot = 'bars'; choose one of panels,"
+                                                 " overlay, lines"):
+        parse_sweep({"base": "circle", "plot": "bars", "axes": {"u1": [0.5, 0.6]}})
 
 
 def test_local_backend_runs_in_this_process_with_one_worker():

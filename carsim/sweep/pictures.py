@@ -5,6 +5,9 @@
 * two or more axes: heat maps of the first two axes (one row per combination of the
   others), log colour scale for distances, the tolerance as a white contour, failed runs
   crossed: ``sweep_2d.png``;
+* ``plot = "lines"`` with two or more axes: also each metric against the first axis (a
+  speed axis against a_y/(mu g)), one line per combination of the others:
+  ``sweep_lines.png``;
 * start poses: the region of attraction, ideal and physics side by side, coloured by outcome
   (converged ones by their final error), one row per start heading: ``roa.png``.
 """
@@ -237,6 +240,84 @@ def draw_2d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
     return save_figure(fig, out_dir / "sweep_2d.png")
 
 
+# --------------------------------------------------------------------------- lines
+
+
+#: Line styles of the combinations of the third and later axes in ``sweep_lines.png``.
+_STYLES = ("-", "--", ":", "-.")
+_MARKERS = ("o", "s", "^", "v", "D", "P")
+
+
+def _short(key: str) -> str:
+    return key.rsplit(".", 1)[-1]
+
+
+def draw_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
+    """Each metric against the first axis (a speed axis: against a_y/(mu g)), one line per
+    combination of the other axes: colour by the second axis, line style by the rest."""
+    ax_x, ax_c = spec.axes[0], spec.axes[1]
+    extra = list(spec.axes[2:])
+    metrics = _metrics(spec, rows) or ["wall_time"]
+    tol = _tolerances(rows)
+    use_ay = ax_x.key == SPEED_KEY and any((_num(r.get("ay_over_mu_g")) or 0) > 0
+                                           for r in rows)
+    xkey = "ay_over_mu_g" if use_ay else ax_x.key
+    if any(_num(r.get(xkey)) is None for r in rows):
+        return draw_2d(spec, rows, out_dir)  # a categorical first axis has no line
+    cvals = _values(rows, ax_c.key)
+    combos = list(itertools.product(*(_values(rows, a.key) for a in extra)))
+    cmap = plt.get_cmap("viridis")
+    ncol = 2 if len(metrics) > 1 else 1
+    nrow = math.ceil(len(metrics) / ncol)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(6.4 * ncol, 4.2 * nrow), squeeze=False)
+    for k, name in enumerate(metrics):
+        ax = axs[k // ncol][k % ncol]
+        for ci, cv in enumerate(cvals):
+            colour = cmap(ci / max(1, len(cvals) - 1) * 0.9)
+            for si, combo in enumerate(combos):
+                sub = sorted((r for r in rows if r[ax_c.key] == cv and all(
+                    r[a.key] == v for a, v in zip(extra, combo, strict=True))),
+                    key=lambda r: float(r[xkey]))
+                ok = [(float(r[xkey]), y) for r in sub
+                      if r["status"] != "failed" and (y := _num(r.get(name))) is not None]
+                tag = ", ".join([f"{_short(ax_c.key)} = {_fmt(cv)}"] + [
+                    f"{_short(a.key)} = {_fmt(v)}" for a, v in zip(extra, combo, strict=True)])
+                if ok:
+                    xs, ys = zip(*ok, strict=True)
+                    ax.plot(xs, ys, ls=_STYLES[si % len(_STYLES)],
+                            marker=_MARKERS[si % len(_MARKERS)], ms=2.5, lw=1.0,
+                            color=colour, label=tag)
+                fails = [float(r[xkey]) for r in sub if r["status"] == "failed"]
+                if fails:
+                    ax.plot(fails, [0.02 + 0.02 * si] * len(fails), "x", color=colour, ms=5,
+                            mew=1.5, transform=ax.get_xaxis_transform(), clip_on=False)
+        if name in tol:
+            ax.axhline(tol[name], color="k", ls="--", lw=0.8, label=f"tolerance {tol[name]:g}")
+        ax.set_yscale("log")
+        if ax_x.log and not use_ay:
+            ax.set_xscale("log")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("a_y / (mu g)" if use_ay else _label(ax_x), fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+        ax.tick_params(labelsize=7)
+    spare = [axs[k // ncol][k % ncol] for k in range(len(metrics), nrow * ncol)]
+    for ax in spare:
+        ax.set_visible(False)
+    handles, labels = axs[0][0].get_legend_handles_labels()
+    many = len(cvals) * len(combos) > 8
+    if spare:  # the legend in the empty panel
+        spare[0].set_visible(True)
+        spare[0].axis("off")
+        spare[0].legend(handles, labels, loc="center", fontsize=7, ncol=2 if many else 1)
+    else:
+        axs[0][0].legend(fontsize=6, ncol=2 if many else 1)
+    fig.suptitle(f"sweep {spec.name}: {len(rows)} runs, "
+                 f"{sum(r['status'] == 'failed' for r in rows)} failed (x along the bottom)",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out_dir / "sweep_lines.png")
+
+
 # --------------------------------------------------------------------------- start poses
 
 
@@ -327,4 +408,6 @@ def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
         return [draw_roa(spec, rows, out_dir)]
     if len(spec.axes) == 1:
         return [draw_1d(spec, rows, out_dir)]
+    if spec.plot == "lines":
+        return [draw_2d(spec, rows, out_dir), draw_lines(spec, rows, out_dir)]
     return [draw_2d(spec, rows, out_dir)]

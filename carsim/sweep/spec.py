@@ -49,6 +49,7 @@ from carsim.scenario import SCENARIOS, Scenario
 from carsim.scenario_file import scenario_from_dict
 
 MODES = ("grid", "random", "lhs")
+PLOTS = ("panels", "overlay", "lines")
 #: Sweep keys that are not scenario keys; applied after the scenario is resolved.
 SPEED_KEY = "speed_scale"
 #: Default distance to the goal (or final tracking error) under which a run converged [m]:
@@ -64,7 +65,8 @@ _TOP = {
     "samples": "a positive integer (random/lhs)", "seed": "an integer",
     "scale_horizon": "true or false", "converge_tol": "a number of metres > 0",
     "metrics": "a list of metric names to plot",
-    "plot": "'panels' (one per metric) or 'overlay' (all metrics on one axes, 1-D)",
+    "plot": ("'panels' (one per metric), 'overlay' (all metrics on one axes, 1-D) or"
+             " 'lines' (2-D and more: also one line per combination of the other axes)"),
     "set": "a table of fixed overrides",
     "axes": "a table of axes", "start_poses": "a table with x, y, theta (and relative)",
 }
@@ -387,8 +389,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(f"{where}: metrics must be a list of metric names")
 
     plot = typed("plot", (str,), "panels")
-    if plot not in ("panels", "overlay"):
-        raise ConfigurationError(f"{where}: plot = {plot!r}; choose 'panels' or 'overlay'")
+    if plot not in PLOTS:
+        raise ConfigurationError(f"{where}: plot = {plot!r}; choose one of {', '.join(PLOTS)}")
     fixed = _flatten(where, typed("set", (dict,), {}))
     axes = [parse_axis(k, v, where) for k, v in raw_axes.items()]
     here = path.parent if path is not None else None
