@@ -51,7 +51,7 @@ def test_one_axis_picture_is_written(tmp_path):
     assert h > 200 and w > 200
 
 
-def test_lines_picture_draws_one_line_per_combination_of_the_other_axes(tmp_path):
+def test_speed_with_other_axes_lines_picture_and_envelope_per_combination(tmp_path):
     spec = parse_sweep({"base": "circle", "plot": "lines", "axes": {
         "speed_scale": [1.0, 2.0, 3.0, 4.0], "physics.friction": [0.5, 1.0]}})
     two = []
@@ -60,6 +60,10 @@ def test_lines_picture_draws_one_line_per_combination_of_the_other_axes(tmp_path
             r = dict(r, key=f"{mu}-{r['key']}", ay_over_mu_g=r["ay_over_mu_g"] / mu)
             r["physics.friction"] = mu
             two.append(r)
+    text = write_summary(spec, two, tmp_path).read_text()
+    assert ("  - physics.friction = 0.5: max distance ≤ 2 cm while a_y ≤ 0.6 μg; the first run"
+            " beyond it has a_y = 1.2 μg.\n  - physics.friction = 1: max distance ≤ 2 cm"
+            " while a_y ≤ 0.3 μg; the first run beyond it has a_y = 0.6 μg.") in text
     paths = draw_all(spec, two, tmp_path)
     assert [p.name for p in paths] == ["sweep_2d.png", "sweep_lines.png"]
     img = mpimg.imread(paths[1])

@@ -32,6 +32,8 @@ CREEP_FLOOR = 1e-7
 STEER_SATURATION = 0.99
 #: The steering limit of a row whose scenario JSON does not name one: the paper's pi/3 [rad].
 _DEFAULT_M = math.pi / 3
+#: Combinations of the other axes listed one by one under a speed axis's envelope.
+MAX_GROUPS = 32
 
 
 def _num(v: Any) -> float | None:
@@ -78,6 +80,17 @@ def _within(r: dict[str, Any], tol: float) -> bool:
     return r["status"] != "failed" and d is not None and d <= tol
 
 
+def _ay_envelope(ay: Sequence[tuple[float, dict[str, Any]]], tol: float) -> str:
+    """Up to which a_y/(mu g) the runs ``ay`` (sorted by it) stay within ``tol``."""
+    first_out = next((a for a, r in ay if not _within(r, tol)), None)
+    if first_out is None:
+        return (f"within {tol * 100:g} cm over the whole range tried, a_y up to"
+                f" {_g(ay[-1][0])} μg.")
+    last_in = max((a for a, _ in ay if a < first_out), default=0.0)
+    return (f"max distance ≤ {tol * 100:g} cm while a_y ≤ {_g(last_in)} μg; the first run"
+            f" beyond it has a_y = {_g(first_out)} μg.")
+
+
 def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     """Where physics stays within the distance tolerance of the ideal model."""
     tol = _tolerance(rows)
@@ -95,15 +108,23 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
     use_ay = SPEED_KEY in spec.axis_keys and any(a > 0 for a, _ in ay)
     if use_ay:
         ay.sort(key=lambda p: p[0])
-        first_out = next((a for a, r in ay if not _within(r, tol)), None)
-        if first_out is None:
-            out.append(f"- Within {tol * 100:g} cm over the whole range tried, a_y up to"
-                       f" {_g(ay[-1][0])} μg.")
-        else:
-            below = [a for a, _ in ay if a < first_out]
-            last_in = max(below, default=0.0)
-            out.append(f"- Max distance ≤ {tol * 100:g} cm while a_y ≤ {_g(last_in)}"
-                       f" μg; the first run beyond it has a_y = {_g(first_out)} μg.")
+        overall = _ay_envelope(ay, tol)
+        out.append("- " + overall[0].upper() + overall[1:])
+        others = [a.key for a in spec.axes if a.key != SPEED_KEY]
+        if others and spec.mode == "grid" and not spec.start_pose:
+            groups: dict[str, list[tuple[float, dict[str, Any]]]] = {}
+            for a, r in ay:
+                groups.setdefault(json.dumps([r.get(k) for k in others]), []).append((a, r))
+            if len(groups) > 1:
+                out.append(f"- The same for each combination of {', '.join(others)}:")
+                try:
+                    ordered = sorted(groups.items(), key=lambda kv: json.loads(kv[0]))
+                except TypeError:  # values of different types: keep the order of a_y
+                    ordered = list(groups.items())
+                for label, sub in ordered[:MAX_GROUPS]:
+                    tag = ", ".join(f"{k} = {_v(v)}"
+                                    for k, v in zip(others, json.loads(label), strict=True))
+                    out.append(f"  - {tag}: {_ay_envelope(sub, tol)}")
     for axis in spec.axes:
         if (axis.key == SPEED_KEY and use_ay or axis.values is None or spec.mode != "grid"
                 or spec.start_pose):
