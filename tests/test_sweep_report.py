@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 
 import matplotlib.image as mpimg
+import pytest
 
+from carsim.errors import ConfigurationError
 from carsim.scenario import get_scenario
 from carsim.sweep.canon import scenario_json
 from carsim.sweep.execute import run_local
@@ -47,6 +49,31 @@ def test_one_axis_picture_is_written(tmp_path):
     assert path.name == "sweep_1d.png"
     h, w = mpimg.imread(path).shape[:2]
     assert h > 200 and w > 200
+
+
+def test_speed_with_other_axes_lines_picture_and_envelope_per_combination(tmp_path):
+    spec = parse_sweep({"base": "circle", "plot": "lines", "axes": {
+        "speed_scale": [1.0, 2.0, 3.0, 4.0], "physics.friction": [0.5, 1.0]}})
+    two = []
+    for mu in (0.5, 1.0):
+        for r in rows():
+            r = dict(r, key=f"{mu}-{r['key']}", ay_over_mu_g=r["ay_over_mu_g"] / mu)
+            r["physics.friction"] = mu
+            two.append(r)
+    text = write_summary(spec, two, tmp_path).read_text()
+    assert ("  - physics.friction = 0.5: max distance ≤ 2 cm while a_y ≤ 0.6 μg; the first run"
+            " beyond it has a_y = 1.2 μg.\n  - physics.friction = 1: max distance ≤ 2 cm"
+            " while a_y ≤ 0.3 μg; the first run beyond it has a_y = 0.6 μg.") in text
+    paths = draw_all(spec, two, tmp_path)
+    assert [p.name for p in paths] == ["sweep_2d.png", "sweep_lines.png"]
+    img = mpimg.imread(paths[1])
+    assert img.shape[0] > 200 and img.shape[1] > 200 and img.std() > 0.01  # not blank
+
+
+def test_an_unknown_plot_kind_names_the_choices():
+    with pytest.raises(ConfigurationError, match="plot = 'bars'; choose one of panels,"
+                                                 " overlay, lines"):
+        parse_sweep({"base": "circle", "plot": "bars", "axes": {"u1": [0.5, 0.6]}})
 
 
 def test_local_backend_runs_in_this_process_with_one_worker():
