@@ -1,0 +1,276 @@
+"""Plain-float mathematics of the closed loop, compiled with numba and callable from Python.
+
+Every function here is an ``@njit`` function of floats (and a few arrays of constants):
+the kinematic model (11), the flatness terms of Prop. 3, the law (27), the built-in
+references' ``sample`` and the CPython-compatible :func:`hypot`. The compiled loop
+(:mod:`carsim.fast.loop`) calls them; Python can call the jitted function itself or its
+``py_func`` (the same source, run by the interpreter with :mod:`math`).
+
+Each formula repeats the floating-point operations of the readable Python path
+(:mod:`carsim.kinematics`, :mod:`carsim.flatness`, :mod:`carsim.controller`,
+:mod:`carsim.references`) in the same order, so the two agree bit for bit. That holds
+because numba lowers ``math.sin``, ``cos``, ``tan``, ``tanh``, ``atan``, ``atan2``,
+``atanh``, ``exp``, ``cosh``, ``acos`` and float ``%`` to the same libm calls CPython makes
+(measured: 0 differences in 4e5 arguments each), does not contract ``a * b + c`` into an
+FMA without ``fastmath``, and keeps the written association. The one exception is
+``math.hypot``: numba calls libm's ``hypot``, CPython 3.11 has its own (correctly rounded in
+practice) algorithm; 0.3 % of random pairs differ by one ulp, so :func:`hypot` here
+reimplements CPython's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_NJIT = {"cache": True, "nogil": True}
+
+#: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).
+REF_KINDS = ("parking", "circle", "figure_eight", "lane_change", "waypoints", "shuttle")
+REF_PARKING, REF_CIRCLE, REF_FIGURE_EIGHT, REF_LANE_CHANGE, REF_WAYPOINTS, REF_SHUTTLE = range(6)
+
+
+# --------------------------------------------------------------------------- scalars
+
+
+@numba.njit(**_NJIT)
+def _split(x: float) -> tuple[float, float]:
+    """Veltkamp-Dekker split ``x = hi + lo`` with 26-bit halves (exact products)."""
+    c = 134217729.0 * x  # 2**27 + 1
+    hi = c - (c - x)
+    return hi, x - hi
+
+
+@numba.njit(**_NJIT)
+def _mul_exact(x: float, y: float) -> tuple[float, float]:
+    """``x * y = hi + lo`` exactly (Dekker)."""
+    z = x * y
+    xh, xl = _split(x)
+    yh, yl = _split(y)
+    zz = ((xh * yh - z) + xh * yl + xl * yh) + xl * yl
+    return z, zz
+
+
+@numba.njit(**_NJIT)
+def hypot(x: float, y: float) -> float:
+    """``sqrt(x^2 + y^2)`` as CPython's ``math.hypot`` computes it (``vector_norm``).
+
+    Scaling by a power of two, exact squares, compensated summation, a differential
+    correction of the square root: the result is CPython's bit for bit (tests compare).
+    """
+    ax, ay = abs(x), abs(y)
+    if math.isinf(ax) or math.isinf(ay):
+        return math.inf
+    if math.isnan(ax) or math.isnan(ay):
+        return math.nan
+    mx = ax if ax > ay else ay
+    if mx == 0.0:
+        return mx
+    _, e = math.frexp(mx)
+    if e < -1023:  # subnormal maximum: rescale through DBL_MIN as CPython does
+        tiny = 2.2250738585072014e-308
+        return tiny * hypot(ax / tiny, ay / tiny)
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (ax, ay):
+        v *= scale
+        phi, plo = _mul_exact(v, v)
+        s = csum + phi
+        frac2 += (csum - s) + phi
+        csum = s
+        frac1 += plo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    phi, plo = _mul_exact(-h, h)
+    s = csum + phi
+    frac2 += (csum - s) + phi
+    csum = s
+    frac1 += plo
+    v = csum - 1.0 + (frac1 + frac2)
+    h += v / (2.0 * h)
+    return h / scale
+
+
+@numba.njit(**_NJIT)
+def eta1(w: float, L: float, M: float) -> float:
+    """``tan(M tanh w) / L`` [1/m] (:func:`carsim.kinematics.eta1`)."""
+    return math.tan(M * math.tanh(w)) / L
+
+
+@numba.njit(**_NJIT)
+def beta(w: float, L: float, M: float) -> float:
+    """``M sech^2(w) / (cos^2(M tanh w) L)`` [1/m] (:func:`carsim.kinematics.beta`)."""
+    c = math.cos(M * math.tanh(w))
+    sech = 1.0 / math.cosh(w)
+    return M * sech * sech / (c * c * L)
+
+
+@numba.njit(**_NJIT)
+def z_coordinates(theta: float, w: float, u1: float, p1: float, L: float,
+                  M: float) -> tuple[float, float, float, float]:
+    """``(x', x'', y', y'')`` of coordinates (20) (:func:`carsim.flatness.z_coordinates`)."""
+    c, s = math.cos(theta), math.sin(theta)
+    e = eta1(w, L, M)
+    u1sq = u1 * u1
+    return (c * u1, -s * e * u1sq + c * p1, s * u1, c * e * u1sq + s * p1)
+
+
+@numba.njit(**_NJIT)
+def drift_terms(theta: float, w: float, u1: float, p1: float, L: float,
+                M: float) -> tuple[float, float]:
+    """``a(x)`` of eq. (23) [m/s^3] (:func:`carsim.flatness.drift_terms`)."""
+    c, s = math.cos(theta), math.sin(theta)
+    e = eta1(w, L, M)
+    e2u3 = e * e * u1 * u1 * u1
+    cross = 3.0 * e * u1 * p1
+    return (-c * e2u3 - s * cross, -s * e2u3 + c * cross)
+
+
+@numba.njit(**_NJIT)
+def tracking_inputs(theta: float, w: float, u1: float, b1: float, b2: float, L: float,
+                    M: float) -> tuple[float, float]:
+    """``rho^-1 (b1, b2)`` of eq. (27) (:func:`carsim.controller.tracking_inputs`)."""
+    c, s = math.cos(theta), math.sin(theta)
+    bu2 = beta(w, L, M) * u1 * u1
+    r11, r12, r21, r22 = c, -s * bu2, s, c * bu2
+    det = r11 * r22 - r12 * r21
+    return (r22 * b1 - r12 * b2) / det, (r11 * b2 - r21 * b1) / det
+
+
+@numba.njit(**_NJIT)
+def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
+    """Jerk projected on the heading, steering frozen (:func:`carsim.controller.coast_inputs`)."""
+    return math.cos(theta) * b1 + math.sin(theta) * b2, 0.0
+
+
+# --------------------------------------------------------------------------- references
+
+
+@numba.njit(**_NJIT)
+def _smoothstep7(u: float) -> tuple[float, float, float, float]:
+    if u <= 0.0:
+        u = 0.0
+    elif u >= 1.0:
+        u = 1.0
+    v = 1.0 - u
+    uv = u * v
+    return (u * u * u * u * (35.0 + u * (-84.0 + u * (70.0 - 20.0 * u))),
+            140.0 * uv * uv * uv,
+            420.0 * uv * uv * (1.0 - 2.0 * u),
+            840.0 * uv * (5.0 * u * u - 5.0 * u + 1.0))
+
+
+@numba.njit(**_NJIT)
+def _bisect_right(a: np.ndarray, x: float) -> int:
+    lo, hi = 0, a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < a[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@numba.njit(**_NJIT)
+def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+               t: float) -> tuple[float, float, float, float, float, float, float, float]:
+    """``(x, y, vx, vy, ax, ay, jx, jy)`` of a built-in reference at ``t`` [s].
+
+    ``p`` holds the reference's parameters in the order of :func:`carsim.fast.loop`'s
+    ``reference_arrays``; ``breaks``/``coef`` are the waypoint spline's (empty otherwise).
+    Same operations as each class's ``sample``. A waypoint time outside the spline returns
+    NaN (the caller checks).
+    """
+    if kind == REF_PARKING:
+        x0, y0, xg, yg, r1, r2 = p[0], p[1], p[2], p[3], p[4], p[5]
+        ex = math.exp(-r1 * t)
+        ey = math.exp(-r2 * t)
+        kx = (x0 - xg) * ex
+        ky = (y0 - yg) * ey
+        return (x0 * ex + xg * (1.0 - ex), y0 * ey + yg * (1.0 - ey),
+                -r1 * kx, -r2 * ky, r1 * r1 * kx, r2 * r2 * ky,
+                -r1 * r1 * r1 * kx, -r2 * r2 * r2 * ky)
+    if kind == REF_CIRCLE:
+        R, w, cx, cy, phase = p[0], p[1], p[2], p[3], p[4]
+        th = w * t + phase
+        c = math.cos(th)
+        s = math.sin(th)
+        Rw = R * w
+        Rw2 = Rw * w
+        Rw3 = Rw2 * w
+        return (cx + R * c, cy + R * s, -Rw * s, Rw * c, -Rw2 * c, -Rw2 * s,
+                Rw3 * s, -Rw3 * c)
+    if kind == REF_FIGURE_EIGHT:
+        a, w, cx, cy = p[0], p[1], p[2], p[3]
+        phi = w * t
+        s1 = math.sin(phi)
+        c1 = math.cos(phi)
+        s2 = math.sin(2.0 * phi)
+        c2 = math.cos(2.0 * phi)
+        aw = a * w
+        aw2 = aw * w
+        aw3 = aw2 * w
+        return (cx + a * s1, cy + 0.5 * a * s2, aw * c1, aw * c2, -aw2 * s1,
+                -2.0 * aw2 * s2, -aw3 * c1, -4.0 * aw3 * c2)
+    if kind == REF_LANE_CHANGE:
+        speed, offset, tc, D, x0, y0 = p[0], p[1], p[2], p[3], p[4], p[5]
+        s0, s1, s2, s3 = _smoothstep7((t - tc) / D + 0.5)
+        k1 = offset / D
+        k2 = k1 / D
+        k3 = k2 / D
+        return (x0 + speed * t, y0 + offset * s0, speed, k1 * s1, 0.0, k2 * s2, 0.0, k3 * s3)
+    if kind == REF_WAYPOINTS:
+        nb = breaks.shape[0]
+        if not breaks[0] <= t <= breaks[nb - 1]:
+            nan = math.nan
+            return (nan, nan, nan, nan, nan, nan, nan, nan)
+        i = _bisect_right(breaks, t) - 1
+        if i == nb - 1:
+            i -= 1
+        s = t - breaks[i]
+        k = coef[i]
+        return (
+            ((((k[0] * s + k[1]) * s + k[2]) * s + k[3]) * s + k[4]) * s + k[5],
+            ((((k[18] * s + k[19]) * s + k[20]) * s + k[21]) * s + k[22]) * s + k[23],
+            (((k[6] * s + k[7]) * s + k[8]) * s + k[9]) * s + k[10],
+            (((k[24] * s + k[25]) * s + k[26]) * s + k[27]) * s + k[28],
+            ((k[11] * s + k[12]) * s + k[13]) * s + k[14],
+            ((k[29] * s + k[30]) * s + k[31]) * s + k[32],
+            (k[15] * s + k[16]) * s + k[17],
+            (k[33] * s + k[34]) * s + k[35],
+        )
+    # REF_SHUTTLE
+    amp, w, x0, y0, ux, uy = p[0], p[1], p[2], p[3], p[4], p[5]
+    Aw = amp * w
+    Aw2 = Aw * w
+    Aw3 = Aw2 * w
+    s = math.sin(w * t)
+    c = math.cos(w * t)
+    q0 = amp * s
+    q1 = Aw * c
+    q2 = -Aw2 * s
+    q3 = -Aw3 * c
+    return (x0 + q0 * ux, y0 + q0 * uy, q1 * ux, q1 * uy, q2 * ux, q2 * uy, q3 * ux, q3 * uy)
+
+
+@numba.njit(**_NJIT)
+def demanded(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+             gains: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
+             u1: float, p1: float, L: float, M: float) -> tuple[float, float]:
+    """``v - a(x)`` of eqs. (23), (26) [m/s^3] (:meth:`DFLController.demanded`).
+
+    ``gains`` = ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
+    """
+    rx, ry, vx, vy, ax, ay, jx, jy = ref_sample(kind, rp, breaks, coef, t)
+    xd1, xd2, yd1, yd2 = z_coordinates(theta, w, u1, p1, L, M)
+    kx2, kx1, kx0, ky2, ky1, ky0 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    v1 = jx - kx2 * (xd2 - ax) - kx1 * (xd1 - vx) - kx0 * (x - rx)
+    v2 = jy - ky2 * (yd2 - ay) - ky1 * (yd1 - vy) - ky0 * (y - ry)
+    a1, a2 = drift_terms(theta, w, u1, p1, L, M)
+    return v1 - a1, v2 - a2
+
+
+__all__ = ["REF_KINDS", "beta", "coast_inputs", "demanded", "drift_terms", "eta1", "hypot",
+           "ref_sample", "tracking_inputs", "z_coordinates"]

@@ -1,0 +1,166 @@
+"""MuJoCo's C step functions and raw ``mjData`` fields, for numba-compiled code.
+
+Compiled code calls ``mj_step1`` / ``mj_step2`` of the very ``libmujoco`` that the ``mujoco``
+Python bindings loaded: the shared object shipped inside the ``mujoco`` package is loaded
+(again, which returns the same handle) with :func:`llvmlite.binding.load_library_permanently`,
+and the two functions are declared to numba as :class:`numba.types.ExternalFunction` by
+symbol name. A call then compiles to a plain C call, and the compiled function can be cached
+on disk (numba refuses to cache code that embeds a runtime address, such as a ``ctypes``
+function object; a symbol name is resolved again when the cache is loaded).
+
+The model and data go in as integers: ``MjModel._address`` / ``MjData._address`` of the
+bindings are the ``mjModel*`` / ``mjData*`` pointers. Everything else the loop reads or writes
+is a numpy array over MuJoCo's own memory: ``ctrl``, ``qpos``, ``sensordata`` and
+``warning.number`` come from the bindings as such views, and :func:`bind` adds two that the
+bindings only expose as scalars or per-call copies:
+
+* ``ncon`` -- an ``int32[1]`` view of ``mjData.ncon``, the ``int`` right after the
+  ``timer`` array (``mjdata.h``); its address is derived from the bindings' own view of
+  ``timer`` and checked by writing probe values through ``data.ncon``;
+* the contact geoms -- an ``int32`` view of the arena, where ``mjData.contact`` always lives
+  (``mj_collision`` resets the arena to ``ncon * sizeof(mjContact)``, the contacts first);
+  the stride and the offset of ``mjContact.geom`` come from the bindings' ``contact`` views
+  and are checked against ``data.contact.geom``.
+
+Pitfall: a MuJoCo *error* (not a warning) inside a compiled call is not turned into
+``mujoco.FatalError``: the bindings install their error handler only around their own calls,
+so MuJoCo's default handler runs, which prints the message and exits the process. Warnings
+are unaffected (counted in ``mjData.warning`` as usual, and checked by the loop).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from carsim.errors import ConfigurationError
+
+try:
+    import llvmlite.binding as _llvm
+    from numba import types as _nbtypes
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError(
+        "carsim.fast needs numba; install the optional extra: pip install 'carsim[fast]'"
+    ) from exc
+
+#: The shared object the ``mujoco`` bindings link against (same file, hence same handle).
+LIB_PATH = os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
+
+if not os.path.isfile(LIB_PATH):  # pragma: no cover - depends on the installed wheel
+    raise ImportError(f"carsim.fast: no MuJoCo shared library at {LIB_PATH}")
+_llvm.load_library_permanently(LIB_PATH)
+
+#: ``void mj_step1(const mjModel* m, mjData* d)``, callable from nopython code.
+mj_step1 = _nbtypes.ExternalFunction(
+    "mj_step1", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr))
+#: ``void mj_step2(const mjModel* m, mjData* d)``.
+mj_step2 = _nbtypes.ExternalFunction(
+    "mj_step2", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr))
+#: ``int mj_version(void)``.
+mj_version = _nbtypes.ExternalFunction("mj_version", _nbtypes.intc())
+
+_INT32 = np.dtype(np.int32).itemsize
+
+
+def library_version() -> int:
+    """``mj_version()`` of the loaded shared object (through ctypes), e.g. 4000001."""
+    fn = ctypes.CDLL(LIB_PATH).mj_version
+    fn.restype = ctypes.c_int
+    return int(fn())
+
+
+def _view_int32(address: int, count: int) -> np.ndarray:
+    return np.ctypeslib.as_array((ctypes.c_int32 * count).from_address(address))
+
+
+@dataclass(frozen=True)
+class Binding:
+    """Raw access to one ``MjModel`` / ``MjData`` pair for compiled code.
+
+    Attributes
+    ----------
+    model_ptr, data_ptr : int
+        ``mjModel*`` and ``mjData*``.
+    ctrl, qpos, sensordata : ndarray of float64
+        The bindings' views (shapes (nu,), (nq,), (nsensordata,)).
+    warnings : ndarray of int32, shape (mjNWARNING,)
+        ``mjData.warning[i].number`` (strided view).
+    ncon : ndarray of int32, shape (1,)
+        ``mjData.ncon``.
+    contacts : ndarray of int32
+        The arena as int32; contact ``i``'s geoms are at
+        ``contacts[i * con_stride + con_geom + (0, 1)]``.
+    con_stride, con_geom : int
+        ``sizeof(mjContact)`` and ``offsetof(mjContact, geom)``, in int32 units.
+    max_contacts : int
+        Contacts that fit in the arena.
+    """
+
+    model_ptr: int
+    data_ptr: int
+    ctrl: np.ndarray
+    qpos: np.ndarray
+    sensordata: np.ndarray
+    warnings: np.ndarray
+    ncon: np.ndarray
+    contacts: np.ndarray
+    con_stride: int
+    con_geom: int
+    max_contacts: int
+
+
+def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
+    """Build and verify the raw views of ``data`` (which must have at least one contact).
+
+    The views stay valid as long as ``data`` lives (MuJoCo never reallocates its buffers).
+
+    Raises
+    ------
+    ConfigurationError
+        If the layout found does not agree with the bindings (another MuJoCo version with a
+        different ``mjData``); the message says which field.
+    """
+    base = data._address
+    n = int(data.ncon)
+    if n < 1:
+        raise ConfigurationError(
+            "carsim.fast.bind needs data with at least one contact (call mj_forward on a"
+            " pose touching the floor first) to locate the contact array")
+    # ncon: the int right after timer[mjNTIMER].
+    timer = data.timer.duration
+    ncon_addr = timer.ctypes.data + len(data.timer) * timer.strides[0]
+    ncon = _view_int32(ncon_addr, 1)
+    try:
+        for probe in (n + 1, n + 2, n):
+            data.ncon = probe
+            if int(ncon[0]) != probe:
+                raise ConfigurationError(
+                    f"carsim.fast.bind: mjData.ncon is not at offset {ncon_addr - base} in"
+                    f" MuJoCo {mujoco.__version__}; the compiled loop cannot run")
+    finally:
+        data.ncon = n
+    # Contacts: the arena's start, as the bindings see contact 0.
+    dist = data.contact.dist
+    geom = data.contact.geom
+    arena = dist.ctypes.data
+    stride = int(geom.strides[0])
+    goff = geom.ctypes.data - arena
+    if stride % _INT32 or goff % _INT32 or dist.strides[0] != stride:
+        raise ConfigurationError("carsim.fast.bind: unexpected mjContact layout")
+    max_contacts = int(data.narena) // stride
+    contacts = _view_int32(arena, max_contacts * stride // _INT32)
+    s, g = stride // _INT32, goff // _INT32
+    got = np.array([[contacts[i * s + g], contacts[i * s + g + 1]] for i in range(n)])
+    if not np.array_equal(got, data.contact.geom[:n]):
+        raise ConfigurationError("carsim.fast.bind: contact geoms do not match the bindings")
+    warnings = data.warning.number
+    return Binding(model._address, base, data.ctrl, data.qpos, data.sensordata, warnings,
+                   ncon, contacts, s, g, max_contacts)
+
+
+__all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_step1", "mj_step2",
+           "mj_version"]
