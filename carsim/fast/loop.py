@@ -32,7 +32,7 @@ import numpy as np
 
 from carsim.controller import DFLController
 from carsim.events import PolicyEvent
-from carsim.fast import kernels as K
+from carsim.fast import kernels
 from carsim.fast.mjbind import Binding, bind, mj_step1, mj_step2
 from carsim.kinematics import CarState, w_from_steering
 from carsim.plant import Plant
@@ -108,38 +108,50 @@ def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres:
 
 
 @numba.njit(**_NJIT)
+def drive_target(u1: float, p1: float, mu1: float, lead: float,
+                 tff: float) -> tuple[float, float, float]:
+    """:meth:`MujocoPlant._drive_target`: ``(c0, c1, c2)`` of ``c0 + tau (c1 + c2 tau)``."""
+    hj = 0.5 * mu1
+    return (u1 - lead * (p1 - hj * lead) + tff * (p1 - 2.0 * hj * lead),
+            p1 - 2.0 * hj * lead + tff * 2.0 * hj, hj)
+
+
+@numba.njit(**_NJIT)
+def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: float,
+                  w: float, mu2: float, ff: float, pmax: float,
+                  c: float) -> tuple[float, float, float]:
+    """Drive, left and right knuckle targets at ``tau`` [s] into the period (one step)."""
+    Mmu2 = M * mu2
+    Minv_mu2 = mu2 / M if M != 0.0 else 0.0
+    drive = (d0 + tau * (d1 + d2 * tau)) * inv_r
+    psi = M * math.tanh(w + mu2 * tau)
+    rate = (Mmu2 - psi * psi * Minv_mu2) * ff  # (kv/kp) dpsi/dt
+    if pmax < M and (psi > pmax or psi < -pmax):
+        psi = pmax if psi > 0.0 else -pmax
+        rate = 0.0
+    t = math.tan(psi)
+    a = 1.0 - c * t
+    b = 1.0 + c * t
+    s = (1.0 + t * t) * rate
+    return drive, math.atan(t / a) + s / (a * a + t * t), math.atan(t / b) + s / (b * b + t * t)
+
+
+@numba.njit(**_NJIT)
 def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
                  cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
                  pi: np.ndarray, pn: np.ndarray, u1: float, p1: float, mu1: float, w: float,
                  mu2: float, M: float, n: int) -> int:
     """:meth:`MujocoPlant._run_servo` for one command over ``n`` physics steps; a status."""
-    dt, inv_r, c, ff, tff = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF], pf[PF_TFF]
-    lead, pmax = pf[PF_LEAD], pf[PF_PMAX]
+    dt, inv_r, c, ff = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF]
+    pmax = pf[PF_PMAX]
     ia, il, ir, nw = pi[PI_IA], pi[PI_IL], pi[PI_IR], pi[PI_NW]
-    # _drive_target
-    hj = 0.5 * mu1
-    d0 = u1 - lead * (p1 - hj * lead) + tff * (p1 - 2.0 * hj * lead)
-    d1 = p1 - 2.0 * hj * lead + tff * 2.0 * hj
-    d2 = hj
-    big = M > pmax
-    Mmu2 = M * mu2
-    Minv_mu2 = mu2 / M if M != 0.0 else 0.0
+    d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
     air = pn[PN_AIRBORNE] != 0
     airc = pn[PN_AIR0:PN_AIR0 + 4]
     for k in range(n):
         tau = (k + 0.5) * dt
-        ctrl[ia] = (d0 + tau * (d1 + d2 * tau)) * inv_r
-        psi = M * math.tanh(w + mu2 * tau)
-        rate = (Mmu2 - psi * psi * Minv_mu2) * ff
-        if big and (psi > pmax or psi < -pmax):
-            psi = pmax if psi > 0.0 else -pmax
-            rate = 0.0
-        t = math.tan(psi)
-        a = 1.0 - c * t
-        b = 1.0 + c * t
-        s = (1.0 + t * t) * rate
-        ctrl[il] = math.atan(t / a) + s / (a * a + t * t)
-        ctrl[ir] = math.atan(t / b) + s / (b * b + t * t)
+        ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
+                                                     pmax, c)
         mj_step2(mp, dp)
         mj_step1(mp, dp)
         nc = ncon[0]
@@ -151,6 +163,26 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
                 return st
     pn[PN_AIRBORNE] = 1 if air else 0
     return OK
+
+
+@numba.njit(**_NJIT)
+def servo_profile(pf: np.ndarray, cmds: np.ndarray, M: float, n: int,
+                  out: np.ndarray) -> None:
+    """The actuator controls the servo loop applies for logged commands, without stepping.
+
+    ``cmds`` (P, 5) rows ``(u1, p1, w, mu1, mu2)`` as in :func:`closed_loop`'s log, ``M``
+    the controller's steering limit [rad]; ``out``
+    (P * n, 3) gets ``(drive, left, right)`` of every physics step (for a ``rollout`` replay).
+    """
+    dt, inv_r, c, ff, pmax = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF], pf[PF_PMAX]
+    for j in range(cmds.shape[0]):
+        u1, p1, w, mu1, mu2 = cmds[j, 0], cmds[j, 1], cmds[j, 2], cmds[j, 3], cmds[j, 4]
+        d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
+        for k in range(n):
+            tau = (k + 0.5) * dt
+            r = j * n + k
+            out[r, 0], out[r, 1], out[r, 2] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2,
+                                                            ff, pmax, c)
 
 
 @numba.njit(**_NJIT)
@@ -247,7 +279,7 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
 def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, float]:
     if cf[CF_HAS_GOAL] == 0.0:
         return False, 0.0
-    dist = K.hypot(x - cf[CF_GX], y - cf[CF_GY])
+    dist = kernels.hypot(x - cf[CF_GX], y - cf[CF_GY])
     if dist > cf[CF_GOAL_TOL]:
         return False, dist
     cs[CS_STOPPED] = 1.0
@@ -278,9 +310,9 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
         if parked:
             ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_SLOW, abs(u1), dist
             return OK, 0.0, 0.0, nev + 1
-    b1, b2 = K.demanded(kind, rp, breaks, coef, gains, t, x, y, theta, w, u1, p1,
+    b1, b2 = kernels.demanded(kind, rp, breaks, coef, gains, t, x, y, theta, w, u1, p1,
                         cf[CF_L], cf[CF_M])
-    if math.isnan(b1) and kind == K.REF_WAYPOINTS:
+    if math.isnan(b1) and kind == kernels.REF_WAYPOINTS:
         return ERR_REFERENCE, 0.0, 0.0, nev
     if slow:
         if cf[CF_RAISE] != 0.0:
@@ -289,13 +321,13 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
             cs[CS_COASTING] = 1.0
             ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_START, abs(u1), 0.0
             nev += 1
-        mu1, mu2 = K.coast_inputs(theta, b1, b2)
+        mu1, mu2 = kernels.coast_inputs(theta, b1, b2)
         return OK, mu1, mu2, nev
     if cs[CS_COASTING] != 0.0:
         cs[CS_COASTING] = 0.0
         ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_END, abs(u1), 0.0
         nev += 1
-    mu1, mu2 = K.tracking_inputs(theta, w, u1, b1, b2, cf[CF_L], cf[CF_M])
+    mu1, mu2 = kernels.tracking_inputs(theta, w, u1, b1, b2, cf[CF_L], cf[CF_M])
     if not (math.isfinite(mu1) and math.isfinite(mu2)):
         return ERR_CONTROLLER, 0.0, 0.0, nev
     return OK, mu1, mu2, nev
@@ -321,7 +353,7 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
     """
     n = times.shape[0]
     mx, my, mth, mpsi = meas0[0], meas0[1], meas0[2], meas0[3]
-    L, M = cf[CF_L], cf[CF_M]
+    M = cf[CF_M]
     nev = 0
     nq = qpos.shape[0]
     for k in range(n):
@@ -377,20 +409,20 @@ def reference_arrays(reference: object) -> tuple[int, np.ndarray, np.ndarray, np
     empty1, empty2 = np.zeros(1), np.zeros((1, 36))
     r = reference
     if type(r) is ParkingReference:
-        return K.REF_PARKING, np.array([r.x0, r.y0, r.x_goal, r.y_goal, r.r1, r.r2]), \
+        return kernels.REF_PARKING, np.array([r.x0, r.y0, r.x_goal, r.y_goal, r.r1, r.r2]), \
             empty1, empty2
     if type(r) is CircleReference:
-        return K.REF_CIRCLE, np.array([r.R, r.omega, r.cx, r.cy, r.phase]), empty1, empty2
+        return kernels.REF_CIRCLE, np.array([r.R, r.omega, r.cx, r.cy, r.phase]), empty1, empty2
     if type(r) is FigureEightReference:
-        return K.REF_FIGURE_EIGHT, np.array([r.a, r.omega, r.cx, r.cy]), empty1, empty2
+        return kernels.REF_FIGURE_EIGHT, np.array([r.a, r.omega, r.cx, r.cy]), empty1, empty2
     if type(r) is LaneChangeReference:
-        return K.REF_LANE_CHANGE, np.array([r.speed, r.offset, r.t_change, r.duration, r.x0,
+        return kernels.REF_LANE_CHANGE, np.array([r.speed, r.offset, r.t_change, r.duration, r.x0,
                                             r.y0]), empty1, empty2
     if type(r) is WaypointReference:
-        return (K.REF_WAYPOINTS, np.zeros(1), np.array(r._breaks, dtype=float),
+        return (kernels.REF_WAYPOINTS, np.zeros(1), np.array(r._breaks, dtype=float),
                 np.array(r._coef, dtype=float))
     if type(r) is ShuttleReference:
-        return K.REF_SHUTTLE, np.array([r.amplitude, r.omega, r.x0, r.y0, r._ux, r._uy]), \
+        return kernels.REF_SHUTTLE, np.array([r.amplitude, r.omega, r.x0, r.y0, r._ux, r._uy]), \
             empty1, empty2
     return None
 

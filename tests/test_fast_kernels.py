@@ -1,0 +1,71 @@
+"""carsim.fast.kernels: the plain-float mathematics equals the Python path's bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from carsim import flatness, kinematics  # noqa: E402
+from carsim.controller import coast_inputs, tracking_inputs  # noqa: E402
+from carsim.fast import kernels  # noqa: E402
+from carsim.fast.loop import reference_arrays  # noqa: E402
+from carsim.references import REFERENCES  # noqa: E402
+from carsim.scenario import SCENARIOS, get_scenario  # noqa: E402
+
+_EDGE = [0.0, -0.0, 1e-310, -1e-310, 5e-324, 1.0, 3.0, 4.0, 1e308, -1e308, 1e-200, 0.1]
+
+
+def _pairs(n: int) -> list[tuple[float, float]]:
+    rng = np.random.default_rng(7)
+    a = np.concatenate([rng.normal(size=n), rng.normal(size=n) * 1e-3,
+                        rng.normal(size=n) * 1e150])
+    b = np.concatenate([rng.normal(size=n), rng.normal(size=n), rng.normal(size=n) * 1e-160])
+    pairs = list(zip(a.tolist(), b.tolist(), strict=True))
+    return pairs + [(x, y) for x in _EDGE for y in _EDGE]
+
+
+def test_hypot_source_is_cpythons() -> None:
+    bad = [(x, y) for x, y in _pairs(2000) if kernels.hypot.py_func(x, y) != math.hypot(x, y)]
+    assert not bad
+
+
+def test_hypot_compiled_is_cpythons() -> None:
+    bad = [(x, y) for x, y in _pairs(3000) if kernels.hypot(x, y) != math.hypot(x, y)]
+    assert not bad
+    assert math.isinf(kernels.hypot(math.inf, math.nan))
+    assert math.isnan(kernels.hypot(1.0, math.nan))
+
+
+@pytest.mark.slow
+def test_flatness_terms_equal_python_path() -> None:
+    rng = np.random.default_rng(11)
+    params = kinematics.CarParams()
+    L, M = params.L, params.M
+    for th, w, u1, p1, b1, b2 in rng.normal(size=(2000, 6)).tolist():
+        assert kernels.eta1(w, L, M) == kinematics.eta1(w, params)
+        assert kernels.beta(w, L, M) == kinematics.beta(w, params)
+        assert kernels.z_coordinates(th, w, u1, p1, L, M) == flatness.z_coordinates(
+            th, w, u1, p1, params)
+        assert kernels.drift_terms(th, w, u1, p1, L, M) == flatness.drift_terms(
+            th, w, u1, p1, params)
+        assert kernels.tracking_inputs(th, w, u1, b1, b2, L, M) == tracking_inputs(
+            th, w, u1, b1, b2, params)
+        assert kernels.coast_inputs(th, b1, b2) == coast_inputs(th, b1, b2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ref", [cls.example() for cls in REFERENCES.values()]
+                         + [get_scenario(n).reference for n in SCENARIOS], ids=repr)
+def test_reference_sample_equals_python(ref: object) -> None:
+    kind, p, breaks, coef = reference_arrays(ref)
+    t0, t1 = ref.t_range
+    lo, hi = (0.0, 200.0) if math.isinf(t0) else (t0, t1)
+    ts = np.concatenate([np.linspace(lo, hi, 3001), [lo, hi]]).tolist()
+    for t in ts:
+        s = ref.sample(t)
+        want = (s.x, s.y, s.vx, s.vy, s.ax, s.ay, s.jx, s.jy)
+        assert kernels.ref_sample(kind, p, breaks, coef, t) == want, t

@@ -1,0 +1,143 @@
+"""carsim.fast.loop: the compiled closed loop equals the Python loop bit for bit.
+
+The Python loop (carsim.simulate.run_sampled on MujocoPlant and DFLController) is the
+reference; every log the report uses is compared with np.array_equal, events by equality.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from carsim.controller import SingularityPolicy  # noqa: E402
+from carsim.errors import ControllerSingularityError  # noqa: E402
+from carsim.experiment import make_physics_plant  # noqa: E402
+from carsim.fast import loop  # noqa: E402
+from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
+from carsim.plant import Command  # noqa: E402
+from carsim.references import ShuttleReference  # noqa: E402
+from carsim.scenario import SCENARIOS, PhysicsOptions, Scenario, get_scenario  # noqa: E402
+from carsim.simulate import run_sampled  # noqa: E402
+from carsim.trajectory import Trajectory  # noqa: E402
+
+_ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
+
+
+def _differences(a: Trajectory, b: Trajectory) -> list[str]:
+    bad = [k for k in _ARRAYS if not np.array_equal(getattr(a, k), getattr(b, k))]
+    if list(a.signals) != list(b.signals):
+        bad.append("signal names")
+    bad += [f"signal {k}" for k in a.signals
+            if k in b.signals and not np.array_equal(a.signals[k], b.signals[k])]
+    if a.events != b.events:
+        bad.append("events")
+    return bad
+
+
+def _both(sc: Scenario) -> tuple[Trajectory, Trajectory]:
+    plant = make_physics_plant(sc)
+    args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
+    ref = run_sampled(sc.controller(), plant, *args)
+    notes: list[str] = []
+    fast = loop.run_sampled_fast(sc.controller(), plant, *args, note=notes.append)
+    assert not notes, notes
+    return ref, fast
+
+
+def test_supported_and_unsupported_pairs() -> None:
+    sc = get_scenario("lane_change")
+    plant = MujocoPlant(PhysicsConfig(timestep=sc.physics.timestep))
+    assert loop.unsupported_reason(sc.controller(), plant) is None
+    assert "not the MuJoCo plant" in loop.unsupported_reason(sc.controller(), object())
+    for name in SCENARIOS:
+        assert loop.reference_arrays(get_scenario(name).reference) is not None, name
+
+
+@pytest.mark.slow
+def test_linkage_variant_is_not_compiled() -> None:
+    sc = get_scenario("lane_change")
+    linkage = MujocoPlant(PhysicsConfig(steering="linkage"))
+    assert "linkage" in loop.unsupported_reason(sc.controller(), linkage)
+
+
+def test_fallback_is_announced_and_equal() -> None:
+    sc = get_scenario("lane_change").with_(horizon=0.5)
+    cfg = PhysicsConfig(noise_std=(1e-3, 1e-3, 0.0, 0.0), seed=3)
+    args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
+    ref = run_sampled(sc.controller(), MujocoPlant(cfg), *args)
+    notes: list[str] = []
+    got = loop.run_sampled_fast(sc.controller(), MujocoPlant(cfg), *args, note=notes.append)
+    assert len(notes) == 1 and "noise" in notes[0]
+    assert not _differences(ref, got)
+
+
+@pytest.mark.slow
+def test_servo_period_equals_run_servo() -> None:
+    """The per-step servo loop alone, on a recorded command sequence (ctrl and qpos)."""
+    sc = get_scenario("lane_change").with_(horizon=6.0)
+    plant = make_physics_plant(sc)
+    rec = run_sampled(sc.controller(), plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+                      sc.control_period, "physics")
+    M = sc.params.M
+    cmds = [Command(t, u1, p1, mu1, w, mu2, M) for t, (u1, p1, w), (mu1, mu2)
+            in zip(rec.t.tolist(), rec.compensator.tolist(), rec.inputs.tolist(),
+                   strict=True)]
+    py, cc = make_physics_plant(sc), make_physics_plant(sc)
+    py.reset(sc.initial, sc.u1)
+    cc.reset(sc.initial, sc.u1)
+    arr = loop._plant_arrays(cc)
+    b = arr.binding
+    ps, pn = loop._plant_state(cc)
+    n = cc.steps_per_period(sc.control_period)
+    for cmd in cmds[:-1]:
+        mp = py.advance(cmd, sc.control_period)
+        st = loop.servo_period(b.model_ptr, b.data_ptr, b.ctrl, b.ncon, b.contacts,
+                               b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf,
+                               arr.pi, pn, cmd.u1, cmd.p1, cmd.mu1, cmd.w, cmd.mu2, cmd.M, n)
+        assert st == loop.OK
+        st, x, y, th, psi = loop.finish(b.sensordata, b.warnings, arr.pf, arr.pi, ps, pn,
+                                        cmd.u1, cmd.p1, cmd.mu1, cmd.w, cmd.mu2, cmd.M, n)
+        assert st == loop.OK
+        assert np.array_equal(py.data.ctrl, cc.data.ctrl)
+        assert (mp.x, mp.y, mp.theta, mp.psi) == (x, y, th, psi)
+    assert np.array_equal(py.data.qpos, cc.data.qpos)
+    assert np.array_equal(py.data.qvel, cc.data.qvel)
+    assert np.array_equal(rec.qpos[-1], cc.data.qpos)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("period", [0.01, 0.001])
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_builtin_scenarios_bit_identical(name: str, period: float) -> None:
+    sc = get_scenario(name).with_(control_period=period)
+    ref, fast = _both(sc)
+    assert not _differences(ref, fast)
+
+
+@pytest.mark.slow
+def test_parking_to_the_goal_records_the_same_event() -> None:
+    """Past the paper's 100 s the car parks at its steering limit: event text included."""
+    sc = get_scenario("parking").with_(horizon=140.0)
+    ref, fast = _both(sc)
+    assert [e.kind for e in ref.events] == ["parked"]
+    assert not _differences(ref, fast)
+
+
+@pytest.mark.slow
+def test_singular_controller_raises_the_python_error() -> None:
+    ref = ShuttleReference(omega=0.5, amplitude=1.0)
+    s0 = ref.sample(0.0)
+    sc = get_scenario("shuttle").with_(
+        reference=ref, horizon=5.0, u1=math.hypot(s0.vx, s0.vy),
+        policy=SingularityPolicy(min_speed=0.02), physics=PhysicsOptions())
+    plant = make_physics_plant(sc)
+    args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
+    with pytest.raises(ControllerSingularityError) as want:
+        run_sampled(sc.controller(), plant, *args)
+    with pytest.raises(ControllerSingularityError) as got:
+        loop.run_sampled_fast(sc.controller(), plant, *args)
+    assert str(got.value) == str(want.value)

@@ -1,0 +1,67 @@
+"""carsim.fast.mjbind: MuJoCo's C step functions and raw mjData views for numba."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+numba = pytest.importorskip("numba")
+
+from carsim.errors import ConfigurationError  # noqa: E402
+from carsim.fast import mjbind  # noqa: E402
+from carsim.physics import DEFAULT_SCENE  # noqa: E402
+
+
+def _car() -> tuple[mujoco.MjModel, mujoco.MjData]:
+    m = mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    return m, d
+
+
+def test_library_is_the_bindings_library() -> None:
+    assert mjbind.library_version() == mujoco.mj_version()
+
+
+def test_bind_views_follow_mjdata() -> None:
+    m, d = _car()
+    b = mjbind.bind(m, d)
+    assert b.ncon[0] == d.ncon > 0
+    d.ncon = d.ncon - 1  # a write through the bindings shows in the raw view
+    assert b.ncon[0] == d.ncon
+    mujoco.mj_forward(m, d)
+    s, g = b.con_stride, b.con_geom
+    geoms = [[b.contacts[i * s + g], b.contacts[i * s + g + 1]] for i in range(d.ncon)]
+    assert np.array_equal(geoms, d.contact.geom[:d.ncon])
+    assert b.ctrl.ctypes.data == d.ctrl.ctypes.data
+
+
+def test_bind_without_contacts_is_a_clear_error() -> None:
+    m = mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE))
+    d = mujoco.MjData(m)
+    with pytest.raises(ConfigurationError, match="at least one contact"):
+        mjbind.bind(m, d)
+
+
+@pytest.mark.slow
+def test_compiled_steps_equal_python_steps() -> None:
+    @numba.njit
+    def run(mp: int, dp: int, ctrl: np.ndarray, n: int) -> int:
+        for k in range(n):
+            ctrl[0] = 0.5 + 1e-3 * k
+            mjbind.mj_step2(mp, dp)
+            mjbind.mj_step1(mp, dp)
+        return mjbind.mj_version()
+
+    m, da = _car()
+    _, db = _car()
+    assert run(m._address, da._address, da.ctrl, 300) == mujoco.mj_version()
+    for k in range(300):
+        db.ctrl[0] = 0.5 + 1e-3 * k
+        mujoco.mj_step2(m, db)
+        mujoco.mj_step1(m, db)
+    assert da.time == db.time > 0.0
+    assert np.array_equal(da.qpos, db.qpos)
+    assert np.array_equal(da.sensordata, db.sensordata)
