@@ -19,7 +19,7 @@ from carsim.experiment import make_physics_plant  # noqa: E402
 from carsim.fast import loop  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Command  # noqa: E402
-from carsim.references import ShuttleReference  # noqa: E402
+from carsim.references import ParkingReference, ShuttleReference  # noqa: E402
 from carsim.scenario import SCENARIOS, PhysicsOptions, Scenario, get_scenario  # noqa: E402
 from carsim.simulate import run_sampled  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
@@ -64,14 +64,19 @@ def test_linkage_variant_is_not_compiled() -> None:
     assert "linkage" in loop.unsupported_reason(sc.controller(), linkage)
 
 
+class _OwnParking(ParkingReference):
+    """A reference type the compiled loop does not know (it could override ``sample``)."""
+
+
 def test_fallback_is_announced_and_equal() -> None:
-    sc = get_scenario("lane_change").with_(horizon=0.5)
-    cfg = PhysicsConfig(noise_std=(1e-3, 1e-3, 0.0, 0.0), seed=3)
+    sc = get_scenario("parking").with_(horizon=0.5)
+    sc = sc.with_(reference=_OwnParking(x0=1.0, y0=10.0, r1=0.15, r2=0.20))
     args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
-    ref = run_sampled(sc.controller(), MujocoPlant(cfg), *args)
+    plant = make_physics_plant(sc)
+    ref = run_sampled(sc.controller(), plant, *args)
     notes: list[str] = []
-    got = loop.run_sampled_fast(sc.controller(), MujocoPlant(cfg), *args, note=notes.append)
-    assert len(notes) == 1 and "noise" in notes[0]
+    got = loop.run_sampled_fast(sc.controller(), plant, *args, note=notes.append)
+    assert len(notes) == 1 and "_OwnParking" in notes[0]
     assert not _differences(ref, got)
 
 
@@ -91,16 +96,18 @@ def test_servo_period_equals_run_servo() -> None:
     cc.reset(sc.initial, sc.u1)
     arr = loop._plant_arrays(cc)
     b = arr.binding
-    ps, pn = loop._plant_state(cc)
+    ps, pn, ring, normals = loop._plant_state(cc, len(cmds))
     n = cc.steps_per_period(sc.control_period)
     for cmd in cmds[:-1]:
         mp = py.advance(cmd, sc.control_period)
         st = loop.servo_period(b.model_ptr, b.data_ptr, b.ctrl, b.ncon, b.contacts,
                                b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf,
-                               arr.pi, pn, cmd.u1, cmd.p1, cmd.mu1, cmd.w, cmd.mu2, cmd.M, n)
+                               arr.pi, pn, b.sensordata, ring, cmd.u1, cmd.p1, cmd.mu1,
+                               cmd.w, cmd.mu2, cmd.M, n)
         assert st == loop.OK
         st, x, y, th, psi = loop.finish(b.sensordata, b.warnings, arr.pf, arr.pi, ps, pn,
-                                        cmd.u1, cmd.p1, cmd.mu1, cmd.w, cmd.mu2, cmd.M, n)
+                                        ring, normals, cmd.u1, cmd.p1, cmd.mu1, cmd.w,
+                                        cmd.mu2, cmd.M, n)
         assert st == loop.OK
         assert np.array_equal(py.data.ctrl, cc.data.ctrl)
         assert (mp.x, mp.y, mp.theta, mp.psi) == (x, y, th, psi)
@@ -114,6 +121,16 @@ def test_servo_period_equals_run_servo() -> None:
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_builtin_scenarios_bit_identical(name: str, period: float) -> None:
     sc = get_scenario(name).with_(control_period=period)
+    ref, fast = _both(sc)
+    assert not _differences(ref, fast)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("period", "latency"), [(0.01, 0.0), (0.01, 0.025), (0.001, 0.004)])
+def test_noise_and_latency_bit_identical(period: float, latency: float) -> None:
+    sc = get_scenario("figure_eight").with_(
+        horizon=8.0, control_period=period,
+        physics=PhysicsOptions(noise_std=(2e-3, 2e-3, 1e-3, 1e-3), latency=latency, seed=5))
     ref, fast = _both(sc)
     assert not _differences(ref, fast)
 

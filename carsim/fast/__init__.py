@@ -4,3 +4,7 @@ Optional: needs the ``fast`` extra (numba). :mod:`carsim.fast.mjbind` binds MuJo
 functions and raw ``mjData`` fields, :mod:`carsim.fast.kernels` holds the plain-float
 mathematics, :mod:`carsim.fast.loop` the compiled loop and its Python driver.
 """
+
+from carsim.fast import _cache
+
+_cache.install()

@@ -11,8 +11,8 @@ knuckle angles with velocity feed-forward) and steps MuJoCo through ``mj_step2``
 Python loop's bit for bit (tests/test_fast_loop.py).
 
 :func:`run_sampled_fast` is the Python driver with :func:`run_sampled`'s signature. It runs
-what the compiled loop supports (servo steering, no noise, no latency, the built-in
-reference kinds) and falls back to the Python loop, with a one-line note, for anything
+what the compiled loop supports (servo steering, the built-in reference kinds; noise and
+latency included) and falls back to the Python loop, with a one-line note, for anything
 else. Any failure inside the compiled loop (singular controller, MuJoCo warning, airborne
 wheel, tilt, non-finite value) makes it re-run the Python loop, which raises the
 error with its usual message: error paths are never re-implemented.
@@ -64,13 +64,15 @@ DIAG_NAMES = ("speed", "lateral_slip", "front_slip", "yaw_rate", "psi", "psi_cmd
 EV_COAST_START, EV_COAST_END, EV_PARKED_SLOW, EV_PARKED_LIMIT = range(4)
 
 # Plant constants: float array PF and int array PI (indices).
-PF_DT, PF_INV_R, PF_C, PF_FF, PF_TFF, PF_LEAD, PF_PMAX, PF_COS_TILT, PF_DRIVE_R = range(9)
+(PF_DT, PF_INV_R, PF_C, PF_FF, PF_TFF, PF_LEAD, PF_PMAX, PF_COS_TILT, PF_DRIVE_R, PF_SX, PF_SY,
+ PF_ST, PF_SP, PF_NOISY) = range(14)
 (PI_IA, PI_IL, PI_IR, PI_NW, PI_QR, PI_QK0, PI_QK1, PI_BLK, PI_IV, PI_IFV, PI_IG, PI_IDIFF,
- PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0) = range(16)
+ PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0, PI_LOAD1, PI_LOAD2, PI_LOAD3, PI_LAT) = range(20)
 # Plant state: float array PS, int array PN.
 (PS_HEADING, PS_CMD_SPEED, PS_CMD_PSI, PS_LU1, PS_LP1, PS_LMU1, PS_LW, PS_LMU2,
- PS_LM) = range(9)
+ PS_LM, PS_MEAS_THETA) = range(10)
 PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
+PN_NOISE_I = PN_AIR0 + 4
 # Controller constants CF (floats) and controller state CS (floats).
 (CF_L, CF_M, CF_MIN_SPEED, CF_GOAL_TOL, CF_MARGIN, CF_GX, CF_GY, CF_HAS_GOAL, CF_RAISE,
  CF_MEASURED_W) = range(10)
@@ -139,15 +141,19 @@ def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: 
 @numba.njit(**_NJIT)
 def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
                  cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
-                 pi: np.ndarray, pn: np.ndarray, u1: float, p1: float, mu1: float, w: float,
-                 mu2: float, M: float, n: int) -> int:
-    """:meth:`MujocoPlant._run_servo` for one command over ``n`` physics steps; a status."""
+                 pi: np.ndarray, pn: np.ndarray, sd: np.ndarray, ring: np.ndarray, u1: float,
+                 p1: float, mu1: float, w: float, mu2: float, M: float, n: int) -> int:
+    """:meth:`MujocoPlant._run_servo` for one command over ``n`` physics steps; a status.
+
+    With latency, the measurement block of every step goes into the ring buffer ``ring``.
+    """
     dt, inv_r, c, ff = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF]
     pmax = pf[PF_PMAX]
     ia, il, ir, nw = pi[PI_IA], pi[PI_IL], pi[PI_IR], pi[PI_NW]
     d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
     air = pn[PN_AIRBORNE] != 0
     airc = pn[PN_AIR0:PN_AIR0 + 4]
+    lat, blk, nring = pi[PI_LAT], pi[PI_BLK], ring.shape[0]
     for k in range(n):
         tau = (k + 0.5) * dt
         ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
@@ -161,6 +167,10 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
             if st != OK:
                 pn[PN_AIRBORNE] = 1 if air else 0
                 return st
+        if lat:
+            row = (pn[PN_NSTEP] + k + 1) % nring
+            for i in range(11):
+                ring[row, i] = sd[blk + i]
     pn[PN_AIRBORNE] = 1 if air else 0
     return OK
 
@@ -192,10 +202,35 @@ def _psi_of(c: float, dl: float, dr: float) -> float:
 
 
 @numba.njit(**_NJIT)
+def measure(blk: np.ndarray, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
+            normals: np.ndarray) -> tuple[float, float, float, float]:
+    """:meth:`MujocoPlant._measure` of a sensor block: ``(x, y, theta, psi)``.
+
+    The noise is the next row of ``normals``, drawn beforehand from the plant's generator
+    (``standard_normal((N, 4))`` gives the same stream as N draws of 4).
+    """
+    x, y = blk[0], blk[1]
+    mt = ps[PS_MEAS_THETA]
+    mt += (math.atan2(blk[4], blk[3]) - mt + math.pi) % (2.0 * math.pi) - math.pi
+    ps[PS_MEAS_THETA] = mt
+    theta = mt
+    psi = _psi_of(pf[PF_C], blk[6], blk[7])
+    if pf[PF_NOISY] != 0.0:
+        j = pn[PN_NOISE_I]
+        pn[PN_NOISE_I] = j + 1
+        x += pf[PF_SX] * normals[j, 0]
+        y += pf[PF_SY] * normals[j, 1]
+        theta += pf[PF_ST] * normals[j, 2]
+        psi += pf[PF_SP] * normals[j, 3]
+    return x, y, theta, psi
+
+
+@numba.njit(**_NJIT)
 def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
-           ps: np.ndarray, pn: np.ndarray, u1: float, p1: float, mu1: float, w: float,
-           mu2: float, M: float, n: int) -> tuple[int, float, float, float, float]:
-    """:meth:`MujocoPlant._finish` without noise or latency: ``(status, x, y, theta, psi)``."""
+           ps: np.ndarray, pn: np.ndarray, ring: np.ndarray, normals: np.ndarray, u1: float,
+           p1: float, mu1: float, w: float, mu2: float, M: float,
+           n: int) -> tuple[int, float, float, float, float]:
+    """:meth:`MujocoPlant._finish`: checks and the measurement ``(status, x, y, theta, psi)``."""
     pn[PN_NSTEP] += n
     pn[PN_HAS_LAST] = 1
     pn[PN_LAST_N] = n
@@ -217,6 +252,15 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     h = ps[PS_HEADING]
     h = h + ((math.atan2(sd[a + 4], sd[a + 3]) - h + math.pi) % _TWO_PI - math.pi)
     ps[PS_HEADING] = h
+    lat = pi[PI_LAT]
+    if lat:
+        s = pn[PN_NSTEP] - lat
+        x, y, th, psi = measure(ring[0 if s <= 0 else s % (lat + 1)], pf, ps, pn, normals)
+        return OK, x, y, th, psi
+    if pf[PF_NOISY] != 0.0:
+        x, y, th, psi = measure(sd[a:a + 11], pf, ps, pn, normals)
+        return OK, x, y, th, psi
+    ps[PS_MEAS_THETA] = h
     return OK, sd[a], sd[a + 1], h, _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
 
 
@@ -340,7 +384,8 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
 def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndarray,
                 warnings: np.ndarray, ncon: np.ndarray, contacts: np.ndarray, cst: int,
                 cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
-                pi: np.ndarray, ps: np.ndarray, pn: np.ndarray, kind: int, rp: np.ndarray,
+                pi: np.ndarray, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray,
+                normals: np.ndarray, kind: int, rp: np.ndarray,
                 breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray, cf: np.ndarray,
                 cs: np.ndarray, times: np.ndarray, period: float, nsteps: int,
                 meas0: np.ndarray, state: np.ndarray, measured: np.ndarray,
@@ -388,11 +433,11 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
         cs[CS_W] = cw + mu2 * T
         if k + 1 < n:
             st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pf,
-                              pi, pn, cu1, cp1, mu1, cw, mu2, M, nsteps)
+                              pi, pn, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps)
             if st != OK:
                 return st, k, nev
-            st, mx, my, mth, mpsi = finish(sd, warnings, pf, pi, ps, pn, cu1, cp1, mu1, cw,
-                                           mu2, M, nsteps)
+            st, mx, my, mth, mpsi = finish(sd, warnings, pf, pi, ps, pn, ring, normals, cu1,
+                                           cp1, mu1, cw, mu2, M, nsteps)
             if st != OK:
                 return st, k, nev
     return OK, n, nev
@@ -437,8 +482,6 @@ def unsupported_reason(controller: object, plant: object) -> str | None:
         return f"controller {type(controller).__name__} is not DFLController"
     if plant._linkage:
         return "the linkage steering variant is not compiled"
-    if plant._latency_steps or plant._noisy:
-        return "measurement noise and latency are not compiled"
     if reference_arrays(controller.reference) is None:
         return f"reference {type(controller.reference).__name__} is not a built-in kind"
     if len(plant._tyres) != 4:
@@ -469,25 +512,34 @@ def _plant_arrays(plant: object) -> _PlantArrays:
     chassis[list(p._chassis_geoms)] = True
     loads = list(p._s_loads) + [0] * (4 - len(p._s_loads))
     pf = np.array([p.timestep, p._inv_r, p._c, p._ff, p._tff, p._lead, p.params.M,
-                   p._cos_tilt, p.drive_radius])
+                   p._cos_tilt, p.drive_radius, *p._noise, 1.0 if p._noisy else 0.0])
     pi = np.array([p._drive, p._steer_acts[0], p._steer_acts[-1], len(p._tyres), p._qroot,
                    p._qk[0], p._qk[1], p._blk[0], p._s_vel, p._s_fvel, p._s_gyro, p._s_diff,
-                   p._s_drive, p._air_steps, len(p._s_loads), *loads], dtype=np.int64)
+                   p._s_drive, p._air_steps, len(p._s_loads), *loads, p._latency_steps],
+                  dtype=np.int64)
     arrays = _PlantArrays(bind(m, p.data), np.array(p._tyres, dtype=np.int64), chassis, pf, pi)
     p._fast_arrays = arrays
     return arrays
 
 
-def _plant_state(plant: object) -> tuple[np.ndarray, np.ndarray]:
-    """Mutable plant state right after :meth:`MujocoPlant.reset`."""
+def _plant_state(plant: object, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                 np.ndarray]:
+    """Mutable plant state right after :meth:`MujocoPlant.reset`: ``ps, pn, ring, normals``.
+
+    ``normals`` are the ``n - 1`` noise draws of a run of ``n`` instants, taken from the
+    plant's generator now (it ends where the Python loop would leave it).
+    """
     p = plant
-    ps = np.zeros(9)
+    ps = np.zeros(10)
     ps[PS_HEADING], ps[PS_CMD_SPEED], ps[PS_CMD_PSI] = p._heading, p._cmd_speed, p._cmd_psi
-    pn = np.zeros(8, dtype=np.int64)
+    ps[PS_MEAS_THETA] = p._meas_theta
+    ring = p._ring.copy() if p._latency_steps else np.zeros((1, 11))
+    normals = p._rng.standard_normal((n - 1, 4)) if p._noisy and n > 1 else np.zeros((1, 4))
+    pn = np.zeros(PN_NOISE_I + 1, dtype=np.int64)
     pn[PN_NSTEP] = p._nstep
     pn[PN_AIRBORNE] = int(p._airborne)
     pn[PN_AIR0:PN_AIR0 + 4] = p._air
-    return ps, pn
+    return ps, pn, ring, normals
 
 
 def _controller_arrays(c: DFLController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -547,7 +599,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     controller.reset(meas, u1, p1)
     arr = _plant_arrays(plant)
     b = arr.binding
-    ps, pn = _plant_state(plant)
+    ps, pn, ring, normals = _plant_state(plant, n)
     kind, rp, breaks, coef = reference_arrays(controller.reference)  # type: ignore[misc]
     cf, cs, gains = _controller_arrays(controller)
     nq = b.qpos.shape[0]
@@ -558,7 +610,8 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     nsteps = control_steps(period, plant.timestep)  # type: ignore[attr-defined]
     status, k, nev = closed_loop(
         b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon, b.contacts,
-        b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi, ps, pn, kind, rp,
+        b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi, ps, pn, ring,
+        normals, kind, rp,
         breaks, coef, gains, cf, cs, t, float(period), nsteps, meas0, state, measured, cmds,
         diag, qlog, ev)
     if status != OK:
@@ -573,7 +626,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     controller.stopped = bool(cs[CS_STOPPED])
     controller.coasting = bool(cs[CS_COASTING])
     controller.events = [_event(controller, ev[i]) for i in range(nev)]
-    _sync_plant(plant, ps, pn)
+    _sync_plant(plant, ps, pn, ring)
     names = DIAG_NAMES[:_n_diag(arr)]
     signals = {name: diag[:, i].copy() for i, name in enumerate(names)}
     ref = controller.reference.sample_array(t)
@@ -585,11 +638,14 @@ def _n_diag(arr: _PlantArrays) -> int:
     return 13 if arr.pi[PI_NLOADS] == 4 else 12
 
 
-def _sync_plant(plant: object, ps: np.ndarray, pn: np.ndarray) -> None:
+def _sync_plant(plant: object, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray) -> None:
     """Write the compiled plant state back into the Python plant object."""
     p = plant
     p._nstep = int(pn[PN_NSTEP])
-    p._heading = p._meas_theta = float(ps[PS_HEADING])
+    p._heading = float(ps[PS_HEADING])
+    p._meas_theta = float(ps[PS_MEAS_THETA])
+    if p._latency_steps:
+        p._ring = ring
     p._air = [int(v) for v in pn[PN_AIR0:PN_AIR0 + 4]]
     p._airborne = bool(pn[PN_AIRBORNE])
     p._cmd_speed, p._cmd_psi = float(ps[PS_CMD_SPEED]), float(ps[PS_CMD_PSI])
