@@ -34,6 +34,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -198,17 +199,41 @@ def bench_compile() -> None:
 # --------------------------------------------------------------------------- threads
 
 
+def _overlap(spans: list[list[tuple[float, float]]]) -> float:
+    """Fraction of the time inside the compiled loop during which both threads were in it."""
+    def inside(t: float, sp: list[tuple[float, float]]) -> bool:
+        return any(a <= t < b for a, b in sp)
+
+    edges = sorted({t for sp in spans for a, b in sp for t in (a, b)})
+    both = anyone = 0.0
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        mid = 0.5 * (a + b)
+        n_in = sum(inside(mid, sp) for sp in spans)
+        anyone += (b - a) * (n_in > 0)
+        both += (b - a) * (n_in == 2)
+    return both / anyone if anyone else 0.0
+
+
 def bench_threads(horizon: float, runs: int, repeat: int) -> None:
     sc = scenario("lane_change", horizon, 0.01)
     nsteps = round(sc.horizon / sc.physics.timestep)
     plants = [make_physics_plant(sc) for _ in range(2)]  # one MjModel + MjData per thread
-    loop.run_sampled_fast(sc.controller(), plants[0], *run_args(sc))
-    serial = [loop.run_sampled_fast(sc.controller(), plants[0], *run_args(sc))
-              for _ in range(2)]
+    serial = loop.run_sampled_fast(sc.controller(), plants[0], *run_args(sc))
+    compiled = loop.closed_loop
+    spans: dict[int, list[tuple[float, float]]] = {}
+    cpu: dict[int, float] = {}
+
+    def timed_loop(*a: object) -> object:  # records when a thread is in compiled code
+        t0 = time.perf_counter()
+        out = compiled(*a)
+        spans.setdefault(threading.get_ident(), []).append((t0, time.perf_counter()))
+        return out
 
     def worker(plant: MujocoPlant, k: int) -> list:
-        return [loop.run_sampled_fast(sc.controller(), plant, *run_args(sc))
-                for _ in range(k)]
+        c0 = time.thread_time()
+        out = [loop.run_sampled_fast(sc.controller(), plant, *run_args(sc)) for _ in range(k)]
+        cpu[threading.get_ident()] = time.thread_time() - c0
+        return out
 
     def one() -> None:
         worker(plants[0], runs)
@@ -217,25 +242,47 @@ def bench_threads(horizon: float, runs: int, repeat: int) -> None:
         with ThreadPoolExecutor(2) as ex:
             futs = [ex.submit(worker, p, runs // 2) for p in plants]
             results = [r for f in futs for r in f.result()]
-        assert all(identical(r, serial[0]) for r in results)
+        assert all(identical(r, serial) for r in results)
 
     def floor() -> None:
         p = plants[0]
         p.reset(STRAIGHT, 1.0)
         mujoco.mj_step(p.model, p.data, nstep=nsteps * runs // 4)
 
-    tt = interleaved({"floor": floor, "1": one, "2": two}, repeat, time.perf_counter)
-    f = nsteps * runs / 4 / tt["floor"][0]
-    r1 = nsteps * runs / tt["1"][0]
-    r2 = nsteps * runs / tt["2"][0]
+    t_floor, t1, t2 = [], [], []
+    cpu1, cpu2, overlap = [], [], []
+    loop.closed_loop = timed_loop
+    try:
+        for _ in range(max(1, repeat)):
+            for fn, out in ((floor, t_floor), (one, t1)):
+                c = time.perf_counter()
+                cpu.clear()
+                fn()
+                out.append(time.perf_counter() - c)
+            cpu1.append(sum(cpu.values()))
+            spans.clear()
+            cpu.clear()
+            c = time.perf_counter()
+            two()
+            t2.append(time.perf_counter() - c)
+            cpu2.append(sum(cpu.values()))
+            overlap.append(_overlap(list(spans.values())))
+    finally:
+        loop.closed_loop = compiled
+    total = nsteps * runs
+    f = total / 4 / min(t_floor)
+    r1, r2 = total / min(t1), total / min(t2)
     print(f"\n## threads ({runs} runs of lane_change {horizon:g} s at 100 Hz, best of"
           f" {repeat}, wall clock; {load()})\n")
-    print("| threads | steps/s | vs 1 thread | vs floor (1 core) |")
-    print("|---|---:|---:|---:|")
-    print(f"| floor, 1 thread | {f:,.0f} | | 1.00 |")
-    print(f"| 1 | {r1:,.0f} | 1.00 | {r1 / f:.2f} |")
-    print(f"| 2 | {r2:,.0f} | {r2 / r1:.2f} | {r2 / f:.2f} |")
-    print("\n2-thread results checked bit-identical to a serial run.")
+    print("| threads | steps/s (wall) | vs 1 thread | vs floor (1 core) |"
+          " steps per thread-CPU-second |")
+    print("|---|---:|---:|---:|---:|")
+    print(f"| floor, 1 thread | {f:,.0f} | | 1.00 | |")
+    print(f"| 1 | {r1:,.0f} | 1.00 | {r1 / f:.2f} | {total / min(cpu1):,.0f} |")
+    print(f"| 2 | {r2:,.0f} | {r2 / r1:.2f} | {r2 / f:.2f} | {total / min(cpu2):,.0f} |")
+    print(f"\nBoth threads inside the compiled loop at once: {100 * max(overlap):.0f} % of the"
+          " compiled time (0 % if the GIL were held). 2-thread results bit-identical to a"
+          " serial run.")
 
 
 def main(argv: list[str] | None = None) -> int:
