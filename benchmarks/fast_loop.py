@@ -24,6 +24,7 @@ Usage::
     python benchmarks/fast_loop.py                  # parking, lane_change; 20 s runs
     python benchmarks/fast_loop.py --horizon 10 --repeat 5
     python benchmarks/fast_loop.py --only threads
+    python benchmarks/fast_loop.py --check-baseline /path/baseline_logs.json
 """
 
 from __future__ import annotations
@@ -285,6 +286,33 @@ def bench_threads(horizon: float, runs: int, repeat: int) -> None:
           " serial run.")
 
 
+def check_baseline(path: Path) -> int:
+    """Fingerprint the compiled loop's physics runs against identical_logs.py's saved file."""
+    import hashlib
+    import json
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from identical_logs import _digest
+
+    from carsim.scenario import SCENARIOS
+
+    saved = json.loads(path.read_text())
+    bad = 0
+    for name in SCENARIOS:
+        sc = get_scenario(name)
+        tr = loop.run_sampled_fast(sc.controller(), make_physics_plant(sc), *run_args(sc))
+        logs = {k: _digest(getattr(tr, k)) for k in _ARRAYS}
+        logs.update({f"signal:{k}": _digest(v) for k, v in sorted(tr.signals.items())})
+        logs["events"] = hashlib.sha256(repr(tr.events).encode()).hexdigest()[:16]
+        old = saved[name]["physics"]
+        diff = [k for k in sorted(set(logs) | set(old)) if logs.get(k) != old.get(k)]
+        bad += bool(diff)
+        print(f"{name:<13} compiled physics {len(logs):2d} logs "
+              + ("bit-identical" if not diff else f"DIFFERS in {', '.join(diff)}"))
+    print("all compiled logs bit-identical" if not bad else f"{bad} runs differ")
+    return 1 if bad else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenarios", default="parking,lane_change")
@@ -292,7 +320,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--runs", type=int, default=8, help="runs in the thread benchmark")
     p.add_argument("--only", default=",".join(SECTIONS))
+    p.add_argument("--check-baseline", type=Path, metavar="JSON",
+                   help="only compare the compiled physics runs of every built-in scenario"
+                        " with fingerprints saved by identical_logs.py --save")
     args = p.parse_args(argv)
+    if args.check_baseline:
+        return check_baseline(args.check_baseline)
     only = args.only.split(",")
     print(f"# carsim.fast benchmark: MuJoCo {mujoco.__version__}, {os.cpu_count()} cores")
     if "loop" in only:
