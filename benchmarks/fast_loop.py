@@ -11,6 +11,8 @@ rate:
   the compiled run's logged commands by :func:`carsim.fast.loop.servo_profile`), same model,
   same initial state, same number of steps: the physics limit of this trajectory (the
   solver iterates more while steering). Its end state is checked against the run's;
+* ``split replay`` the same ctrl through ``mj_step2`` + ``mj_step1`` called from compiled
+  code, without any loop logic (what the compiled loop pays for the physics alone);
 * ``python``  ``carsim.simulate.run_sampled`` (the Python loop);
 * ``fast``    ``carsim.fast.loop.run_sampled_fast`` (the compiled loop; logs checked
   bit-identical to the Python loop's).
@@ -41,6 +43,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numba
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
@@ -50,7 +53,7 @@ import mujoco  # noqa: E402
 from mujoco import rollout  # noqa: E402
 
 from carsim.experiment import make_physics_plant  # noqa: E402
-from carsim.fast import loop  # noqa: E402
+from carsim.fast import loop, mjbind  # noqa: E402
 from carsim.kinematics import CarState  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.scenario import Scenario, get_scenario  # noqa: E402
@@ -97,14 +100,24 @@ def load() -> str:
 # --------------------------------------------------------------------------- single runs
 
 
+@numba.njit(nogil=True)
+def replay_split(mp: int, dp: int, dctrl: np.ndarray, ctrl: np.ndarray) -> None:
+    """The recorded ctrl through ``mj_step2`` + ``mj_step1`` from compiled code (no loop)."""
+    for k in range(ctrl.shape[0]):
+        for i in range(ctrl.shape[1]):
+            dctrl[i] = ctrl[k, i]
+        mjbind.mj_step2(mp, dp)
+        mjbind.mj_step1(mp, dp)
+
+
 def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
     plant = MujocoPlant(PhysicsConfig())
     m, d = plant.model, plant.data
     print(f"\n## single runs ({horizon:g} s each, best of {repeat}, CPU clock; {load()})\n")
     print("| scenario | control | floor [steps/s] | replay [steps/s] | replay/floor |"
-          " python [steps/s] | python/replay | fast [steps/s] | fast/replay | fast/python |"
-          " checks |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+          " split replay/replay | python [steps/s] | python/replay | fast [steps/s] |"
+          " fast/replay | fast/python | checks |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for name in names:
         for period, label in ((0.01, "100 Hz"), (0.001, "1 kHz")):
             sc = scenario(name, horizon, period)
@@ -141,14 +154,19 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
                        out: np.ndarray = out_state) -> None:
                 rollout.rollout(m, d, s0, ctrl[None], initial_warmstart=warm, state=out)
 
+            def split(sc: Scenario = sc, plant: MujocoPlant = plant,
+                      ctrl: np.ndarray = ctrl) -> None:
+                plant.reset(sc.initial, sc.u1)
+                replay_split(plant.model._address, plant.data._address, plant.data.ctrl, ctrl)
+
             def python(sc: Scenario = sc, plant: MujocoPlant = plant) -> None:
                 run_sampled(sc.controller(), plant, *run_args(sc))
 
             def compiled(sc: Scenario = sc, plant: MujocoPlant = plant) -> None:
                 loop.run_sampled_fast(sc.controller(), plant, *run_args(sc))
 
-            tt = interleaved({"floor": floor, "replay": replay, "python": python,
-                              "fast": compiled}, repeat)
+            tt = interleaved({"floor": floor, "replay": replay, "split": split,
+                              "python": python, "fast": compiled}, repeat)
             replay()
             qadr = 1  # FULLPHYSICS = time, qpos, ...
             same_end = np.array_equal(out_state[0, -1, qadr:qadr + m.nq], q_end)
@@ -158,7 +176,8 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
                       f" {'= run' if same_end else 'DIFFERS'}; median/best"
                       f" {max(med.values()):.2f}")
             print(f"| {name} | {label} | {rate['floor']:,.0f} | {rate['replay']:,.0f} |"
-                  f" {rate['replay'] / rate['floor']:.2f} | {rate['python']:,.0f} |"
+                  f" {rate['replay'] / rate['floor']:.2f} | {rate['split'] / rate['replay']:.2f} |"
+                  f" {rate['python']:,.0f} |"
                   f" {rate['python'] / rate['replay']:.2f} | {rate['fast']:,.0f} |"
                   f" {rate['fast'] / rate['replay']:.2f} | {rate['fast'] / rate['python']:.1f}"
                   f" | {checks} |")
