@@ -92,56 +92,94 @@ def hypot(x: float, y: float) -> float:
     return h / scale
 
 
+# The ``*_t`` / ``*_cs`` forms take values the law needs several times (``tanh w``,
+# ``cos theta``, ``sin theta``, ``eta1``) so that the compiled law evaluates each once; the
+# plain forms have the Python functions' signatures. Same values, same operations after.
+
+
+@numba.njit(**_NJIT)
+def eta1_t(tw: float, L: float, M: float) -> float:
+    """:func:`eta1` from ``tw = tanh w``."""
+    return math.tan(M * tw) / L
+
+
 @numba.njit(**_NJIT)
 def eta1(w: float, L: float, M: float) -> float:
     """``tan(M tanh w) / L`` [1/m] (:func:`carsim.kinematics.eta1`)."""
-    return math.tan(M * math.tanh(w)) / L
+    return eta1_t(math.tanh(w), L, M)
+
+
+@numba.njit(**_NJIT)
+def beta_t(w: float, tw: float, L: float, M: float) -> float:
+    """:func:`beta` from ``w`` and ``tw = tanh w``."""
+    c = math.cos(M * tw)
+    sech = 1.0 / math.cosh(w)
+    return M * sech * sech / (c * c * L)
 
 
 @numba.njit(**_NJIT)
 def beta(w: float, L: float, M: float) -> float:
     """``M sech^2(w) / (cos^2(M tanh w) L)`` [1/m] (:func:`carsim.kinematics.beta`)."""
-    c = math.cos(M * math.tanh(w))
-    sech = 1.0 / math.cosh(w)
-    return M * sech * sech / (c * c * L)
+    return beta_t(w, math.tanh(w), L, M)
+
+
+@numba.njit(**_NJIT)
+def z_coordinates_cs(c: float, s: float, e: float, u1: float,
+                     p1: float) -> tuple[float, float, float, float]:
+    """:func:`z_coordinates` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
+    u1sq = u1 * u1
+    return (c * u1, -s * e * u1sq + c * p1, s * u1, c * e * u1sq + s * p1)
 
 
 @numba.njit(**_NJIT)
 def z_coordinates(theta: float, w: float, u1: float, p1: float, L: float,
                   M: float) -> tuple[float, float, float, float]:
     """``(x', x'', y', y'')`` of coordinates (20) (:func:`carsim.flatness.z_coordinates`)."""
-    c, s = math.cos(theta), math.sin(theta)
-    e = eta1(w, L, M)
-    u1sq = u1 * u1
-    return (c * u1, -s * e * u1sq + c * p1, s * u1, c * e * u1sq + s * p1)
+    return z_coordinates_cs(math.cos(theta), math.sin(theta), eta1(w, L, M), u1, p1)
 
 
 @numba.njit(**_NJIT)
-def drift_terms(theta: float, w: float, u1: float, p1: float, L: float,
-                M: float) -> tuple[float, float]:
-    """``a(x)`` of eq. (23) [m/s^3] (:func:`carsim.flatness.drift_terms`)."""
-    c, s = math.cos(theta), math.sin(theta)
-    e = eta1(w, L, M)
+def drift_terms_cs(c: float, s: float, e: float, u1: float, p1: float) -> tuple[float, float]:
+    """:func:`drift_terms` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
     e2u3 = e * e * u1 * u1 * u1
     cross = 3.0 * e * u1 * p1
     return (-c * e2u3 - s * cross, -s * e2u3 + c * cross)
 
 
 @numba.njit(**_NJIT)
-def tracking_inputs(theta: float, w: float, u1: float, b1: float, b2: float, L: float,
-                    M: float) -> tuple[float, float]:
-    """``rho^-1 (b1, b2)`` of eq. (27) (:func:`carsim.controller.tracking_inputs`)."""
-    c, s = math.cos(theta), math.sin(theta)
-    bu2 = beta(w, L, M) * u1 * u1
+def drift_terms(theta: float, w: float, u1: float, p1: float, L: float,
+                M: float) -> tuple[float, float]:
+    """``a(x)`` of eq. (23) [m/s^3] (:func:`carsim.flatness.drift_terms`)."""
+    return drift_terms_cs(math.cos(theta), math.sin(theta), eta1(w, L, M), u1, p1)
+
+
+@numba.njit(**_NJIT)
+def tracking_inputs_cs(c: float, s: float, bw: float, u1: float, b1: float,
+                       b2: float) -> tuple[float, float]:
+    """:func:`tracking_inputs` from ``cos theta``, ``sin theta`` and ``bw = beta(w)``."""
+    bu2 = bw * u1 * u1
     r11, r12, r21, r22 = c, -s * bu2, s, c * bu2
     det = r11 * r22 - r12 * r21
     return (r22 * b1 - r12 * b2) / det, (r11 * b2 - r21 * b1) / det
 
 
 @numba.njit(**_NJIT)
+def tracking_inputs(theta: float, w: float, u1: float, b1: float, b2: float, L: float,
+                    M: float) -> tuple[float, float]:
+    """``rho^-1 (b1, b2)`` of eq. (27) (:func:`carsim.controller.tracking_inputs`)."""
+    return tracking_inputs_cs(math.cos(theta), math.sin(theta), beta(w, L, M), u1, b1, b2)
+
+
+@numba.njit(**_NJIT)
+def coast_inputs_cs(c: float, s: float, b1: float, b2: float) -> tuple[float, float]:
+    """:func:`coast_inputs` from ``cos theta`` and ``sin theta``."""
+    return c * b1 + s * b2, 0.0
+
+
+@numba.njit(**_NJIT)
 def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
     """Jerk projected on the heading, steering frozen (:func:`carsim.controller.coast_inputs`)."""
-    return math.cos(theta) * b1 + math.sin(theta) * b2, 0.0
+    return coast_inputs_cs(math.cos(theta), math.sin(theta), b1, b2)
 
 
 # --------------------------------------------------------------------------- references
@@ -256,6 +294,20 @@ def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
 
 
 @numba.njit(**_NJIT)
+def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+                gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
+                u1: float, p1: float) -> tuple[float, float]:
+    """:func:`demanded` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
+    rx, ry, vx, vy, ax, ay, jx, jy = ref_sample(kind, rp, breaks, coef, t)
+    xd1, xd2, yd1, yd2 = z_coordinates_cs(c, s, e, u1, p1)
+    kx2, kx1, kx0, ky2, ky1, ky0 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    v1 = jx - kx2 * (xd2 - ax) - kx1 * (xd1 - vx) - kx0 * (x - rx)
+    v2 = jy - ky2 * (yd2 - ay) - ky1 * (yd1 - vy) - ky0 * (y - ry)
+    a1, a2 = drift_terms_cs(c, s, e, u1, p1)
+    return v1 - a1, v2 - a2
+
+
+@numba.njit(**_NJIT)
 def demanded(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
              gains: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
              u1: float, p1: float, L: float, M: float) -> tuple[float, float]:
@@ -263,13 +315,8 @@ def demanded(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
 
     ``gains`` = ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
     """
-    rx, ry, vx, vy, ax, ay, jx, jy = ref_sample(kind, rp, breaks, coef, t)
-    xd1, xd2, yd1, yd2 = z_coordinates(theta, w, u1, p1, L, M)
-    kx2, kx1, kx0, ky2, ky1, ky0 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
-    v1 = jx - kx2 * (xd2 - ax) - kx1 * (xd1 - vx) - kx0 * (x - rx)
-    v2 = jy - ky2 * (yd2 - ay) - ky1 * (yd1 - vy) - ky0 * (y - ry)
-    a1, a2 = drift_terms(theta, w, u1, p1, L, M)
-    return v1 - a1, v2 - a2
+    return demanded_cs(kind, rp, breaks, coef, gains, t, x, y, math.cos(theta),
+                       math.sin(theta), eta1(w, L, M), u1, p1)
 
 
 __all__ = ["REF_KINDS", "beta", "coast_inputs", "demanded", "drift_terms", "eta1", "hypot",

@@ -70,9 +70,10 @@ EV_COAST_START, EV_COAST_END, EV_PARKED_SLOW, EV_PARKED_LIMIT = range(4)
  PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0, PI_LOAD1, PI_LOAD2, PI_LOAD3, PI_LAT) = range(20)
 # Plant state: float array PS, int array PN.
 (PS_HEADING, PS_CMD_SPEED, PS_CMD_PSI, PS_LU1, PS_LP1, PS_LMU1, PS_LW, PS_LMU2,
- PS_LM, PS_MEAS_THETA) = range(10)
+ PS_LM, PS_MEAS_THETA, PS_PSI_BLK) = range(11)
 PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
 PN_NOISE_I = PN_AIR0 + 4
+PN_PSI_OK = PN_NOISE_I + 1  # PS_PSI_BLK holds the steering angle of the sensors now
 # Controller constants CF (floats) and controller state CS (floats).
 (CF_L, CF_M, CF_MIN_SPEED, CF_GOAL_TOL, CF_MARGIN, CF_GX, CF_GY, CF_HAS_GOAL, CF_RAISE,
  CF_MEASURED_W) = range(10)
@@ -154,6 +155,7 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
     air = pn[PN_AIRBORNE] != 0
     airc = pn[PN_AIR0:PN_AIR0 + 4]
     lat, blk, nring = pi[PI_LAT], pi[PI_BLK], ring.shape[0]
+    pn[PN_PSI_OK] = 0
     for k in range(n):
         tau = (k + 0.5) * dt
         ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
@@ -261,7 +263,10 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
         x, y, th, psi = measure(sd[a:a + 11], pf, ps, pn, normals)
         return OK, x, y, th, psi
     ps[PS_MEAS_THETA] = h
-    return OK, sd[a], sd[a + 1], h, _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+    psi = _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+    ps[PS_PSI_BLK] = psi
+    pn[PN_PSI_OK] = 1
+    return OK, sd[a], sd[a + 1], h, psi
 
 
 @numba.njit(**_NJIT)
@@ -284,7 +289,7 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
     iv, ifv, ig, a = pi[PI_IV], pi[PI_IFV], pi[PI_IG], pi[PI_BLK]
     vx, vy = sd[iv], sd[iv + 1]
     fvx, fvy = sd[ifv], sd[ifv + 1]
-    psi = _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+    psi = ps[PS_PSI_BLK] if pn[PN_PSI_OK] else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
     wheel = sd[pi[PI_IDIFF]] * pf[PF_DRIVE_R]
     zz = sd[a + 10]
     if pn[PN_HAS_LAST]:
@@ -341,7 +346,8 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
     """
     if cs[CS_STOPPED] != 0.0:
         return OK, 0.0, 0.0, nev
-    at_limit = abs(math.tanh(w)) >= 1.0 - cf[CF_MARGIN]
+    tw = math.tanh(w)
+    at_limit = abs(tw) >= 1.0 - cf[CF_MARGIN]
     slow = abs(u1) < cf[CF_MIN_SPEED]
     if at_limit:
         parked, dist = _park(cf, cs, x, y)
@@ -354,8 +360,10 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
         if parked:
             ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_SLOW, abs(u1), dist
             return OK, 0.0, 0.0, nev + 1
-    b1, b2 = kernels.demanded(kind, rp, breaks, coef, gains, t, x, y, theta, w, u1, p1,
-                        cf[CF_L], cf[CF_M])
+    c, s = math.cos(theta), math.sin(theta)
+    L, M = cf[CF_L], cf[CF_M]
+    b1, b2 = kernels.demanded_cs(kind, rp, breaks, coef, gains, t, x, y, c, s,
+                                 kernels.eta1_t(tw, L, M), u1, p1)
     if math.isnan(b1) and kind == kernels.REF_WAYPOINTS:
         return ERR_REFERENCE, 0.0, 0.0, nev
     if slow:
@@ -365,13 +373,13 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
             cs[CS_COASTING] = 1.0
             ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_START, abs(u1), 0.0
             nev += 1
-        mu1, mu2 = kernels.coast_inputs(theta, b1, b2)
+        mu1, mu2 = kernels.coast_inputs_cs(c, s, b1, b2)
         return OK, mu1, mu2, nev
     if cs[CS_COASTING] != 0.0:
         cs[CS_COASTING] = 0.0
         ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_END, abs(u1), 0.0
         nev += 1
-    mu1, mu2 = kernels.tracking_inputs(theta, w, u1, b1, b2, cf[CF_L], cf[CF_M])
+    mu1, mu2 = kernels.tracking_inputs_cs(c, s, kernels.beta_t(w, tw, L, M), u1, b1, b2)
     if not (math.isfinite(mu1) and math.isfinite(mu2)):
         return ERR_CONTROLLER, 0.0, 0.0, nev
     return OK, mu1, mu2, nev
@@ -530,12 +538,12 @@ def _plant_state(plant: object, n: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     plant's generator now (it ends where the Python loop would leave it).
     """
     p = plant
-    ps = np.zeros(10)
+    ps = np.zeros(PS_PSI_BLK + 1)
     ps[PS_HEADING], ps[PS_CMD_SPEED], ps[PS_CMD_PSI] = p._heading, p._cmd_speed, p._cmd_psi
     ps[PS_MEAS_THETA] = p._meas_theta
     ring = p._ring.copy() if p._latency_steps else np.zeros((1, 11))
     normals = p._rng.standard_normal((n - 1, 4)) if p._noisy and n > 1 else np.zeros((1, 4))
-    pn = np.zeros(PN_NOISE_I + 1, dtype=np.int64)
+    pn = np.zeros(PN_PSI_OK + 1, dtype=np.int64)
     pn[PN_NSTEP] = p._nstep
     pn[PN_AIRBORNE] = int(p._airborne)
     pn[PN_AIR0:PN_AIR0 + 4] = p._air
