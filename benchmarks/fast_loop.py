@@ -8,7 +8,7 @@ rate:
 * ``floor``   straight-ahead ``mj_step(m, d, nstep=N)`` in C (the car driving straight at
   1 m/s with constant ctrl): the cheapest physics step there is;
 * ``replay``  ``mujoco.rollout`` of the run's own ``ctrl`` (every physics step, rebuilt from
-  the compiled run's logged commands by :func:`carsim.fast.loop.servo_profile`), same model,
+  the compiled run's logged commands by :func:`carsim.fast.plant.servo_profile`), same model,
   same initial state, same number of steps: the physics limit of this trajectory (the
   solver iterates more while steering). Its end state is checked against the run's;
 * ``split replay`` the same ctrl through ``mj_step2`` + ``mj_step1`` called from compiled
@@ -54,6 +54,7 @@ from mujoco import rollout  # noqa: E402
 
 from carsim.experiment import make_physics_plant  # noqa: E402
 from carsim.fast import loop, mjbind  # noqa: E402
+from carsim.fast.plant import servo_profile  # noqa: E402
 from carsim.kinematics import CarState  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.scenario import Scenario, get_scenario  # noqa: E402
@@ -136,7 +137,7 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
             ctrl[:] = d.ctrl
             prof = np.empty((len(cmds) * n, 3))
             arr = loop._plant_arrays(plant)
-            loop.servo_profile(arr.pf, cmds, sc.params.M, n, prof)
+            servo_profile(arr.pf, cmds, sc.params.M, n, prof)
             ctrl[:, plant._drive] = prof[:, 0]
             ctrl[:, plant._steer_acts[0]] = prof[:, 1]
             ctrl[:, plant._steer_acts[1]] = prof[:, 2]

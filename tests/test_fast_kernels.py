@@ -69,3 +69,14 @@ def test_reference_sample_equals_python(ref: object) -> None:
         s = ref.sample(t)
         want = (s.x, s.y, s.vx, s.vy, s.ax, s.ay, s.jx, s.jy)
         assert kernels.ref_sample(kind, p, breaks, coef, t) == want, t
+
+
+def test_cache_stamp_covers_every_package_source() -> None:
+    from pathlib import Path
+
+    from carsim.fast import _cache
+
+    assert kernels.hypot._cache._impl._locator.__class__ is _cache.PackageStampLocator
+    names = {name for name, _, _ in _cache.sources_stamp()}
+    here = Path(kernels.__file__).parent
+    assert names == {p.name for p in here.glob("*.py")} >= {"kernels.py", "loop.py", "plant.py"}

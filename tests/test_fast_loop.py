@@ -17,6 +17,7 @@ from carsim.controller import SingularityPolicy  # noqa: E402
 from carsim.errors import ControllerSingularityError  # noqa: E402
 from carsim.experiment import make_physics_plant  # noqa: E402
 from carsim.fast import loop  # noqa: E402
+from carsim.fast import plant as fplant  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Command  # noqa: E402
 from carsim.references import ParkingReference, ShuttleReference  # noqa: E402
@@ -100,15 +101,15 @@ def test_servo_period_equals_run_servo() -> None:
     n = cc.steps_per_period(sc.control_period)
     for cmd in cmds[:-1]:
         mp = py.advance(cmd, sc.control_period)
-        st = loop.servo_period(b.model_ptr, b.data_ptr, b.ctrl, b.ncon, b.contacts,
+        st = fplant.servo_period(b.model_ptr, b.data_ptr, b.ctrl, b.ncon, b.contacts,
                                b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf,
                                arr.pi, pn, b.sensordata, ring, cmd.u1, cmd.p1, cmd.mu1,
                                cmd.w, cmd.mu2, cmd.M, n)
-        assert st == loop.OK
-        st, x, y, th, psi = loop.finish(b.sensordata, b.warnings, arr.pf, arr.pi, ps, pn,
+        assert st == fplant.OK
+        st, x, y, th, psi = fplant.finish(b.sensordata, b.warnings, arr.pf, arr.pi, ps, pn,
                                         ring, normals, cmd.u1, cmd.p1, cmd.mu1, cmd.w,
                                         cmd.mu2, cmd.M, n)
-        assert st == loop.OK
+        assert st == fplant.OK
         assert np.array_equal(py.data.ctrl, cc.data.ctrl)
         assert (mp.x, mp.y, mp.theta, mp.psi) == (x, y, th, psi)
     assert np.array_equal(py.data.qpos, cc.data.qpos)

@@ -1,0 +1,283 @@
+"""Compiled per-step and per-period functions of the MuJoCo plant (servo steering).
+
+Transcriptions of :class:`carsim.physics.MujocoPlant`'s ``_run_servo``, ``_check_contacts``,
+``_finish``, ``_measure``, ``true_state`` and ``diagnostics``, operation for operation, over
+arrays: the plant's constants (``pf`` floats, ``pi`` ints), its mutable state (``ps``, ``pn``)
+and the raw MuJoCo views of :mod:`carsim.fast.mjbind`. Each function returns a status code
+instead of raising; :mod:`carsim.fast.loop` hands any failure to the Python loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from carsim.fast.mjbind import mj_step1, mj_step2
+
+_NJIT = {"cache": True, "nogil": True}
+_TWO_PI = 2.0 * math.pi
+
+#: Status codes of the compiled functions (anything but OK sends the run to Python).
+OK, ERR_CONTACT, ERR_WARNING, ERR_POSE, ERR_CONTROLLER, ERR_STATE, ERR_REFERENCE = range(7)
+STATUS_TEXT = ("ok", "contact check failed", "MuJoCo warning", "non-finite or tilted pose",
+               "controller singular", "non-finite true state", "reference out of range")
+
+#: Diagnostics in the order the compiled loop writes them (MujocoPlant.diagnostics keys).
+DIAG_NAMES = ("speed", "lateral_slip", "front_slip", "yaw_rate", "psi", "psi_cmd",
+              "steer_error", "speed_cmd", "wheel_speed", "drive_slip", "drive_torque", "tilt",
+              "min_wheel_load")
+
+# Plant constants: float array PF and int array PI (indices).
+(PF_DT, PF_INV_R, PF_C, PF_FF, PF_TFF, PF_LEAD, PF_PMAX, PF_COS_TILT, PF_DRIVE_R, PF_SX, PF_SY,
+ PF_ST, PF_SP, PF_NOISY) = range(14)
+(PI_IA, PI_IL, PI_IR, PI_NW, PI_QR, PI_QK0, PI_QK1, PI_BLK, PI_IV, PI_IFV, PI_IG, PI_IDIFF,
+ PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0, PI_LOAD1, PI_LOAD2, PI_LOAD3, PI_LAT) = range(20)
+# Plant state: float array PS, int array PN.
+(PS_HEADING, PS_CMD_SPEED, PS_CMD_PSI, PS_LU1, PS_LP1, PS_LMU1, PS_LW, PS_LMU2,
+ PS_LM, PS_MEAS_THETA, PS_PSI_BLK) = range(11)
+PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
+PN_NOISE_I = PN_AIR0 + 4
+PN_PSI_OK = PN_NOISE_I + 1  # PS_PSI_BLK holds the steering angle of the sensors now
+
+@numba.njit(**_NJIT)
+def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres: np.ndarray,
+                   chassis: np.ndarray, air: np.ndarray, air_steps: int) -> tuple[int, bool]:
+    """:meth:`MujocoPlant._check_contacts`: ``(status, any wheel airborne)``."""
+    for i in range(ncon):
+        for j in range(2):
+            g = contacts[i * cst + cgeom + j]
+            if g >= 0 and chassis[g]:
+                return ERR_CONTACT, False
+    any_air = False
+    for w in range(tyres.shape[0]):
+        g = tyres[w]
+        present = False
+        for i in range(ncon):
+            if contacts[i * cst + cgeom] == g or contacts[i * cst + cgeom + 1] == g:
+                present = True
+                break
+        if present:
+            air[w] = 0
+        else:
+            air[w] += 1
+            any_air = True
+            if air[w] > air_steps:
+                return ERR_CONTACT, True
+    return OK, any_air
+
+
+@numba.njit(**_NJIT)
+def drive_target(u1: float, p1: float, mu1: float, lead: float,
+                 tff: float) -> tuple[float, float, float]:
+    """:meth:`MujocoPlant._drive_target`: ``(c0, c1, c2)`` of ``c0 + tau (c1 + c2 tau)``."""
+    hj = 0.5 * mu1
+    return (u1 - lead * (p1 - hj * lead) + tff * (p1 - 2.0 * hj * lead),
+            p1 - 2.0 * hj * lead + tff * 2.0 * hj, hj)
+
+
+@numba.njit(**_NJIT)
+def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: float,
+                  w: float, mu2: float, ff: float, pmax: float,
+                  c: float) -> tuple[float, float, float]:
+    """Drive, left and right knuckle targets at ``tau`` [s] into the period (one step)."""
+    Mmu2 = M * mu2
+    Minv_mu2 = mu2 / M if M != 0.0 else 0.0
+    drive = (d0 + tau * (d1 + d2 * tau)) * inv_r
+    psi = M * math.tanh(w + mu2 * tau)
+    rate = (Mmu2 - psi * psi * Minv_mu2) * ff  # (kv/kp) dpsi/dt
+    if pmax < M and (psi > pmax or psi < -pmax):
+        psi = pmax if psi > 0.0 else -pmax
+        rate = 0.0
+    t = math.tan(psi)
+    a = 1.0 - c * t
+    b = 1.0 + c * t
+    s = (1.0 + t * t) * rate
+    return drive, math.atan(t / a) + s / (a * a + t * t), math.atan(t / b) + s / (b * b + t * t)
+
+
+@numba.njit(**_NJIT)
+def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
+                 cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
+                 pi: np.ndarray, pn: np.ndarray, sd: np.ndarray, ring: np.ndarray, u1: float,
+                 p1: float, mu1: float, w: float, mu2: float, M: float, n: int) -> int:
+    """:meth:`MujocoPlant._run_servo` for one command over ``n`` physics steps; a status.
+
+    With latency, the measurement block of every step goes into the ring buffer ``ring``.
+    """
+    dt, inv_r, c, ff = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF]
+    pmax = pf[PF_PMAX]
+    ia, il, ir, nw = pi[PI_IA], pi[PI_IL], pi[PI_IR], pi[PI_NW]
+    d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
+    air = pn[PN_AIRBORNE] != 0
+    airc = pn[PN_AIR0:PN_AIR0 + 4]
+    lat, blk, nring = pi[PI_LAT], pi[PI_BLK], ring.shape[0]
+    pn[PN_PSI_OK] = 0
+    for k in range(n):
+        tau = (k + 0.5) * dt
+        ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
+                                                     pmax, c)
+        mj_step2(mp, dp)
+        mj_step1(mp, dp)
+        nc = ncon[0]
+        if nc != nw or air:
+            st, air = check_contacts(nc, contacts, cst, cgeom, tyres, chassis, airc,
+                                     pi[PI_AIR_STEPS])
+            if st != OK:
+                pn[PN_AIRBORNE] = 1 if air else 0
+                return st
+        if lat:
+            row = (pn[PN_NSTEP] + k + 1) % nring
+            for i in range(11):
+                ring[row, i] = sd[blk + i]
+    pn[PN_AIRBORNE] = 1 if air else 0
+    return OK
+
+
+@numba.njit(**_NJIT)
+def servo_profile(pf: np.ndarray, cmds: np.ndarray, M: float, n: int,
+                  out: np.ndarray) -> None:
+    """The actuator controls the servo loop applies for logged commands, without stepping.
+
+    ``cmds`` (P, 5) rows ``(u1, p1, w, mu1, mu2)`` as in :func:`closed_loop`'s log, ``M``
+    the controller's steering limit [rad]; ``out``
+    (P * n, 3) gets ``(drive, left, right)`` of every physics step (for a ``rollout`` replay).
+    """
+    dt, inv_r, c, ff, pmax = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF], pf[PF_PMAX]
+    for j in range(cmds.shape[0]):
+        u1, p1, w, mu1, mu2 = cmds[j, 0], cmds[j, 1], cmds[j, 2], cmds[j, 3], cmds[j, 4]
+        d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
+        for k in range(n):
+            tau = (k + 0.5) * dt
+            r = j * n + k
+            out[r, 0], out[r, 1], out[r, 2] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2,
+                                                            ff, pmax, c)
+
+
+@numba.njit(**_NJIT)
+def _psi_of(c: float, dl: float, dr: float) -> float:
+    tl, tr = math.tan(dl), math.tan(dr)
+    return 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
+
+
+@numba.njit(**_NJIT)
+def measure(blk: np.ndarray, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
+            normals: np.ndarray) -> tuple[float, float, float, float]:
+    """:meth:`MujocoPlant._measure` of a sensor block: ``(x, y, theta, psi)``.
+
+    The noise is the next row of ``normals``, drawn beforehand from the plant's generator
+    (``standard_normal((N, 4))`` gives the same stream as N draws of 4).
+    """
+    x, y = blk[0], blk[1]
+    mt = ps[PS_MEAS_THETA]
+    mt += (math.atan2(blk[4], blk[3]) - mt + math.pi) % (2.0 * math.pi) - math.pi
+    ps[PS_MEAS_THETA] = mt
+    theta = mt
+    psi = _psi_of(pf[PF_C], blk[6], blk[7])
+    if pf[PF_NOISY] != 0.0:
+        j = pn[PN_NOISE_I]
+        pn[PN_NOISE_I] = j + 1
+        x += pf[PF_SX] * normals[j, 0]
+        y += pf[PF_SY] * normals[j, 1]
+        theta += pf[PF_ST] * normals[j, 2]
+        psi += pf[PF_SP] * normals[j, 3]
+    return x, y, theta, psi
+
+
+@numba.njit(**_NJIT)
+def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
+           ps: np.ndarray, pn: np.ndarray, ring: np.ndarray, normals: np.ndarray, u1: float,
+           p1: float, mu1: float, w: float, mu2: float, M: float,
+           n: int) -> tuple[int, float, float, float, float]:
+    """:meth:`MujocoPlant._finish`: checks and the measurement ``(status, x, y, theta, psi)``."""
+    pn[PN_NSTEP] += n
+    pn[PN_HAS_LAST] = 1
+    pn[PN_LAST_N] = n
+    ps[PS_LU1], ps[PS_LP1], ps[PS_LMU1] = u1, p1, mu1
+    ps[PS_LW], ps[PS_LMU2], ps[PS_LM] = w, mu2, M
+    for i in range(warnings.shape[0]):
+        if warnings[i] != 0:
+            return ERR_WARNING, 0.0, 0.0, 0.0, 0.0
+    a = pi[PI_BLK]
+    tot = 0.0
+    for i in range(11):
+        tot += sd[a + i]
+    if not math.isfinite(tot) or sd[a + 10] < pf[PF_COS_TILT]:
+        for i in range(11):
+            if not math.isfinite(sd[a + i]):
+                return ERR_POSE, 0.0, 0.0, 0.0, 0.0
+        if sd[a + 10] < pf[PF_COS_TILT]:
+            return ERR_POSE, 0.0, 0.0, 0.0, 0.0
+    h = ps[PS_HEADING]
+    h = h + ((math.atan2(sd[a + 4], sd[a + 3]) - h + math.pi) % _TWO_PI - math.pi)
+    ps[PS_HEADING] = h
+    lat = pi[PI_LAT]
+    if lat:
+        s = pn[PN_NSTEP] - lat
+        x, y, th, psi = measure(ring[0 if s <= 0 else s % (lat + 1)], pf, ps, pn, normals)
+        return OK, x, y, th, psi
+    if pf[PF_NOISY] != 0.0:
+        x, y, th, psi = measure(sd[a:a + 11], pf, ps, pn, normals)
+        return OK, x, y, th, psi
+    ps[PS_MEAS_THETA] = h
+    psi = _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+    ps[PS_PSI_BLK] = psi
+    pn[PN_PSI_OK] = 1
+    return OK, sd[a], sd[a + 1], h, psi
+
+
+@numba.njit(**_NJIT)
+def true_state(qpos: np.ndarray, pf: np.ndarray, pi: np.ndarray,
+               ps: np.ndarray) -> tuple[float, float, float, float]:
+    """:meth:`MujocoPlant.true_state` (servo variant)."""
+    qr = pi[PI_QR]
+    x, y = qpos[qr], qpos[qr + 1]
+    qw, qx, qy, qz = qpos[qr + 3], qpos[qr + 4], qpos[qr + 5], qpos[qr + 6]
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    h = ps[PS_HEADING]
+    theta = h + ((yaw - h + math.pi) % _TWO_PI - math.pi)
+    return x, y, theta, _psi_of(pf[PF_C], qpos[pi[PI_QK0]], qpos[pi[PI_QK1]])
+
+
+@numba.njit(**_NJIT)
+def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
+                pn: np.ndarray, out: np.ndarray) -> None:
+    """:meth:`MujocoPlant.diagnostics` into ``out`` (order :data:`DIAG_NAMES`)."""
+    iv, ifv, ig, a = pi[PI_IV], pi[PI_IFV], pi[PI_IG], pi[PI_BLK]
+    vx, vy = sd[iv], sd[iv + 1]
+    fvx, fvy = sd[ifv], sd[ifv + 1]
+    psi = ps[PS_PSI_BLK] if pn[PN_PSI_OK] else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+    wheel = sd[pi[PI_IDIFF]] * pf[PF_DRIVE_R]
+    zz = sd[a + 10]
+    if pn[PN_HAS_LAST]:
+        tau = pn[PN_LAST_N] * pf[PF_DT]
+        ps[PS_CMD_SPEED] = ps[PS_LU1] + tau * (ps[PS_LP1] + 0.5 * ps[PS_LMU1] * tau)
+        pc = ps[PS_LM] * math.tanh(ps[PS_LW] + ps[PS_LMU2] * tau)
+        pm = pf[PF_PMAX]
+        ps[PS_CMD_PSI] = pm if pc > pm else (-pm if pc < -pm else pc)
+        pn[PN_HAS_LAST] = 0
+    psi_cmd = ps[PS_CMD_PSI]
+    out[0] = vx
+    out[1] = vy
+    out[2] = fvy * math.cos(psi) - fvx * math.sin(psi)
+    out[3] = sd[ig + 2]
+    out[4] = psi
+    out[5] = psi_cmd
+    out[6] = psi - psi_cmd
+    out[7] = ps[PS_CMD_SPEED]
+    out[8] = wheel
+    out[9] = wheel - vx
+    out[10] = sd[pi[PI_IDRIVE]]
+    out[11] = math.acos(zz if -1.0 <= zz <= 1.0 else math.copysign(1.0, zz))
+    if pi[PI_NLOADS] == 4:
+        m = sd[pi[PI_LOAD0]]
+        for i in range(1, 4):
+            v = sd[pi[PI_LOAD0 + i]]
+            if v < m:
+                m = v
+        out[12] = m
+
+
+__all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "check_contacts", "diagnostics", "drive_target",
+           "finish", "measure", "servo_period", "servo_profile", "servo_targets", "true_state"]
