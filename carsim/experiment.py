@@ -9,6 +9,7 @@ from typing import Literal
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError
+from carsim.fast.dispatch import run_sampled_auto
 from carsim.kinematic_plant import KinematicPlant
 from carsim.metrics import (
     Metric,
@@ -102,6 +103,9 @@ class RunResult:
         By metric name.
     wall_time : dict[str, float]
         Wall-clock seconds spent on each run, by label.
+    loops : dict[str, str]
+        Which loop ran each sampled run, by label: ``"compiled"`` or ``"python"``
+        (:mod:`carsim.fast.dispatch`; the logs are the same bit for bit).
     """
 
     scenario: Scenario
@@ -109,6 +113,7 @@ class RunResult:
     metrics: dict[str, Metric]
     wall_time: dict[str, float] = field(default_factory=dict)
     failure: Failure | None = None
+    loops: dict[str, str] = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -164,6 +169,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     check_budget(estimate(sc.horizon, sc.control_period, plant), f"scenario {sc.name!r}")
     runs: dict[str, Trajectory] = {}
     wall: dict[str, float] = {}
+    loops: dict[str, str] = {}
 
     def timed(label: str, fn: Callable[[], Trajectory]) -> None:
         t0 = time.perf_counter()
@@ -179,7 +185,8 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             wall[label] = time.perf_counter() - t0
             done = dict(runs)
             logged = dict(done, **({label: partial} if partial is not None else {}))
-            result = RunResult(sc, logged, _metrics(sc, done), wall, Failure(label, exc))
+            result = RunResult(sc, logged, _metrics(sc, done), wall, Failure(label, exc),
+                               loops)
             raise RunFailedError(result) from exc
         wall[label] = time.perf_counter() - t0
 
@@ -194,11 +201,16 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             sc.control_period, "kinematic-sampled", cb("kinematic-sampled")))
     if plant in ("physics", "both"):
         phys_plant = physics_factory(sc)
-        timed("physics", lambda: run_sampled(
-            sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
-            sc.control_period, "physics", cb("physics")))
 
-    return RunResult(sc, runs, _metrics(sc, runs), wall)
+        def physics() -> Trajectory:
+            traj, loops["physics"] = run_sampled_auto(
+                sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+                sc.control_period, "physics", cb("physics"))
+            return traj
+
+        timed("physics", physics)
+
+    return RunResult(sc, runs, _metrics(sc, runs), wall, loops=loops)
 
 
 def _metrics(sc: Scenario, runs: dict[str, Trajectory]) -> dict[str, Metric]:

@@ -25,6 +25,9 @@ import math
 import numba
 import numpy as np
 
+from carsim.fast._cache import install as _install_cache
+
+_install_cache()  # before any @njit: the package-wide cache stamp
 _NJIT = {"cache": True, "nogil": True}
 
 #: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).

@@ -22,7 +22,6 @@ error with its usual message: error paths are never re-implemented.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
 
 import numba
@@ -31,6 +30,7 @@ import numpy as np
 from carsim.controller import DFLController
 from carsim.events import PolicyEvent
 from carsim.fast import kernels
+from carsim.fast._cache import install as _install_cache
 from carsim.fast.mjbind import Binding, bind
 from carsim.fast.plant import (
     DIAG_NAMES,
@@ -75,6 +75,7 @@ from carsim.references import (
 from carsim.timing import control_steps, time_grid
 from carsim.trajectory import Trajectory
 
+_install_cache()  # before any @njit: the package-wide cache stamp
 _NJIT = {"cache": True, "nogil": True}
 
 #: Event kinds written by the compiled controller.
@@ -163,18 +164,20 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
                 cs: np.ndarray, times: np.ndarray, period: float, nsteps: int,
                 meas0: np.ndarray, state: np.ndarray, measured: np.ndarray,
                 cmds: np.ndarray, diag: np.ndarray, qlog: np.ndarray,
-                ev: np.ndarray) -> tuple[int, int, int]:
-    """The whole run (:func:`carsim.simulate.run_sampled`): ``(status, instant, events)``.
+                ev: np.ndarray, k0: int, k1: int, nev: int) -> tuple[int, int, int]:
+    """Instants ``k0 <= k < k1`` of the run (:func:`carsim.simulate.run_sampled`).
 
-    Logs into the preallocated ``state``, ``measured`` (N, 4), ``cmds`` (N, 5: u1, p1, w,
-    mu1, mu2), ``diag`` (N, len(DIAG_NAMES)), ``qlog`` (N, nq), ``ev`` (N, 4).
+    Returns ``(status, instant reached, events so far)``. Logs into the preallocated
+    ``state``, ``measured`` (N, 4), ``cmds`` (N, 5: u1, p1, w, mu1, mu2), ``diag``
+    (N, len(DIAG_NAMES)), ``qlog`` (N, nq), ``ev`` (N, 4); ``meas0`` (4,) holds the
+    measurement of instant ``k0`` and, on return, that of the next instant, so that a run
+    can be made of consecutive calls (``nev`` events so far carried along).
     """
     n = times.shape[0]
     mx, my, mth, mpsi = meas0[0], meas0[1], meas0[2], meas0[3]
     M = cf[CF_M]
-    nev = 0
     nq = qpos.shape[0]
-    for k in range(n):
+    for k in range(k0, k1):
         x, y, th, psi = true_state(qpos, pf, pi, ps)
         if not math.isfinite(x + y + th + psi):
             return ERR_STATE, k, nev
@@ -213,7 +216,8 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
                                            cp1, mu1, cw, mu2, M, nsteps)
             if st != OK:
                 return st, k, nev
-    return OK, n, nev
+    meas0[0], meas0[1], meas0[2], meas0[3] = mx, my, mth, mpsi
+    return OK, k1, nev
 
 
 # --------------------------------------------------------------------------- Python glue
@@ -245,16 +249,17 @@ def reference_arrays(reference: object) -> tuple[int, np.ndarray, np.ndarray, np
     return None
 
 
-def unsupported_reason(controller: object, plant: object) -> str | None:
-    """Why the compiled loop cannot run this pair (``None`` if it can)."""
+def unsupported_reason(controller: object, plant: object,
+                       period: float | None = None) -> str | None:
+    """Why the compiled loop cannot run this pair (``None`` if it can), at ``period`` [s]."""
     from carsim.physics import MujocoPlant
 
+    if isinstance(plant, MujocoPlant) and plant.config.steering == "linkage":
+        return "the linkage steering variant is not compiled"
     if type(plant) is not MujocoPlant:
         return f"plant {type(plant).__name__} is not the MuJoCo plant"
     if type(controller) is not DFLController:
         return f"controller {type(controller).__name__} is not DFLController"
-    if plant._linkage:
-        return "the linkage steering variant is not compiled"
     if reference_arrays(controller.reference) is None:
         return f"reference {type(controller.reference).__name__} is not a built-in kind"
     if len(plant._tyres) != 4:
@@ -262,6 +267,11 @@ def unsupported_reason(controller: object, plant: object) -> str | None:
     names = tuple(plant.diagnostics())
     if names != DIAG_NAMES[:len(names)] or len(names) < 12:
         return f"plant diagnostics {names} differ from the compiled set"
+    if period is not None:
+        try:
+            control_steps(period, plant.timestep)
+        except Exception:  # noqa: BLE001 - the Python loop raises the proper error
+            return "the control period is not a multiple of the timestep"
     return None
 
 
@@ -284,11 +294,12 @@ def _plant_arrays(plant: object) -> _PlantArrays:
     chassis = np.zeros(m.ngeom, dtype=np.bool_)
     chassis[list(p._chassis_geoms)] = True
     loads = list(p._s_loads) + [0] * (4 - len(p._s_loads))
+    iv, ifv, ig, idiff, idrive, _, _ = p._diag_idx
     pf = np.array([p.timestep, p._inv_r, p._c, p._ff, p._tff, p._lead, p.params.M,
                    p._cos_tilt, p.drive_radius, *p._noise, 1.0 if p._noisy else 0.0])
     pi = np.array([p._drive, p._steer_acts[0], p._steer_acts[-1], len(p._tyres), p._qroot,
-                   p._qk[0], p._qk[1], p._blk[0], p._s_vel, p._s_fvel, p._s_gyro, p._s_diff,
-                   p._s_drive, p._air_steps, len(p._s_loads), *loads, p._latency_steps],
+                   p._qk[0], p._qk[1], p._blk[0], iv, ifv, ig, idiff, idrive,
+                   p._contacts.limit_steps, len(p._s_loads), *loads, p._latency_steps],
                   dtype=np.int64)
     arrays = _PlantArrays(bind(m, p.data), np.array(p._tyres, dtype=np.int64), chassis, pf, pi)
     p._fast_arrays = arrays
@@ -311,7 +322,7 @@ def _plant_state(plant: object, n: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     pn = np.zeros(PN_PSI_OK + 1, dtype=np.int64)
     pn[PN_NSTEP] = p._nstep
     pn[PN_AIRBORNE] = int(p._airborne)
-    pn[PN_AIR0:PN_AIR0 + 4] = p._air
+    pn[PN_AIR0:PN_AIR0 + 4] = p._contacts.air
     return ps, pn, ring, normals
 
 
@@ -346,21 +357,18 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
                      progress: object = None, note: object = None) -> Trajectory:
     """:func:`carsim.simulate.run_sampled` through the compiled loop where it can run.
 
-    Same parameters, result and errors as :func:`run_sampled` (``progress`` is only
-    honoured by the Python fallback). ``note(text)`` receives the one-line reason when the
-    Python loop runs instead (default: printed to stderr).
+    Same parameters, result and errors as :func:`run_sampled` (``progress`` is called
+    about 100 times per run, as by :func:`run_sampled`). ``note(text)`` receives the
+    one-line reason when the Python loop runs instead (default:
+    :func:`carsim.fast.dispatch.say`, on stderr).
     """
+    from carsim.fast.dispatch import say
     from carsim.simulate import run_sampled
 
-    say = note if note is not None else (lambda s: print(s, file=sys.stderr))
-    reason = unsupported_reason(controller, plant)
-    if reason is None:
-        try:
-            control_steps(period, plant.timestep)  # type: ignore[attr-defined]
-        except Exception:  # noqa: BLE001 - the Python loop raises the proper error
-            reason = "the control period is not a multiple of the timestep"
+    tell = note if note is not None else say
+    reason = unsupported_reason(controller, plant, period)
     if reason is not None:
-        say(f"carsim.fast: Python loop for {label!r}: {reason}")
+        tell(f"carsim: the {label} run uses the Python loop: {reason}")
         return run_sampled(controller, plant, initial, u1, p1, horizon, period, label,
                            progress)  # type: ignore[arg-type]
     w_from_steering(initial.psi, controller.params.M)  # the checks of run_sampled
@@ -381,12 +389,19 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     qlog, ev = np.empty((n, nq)), np.empty((n, 4))
     meas0 = np.array([meas.x, meas.y, meas.theta, meas.psi])
     nsteps = control_steps(period, plant.timestep)  # type: ignore[attr-defined]
-    status, k, nev = closed_loop(
-        b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon, b.contacts,
-        b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi, ps, pn, ring,
-        normals, kind, rp,
-        breaks, coef, gains, cf, cs, t, float(period), nsteps, meas0, state, measured, cmds,
-        diag, qlog, ev)
+    # With a progress callback the run is made of ~100 consecutive calls (as run_sampled
+    # reports), else of one.
+    chunk = max(1, n // 100) if progress is not None else n
+    status, k, nev = OK, 0, 0
+    while status == OK and k < n:
+        k1 = min(n, k + chunk)
+        status, k, nev = closed_loop(
+            b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
+            b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi, ps,
+            pn, ring, normals, kind, rp, breaks, coef, gains, cf, cs, t, float(period),
+            nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1, nev)
+        if progress is not None and status == OK:
+            progress(float(t[k1 - 1]), horizon)  # type: ignore[operator]
     if status != OK:
         # Error paths are the Python loop's: re-run it (deterministic) for its exception.
         run_sampled(controller, plant, initial, u1, p1, horizon, period, label)
@@ -419,7 +434,7 @@ def _sync_plant(plant: object, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray)
     p._meas_theta = float(ps[PS_MEAS_THETA])
     if p._latency_steps:
         p._ring = ring
-    p._air = [int(v) for v in pn[PN_AIR0:PN_AIR0 + 4]]
+    p._contacts.air = [int(v) for v in pn[PN_AIR0:PN_AIR0 + 4]]
     p._airborne = bool(pn[PN_AIRBORNE])
     p._cmd_speed, p._cmd_psi = float(ps[PS_CMD_SPEED]), float(ps[PS_CMD_PSI])
     p._last_cmd = None

@@ -14,8 +14,10 @@ import math
 import numba
 import numpy as np
 
+from carsim.fast._cache import install as _install_cache
 from carsim.fast.mjbind import mj_step1, mj_step2
 
+_install_cache()  # before any @njit: the package-wide cache stamp
 _NJIT = {"cache": True, "nogil": True}
 _TWO_PI = 2.0 * math.pi
 

@@ -1,0 +1,77 @@
+"""Which closed loop runs a sampled-data run: compiled where it can, Python otherwise.
+
+:func:`run_sampled_auto` has :func:`carsim.simulate.run_sampled`'s signature and result.
+It runs the compiled loop (:func:`carsim.fast.loop.run_sampled_fast`, bit-identical logs,
+the same typed errors with the same partial log) whenever numba imports and the loop
+supports the run, and the Python loop otherwise; the reason for the Python loop is one
+line through ``note`` (default: :func:`say`, on stderr, each distinct line once per
+process). Set ``CARSIM_LOOP=python`` to run the Python loop always (quietly: the choice
+is the caller's).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+
+from carsim.console import ProgressFn
+from carsim.controller import DFLController
+from carsim.kinematics import CarState
+from carsim.plant import Plant
+from carsim.trajectory import Trajectory
+
+#: Environment variable choosing the loop: ``auto`` (default) or ``python``.
+LOOP_ENV = "CARSIM_LOOP"
+NoteFn = Callable[[str], None]
+
+_said: set[str] = set()
+
+
+def say(text: str) -> None:
+    """Print ``text`` on stderr, once per process for each distinct text."""
+    if text not in _said:
+        _said.add(text)
+        print(text, file=sys.stderr)
+
+
+def compiled_unavailable() -> str | None:
+    """Why the compiled loop cannot be used at all in this process (``None`` if it can)."""
+    choice = os.environ.get(LOOP_ENV, "auto")
+    if choice == "python":
+        return f"{LOOP_ENV}=python"
+    try:
+        import carsim.fast.loop  # noqa: F401 - imports numba and binds MuJoCo
+    except ImportError as exc:
+        return f"numba cannot be imported ({exc}); install numba>=0.68 for the compiled loop"
+    return None
+
+
+def run_sampled_auto(controller: DFLController, plant: Plant, initial: CarState, u1: float,
+                     p1: float, horizon: float, period: float, label: str,
+                     progress: ProgressFn | None = None,
+                     note: NoteFn | None = None) -> tuple[Trajectory, str]:
+    """``(trajectory, loop)``: the run through the compiled loop if it supports it.
+
+    ``loop`` is ``"compiled"`` or ``"python"``. Parameters, result and errors as
+    :func:`carsim.simulate.run_sampled`; ``note`` gets the one-line reason whenever the
+    Python loop runs (except when ``CARSIM_LOOP=python`` asked for it).
+    """
+    from carsim.simulate import run_sampled
+
+    tell = note if note is not None else say
+    why = compiled_unavailable()
+    if why is None:
+        from carsim.fast.loop import run_sampled_fast, unsupported_reason
+
+        why = unsupported_reason(controller, plant, period)
+        if why is None:
+            return run_sampled_fast(controller, plant, initial, u1, p1, horizon, period,
+                                    label, progress), "compiled"
+    if not why.startswith(LOOP_ENV):
+        tell(f"carsim: the {label} run uses the Python loop: {why}")
+    return run_sampled(controller, plant, initial, u1, p1, horizon, period, label,
+                       progress), "python"
+
+
+__all__ = ["LOOP_ENV", "compiled_unavailable", "run_sampled_auto", "say"]
