@@ -2,6 +2,8 @@
 
 The Python loop (carsim.simulate.run_sampled on MujocoPlant and DFLController) is the
 reference; every log the report uses is compared with np.array_equal, events by equality.
+Every built-in scenario at both control rates, through run_scenario, is in
+tests/test_fast_dispatch.py.
 """
 
 from __future__ import annotations
@@ -115,15 +117,6 @@ def test_servo_period_equals_run_servo() -> None:
     assert np.array_equal(py.data.qpos, cc.data.qpos)
     assert np.array_equal(py.data.qvel, cc.data.qvel)
     assert np.array_equal(rec.qpos[-1], cc.data.qpos)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("period", [0.01, 0.001])
-@pytest.mark.parametrize("name", list(SCENARIOS))
-def test_builtin_scenarios_bit_identical(name: str, period: float) -> None:
-    sc = get_scenario(name).with_(control_period=period)
-    ref, fast = _both(sc)
-    assert not _differences(ref, fast)
 
 
 @pytest.mark.slow
