@@ -52,6 +52,8 @@ from carsim.scenario import Scenario
 
 R = TypeVar("R")
 ErrorMode = Literal["raise", "return"]
+Backend = Literal["processes", "threads"]
+BACKENDS: tuple[str, ...] = ("processes", "threads")
 #: Called by :func:`run_batch` after each run: (runs finished, total, the scenario just run).
 BatchProgress = Callable[[int, int, Scenario], None]
 
@@ -214,19 +216,19 @@ def _dumps(obj: object, what: str) -> bytes:
 @overload
 def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = ..., *,
                workers: int | None = ..., pool: BatchPool | None = ..., run: None = ...,
-               ) -> Batch[RunResult]: ...
+               backend: Backend = ...) -> Batch[RunResult]: ...
 
 
 @overload
 def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = ..., *,
                workers: int | None = ..., pool: BatchPool | None = ...,
-               run: Callable[[Scenario], R]) -> Batch[R]: ...
+               run: Callable[[Scenario], R], backend: Backend = ...) -> Batch[R]: ...
 
 
 def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
                workers: int | None = None, pool: BatchPool | None = None,
                run: Callable[[Scenario], Any] | None = None,
-               ) -> Batch[Any]:
+               backend: Backend = "processes") -> Batch[Any]:
     """Run every scenario in parallel; yield ``(index, outcome)`` as each run finishes.
 
     Parameters
@@ -241,7 +243,12 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
     pool : BatchPool, optional
         Workers to reuse; by default a pool is started for this call and shut down after.
     run : callable(Scenario) -> object, optional
-        Instead of ``run_scenario``: a picklable module-level callable.
+        Instead of ``run_scenario``: a picklable module-level callable (any callable with
+        ``backend="threads"``).
+    backend : {"processes", "threads"}
+        ``"threads"``: ``workers`` threads in this process over the compiled loop, which
+        releases the GIL (:mod:`carsim.fast.threads`; one MuJoCo model per thread and car
+        configuration, reused); best for ``plant="physics"`` sweeps. ``pool`` is ignored.
 
     Raises
     ------
@@ -254,6 +261,15 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
     for i, sc in enumerate(scs):
         if not isinstance(sc, Scenario):
             raise ConfigurationError(f"scenarios[{i}] is a {type(sc).__name__}, not a Scenario")
+    if backend not in BACKENDS:
+        raise ConfigurationError(f"backend={backend!r}; choose one of {', '.join(BACKENDS)}")
+    if backend == "threads":
+        from carsim.fast.threads import cached_physics_plant, iter_threads
+
+        fn = run if run is not None else partial(run_scenario, plant=plant,
+                                                 physics_factory=cached_physics_plant)
+        n = max(1, min(_check_workers(workers), len(scs)))
+        return iter_threads(scs, fn, n, _cost, _failure)
     fn = run if run is not None else partial(run_scenario, plant=plant)
     n = min(_check_workers(workers), len(scs)) if pool is None else pool.workers
     if pool is None and n <= 1:
@@ -330,25 +346,25 @@ def _pooled(scs: list[Scenario], run_blob: bytes, blobs: list[bytes], bp: BatchP
 def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = ...,
               workers: int | None = ..., *, errors: Literal["raise"] = ...,
               pool: BatchPool | None = ..., progress: BatchProgress | None = ...,
-              ) -> list[RunResult]: ...
+              backend: Backend = ...) -> list[RunResult]: ...
 
 
 @overload
 def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = ...,
               workers: int | None = ..., *, errors: Literal["return"],
               pool: BatchPool | None = ..., progress: BatchProgress | None = ...,
-              ) -> list[RunResult | RunFailure]: ...
+              backend: Backend = ...) -> list[RunResult | RunFailure]: ...
 
 
 def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
               workers: int | None = None, *, errors: ErrorMode = "raise",
               pool: BatchPool | None = None, progress: BatchProgress | None = None,
-              ) -> list[RunResult] | list[RunResult | RunFailure]:
+              backend: Backend = "processes") -> list[RunResult] | list[RunResult | RunFailure]:
     """Run every scenario through :func:`~carsim.experiment.run_scenario`, in parallel.
 
     Parameters
     ----------
-    scenarios, plant, workers, pool
+    scenarios, plant, workers, pool, backend
         As in :func:`iter_batch`.
     errors : {"raise", "return"}
         ``"raise"``: the first failed run stops the batch with a :class:`BatchError`
@@ -365,7 +381,7 @@ def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
         raise ConfigurationError(f"errors={errors!r}; choose 'raise' or 'return'")
     scs = list(scenarios)
     out: list[RunResult | RunFailure | None] = [None] * len(scs)
-    it = iter_batch(scs, plant, workers=workers, pool=pool)
+    it = iter_batch(scs, plant, workers=workers, pool=pool, backend=backend)
     try:
         for done, (i, outcome) in enumerate(it, start=1):
             out[i] = outcome
@@ -379,5 +395,5 @@ def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
     return out  # type: ignore[return-value]
 
 
-__all__ = ["BatchError", "BatchPool", "RunFailure", "available_cores", "iter_batch",
+__all__ = ["BACKENDS", "BatchError", "BatchPool", "RunFailure", "available_cores", "iter_batch",
            "run_batch"]

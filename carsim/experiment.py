@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError
@@ -24,18 +24,27 @@ from carsim.scenario import Scenario
 from carsim.simulate import run_continuous, run_sampled, take_partial
 from carsim.trajectory import Trajectory
 
+if TYPE_CHECKING:
+    from carsim.physics import PhysicsConfig
+
 PlantChoice = Literal["kinematic", "physics", "both"]
 PLANT_CHOICES: tuple[str, ...] = ("kinematic", "physics", "both")
 
 
-def make_physics_plant(scenario: Scenario) -> Plant:
-    """The MuJoCo plant configured by the scenario's physics options."""
-    from carsim.physics import MujocoPlant, PhysicsConfig  # imports mujoco: only when needed
+def physics_config(scenario: Scenario) -> PhysicsConfig:
+    """The MuJoCo plant's configuration from the scenario's physics options."""
+    from carsim.physics import PhysicsConfig  # imports mujoco: only when needed
 
     opts = scenario.physics
-    config = PhysicsConfig(timestep=opts.timestep, noise_std=opts.noise_std,
-                           latency=opts.latency, seed=opts.seed)
-    return MujocoPlant(config)
+    return PhysicsConfig(timestep=opts.timestep, noise_std=opts.noise_std,
+                         latency=opts.latency, seed=opts.seed)
+
+
+def make_physics_plant(scenario: Scenario) -> Plant:
+    """The MuJoCo plant configured by the scenario's physics options."""
+    from carsim.physics import MujocoPlant  # imports mujoco: only when needed
+
+    return MujocoPlant(physics_config(scenario))
 
 
 @dataclass(frozen=True)

@@ -71,12 +71,15 @@ def test_reference_sample_equals_python(ref: object) -> None:
         assert kernels.ref_sample(kind, p, breaks, coef, t) == want, t
 
 
-def test_cache_stamp_covers_every_package_source() -> None:
+def test_cache_stamp_covers_every_compiled_source() -> None:
     from pathlib import Path
 
     from carsim.fast import _cache
 
-    assert kernels.hypot._cache._impl._locator.__class__ is _cache.PackageStampLocator
-    names = {name for name, _, _ in _cache.sources_stamp()}
+    assert kernels.hypot._cache._impl._locator.__class__ in (
+        _cache.PackageStampLocator, _cache.UserWidePackageStampLocator)
+    names = {name for name, _ in _cache.sources_stamp()}
     here = Path(kernels.__file__).parent
-    assert names == {p.name for p in here.glob("*.py")} >= {"kernels.py", "loop.py", "plant.py"}
+    uses_numba = {p.name for p in here.glob("*.py")
+                  if "import numba" in p.read_text() or "from numba" in p.read_text()}
+    assert names == uses_numba >= {"kernels.py", "loop.py", "mjbind.py", "plant.py"}

@@ -3,15 +3,18 @@
 numba's ``cache=True`` keys a function's cache on the stamp of *its own* source file only:
 ``closed_loop`` (loop.py) compiled with the kernels of an older kernels.py would be loaded
 again after kernels.py changed. The locator below gives every function defined in this
-package one stamp made of all the package's sources, so that any edit recompiles
-everything. It is registered first in numba's list of cache locators
-(``numba.core.caching.CacheImpl._locator_classes``, a semi-private API) and answers only for
-files of this directory; the cache lives where numba's default would put it
-(``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the sources).
+package one stamp made of the sources of all its compiled modules
+(:data:`COMPILED_SOURCES`), so that any edit of them recompiles everything. It is
+registered first in numba's list of cache locators
+(``numba.core.caching.CacheImpl._locator_classes``, a semi-private API) and answers only
+for files of this directory; the cache lives where numba's default would put it
+(``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the sources, else numba's
+user-wide cache directory when the sources' directory is read-only).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -20,12 +23,29 @@ from numba.core import caching, config
 _HERE = Path(__file__).resolve().parent
 
 
-def sources_stamp() -> tuple[tuple[str, float, int], ...]:
-    """``(name, mtime, size)`` of every ``.py`` file of the package."""
+#: The package's modules that import numba (the compiled code and what it calls); the
+#: pure-Python ones (dispatch, threads) are left out so that editing them recompiles nothing.
+COMPILED_SOURCES = ("_cache.py", "kernels.py", "loop.py", "mjbind.py", "plant.py")
+
+
+_digests: dict[tuple[str, float, int], str] = {}
+
+
+def sources_stamp() -> tuple[tuple[str, str], ...]:
+    """``(name, sha256 of the contents)`` of every file of :data:`COMPILED_SOURCES`.
+
+    Contents, not modification times: a checkout that rewrites a file unchanged (``git
+    checkout``, a copy) keeps the cache.
+    """
     out = []
-    for p in sorted(_HERE.glob("*.py")):
-        st = p.stat()
-        out.append((p.name, st.st_mtime, st.st_size))
+    for name in COMPILED_SOURCES:
+        path = _HERE / name
+        st = path.stat()
+        key = (name, st.st_mtime, st.st_size)
+        digest = _digests.get(key)
+        if digest is None:
+            digest = _digests[key] = hashlib.sha256(path.read_bytes()).hexdigest()
+        out.append((name, digest))
     return tuple(out)
 
 
@@ -48,8 +68,24 @@ class PackageStampLocator(caching.InTreeCacheLocator):
         return super().from_function(py_func, py_file)
 
 
+class UserWidePackageStampLocator(caching.UserWideCacheLocator):
+    """The same stamp, in the user-wide cache directory when the sources' is read-only
+    (an installed package)."""
+
+    def get_source_stamp(self) -> object:
+        return sources_stamp()
+
+    @classmethod
+    def from_function(cls, py_func: object,
+                      py_file: str) -> UserWidePackageStampLocator | None:
+        if Path(py_file).resolve().parent != _HERE:
+            return None
+        return super().from_function(py_func, py_file)
+
+
 def install() -> None:
-    """Put :class:`PackageStampLocator` first in numba's locator list (idempotent)."""
+    """Put the package's locators first in numba's locator list (idempotent)."""
     classes = caching.CacheImpl._locator_classes
-    if PackageStampLocator not in classes:
-        classes.insert(0, PackageStampLocator)
+    for cls in (UserWidePackageStampLocator, PackageStampLocator):
+        if cls not in classes:
+            classes.insert(0, cls)
