@@ -21,7 +21,7 @@ from carsim.metrics import (
 from carsim.plant import Plant
 from carsim.preflight import check_budget, estimate
 from carsim.scenario import Scenario
-from carsim.simulate import run_continuous, run_sampled, take_partial
+from carsim.simulate import run_continuous, take_partial
 from carsim.trajectory import Trajectory
 
 if TYPE_CHECKING:
@@ -205,9 +205,14 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     if plant in ("kinematic", "both"):
         timed("kinematic-continuous", lambda: run_continuous(
             sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period))
-        timed("kinematic-sampled", lambda: run_sampled(
-            sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1, sc.horizon,
-            sc.control_period, "kinematic-sampled", cb("kinematic-sampled")))
+
+        def kinematic() -> Trajectory:
+            traj, loops["kinematic-sampled"] = run_sampled_auto(
+                sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1,
+                sc.horizon, sc.control_period, "kinematic-sampled", cb("kinematic-sampled"))
+            return traj
+
+        timed("kinematic-sampled", kinematic)
     if plant in ("physics", "both"):
         phys_plant = physics_factory(sc)
 

@@ -31,18 +31,23 @@ KHZ_HORIZON = 30.0
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
 
 
+def _equal(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return np.array_equal(a, b, equal_nan=True)
+
+
 def differences(a: Trajectory, b: Trajectory) -> list[str]:
     """Names of the logs that are not bit-identical between ``a`` and ``b``.
 
     ``nan`` equals ``nan``: a failed run logs ``nan`` commands at its failing instant.
     """
-    bad = [k for k in _ARRAYS
-           if not np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True)]
+    bad = [k for k in _ARRAYS if not _equal(getattr(a, k), getattr(b, k))]
     if list(a.signals) != list(b.signals):
         bad.append("signal names")
     bad += [f"signal {k}" for k in a.signals
             if k in b.signals
-            and not np.array_equal(a.signals[k], b.signals[k], equal_nan=True)]
+            and not _equal(a.signals[k], b.signals[k])]
     if a.events != b.events:
         bad.append("events")
     return bad

@@ -1,9 +1,10 @@
 """Which closed loop runs a sampled-data run: compiled where it can, Python otherwise.
 
 :func:`run_sampled_auto` has :func:`carsim.simulate.run_sampled`'s signature and result.
-It runs the compiled loop (:func:`carsim.fast.loop.run_sampled_fast`, bit-identical logs,
-the same typed errors with the same partial log) whenever numba imports and the loop
-supports the run, and the Python loop otherwise; the reason for the Python loop is one
+It runs a compiled loop (:func:`carsim.fast.loop.run_sampled_fast` for the MuJoCo plant,
+:func:`carsim.fast.kinematic.run_kinematic_fast` for the kinematic one: bit-identical
+logs, the same typed errors with the same partial log) whenever numba imports and the
+loop supports the run, and the Python loop otherwise; the reason for the Python loop is one
 line through ``note`` (default: :func:`say`, on stderr, each distinct line once per
 process). Set ``CARSIM_LOOP=python`` to run the Python loop always (quietly: the choice
 is the caller's).
@@ -17,6 +18,7 @@ from collections.abc import Callable
 
 from carsim.console import ProgressFn
 from carsim.controller import DFLController
+from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
 from carsim.plant import Plant
 from carsim.trajectory import Trajectory
@@ -41,7 +43,7 @@ def compiled_unavailable() -> str | None:
     if choice == "python":
         return f"{LOOP_ENV}=python"
     try:
-        import carsim.fast.loop  # noqa: F401 - imports numba and binds MuJoCo
+        import carsim.fast.loop  # noqa: F401 - imports numba
     except ImportError as exc:
         return f"numba cannot be imported ({exc}); install numba>=0.68 for the compiled loop"
     return None
@@ -61,7 +63,17 @@ def run_sampled_auto(controller: DFLController, plant: Plant, initial: CarState,
 
     tell = note if note is not None else say
     why = compiled_unavailable()
-    if why is None:
+    if why is None and isinstance(plant, KinematicPlant):
+        from carsim.fast import kinematic
+
+        why = kinematic.unsupported_reason(controller, plant)
+        if why is None:
+            traj = kinematic.run_kinematic_fast(controller, plant, initial, u1, p1, horizon,
+                                                period, label)
+            if progress is not None:  # a compiled kinematic run is short: once, at the end
+                progress(float(traj.t[-1]), horizon)
+            return traj, "compiled"
+    elif why is None:
         from carsim.fast.loop import run_sampled_fast, unsupported_reason
 
         why = unsupported_reason(controller, plant, period)

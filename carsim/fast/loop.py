@@ -151,6 +151,39 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
     return OK, mu1, mu2, nev
 
 
+@numba.njit(**_NJIT)
+def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+           gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
+           theta: float, psi: float, period: float, cmd: np.ndarray, ev: np.ndarray,
+           nev: int) -> tuple[int, int]:
+    """:meth:`DFLController.update` at a measurement: ``(status, number of events)``.
+
+    Writes the command ``(u1, p1, w, mu1, mu2)`` into ``cmd`` (5,) and advances the
+    compensator state ``cs`` to the end of the period.
+    """
+    M = cf[CF_M]
+    if cf[CF_MEASURED_W] != 0.0:
+        limit = M * (1.0 - cf[CF_MARGIN])
+        pm = max(-limit, min(limit, psi))
+        if not -M < pm < M:
+            return ERR_CONTROLLER, nev
+        cs[CS_W] = math.atanh(pm / M)
+    st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cf, cs, t, x, y, theta,
+                            cs[CS_W], cs[CS_U1], cs[CS_P1], ev, nev)
+    if st != OK:
+        return st, nev
+    if cs[CS_STOPPED] != 0.0:
+        cs[CS_U1] = 0.0
+        cs[CS_P1] = 0.0
+    cu1, cp1, cw = cs[CS_U1], cs[CS_P1], cs[CS_W]
+    cmd[0], cmd[1], cmd[2], cmd[3], cmd[4] = cu1, cp1, cw, mu1, mu2
+    T = period
+    cs[CS_U1] = cu1 + T * (cp1 + 0.5 * mu1 * T)
+    cs[CS_P1] = cp1 + mu1 * T
+    cs[CS_W] = cw + mu2 * T
+    return OK, nev
+
+
 # --------------------------------------------------------------------------- the run
 
 
@@ -186,28 +219,12 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
         for i in range(nq):
             qlog[k, i] = qpos[i]
         diagnostics(sd, pf, pi, ps, pn, diag[k])
-        # DFLController.update
-        tk = times[k]
-        if cf[CF_MEASURED_W] != 0.0:
-            limit = M * (1.0 - cf[CF_MARGIN])
-            pm = max(-limit, min(limit, mpsi))
-            if not -M < pm < M:
-                return ERR_CONTROLLER, k, nev
-            cs[CS_W] = math.atanh(pm / M)
-        st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cf, cs, tk, mx, my, mth,
-                                cs[CS_W], cs[CS_U1], cs[CS_P1], ev, nev)
+        st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], mx, my, mth, mpsi,
+                         period, cmds[k], ev, nev)
         if st != OK:
             return st, k, nev
-        if cs[CS_STOPPED] != 0.0:
-            cs[CS_U1] = 0.0
-            cs[CS_P1] = 0.0
-        cu1, cp1, cw = cs[CS_U1], cs[CS_P1], cs[CS_W]
-        cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4] = cu1, cp1, cw, mu1, mu2
-        T = period
-        cs[CS_U1] = cu1 + T * (cp1 + 0.5 * mu1 * T)
-        cs[CS_P1] = cp1 + mu1 * T
-        cs[CS_W] = cw + mu2 * T
         if k + 1 < n:
+            cu1, cp1, cw, mu1, mu2 = cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4]
             st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pf,
                               pi, pn, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps)
             if st != OK:
