@@ -1,9 +1,10 @@
 """Benchmark of the compiled closed loop (carsim.fast) against the physics limits.
 
-Every ratio is measured in this one run. Single-process figures are the best of
-``--repeat`` interleaved timings (a, b, c, a, b, c, ...) on this process's CPU clock; the
-median is in the note, so the noise of a shared machine shows. Per scenario and control
-rate:
+Every ratio is measured in this one run; the load average is printed with each table (the
+machine may be shared). Single-run figures are the best of ``--repeat`` interleaved
+timings (a, b, c, a, b, c, ... after one untimed round) on this process's CPU clock; the
+worst median/best ratio is in the checks column, so the noise shows. Per built-in scenario
+and control rate (100 Hz, 1 kHz), runs of ``--horizon`` seconds:
 
 * ``floor``   straight-ahead ``mj_step(m, d, nstep=N)`` in C (the car driving straight at
   1 m/s with constant ctrl): the cheapest physics step there is;
@@ -15,52 +16,54 @@ rate:
   code, without any loop logic (what the compiled loop pays for the physics alone);
 * ``python``  ``carsim.simulate.run_sampled`` (the Python loop);
 * ``fast``    ``carsim.fast.loop.run_sampled_fast`` (the compiled loop; logs checked
-  bit-identical to the Python loop's).
+  bit-identical to the Python loop's);
+* ``kin/phys`` the compiled kinematic sampled run (:mod:`carsim.fast.kinematic`) over the
+  compiled physics run, in time.
 
-Then the compile cost (subprocesses: an empty numba cache, then a second process reading
-the cache), and threads: ``run_sampled_fast`` on 1 and 2 threads, one MujocoPlant (MjModel +
-MjData) per thread, wall clock.
+Then the numba compile cost (subprocesses: an empty numba cache, then a second process
+reading it), and a sweep of ``--runs`` physics runs through ``run_batch(..., "physics")``:
+threads backend on 1 and 2 threads and the process backend on 2 workers, wall clock,
+against the floor on one core (logs checked bit-identical to serial runs).
 
-Usage::
+Usage (carsim as installed, or ``PYTHONPATH=<repo>``)::
 
-    python benchmarks/fast_loop.py                  # parking, lane_change; 20 s runs
-    python benchmarks/fast_loop.py --horizon 10 --repeat 5
-    python benchmarks/fast_loop.py --only threads
+    python benchmarks/fast_loop.py                         # everything: a few minutes
+    python benchmarks/fast_loop.py --horizon 10 --repeat 5 --only loop
+    python benchmarks/fast_loop.py --only sweep --runs 64 --sweep-horizon 5
     python benchmarks/fast_loop.py --check-baseline /path/baseline_logs.json
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import mujoco
 import numba
 import numpy as np
+from mujoco import rollout
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
+from carsim.batch import run_batch
+from carsim.experiment import make_physics_plant
+from carsim.fast import loop, mjbind
+from carsim.fast.kinematic import run_kinematic_fast
+from carsim.fast.plant import servo_profile
+from carsim.kinematic_plant import KinematicPlant
+from carsim.kinematics import CarState
+from carsim.physics import MujocoPlant
+from carsim.scenario import SCENARIOS, Scenario, get_scenario
+from carsim.simulate import run_sampled
 
-import mujoco  # noqa: E402
-from mujoco import rollout  # noqa: E402
-
-from carsim.experiment import make_physics_plant  # noqa: E402
-from carsim.fast import loop, mjbind  # noqa: E402
-from carsim.fast.plant import servo_profile  # noqa: E402
-from carsim.kinematics import CarState  # noqa: E402
-from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
-from carsim.scenario import Scenario, get_scenario  # noqa: E402
-from carsim.simulate import run_sampled  # noqa: E402
-
-SECTIONS = ("loop", "compile", "threads")
+SECTIONS = ("loop", "compile", "sweep")
 #: The straight-ahead start of the floor measurement (driving at 1 m/s).
 STRAIGHT = CarState(0.0, 0.0, 0.0, 0.0)
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
@@ -69,7 +72,9 @@ _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos
 def interleaved(fns: dict[str, Callable[[], object]], repeat: int,
                 clock: Callable[[], float] = time.process_time,
                 ) -> dict[str, tuple[float, float]]:
-    """``{name: (best, median)}`` seconds of round-robin timings."""
+    """``{name: (best, median)}`` seconds of round-robin timings (after one untimed round)."""
+    for fn in fns.values():
+        fn()
     times: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(max(1, repeat)):
         for k, fn in fns.items():
@@ -112,13 +117,13 @@ def replay_split(mp: int, dp: int, dctrl: np.ndarray, ctrl: np.ndarray) -> None:
 
 
 def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
-    plant = MujocoPlant(PhysicsConfig())
-    m, d = plant.model, plant.data
     print(f"\n## single runs ({horizon:g} s each, best of {repeat}, CPU clock; {load()})\n")
+    print("Rates in physics steps per CPU-second; every ratio from this one run. kin/phys:"
+          " the compiled kinematic sampled run's time over the compiled physics run's.\n")
     print("| scenario | control | floor [steps/s] | replay [steps/s] | replay/floor |"
           " split replay/replay | python [steps/s] | python/replay | fast [steps/s] |"
-          " fast/replay | fast/python | checks |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+          " fast/replay | fast/python | kin/phys | checks |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for name in names:
         for period, label in ((0.01, "100 Hz"), (0.001, "1 kHz")):
             sc = scenario(name, horizon, period)
@@ -166,8 +171,12 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
             def compiled(sc: Scenario = sc, plant: MujocoPlant = plant) -> None:
                 loop.run_sampled_fast(sc.controller(), plant, *run_args(sc))
 
+            def kinematic(sc: Scenario = sc) -> None:
+                run_kinematic_fast(sc.controller(), KinematicPlant(sc.params), sc.initial,
+                                   sc.u1, sc.p1, sc.horizon, sc.control_period, "k")
+
             tt = interleaved({"floor": floor, "replay": replay, "split": split,
-                              "python": python, "fast": compiled}, repeat)
+                              "python": python, "fast": compiled, "kin": kinematic}, repeat)
             replay()
             qadr = 1  # FULLPHYSICS = time, qpos, ...
             same_end = np.array_equal(out_state[0, -1, qadr:qadr + m.nq], q_end)
@@ -181,7 +190,7 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
                   f" {rate['python']:,.0f} |"
                   f" {rate['python'] / rate['replay']:.2f} | {rate['fast']:,.0f} |"
                   f" {rate['fast'] / rate['replay']:.2f} | {rate['fast'] / rate['python']:.1f}"
-                  f" | {checks} |")
+                  f" | {tt['kin'][0] / tt['fast'][0]:.3f} | {checks} |")
 
 
 # --------------------------------------------------------------------------- compile
@@ -207,7 +216,7 @@ def bench_compile() -> None:
     print(f"\n## compile cost (fresh processes, wall clock; {load()})\n")
     print("| process | import carsim.fast [s] | first run_sampled_fast [s] |")
     print("|---|---:|---:|")
-    env = dict(os.environ, PYTHONPATH=str(REPO))
+    env = dict(os.environ)
     with tempfile.TemporaryDirectory() as cache:
         env["NUMBA_CACHE_DIR"] = cache
         for what in ("empty cache (compiles, writes the cache)",
@@ -217,105 +226,64 @@ def bench_compile() -> None:
             print(f"| {what} | {float(out[0]):.2f} | {float(out[1]):.2f} |")
 
 
-# --------------------------------------------------------------------------- threads
+# --------------------------------------------------------------------------- sweep
 
 
-def _overlap(spans: list[list[tuple[float, float]]]) -> float:
-    """Fraction of the time inside the compiled loop during which both threads were in it."""
-    def inside(t: float, sp: list[tuple[float, float]]) -> bool:
-        return any(a <= t < b for a, b in sp)
-
-    edges = sorted({t for sp in spans for a, b in sp for t in (a, b)})
-    both = anyone = 0.0
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        mid = 0.5 * (a + b)
-        n_in = sum(inside(mid, sp) for sp in spans)
-        anyone += (b - a) * (n_in > 0)
-        both += (b - a) * (n_in == 2)
-    return both / anyone if anyone else 0.0
+def sweep_scenarios(runs: int, horizon: float) -> list[Scenario]:
+    """``runs`` lane changes of ``horizon`` s at 100 Hz, each with its own speed."""
+    base = get_scenario("lane_change").with_(horizon=horizon)
+    return [base.with_(name=f"lc{i}", u1=base.u1 * (0.9 + 0.2 * i / runs))
+            for i in range(runs)]
 
 
-def bench_threads(horizon: float, runs: int, repeat: int) -> None:
-    sc = scenario("lane_change", horizon, 0.01)
-    nsteps = round(sc.horizon / sc.physics.timestep)
-    plants = [make_physics_plant(sc) for _ in range(2)]  # one MjModel + MjData per thread
-    serial = loop.run_sampled_fast(sc.controller(), plants[0], *run_args(sc))
-    compiled = loop.closed_loop
-    spans: dict[int, list[tuple[float, float]]] = {}
-    cpu: dict[int, float] = {}
+def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
+    scs = sweep_scenarios(runs, horizon)
+    steps = sum(round(sc.horizon / sc.physics.timestep) for sc in scs)
+    plant = make_physics_plant(scs[0])
+    serial = [r.runs["physics"] for r in run_batch(scs, "physics", workers=1)]
 
-    def timed_loop(*a: object) -> object:  # records when a thread is in compiled code
-        t0 = time.perf_counter()
-        out = compiled(*a)
-        spans.setdefault(threading.get_ident(), []).append((t0, time.perf_counter()))
-        return out
+    def floor() -> None:  # the same number of straight-ahead steps, one core
+        plant.reset(STRAIGHT, 1.0)
+        mujoco.mj_step(plant.model, plant.data, nstep=steps)
 
-    def worker(plant: MujocoPlant, k: int) -> list:
-        c0 = time.thread_time()
-        out = [loop.run_sampled_fast(sc.controller(), plant, *run_args(sc)) for _ in range(k)]
-        cpu[threading.get_ident()] = time.thread_time() - c0
-        return out
+    def sweep(workers: int, backend: str) -> Callable[[], None]:
+        def go() -> None:
+            out = run_batch(scs, "physics", workers, backend=backend)  # type: ignore[arg-type]
+            assert all(identical(a, r.runs["physics"]) for a, r in zip(serial, out, strict=True))
+        return go
 
-    def one() -> None:
-        worker(plants[0], runs)
-
-    def two() -> None:
-        with ThreadPoolExecutor(2) as ex:
-            futs = [ex.submit(worker, p, runs // 2) for p in plants]
-            results = [r for f in futs for r in f.result()]
-        assert all(identical(r, serial) for r in results)
-
-    def floor() -> None:
-        p = plants[0]
-        p.reset(STRAIGHT, 1.0)
-        mujoco.mj_step(p.model, p.data, nstep=nsteps * runs // 4)
-
-    t_floor, t1, t2 = [], [], []
-    cpu1, cpu2, overlap = [], [], []
-    loop.closed_loop = timed_loop
-    try:
-        for _ in range(max(1, repeat)):
-            for fn, out in ((floor, t_floor), (one, t1)):
-                c = time.perf_counter()
-                cpu.clear()
-                fn()
-                out.append(time.perf_counter() - c)
-            cpu1.append(sum(cpu.values()))
-            spans.clear()
-            cpu.clear()
-            c = time.perf_counter()
-            two()
-            t2.append(time.perf_counter() - c)
-            cpu2.append(sum(cpu.values()))
-            overlap.append(_overlap(list(spans.values())))
-    finally:
-        loop.closed_loop = compiled
-    total = nsteps * runs
-    f = total / 4 / min(t_floor)
-    r1, r2 = total / min(t1), total / min(t2)
-    print(f"\n## threads ({runs} runs of lane_change {horizon:g} s at 100 Hz, best of"
-          f" {repeat}, wall clock; {load()})\n")
-    print("| threads | steps/s (wall) | vs 1 thread | vs floor (1 core) |"
-          " steps per thread-CPU-second |")
+    fns = {"floor": floor, "threads 1": sweep(1, "threads"), "threads 2": sweep(2, "threads"),
+           "processes 2": sweep(2, "processes")}
+    wall = interleaved(fns, repeat, clock=time.perf_counter)
+    cpu = interleaved(fns, 1, clock=time.process_time)
+    print(f"\n## sweep ({runs} runs of lane_change {horizon:g} s at 100 Hz, plant='physics',"
+          f" best of {repeat}, wall clock; {load()})\n")
+    print("| backend | physics steps/s (wall) | vs floor (1 core) | vs threads 1 |"
+          " steps per CPU-second of this process |")
     print("|---|---:|---:|---:|---:|")
-    print(f"| floor, 1 thread | {f:,.0f} | | 1.00 | |")
-    print(f"| 1 | {r1:,.0f} | 1.00 | {r1 / f:.2f} | {total / min(cpu1):,.0f} |")
-    print(f"| 2 | {r2:,.0f} | {r2 / r1:.2f} | {r2 / f:.2f} | {total / min(cpu2):,.0f} |")
-    print(f"\nBoth threads inside the compiled loop at once: {100 * max(overlap):.0f} % of the"
-          " compiled time (0 % if the GIL were held). 2-thread results bit-identical to a"
-          " serial run.")
+    one = steps / wall["threads 1"][0]
+    f = steps / wall["floor"][0]
+    for k in fns:
+        r = steps / wall[k][0]
+        c = f"{steps / cpu[k][0]:,.0f}" if k != "processes 2" else "(in the workers)"
+        print(f"| {k} | {r:,.0f} | {r / f:.2f} | {r / one:.2f} | {c} |")
+    print(f"\nEvery sweep's logs bit-identical to serial runs; {available()} cores available.")
+
+
+def available() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def _digest(array: np.ndarray | None) -> str:
+    """As benchmarks/identical_logs.py fingerprints an array."""
+    if array is None:
+        return "none"
+    a = np.ascontiguousarray(np.asarray(array, dtype=float))
+    return f"{a.shape}:" + hashlib.sha256(a.tobytes()).hexdigest()[:16]
 
 
 def check_baseline(path: Path) -> int:
     """Fingerprint the compiled loop's physics runs against identical_logs.py's saved file."""
-    import hashlib
-    import json
-
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    from identical_logs import _digest
-
-    from carsim.scenario import SCENARIOS
-
     saved = json.loads(path.read_text())
     bad = 0
     for name in SCENARIOS:
@@ -335,10 +303,11 @@ def check_baseline(path: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenarios", default="parking,lane_change")
+    p.add_argument("--scenarios", default=",".join(SCENARIOS))
     p.add_argument("--horizon", type=float, default=20.0, help="run length [s]")
     p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--runs", type=int, default=8, help="runs in the thread benchmark")
+    p.add_argument("--runs", type=int, default=64, help="runs in the sweep")
+    p.add_argument("--sweep-horizon", type=float, default=5.0, help="sweep run length [s]")
     p.add_argument("--only", default=",".join(SECTIONS))
     p.add_argument("--check-baseline", type=Path, metavar="JSON",
                    help="only compare the compiled physics runs of every built-in scenario"
@@ -347,13 +316,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.check_baseline:
         return check_baseline(args.check_baseline)
     only = args.only.split(",")
-    print(f"# carsim.fast benchmark: MuJoCo {mujoco.__version__}, {os.cpu_count()} cores")
+    print(f"# carsim.fast benchmark: MuJoCo {mujoco.__version__}, numba {numba.__version__},"
+          f" {os.cpu_count()} cores; {load()} (1, 5, 15 min: {os.getloadavg()})")
     if "loop" in only:
         bench_loop(args.scenarios.split(","), args.horizon, args.repeat)
     if "compile" in only:
         bench_compile()
-    if "threads" in only:
-        bench_threads(args.horizon, args.runs, args.repeat)
+    if "sweep" in only:
+        bench_sweep(args.sweep_horizon, args.runs, args.repeat)
     return 0
 
 
