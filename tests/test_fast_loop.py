@@ -58,6 +58,8 @@ def test_supported_and_unsupported_pairs() -> None:
     assert "not the MuJoCo plant" in loop.unsupported_reason(sc.controller(), object())
     for name in SCENARIOS:
         assert loop.reference_arrays(get_scenario(name).reference) is not None, name
+    del plant._lead  # as if carsim.physics had renamed a field the compiled loop reads
+    assert "no _lead" in loop.unsupported_reason(sc.controller(), plant)
 
 
 @pytest.mark.slow

@@ -266,6 +266,15 @@ def reference_arrays(reference: object) -> tuple[int, np.ndarray, np.ndarray, np
     return None
 
 
+#: The MujocoPlant internals the compiled loop reads (constants) and writes back (state):
+#: the servo variant's per-step fields, in carsim/physics/plant.py and calibration.py.
+PLANT_FIELDS = ("_airborne", "_blk", "_c", "_chassis_geoms", "_cmd_psi", "_cmd_speed",
+                "_contacts", "_cos_tilt", "_diag_idx", "_drive", "_ff", "_heading", "_inv_r",
+                "_last_cmd", "_last_n", "_latency_steps", "_lead", "_meas_theta", "_noise",
+                "_noisy", "_nstep", "_qk", "_qroot", "_rng", "_s_loads", "_steer_acts",
+                "_tff", "_tyres", "drive_radius", "timestep")
+
+
 def unsupported_reason(controller: object, plant: object,
                        period: float | None = None) -> str | None:
     """Why the compiled loop cannot run this pair (``None`` if it can), at ``period`` [s]."""
@@ -279,6 +288,10 @@ def unsupported_reason(controller: object, plant: object,
         return f"controller {type(controller).__name__} is not DFLController"
     if reference_arrays(controller.reference) is None:
         return f"reference {type(controller.reference).__name__} is not a built-in kind"
+    missing = [name for name in PLANT_FIELDS if not hasattr(plant, name)]
+    if missing or not hasattr(plant._contacts, "air"):
+        return (f"MujocoPlant has no {', '.join(missing) or '_contacts.air'}: carsim.fast is"
+                " out of date with carsim.physics")
     if len(plant._tyres) != 4:
         return "the car does not have 4 tyres"
     names = tuple(plant.diagnostics())
