@@ -59,7 +59,10 @@ BatchProgress = Callable[[int, int, Scenario], None]
 
 #: Modules the fork server imports once, so that workers start warm (``scipy.integrate``,
 #: which carsim imports lazily, costs a fresh process more than a short run: ~1 s).
-_PRELOAD = ["carsim.experiment", "carsim.physics", "carsim.batch", "scipy.integrate"]
+#: carsim.fast.loop brings numba and the cached compiled loop (~1-2 s per fresh process;
+#: skipped by the fork server if numba is missing).
+_PRELOAD = ["carsim.experiment", "carsim.physics", "carsim.batch", "scipy.integrate",
+            "carsim.fast.loop", "carsim.fast.kinematic"]
 
 
 def available_cores() -> int:
