@@ -254,19 +254,29 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
 
     fns = {"floor": floor, "threads 1": sweep(1, "threads"), "threads 2": sweep(2, "threads"),
            "processes 2": sweep(2, "processes")}
-    wall = interleaved(fns, repeat, clock=time.perf_counter)
-    cpu = interleaved(fns, 1, clock=time.process_time)
+    best: dict[str, tuple[float, float]] = {}  # (wall, process CPU) of the best round
+    for fn in fns.values():
+        fn()
+    for _ in range(max(1, repeat)):
+        for k, fn in fns.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            w, c = time.perf_counter() - w0, time.process_time() - c0
+            if k not in best or w < best[k][0]:
+                best[k] = (w, c)
     print(f"\n## sweep ({runs} runs of lane_change {horizon:g} s at 100 Hz, plant='physics',"
           f" best of {repeat}, wall clock; {load()})\n")
     print("| backend | physics steps/s (wall) | vs floor (1 core) | vs threads 1 |"
-          " steps per CPU-second of this process |")
-    print("|---|---:|---:|---:|---:|")
-    one = steps / wall["threads 1"][0]
-    f = steps / wall["floor"][0]
+          " cores used (CPU s / wall s) | steps per CPU-second |")
+    print("|---|---:|---:|---:|---:|---:|")
+    one = steps / best["threads 1"][0]
+    f = steps / best["floor"][0]
     for k in fns:
-        r = steps / wall[k][0]
-        c = f"{steps / cpu[k][0]:,.0f}" if k != "processes 2" else "(in the workers)"
-        print(f"| {k} | {r:,.0f} | {r / f:.2f} | {r / one:.2f} | {c} |")
+        w, c = best[k]
+        r = steps / w
+        used, per = ((f"{c / w:.2f}", f"{steps / c:,.0f}") if k != "processes 2"
+                     else ("(workers)", "(workers)"))
+        print(f"| {k} | {r:,.0f} | {r / f:.2f} | {r / one:.2f} | {used} | {per} |")
     print(f"\nEvery sweep's logs bit-identical to serial runs; {available()} cores available.")
 
 
