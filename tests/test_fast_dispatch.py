@@ -154,5 +154,5 @@ def test_without_numba_the_python_loop_runs_with_a_note() -> None:
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, check=True)
     assert p.stdout.strip() == "python"
-    assert "numba cannot be imported" in p.stderr
+    assert "the compiled loop cannot be loaded" in p.stderr and "numba" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1, p.stderr

@@ -55,8 +55,9 @@ class PackageStampLocator(caching.InTreeCacheLocator):
 
     def __init__(self, py_func: object, py_file: str) -> None:
         super().__init__(py_func, py_file)
-        if config.CACHE_DIR:
-            self._cache_path = os.path.join(config.CACHE_DIR,
+        cache_dir = getattr(config, "CACHE_DIR", "")  # set from NUMBA_CACHE_DIR at import
+        if cache_dir:
+            self._cache_path = os.path.join(cache_dir,
                                             self.get_suitable_cache_subpath(py_file))
 
     def get_source_stamp(self) -> object:

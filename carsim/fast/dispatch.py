@@ -44,8 +44,8 @@ def compiled_unavailable() -> str | None:
         return f"{LOOP_ENV}=python"
     try:
         import carsim.fast.loop  # noqa: F401 - imports numba
-    except ImportError as exc:
-        return f"numba cannot be imported ({exc}); install numba>=0.68 for the compiled loop"
+    except ImportError as exc:  # numba missing, or no MuJoCo shared library to bind
+        return f"the compiled loop cannot be loaded: {exc}"
     return None
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from carsim.fast._cache import install as _install_cache
 
 _install_cache()  # before any @njit: the package-wide cache stamp
-_NJIT = {"cache": True, "nogil": True}
+_jit = numba.njit(cache=True, nogil=True)
 
 #: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).
 REF_KINDS = ("parking", "circle", "figure_eight", "lane_change", "waypoints", "shuttle")
@@ -38,7 +38,7 @@ REF_PARKING, REF_CIRCLE, REF_FIGURE_EIGHT, REF_LANE_CHANGE, REF_WAYPOINTS, REF_S
 # --------------------------------------------------------------------------- scalars
 
 
-@numba.njit(**_NJIT)
+@_jit
 def _split(x: float) -> tuple[float, float]:
     """Veltkamp-Dekker split ``x = hi + lo`` with 26-bit halves (exact products)."""
     c = 134217729.0 * x  # 2**27 + 1
@@ -46,7 +46,7 @@ def _split(x: float) -> tuple[float, float]:
     return hi, x - hi
 
 
-@numba.njit(**_NJIT)
+@_jit
 def _mul_exact(x: float, y: float) -> tuple[float, float]:
     """``x * y = hi + lo`` exactly (Dekker)."""
     z = x * y
@@ -56,7 +56,7 @@ def _mul_exact(x: float, y: float) -> tuple[float, float]:
     return z, zz
 
 
-@numba.njit(**_NJIT)
+@_jit
 def hypot(x: float, y: float) -> float:
     """``sqrt(x^2 + y^2)`` as CPython's ``math.hypot`` computes it (``vector_norm``).
 
@@ -100,19 +100,19 @@ def hypot(x: float, y: float) -> float:
 # plain forms have the Python functions' signatures. Same values, same operations after.
 
 
-@numba.njit(**_NJIT)
+@_jit
 def eta1_t(tw: float, L: float, M: float) -> float:
     """:func:`eta1` from ``tw = tanh w``."""
     return math.tan(M * tw) / L
 
 
-@numba.njit(**_NJIT)
+@_jit
 def eta1(w: float, L: float, M: float) -> float:
     """``tan(M tanh w) / L`` [1/m] (:func:`carsim.kinematics.eta1`)."""
     return eta1_t(math.tanh(w), L, M)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def beta_t(w: float, tw: float, L: float, M: float) -> float:
     """:func:`beta` from ``w`` and ``tw = tanh w``."""
     c = math.cos(M * tw)
@@ -120,13 +120,13 @@ def beta_t(w: float, tw: float, L: float, M: float) -> float:
     return M * sech * sech / (c * c * L)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def beta(w: float, L: float, M: float) -> float:
     """``M sech^2(w) / (cos^2(M tanh w) L)`` [1/m] (:func:`carsim.kinematics.beta`)."""
     return beta_t(w, math.tanh(w), L, M)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def z_coordinates_cs(c: float, s: float, e: float, u1: float,
                      p1: float) -> tuple[float, float, float, float]:
     """:func:`z_coordinates` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
@@ -134,14 +134,14 @@ def z_coordinates_cs(c: float, s: float, e: float, u1: float,
     return (c * u1, -s * e * u1sq + c * p1, s * u1, c * e * u1sq + s * p1)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def z_coordinates(theta: float, w: float, u1: float, p1: float, L: float,
                   M: float) -> tuple[float, float, float, float]:
     """``(x', x'', y', y'')`` of coordinates (20) (:func:`carsim.flatness.z_coordinates`)."""
     return z_coordinates_cs(math.cos(theta), math.sin(theta), eta1(w, L, M), u1, p1)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def drift_terms_cs(c: float, s: float, e: float, u1: float, p1: float) -> tuple[float, float]:
     """:func:`drift_terms` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
     e2u3 = e * e * u1 * u1 * u1
@@ -149,14 +149,14 @@ def drift_terms_cs(c: float, s: float, e: float, u1: float, p1: float) -> tuple[
     return (-c * e2u3 - s * cross, -s * e2u3 + c * cross)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def drift_terms(theta: float, w: float, u1: float, p1: float, L: float,
                 M: float) -> tuple[float, float]:
     """``a(x)`` of eq. (23) [m/s^3] (:func:`carsim.flatness.drift_terms`)."""
     return drift_terms_cs(math.cos(theta), math.sin(theta), eta1(w, L, M), u1, p1)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def tracking_inputs_cs(c: float, s: float, bw: float, u1: float, b1: float,
                        b2: float) -> tuple[float, float]:
     """:func:`tracking_inputs` from ``cos theta``, ``sin theta`` and ``bw = beta(w)``."""
@@ -166,20 +166,20 @@ def tracking_inputs_cs(c: float, s: float, bw: float, u1: float, b1: float,
     return (r22 * b1 - r12 * b2) / det, (r11 * b2 - r21 * b1) / det
 
 
-@numba.njit(**_NJIT)
+@_jit
 def tracking_inputs(theta: float, w: float, u1: float, b1: float, b2: float, L: float,
                     M: float) -> tuple[float, float]:
     """``rho^-1 (b1, b2)`` of eq. (27) (:func:`carsim.controller.tracking_inputs`)."""
     return tracking_inputs_cs(math.cos(theta), math.sin(theta), beta(w, L, M), u1, b1, b2)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def coast_inputs_cs(c: float, s: float, b1: float, b2: float) -> tuple[float, float]:
     """:func:`coast_inputs` from ``cos theta`` and ``sin theta``."""
     return c * b1 + s * b2, 0.0
 
 
-@numba.njit(**_NJIT)
+@_jit
 def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
     """Jerk projected on the heading, steering frozen (:func:`carsim.controller.coast_inputs`)."""
     return coast_inputs_cs(math.cos(theta), math.sin(theta), b1, b2)
@@ -188,7 +188,7 @@ def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
 # --------------------------------------------------------------------------- references
 
 
-@numba.njit(**_NJIT)
+@_jit
 def _smoothstep7(u: float) -> tuple[float, float, float, float]:
     if u <= 0.0:
         u = 0.0
@@ -202,7 +202,7 @@ def _smoothstep7(u: float) -> tuple[float, float, float, float]:
             840.0 * uv * (5.0 * u * u - 5.0 * u + 1.0))
 
 
-@numba.njit(**_NJIT)
+@_jit
 def _bisect_right(a: np.ndarray, x: float) -> int:
     lo, hi = 0, a.shape[0]
     while lo < hi:
@@ -214,7 +214,7 @@ def _bisect_right(a: np.ndarray, x: float) -> int:
     return lo
 
 
-@numba.njit(**_NJIT)
+@_jit
 def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                t: float) -> tuple[float, float, float, float, float, float, float, float]:
     """``(x, y, vx, vy, ax, ay, jx, jy)`` of a built-in reference at ``t`` [s].
@@ -296,7 +296,7 @@ def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
     return (x0 + q0 * ux, y0 + q0 * uy, q1 * ux, q1 * uy, q2 * ux, q2 * uy, q3 * ux, q3 * uy)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                 gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
                 u1: float, p1: float) -> tuple[float, float]:
@@ -310,7 +310,7 @@ def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
     return v1 - a1, v2 - a2
 
 
-@numba.njit(**_NJIT)
+@_jit
 def demanded(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
              gains: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
              u1: float, p1: float, L: float, M: float) -> tuple[float, float]:

@@ -38,10 +38,10 @@ from carsim.timing import time_grid
 from carsim.trajectory import Trajectory
 
 _install_cache()  # before any @njit: the package-wide cache stamp
-_NJIT = {"cache": True, "nogil": True}
+_jit = numba.njit(cache=True, nogil=True)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
                    h: float, kind: int, rp: np.ndarray, breaks: np.ndarray,
                    coef: np.ndarray, gains: np.ndarray, cf: np.ndarray, cs: np.ndarray,

@@ -22,11 +22,14 @@ error with its usual message: error paths are never re-implemented.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numba
 import numpy as np
 
+from carsim.console import ProgressFn
 from carsim.controller import DFLController
 from carsim.events import PolicyEvent
 from carsim.fast import kernels
@@ -75,8 +78,11 @@ from carsim.references import (
 from carsim.timing import control_steps, time_grid
 from carsim.trajectory import Trajectory
 
+if TYPE_CHECKING:
+    from carsim.physics import MujocoPlant
+
 _install_cache()  # before any @njit: the package-wide cache stamp
-_NJIT = {"cache": True, "nogil": True}
+_jit = numba.njit(cache=True, nogil=True)
 
 #: Event kinds written by the compiled controller.
 EV_COAST_START, EV_COAST_END, EV_PARKED_SLOW, EV_PARKED_LIMIT = range(4)
@@ -90,7 +96,7 @@ CS_U1, CS_P1, CS_W, CS_STOPPED, CS_COASTING = range(5)
 # --------------------------------------------------------------------------- controller
 
 
-@numba.njit(**_NJIT)
+@_jit
 def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, float]:
     if cf[CF_HAS_GOAL] == 0.0:
         return False, 0.0
@@ -101,7 +107,7 @@ def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, flo
     return True, dist
 
 
-@numba.njit(**_NJIT)
+@_jit
 def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
         cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
         u1: float, p1: float, ev: np.ndarray,
@@ -151,7 +157,7 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
     return OK, mu1, mu2, nev
 
 
-@numba.njit(**_NJIT)
+@_jit
 def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
            gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
            theta: float, psi: float, period: float, cmd: np.ndarray, ev: np.ndarray,
@@ -187,7 +193,7 @@ def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
 # --------------------------------------------------------------------------- the run
 
 
-@numba.njit(**_NJIT)
+@_jit
 def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndarray,
                 warnings: np.ndarray, ncon: np.ndarray, contacts: np.ndarray, cst: int,
                 cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
@@ -314,7 +320,7 @@ class _PlantArrays:
     pi: np.ndarray
 
 
-def _plant_arrays(plant: object) -> _PlantArrays:
+def _plant_arrays(plant: MujocoPlant) -> _PlantArrays:
     """Constants of a :class:`MujocoPlant` for the compiled functions (cached on it)."""
     cached = getattr(plant, "_fast_arrays", None)
     if cached is not None:
@@ -332,11 +338,11 @@ def _plant_arrays(plant: object) -> _PlantArrays:
                    p._contacts.limit_steps, len(p._s_loads), *loads, p._latency_steps],
                   dtype=np.int64)
     arrays = _PlantArrays(bind(m, p.data), np.array(p._tyres, dtype=np.int64), chassis, pf, pi)
-    p._fast_arrays = arrays
+    p._fast_arrays = arrays  # type: ignore[attr-defined]
     return arrays
 
 
-def _plant_state(plant: object, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+def _plant_state(plant: MujocoPlant, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                  np.ndarray]:
     """Mutable plant state right after :meth:`MujocoPlant.reset`: ``ps, pn, ring, normals``.
 
@@ -384,7 +390,8 @@ def _event(c: DFLController, row: np.ndarray) -> PolicyEvent:
 
 def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState, u1: float,
                      p1: float, horizon: float, period: float, label: str,
-                     progress: object = None, note: object = None) -> Trajectory:
+                     progress: ProgressFn | None = None,
+                     note: Callable[[str], None] | None = None) -> Trajectory:
     """:func:`carsim.simulate.run_sampled` through the compiled loop where it can run.
 
     Same parameters, result and errors as :func:`run_sampled` (``progress`` is called
@@ -400,7 +407,8 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     if reason is not None:
         tell(f"carsim: the {label} run uses the Python loop: {reason}")
         return run_sampled(controller, plant, initial, u1, p1, horizon, period, label,
-                           progress)  # type: ignore[arg-type]
+                           progress)
+    mp = cast("MujocoPlant", plant)  # unsupported_reason checked the type
     w_from_steering(initial.psi, controller.params.M)  # the checks of run_sampled
     if not math.isfinite(u1):
         return run_sampled(controller, plant, initial, u1, p1, horizon, period, label)
@@ -408,9 +416,9 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     n = len(t)
     meas = plant.reset(initial, u1)
     controller.reset(meas, u1, p1)
-    arr = _plant_arrays(plant)
+    arr = _plant_arrays(mp)
     b = arr.binding
-    ps, pn, ring, normals = _plant_state(plant, n)
+    ps, pn, ring, normals = _plant_state(mp, n)
     kind, rp, breaks, coef = reference_arrays(controller.reference)  # type: ignore[misc]
     cf, cs, gains = _controller_arrays(controller)
     nq = b.qpos.shape[0]
@@ -444,7 +452,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     controller.stopped = bool(cs[CS_STOPPED])
     controller.coasting = bool(cs[CS_COASTING])
     controller.events = [_event(controller, ev[i]) for i in range(nev)]
-    _sync_plant(plant, ps, pn, ring)
+    _sync_plant(mp, ps, pn, ring)
     names = DIAG_NAMES[:_n_diag(arr)]
     signals = {name: diag[:, i].copy() for i, name in enumerate(names)}
     ref = controller.reference.sample_array(t)
@@ -456,7 +464,7 @@ def _n_diag(arr: _PlantArrays) -> int:
     return 13 if arr.pi[PI_NLOADS] == 4 else 12
 
 
-def _sync_plant(plant: object, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray) -> None:
+def _sync_plant(plant: MujocoPlant, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray) -> None:
     """Write the compiled plant state back into the Python plant object."""
     p = plant
     p._nstep = int(pn[PN_NSTEP])

@@ -33,6 +33,7 @@ from __future__ import annotations
 import ctypes
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -40,11 +41,11 @@ import numpy as np
 from carsim.errors import ConfigurationError
 
 try:
-    import llvmlite.binding as _llvm
+    import llvmlite.binding as _llvm  # type: ignore[import-untyped]
     from numba import types as _nbtypes
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError(
-        "carsim.fast needs numba; install the optional extra: pip install 'carsim[fast]'"
+        "carsim.fast needs numba (a carsim dependency): pip install 'numba>=0.68'"
     ) from exc
 
 #: The shared object the ``mujoco`` bindings link against (same file, hence same handle).
@@ -55,13 +56,13 @@ if not os.path.isfile(LIB_PATH):  # pragma: no cover - depends on the installed 
 _llvm.load_library_permanently(LIB_PATH)
 
 #: ``void mj_step1(const mjModel* m, mjData* d)``, callable from nopython code.
-mj_step1 = _nbtypes.ExternalFunction(
+mj_step1: Any = _nbtypes.ExternalFunction(
     "mj_step1", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr))
 #: ``void mj_step2(const mjModel* m, mjData* d)``.
-mj_step2 = _nbtypes.ExternalFunction(
+mj_step2: Any = _nbtypes.ExternalFunction(
     "mj_step2", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr))
 #: ``int mj_version(void)``.
-mj_version = _nbtypes.ExternalFunction("mj_version", _nbtypes.intc())
+mj_version: Any = _nbtypes.ExternalFunction("mj_version", _nbtypes.intc())
 
 _INT32 = np.dtype(np.int32).itemsize
 

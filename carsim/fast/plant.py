@@ -18,7 +18,7 @@ from carsim.fast._cache import install as _install_cache
 from carsim.fast.mjbind import mj_step1, mj_step2
 
 _install_cache()  # before any @njit: the package-wide cache stamp
-_NJIT = {"cache": True, "nogil": True}
+_jit = numba.njit(cache=True, nogil=True)
 _TWO_PI = 2.0 * math.pi
 
 #: Status codes of the compiled functions (anything but OK sends the run to Python).
@@ -43,7 +43,7 @@ PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
 PN_NOISE_I = PN_AIR0 + 4
 PN_PSI_OK = PN_NOISE_I + 1  # PS_PSI_BLK holds the steering angle of the sensors now
 
-@numba.njit(**_NJIT)
+@_jit
 def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres: np.ndarray,
                    chassis: np.ndarray, air: np.ndarray, air_steps: int) -> tuple[int, bool]:
     """:meth:`MujocoPlant._check_contacts`: ``(status, any wheel airborne)``."""
@@ -70,7 +70,7 @@ def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres:
     return OK, any_air
 
 
-@numba.njit(**_NJIT)
+@_jit
 def drive_target(u1: float, p1: float, mu1: float, lead: float,
                  tff: float) -> tuple[float, float, float]:
     """:meth:`MujocoPlant._drive_target`: ``(c0, c1, c2)`` of ``c0 + tau (c1 + c2 tau)``."""
@@ -79,7 +79,7 @@ def drive_target(u1: float, p1: float, mu1: float, lead: float,
             p1 - 2.0 * hj * lead + tff * 2.0 * hj, hj)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: float,
                   w: float, mu2: float, ff: float, pmax: float,
                   c: float) -> tuple[float, float, float]:
@@ -99,7 +99,7 @@ def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: 
     return drive, math.atan(t / a) + s / (a * a + t * t), math.atan(t / b) + s / (b * b + t * t)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
                  cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
                  pi: np.ndarray, pn: np.ndarray, sd: np.ndarray, ring: np.ndarray, u1: float,
@@ -137,7 +137,7 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
     return OK
 
 
-@numba.njit(**_NJIT)
+@_jit
 def servo_profile(pf: np.ndarray, cmds: np.ndarray, M: float, n: int,
                   out: np.ndarray) -> None:
     """The actuator controls the servo loop applies for logged commands, without stepping.
@@ -157,13 +157,13 @@ def servo_profile(pf: np.ndarray, cmds: np.ndarray, M: float, n: int,
                                                             ff, pmax, c)
 
 
-@numba.njit(**_NJIT)
+@_jit
 def _psi_of(c: float, dl: float, dr: float) -> float:
     tl, tr = math.tan(dl), math.tan(dr)
     return 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
 
 
-@numba.njit(**_NJIT)
+@_jit
 def measure(blk: np.ndarray, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
             normals: np.ndarray) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant._measure` of a sensor block: ``(x, y, theta, psi)``.
@@ -187,7 +187,7 @@ def measure(blk: np.ndarray, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
     return x, y, theta, psi
 
 
-@numba.njit(**_NJIT)
+@_jit
 def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
            ps: np.ndarray, pn: np.ndarray, ring: np.ndarray, normals: np.ndarray, u1: float,
            p1: float, mu1: float, w: float, mu2: float, M: float,
@@ -229,7 +229,7 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     return OK, sd[a], sd[a + 1], h, psi
 
 
-@numba.njit(**_NJIT)
+@_jit
 def true_state(qpos: np.ndarray, pf: np.ndarray, pi: np.ndarray,
                ps: np.ndarray) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant.true_state` (servo variant)."""
@@ -242,7 +242,7 @@ def true_state(qpos: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     return x, y, theta, _psi_of(pf[PF_C], qpos[pi[PI_QK0]], qpos[pi[PI_QK1]])
 
 
-@numba.njit(**_NJIT)
+@_jit
 def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
                 pn: np.ndarray, out: np.ndarray) -> None:
     """:meth:`MujocoPlant.diagnostics` into ``out`` (order :data:`DIAG_NAMES`)."""
