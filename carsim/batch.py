@@ -61,8 +61,8 @@ BatchProgress = Callable[[int, int, Scenario], None]
 #: which carsim imports lazily, costs a fresh process more than a short run: ~1 s).
 #: carsim.fast.loop brings numba and the cached compiled loop (~1-2 s per fresh process;
 #: skipped by the fork server if numba is missing).
-_PRELOAD = ["carsim.experiment", "carsim.physics", "carsim.batch", "scipy.integrate",
-            "carsim.fast.loop", "carsim.fast.kinematic"]
+_PRELOAD = ["carsim.experiment", "carsim.physics.plant", "carsim.physics.linkage",
+            "carsim.batch", "scipy.integrate", "carsim.fast.loop", "carsim.fast.kinematic"]
 
 
 def available_cores() -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError
@@ -24,27 +24,37 @@ from carsim.scenario import Scenario
 from carsim.simulate import run_continuous, take_partial
 from carsim.trajectory import Trajectory
 
-if TYPE_CHECKING:
-    from carsim.physics import PhysicsConfig
-
 PlantChoice = Literal["kinematic", "physics", "both"]
 PLANT_CHOICES: tuple[str, ...] = ("kinematic", "physics", "both")
 
 
-def physics_config(scenario: Scenario) -> PhysicsConfig:
-    """The MuJoCo plant's configuration from the scenario's physics options."""
-    from carsim.physics import PhysicsConfig  # imports mujoco: only when needed
-
-    opts = scenario.physics
-    return PhysicsConfig(timestep=opts.timestep, noise_std=opts.noise_std,
-                         latency=opts.latency, seed=opts.seed)
+#: How far the physics plant's wheelbase [m] and steering limit [rad] may differ from the
+#: controller's: a car built to them reads them back exact to ~1e-15; more is another car.
+CAR_MATCH_TOL = 1e-9
 
 
 def make_physics_plant(scenario: Scenario) -> Plant:
-    """The MuJoCo plant configured by the scenario's physics options."""
+    """The MuJoCo car built to the scenario's car parameters and physics options."""
     from carsim.physics import MujocoPlant  # imports mujoco: only when needed
 
-    return MujocoPlant(physics_config(scenario))
+    return MujocoPlant(scenario.physics, scenario.params)
+
+
+def check_plant_car(plant: Plant, scenario: Scenario) -> None:
+    """Refuse a plant whose wheelbase or steering limit is not the controller's.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming both cars' ``L`` and ``M``.
+    """
+    got, want = plant.params, scenario.params
+    if abs(got.L - want.L) > CAR_MATCH_TOL or abs(got.M - want.M) > CAR_MATCH_TOL:
+        raise ConfigurationError(
+            f"scenario {scenario.name!r}: the physics plant is a different car from the"
+            f" controller's: plant L = {got.L!r} m, M = {got.M!r} rad; scenario [car]"
+            f" L = {want.L!r} m, M = {want.M!r} rad. Build the plant from the scenario"
+            " (carsim.experiment.make_physics_plant) or set [car] to the plant's values")
 
 
 @dataclass(frozen=True)
@@ -112,6 +122,12 @@ class RunResult:
         By metric name.
     wall_time : dict[str, float]
         Wall-clock seconds spent on each run, by label.
+    failure : Failure or None
+        Why a run stopped before its horizon.
+    physics_car : dict or None
+        The physics plant's car read back from its compiled model (``geometry()``:
+        ``{name: {"value", "unit"}}``); None without a physics run or a plant that has no
+        ``geometry``.
     loops : dict[str, str]
         Which loop ran each sampled run, by label: ``"compiled"`` or ``"python"``
         (:mod:`carsim.fast.dispatch`; the logs are the same bit for bit).
@@ -122,6 +138,7 @@ class RunResult:
     metrics: dict[str, Metric]
     wall_time: dict[str, float] = field(default_factory=dict)
     failure: Failure | None = None
+    physics_car: dict[str, dict[str, float | str]] | None = None
     loops: dict[str, str] = field(default_factory=dict)
 
     @property
@@ -158,7 +175,8 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     progress : callable(label) -> progress function, optional
         Gives a progress callback for each run.
     physics_factory : callable(Scenario) -> Plant
-        Builds the physics plant (tests substitute variants here).
+        Builds the physics plant (tests substitute variants here), before any run; a plant
+        whose ``params`` differ from the scenario's is refused (:func:`check_plant_car`).
     keep_partial : bool
         When a run raises (anything but a :class:`ConfigurationError`): False re-raises
         its error; True raises :class:`RunFailedError` with everything logged until then.
@@ -179,6 +197,12 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     runs: dict[str, Trajectory] = {}
     wall: dict[str, float] = {}
     loops: dict[str, str] = {}
+    physics_car = None
+    if plant in ("physics", "both"):  # built first: a car that cannot run fails at once
+        phys_plant = physics_factory(sc)
+        check_plant_car(phys_plant, sc)
+        geometry = getattr(phys_plant, "geometry", None)
+        physics_car = geometry() if callable(geometry) else None
 
     def timed(label: str, fn: Callable[[], Trajectory]) -> None:
         t0 = time.perf_counter()
@@ -195,7 +219,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             done = dict(runs)
             logged = dict(done, **({label: partial} if partial is not None else {}))
             result = RunResult(sc, logged, _metrics(sc, done), wall, Failure(label, exc),
-                               loops)
+                               physics_car, loops)
             raise RunFailedError(result) from exc
         wall[label] = time.perf_counter() - t0
 
@@ -214,7 +238,6 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
 
         timed("kinematic-sampled", kinematic)
     if plant in ("physics", "both"):
-        phys_plant = physics_factory(sc)
 
         def physics() -> Trajectory:
             traj, loops["physics"] = run_sampled_auto(
@@ -224,7 +247,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
 
         timed("physics", physics)
 
-    return RunResult(sc, runs, _metrics(sc, runs), wall, loops=loops)
+    return RunResult(sc, runs, _metrics(sc, runs), wall, physics_car=physics_car, loops=loops)
 
 
 def _metrics(sc: Scenario, runs: dict[str, Trajectory]) -> dict[str, Metric]:

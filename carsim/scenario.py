@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from carsim.controller import (
     PAPER_CIRCLE_GAINS,
@@ -19,6 +20,7 @@ from carsim.errors import ConfigurationError, check_finite
 from carsim.kinematics import CarParams, CarState, w_from_steering
 from carsim.metric_names import check_tolerance_names
 from carsim.outputs import check_report_name
+from carsim.physics.config import PhysicsConfig
 from carsim.references import (
     CircleReference,
     FigureEightReference,
@@ -30,60 +32,11 @@ from carsim.references import (
 )
 from carsim.timing import control_steps
 
-#: Finest physics timestep a scenario may ask for [s]: 1000x finer than the default; a finer
-#: one runs for days and leads the step count out of the float range (1e-320 overflowed).
-MIN_TIMESTEP = 1e-6
-#: Coarsest physics timestep [s]: the contact model is unstable long before this.
-MAX_TIMESTEP = 0.1
-#: Largest seed of the noise generator (numpy seeds are non-negative; 64 bits is plenty).
-MAX_SEED = 2**64 - 1
 #: Longest description [characters]: it is a one-line title (10 MB hung matplotlib).
 MAX_DESCRIPTION_LENGTH = 300
 #: Most control periods in one run: far above any memory budget, so the check of
 #: :mod:`carsim.preflight` speaks first; this one only keeps the count finite.
 MAX_PERIODS = 10**9
-
-
-@dataclass(frozen=True)
-class PhysicsOptions:
-    """Options of the MuJoCo plant that a scenario may set.
-
-    Attributes
-    ----------
-    timestep : float
-        Physics timestep [s]; the control period must be an integer multiple of it.
-    noise_std : tuple of 4 floats
-        Standard deviation of Gaussian measurement noise on (x, y, theta, psi)
-        [m, m, rad, rad].
-    latency : float
-        Measurement latency [s], an integer multiple of the timestep.
-    seed : int
-        Seed of the noise generator.
-    """
-
-    timestep: float = 1e-3
-    noise_std: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    latency: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        check_finite("PhysicsOptions", timestep=self.timestep, latency=self.latency,
-                     **{f"noise_std[{i}]": v for i, v in enumerate(self.noise_std)})
-        if not MIN_TIMESTEP <= self.timestep <= MAX_TIMESTEP:
-            raise ConfigurationError(
-                f"physics timestep {self.timestep!r} s must lie in [{MIN_TIMESTEP:g},"
-                f" {MAX_TIMESTEP:g}] s (the default is 0.001 s)")
-        if (isinstance(self.seed, bool) or not isinstance(self.seed, int)
-                or not 0 <= self.seed <= MAX_SEED):
-            raise ConfigurationError(
-                f"seed {self.seed!r} must be an integer in 0..2**64 - 1")
-        if len(self.noise_std) != 4 or any(v < 0 for v in self.noise_std):
-            raise ConfigurationError(
-                f"noise_std must be 4 non-negative numbers (x, y, theta, psi), got"
-                f" {self.noise_std}"
-            )
-        if self.latency < 0:
-            raise ConfigurationError(f"latency {self.latency} s must be >= 0")
 
 
 def fitted_steady_window(window: float | None, horizon: float) -> float | None:
@@ -117,13 +70,14 @@ class Scenario:
     control_period : float
         Sampled-data control period [s].
     params : CarParams
-        Wheelbase and steering limit.
+        Wheelbase and steering limit, shared by the controller and both plants (the
+        MuJoCo car is built to them).
     policy : SingularityPolicy
         Behaviour where the decoupling matrix is singular.
     w_source : {"integrator", "measured"}
         Where the controller's steering coordinate comes from (see DFLController).
-    physics : PhysicsOptions
-        MuJoCo plant options.
+    physics : PhysicsConfig
+        MuJoCo car: physical parameters and plant options.
     tolerances : dict[str, float]
         Upper bounds on metrics that ``carsim validate`` checks, by metric name.
     steady_window : float or None
@@ -143,7 +97,7 @@ class Scenario:
     params: CarParams = field(default_factory=CarParams)
     policy: SingularityPolicy = field(default_factory=SingularityPolicy)
     w_source: WSource = "integrator"
-    physics: PhysicsOptions = field(default_factory=PhysicsOptions)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     tolerances: dict[str, float] = field(default_factory=dict)
     steady_window: float | None = None
 
@@ -201,6 +155,7 @@ class Scenario:
             control_steps(self.control_period, self.physics.timestep)
             if self.physics.latency > 0:
                 control_steps(self.physics.latency, self.physics.timestep, what="latency")
+            self.physics.check_car(self.params)
         except ConfigurationError as exc:
             raise ConfigurationError(f"scenario {self.name!r}: {exc}") from None
         if not isinstance(self.tolerances, dict):
@@ -213,7 +168,7 @@ class Scenario:
         return DFLController(self.params, self.gains, self.reference, self.policy,
                              self.w_source)
 
-    def with_(self, **changes: object) -> Scenario:
+    def with_(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated again).
 
         A new, shorter ``horizon`` drops a ``steady_window`` that no longer fits (back to

@@ -28,12 +28,11 @@ from carsim.controller import Gains, SingularityPolicy
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.kinematics import CarParams, CarState
 from carsim.metric_names import metric_names
+from carsim.physics.config import CAR_BOUNDS, PHYSICAL, PhysicsConfig
 from carsim.references import REFERENCES, make_reference
 from carsim.scenario import (
     SCENARIOS,
-    PhysicsOptions,
     Scenario,
-    fitted_steady_window,
     get_scenario,
 )
 
@@ -62,14 +61,16 @@ _TOP: dict[str, tuple[tuple[type, ...], str]] = {
 _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
     "gains": {k: ((list,), "a list of 3 numbers") for k in ("x", "y", "x_poles", "y_poles")},
     "initial": {k: (_NUM, _NUM_NAME) for k in ("x", "y", "theta", "psi")},
-    "car": {"L": (_NUM, _NUM_NAME + " (wheelbase, m)"),
-            "M": (_NUM, _NUM_NAME + " (steering limit, rad)")},
+    "car": {k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
+            for k, b in CAR_BOUNDS.items()},
     "policy": {"min_speed": (_NUM, _NUM_NAME), "goal_tolerance": (_NUM, _NUM_NAME),
                "steering_margin": (_NUM, _NUM_NAME),
                "on_zero_speed": ((str,), "'raise' or 'coast'")},
     "physics": {"timestep": (_NUM, _NUM_NAME), "latency": (_NUM, _NUM_NAME),
                 "seed": ((int,), "an integer"),
-                "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)")},
+                "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)"),
+                **{k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
+                   for k, b in PHYSICAL.items()}},
 }
 
 
@@ -173,9 +174,13 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
     for key in ("horizon", "control_period", "u1", "p1", "steady_window"):
         if key in doc:
             fields[key] = float(doc[key])
-    if "steady_window" not in doc and "horizon" in fields:
-        fields["steady_window"] = fitted_steady_window(fields.get("steady_window"),
-                                                       fields["horizon"])
+    window = fields.get("steady_window")
+    if ("steady_window" not in doc and "horizon" in doc and window is not None
+            and window > fields["horizon"]):
+        raise ConfigurationError(
+            f"{where}: the steady window of base {doc['base']!r} ({window:g} s) is longer than"
+            f" horizon = {fields['horizon']:g} s; set steady_window (at most the horizon, e.g."
+            f" {fields['horizon'] / 4:g} s, the last quarter) or a longer horizon")
     fields.setdefault("name", Path(where).stem)
     fields.setdefault("description", f"user scenario from {where}")
     if "reference" in doc:
@@ -184,13 +189,16 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
         fields["gains"] = _gains(where, doc["gains"], base.gains if base else None)
     for table, cls, target in (("initial", CarState, "initial"), ("car", CarParams, "params"),
                                ("policy", SingularityPolicy, "policy"),
-                               ("physics", PhysicsOptions, "physics")):
+                               ("physics", PhysicsConfig, "physics")):
         if table not in doc:
             continue
         _check_keys(f"{where} [{table}]", doc[table], _TABLES[table])
         values = dict(doc[table])
         if table == "physics" and "noise_std" in values:
             values["noise_std"] = _numbers(where, "noise_std", values["noise_std"], 4)
+        if table in ("car", "physics"):
+            values = {k: float(v) if k in PHYSICAL or k in CAR_BOUNDS else v
+                      for k, v in values.items()}
         current = fields.get(target)
         if current is not None:
             fields[target] = dataclasses.replace(current, **values)
@@ -202,8 +210,8 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
                 raise ConfigurationError(
                     f"{where} [{table}]: needs keys {', '.join(names)} ({exc})"
                 ) from None
-    if "tolerances" in doc:
-        tol = {}
+    if "tolerances" in doc:  # extends (and may tighten or loosen) the base's checks
+        tol = dict(fields.get("tolerances", {}))
         for key, value in doc["tolerances"].items():
             if key not in _TOLERANCE_KEYS:
                 raise ConfigurationError(

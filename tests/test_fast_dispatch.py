@@ -19,9 +19,9 @@ from carsim.controller import SingularityPolicy
 from carsim.errors import ControllerSingularityError
 from carsim.experiment import RunFailedError, make_physics_plant, run_scenario
 from carsim.fast import dispatch
-from carsim.physics import MujocoPlant
+from carsim.physics import MujocoPlant, PhysicsConfig
 from carsim.references import ShuttleReference
-from carsim.scenario import SCENARIOS, PhysicsOptions, Scenario, get_scenario
+from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.trajectory import Trajectory
 
 #: Horizon of the 1 kHz comparisons [s]: the Python loop runs a 1 kHz control at ~0.25x
@@ -121,7 +121,7 @@ def _singular_shuttle() -> Scenario:
     s0 = ref.sample(0.0)
     return get_scenario("shuttle").with_(
         reference=ref, horizon=5.0, u1=math.hypot(s0.vx, s0.vy),
-        policy=SingularityPolicy(min_speed=0.02), physics=PhysicsOptions())
+        policy=SingularityPolicy(min_speed=0.02), physics=PhysicsConfig())
 
 
 @pytest.mark.slow

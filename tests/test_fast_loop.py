@@ -23,7 +23,7 @@ from carsim.fast import plant as fplant  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Command  # noqa: E402
 from carsim.references import ParkingReference, ShuttleReference  # noqa: E402
-from carsim.scenario import SCENARIOS, PhysicsOptions, Scenario, get_scenario  # noqa: E402
+from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
 from carsim.simulate import run_sampled  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
@@ -126,7 +126,7 @@ def test_servo_period_equals_run_servo() -> None:
 def test_noise_and_latency_bit_identical(period: float, latency: float) -> None:
     sc = get_scenario("figure_eight").with_(
         horizon=8.0, control_period=period,
-        physics=PhysicsOptions(noise_std=(2e-3, 2e-3, 1e-3, 1e-3), latency=latency, seed=5))
+        physics=PhysicsConfig(noise_std=(2e-3, 2e-3, 1e-3, 1e-3), latency=latency, seed=5))
     ref, fast = _both(sc)
     assert not _differences(ref, fast)
 
@@ -146,7 +146,7 @@ def test_singular_controller_raises_the_python_error() -> None:
     s0 = ref.sample(0.0)
     sc = get_scenario("shuttle").with_(
         reference=ref, horizon=5.0, u1=math.hypot(s0.vx, s0.vy),
-        policy=SingularityPolicy(min_speed=0.02), physics=PhysicsOptions())
+        policy=SingularityPolicy(min_speed=0.02), physics=PhysicsConfig())
     plant = make_physics_plant(sc)
     args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
     with pytest.raises(ControllerSingularityError) as want:

@@ -9,7 +9,8 @@ from carsim.batch import RunFailure, iter_batch, run_batch
 from carsim.errors import ConfigurationError
 from carsim.experiment import run_scenario
 from carsim.fast import threads
-from carsim.scenario import PhysicsOptions, Scenario, get_scenario
+from carsim.physics import PhysicsConfig
+from carsim.scenario import Scenario, get_scenario
 from carsim.trajectory import Trajectory
 
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
@@ -27,7 +28,7 @@ def _sweep() -> list[Scenario]:
     base = get_scenario("lane_change").with_(horizon=0.6)
     out = []
     for i in range(6):
-        phys = PhysicsOptions(timestep=0.001 if i % 2 else 0.002,
+        phys = PhysicsConfig(timestep=0.001 if i % 2 else 0.002,
                               noise_std=(1e-3, 1e-3, 1e-3, 0.0), seed=i)
         out.append(base.with_(name=f"lc{i}", physics=phys, u1=base.u1 + 0.05 * i))
     return out
@@ -45,7 +46,7 @@ def test_threads_equal_serial_runs() -> None:
 def test_a_thread_reuses_its_plant_per_configuration() -> None:
     a, b = _sweep()[:2]
     pa = threads.cached_physics_plant(a)
-    assert threads.cached_physics_plant(a.with_(physics=PhysicsOptions(
+    assert threads.cached_physics_plant(a.with_(physics=PhysicsConfig(
         timestep=a.physics.timestep, noise_std=a.physics.noise_std, seed=99))) is pa
     assert pa.config.seed == 99
     assert threads.cached_physics_plant(b) is not pa

@@ -28,28 +28,27 @@ _local = threading.local()
 
 
 def cached_physics_plant(scenario: Scenario) -> Plant:
-    """The scenario's MuJoCo plant, built once per thread and configuration, then reused.
+    """The scenario's MuJoCo plant, built once per thread and car configuration, then reused.
 
     A ``physics_factory`` for :func:`carsim.experiment.run_scenario`. The cache key is the
-    plant's :class:`~carsim.physics.PhysicsConfig` without its noise seed (the seed is read
-    only at :meth:`~carsim.physics.MujocoPlant.reset`, so it is set on the cached plant);
-    an unhashable configuration gets a fresh plant.
+    scenario's car parameters and :class:`~carsim.physics.PhysicsConfig` without its noise
+    seed (the seed is read only at :meth:`~carsim.physics.MujocoPlant.reset`, so it is set on
+    the cached plant); an unhashable configuration gets a fresh plant.
     """
-    from carsim.experiment import make_physics_plant, physics_config
-    from carsim.physics import MujocoPlant
+    from carsim.experiment import make_physics_plant
 
-    config = physics_config(scenario)
+    config = scenario.physics
     try:
-        key = dataclasses.replace(config, seed=0)
+        key = (dataclasses.replace(config, seed=0), scenario.params)
         hash(key)
     except TypeError:
         return make_physics_plant(scenario)
-    cache: dict[object, MujocoPlant] = _local.__dict__.setdefault("plants", {})
+    cache: dict[object, Plant] = _local.__dict__.setdefault("plants", {})
     plant = cache.get(key)
     if plant is None:
-        plant = cache[key] = make_physics_plant(scenario)  # type: ignore[assignment]
-    plant.config = config  # type: ignore[union-attr]
-    return plant  # type: ignore[return-value]
+        plant = cache[key] = make_physics_plant(scenario)
+    plant.config = config  # type: ignore[attr-defined]
+    return plant
 
 
 def iter_threads(scs: Sequence[Scenario], fn: Callable[[Scenario], Any], workers: int,
