@@ -96,10 +96,12 @@ def test_an_unsupported_plant_runs_python_with_a_note(monkeypatch: pytest.Monkey
 def test_progress_is_reported_by_the_compiled_loop(monkeypatch: pytest.MonkeyPatch) -> None:
     sc = get_scenario("lane_change").with_(horizon=1.0)
     seen: list[float] = []
-    _, how = _physics(sc, "auto", monkeypatch,
-                      progress=lambda label: lambda t, h: seen.append(t))
+    chunked, how = _physics(sc, "auto", monkeypatch,
+                            progress=lambda label: lambda t, h: seen.append(t))
     assert how == "compiled"
     assert len(seen) >= 50 and seen == sorted(seen) and seen[-1] == pytest.approx(1.0)
+    ref, _ = _physics(sc, "python", monkeypatch)  # a run made of ~100 calls: the same logs
+    assert not differences(ref, chunked)
 
 
 @pytest.mark.slow
