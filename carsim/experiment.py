@@ -9,6 +9,7 @@ from typing import Literal
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError
+from carsim.fast.dispatch import run_sampled_auto
 from carsim.kinematic_plant import KinematicPlant
 from carsim.metrics import (
     Metric,
@@ -20,7 +21,7 @@ from carsim.metrics import (
 from carsim.plant import Plant
 from carsim.preflight import check_budget, estimate
 from carsim.scenario import Scenario
-from carsim.simulate import run_continuous, run_sampled, take_partial
+from carsim.simulate import run_continuous, take_partial
 from carsim.trajectory import Trajectory
 
 PlantChoice = Literal["kinematic", "physics", "both"]
@@ -127,6 +128,9 @@ class RunResult:
         The physics plant's car read back from its compiled model (``geometry()``:
         ``{name: {"value", "unit"}}``); None without a physics run or a plant that has no
         ``geometry``.
+    loops : dict[str, str]
+        Which loop ran each sampled run, by label: ``"compiled"`` or ``"python"``
+        (:mod:`carsim.fast.dispatch`; the logs are the same bit for bit).
     """
 
     scenario: Scenario
@@ -135,6 +139,7 @@ class RunResult:
     wall_time: dict[str, float] = field(default_factory=dict)
     failure: Failure | None = None
     physics_car: dict[str, dict[str, float | str]] | None = None
+    loops: dict[str, str] = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -191,6 +196,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     check_budget(estimate(sc.horizon, sc.control_period, plant), f"scenario {sc.name!r}")
     runs: dict[str, Trajectory] = {}
     wall: dict[str, float] = {}
+    loops: dict[str, str] = {}
     physics_car = None
     if plant in ("physics", "both"):  # built first: a car that cannot run fails at once
         phys_plant = physics_factory(sc)
@@ -213,7 +219,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             done = dict(runs)
             logged = dict(done, **({label: partial} if partial is not None else {}))
             result = RunResult(sc, logged, _metrics(sc, done), wall, Failure(label, exc),
-                               physics_car)
+                               physics_car, loops)
             raise RunFailedError(result) from exc
         wall[label] = time.perf_counter() - t0
 
@@ -223,15 +229,25 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     if plant in ("kinematic", "both"):
         timed("kinematic-continuous", lambda: run_continuous(
             sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period))
-        timed("kinematic-sampled", lambda: run_sampled(
-            sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1, sc.horizon,
-            sc.control_period, "kinematic-sampled", cb("kinematic-sampled")))
-    if plant in ("physics", "both"):
-        timed("physics", lambda: run_sampled(
-            sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
-            sc.control_period, "physics", cb("physics")))
 
-    return RunResult(sc, runs, _metrics(sc, runs), wall, physics_car=physics_car)
+        def kinematic() -> Trajectory:
+            traj, loops["kinematic-sampled"] = run_sampled_auto(
+                sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1,
+                sc.horizon, sc.control_period, "kinematic-sampled", cb("kinematic-sampled"))
+            return traj
+
+        timed("kinematic-sampled", kinematic)
+    if plant in ("physics", "both"):
+
+        def physics() -> Trajectory:
+            traj, loops["physics"] = run_sampled_auto(
+                sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+                sc.control_period, "physics", cb("physics"))
+            return traj
+
+        timed("physics", physics)
+
+    return RunResult(sc, runs, _metrics(sc, runs), wall, physics_car=physics_car, loops=loops)
 
 
 def _metrics(sc: Scenario, runs: dict[str, Trajectory]) -> dict[str, Metric]:

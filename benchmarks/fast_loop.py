@@ -1,0 +1,341 @@
+"""Benchmark of the compiled closed loop (carsim.fast) against the physics limits.
+
+Every ratio is measured in this one run; the load average is printed with each table (the
+machine may be shared). Single-run figures are the best of ``--repeat`` interleaved
+timings (a, b, c, a, b, c, ... after one untimed round) on this process's CPU clock; the
+worst median/best ratio is in the checks column, so the noise shows. Per built-in scenario
+and control rate (100 Hz, 1 kHz), runs of ``--horizon`` seconds:
+
+* ``floor``   straight-ahead ``mj_step(m, d, nstep=N)`` in C (the car driving straight at
+  1 m/s with constant ctrl): the cheapest physics step there is;
+* ``replay``  ``mujoco.rollout`` of the run's own ``ctrl`` (every physics step, rebuilt from
+  the compiled run's logged commands by :func:`carsim.fast.plant.servo_profile`), same model,
+  same initial state, same number of steps: the physics limit of this trajectory (the
+  solver iterates more while steering). Its end state is checked against the run's;
+* ``split replay`` the same ctrl through ``mj_step2`` + ``mj_step1`` called from compiled
+  code, without any loop logic (what the compiled loop pays for the physics alone);
+* ``python``  ``carsim.simulate.run_sampled`` (the Python loop);
+* ``fast``    ``carsim.fast.loop.run_sampled_fast`` (the compiled loop; logs checked
+  bit-identical to the Python loop's);
+* ``kin/phys`` the compiled kinematic sampled run (:mod:`carsim.fast.kinematic`) over the
+  compiled physics run, in time.
+
+Then the numba compile cost (subprocesses: an empty numba cache, then a second process
+reading it), and a sweep of ``--runs`` physics runs through ``run_batch(..., "physics")``:
+threads backend on 1 and 2 threads and the process backend on 2 workers, wall clock,
+against the floor on one core (logs checked bit-identical to serial runs).
+
+Usage (carsim as installed, or ``PYTHONPATH=<repo>``)::
+
+    python benchmarks/fast_loop.py                         # everything: a few minutes
+    python benchmarks/fast_loop.py --horizon 10 --repeat 5 --only loop
+    python benchmarks/fast_loop.py --only sweep --runs 64 --sweep-horizon 5
+    python benchmarks/fast_loop.py --check-baseline /path/baseline_logs.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+import numba
+import numpy as np
+from mujoco import rollout
+
+from carsim.batch import run_batch
+from carsim.experiment import make_physics_plant
+from carsim.fast import loop, mjbind
+from carsim.fast.kinematic import run_kinematic_fast
+from carsim.fast.plant import servo_profile
+from carsim.kinematic_plant import KinematicPlant
+from carsim.kinematics import CarState
+from carsim.physics import MujocoPlant
+from carsim.scenario import SCENARIOS, Scenario, get_scenario
+from carsim.simulate import run_sampled
+
+SECTIONS = ("loop", "compile", "sweep")
+#: The straight-ahead start of the floor measurement (driving at 1 m/s).
+STRAIGHT = CarState(0.0, 0.0, 0.0, 0.0)
+_ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
+
+
+def interleaved(fns: dict[str, Callable[[], object]], repeat: int,
+                clock: Callable[[], float] = time.process_time,
+                ) -> dict[str, tuple[float, float]]:
+    """``{name: (best, median)}`` seconds of round-robin timings (after one untimed round)."""
+    for fn in fns.values():
+        fn()
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(max(1, repeat)):
+        for k, fn in fns.items():
+            t0 = clock()
+            fn()
+            times[k].append(clock() - t0)
+    return {k: (min(v), statistics.median(v)) for k, v in times.items()}
+
+
+def identical(a: object, b: object) -> bool:
+    return (all(np.array_equal(getattr(a, k), getattr(b, k)) for k in _ARRAYS)
+            and list(a.signals) == list(b.signals)
+            and all(np.array_equal(a.signals[k], b.signals[k]) for k in a.signals)
+            and a.events == b.events)
+
+
+def scenario(name: str, horizon: float, period: float) -> Scenario:
+    return get_scenario(name).with_(horizon=horizon, control_period=period)
+
+
+def run_args(sc: Scenario) -> tuple:
+    return (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
+
+
+def load() -> str:
+    return f"load {os.getloadavg()[0]:.1f}"
+
+
+# --------------------------------------------------------------------------- single runs
+
+
+@numba.njit(nogil=True)
+def replay_split(mp: int, dp: int, dctrl: np.ndarray, ctrl: np.ndarray) -> None:
+    """The recorded ctrl through ``mj_step2`` + ``mj_step1`` from compiled code (no loop)."""
+    for k in range(ctrl.shape[0]):
+        for i in range(ctrl.shape[1]):
+            dctrl[i] = ctrl[k, i]
+        mjbind.mj_step2(mp, dp)
+        mjbind.mj_step1(mp, dp)
+
+
+def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
+    print(f"\n## single runs ({horizon:g} s each, best of {repeat}, CPU clock; {load()})\n")
+    print("Rates in physics steps per CPU-second; every ratio from this one run. kin/phys:"
+          " the compiled kinematic sampled run's time over the compiled physics run's.\n")
+    print("| scenario | control | floor [steps/s] | replay [steps/s] | replay/floor |"
+          " split replay/replay | python [steps/s] | python/replay | fast [steps/s] |"
+          " fast/replay | fast/python | kin/phys | checks |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for name in names:
+        for period, label in ((0.01, "100 Hz"), (0.001, "1 kHz")):
+            sc = scenario(name, horizon, period)
+            plant = make_physics_plant(sc)
+            m, d = plant.model, plant.data
+            nsteps = round(sc.horizon / sc.physics.timestep)
+            ref = run_sampled(sc.controller(), plant, *run_args(sc))
+            fast = loop.run_sampled_fast(sc.controller(), plant, *run_args(sc))
+            same_logs = identical(ref, fast)
+            q_end = d.qpos.copy()
+            # Replay input: ctrl of every physics step, and the state after reset.
+            cmds = np.hstack([fast.compensator, fast.inputs])[:-1]
+            n = plant.steps_per_period(period)
+            ctrl = np.empty((len(cmds) * n, m.nu))
+            plant.reset(sc.initial, sc.u1)
+            ctrl[:] = d.ctrl
+            prof = np.empty((len(cmds) * n, 3))
+            arr = loop._plant_arrays(plant)
+            servo_profile(arr.pf, cmds, sc.params.M, n, prof)
+            ctrl[:, plant._drive] = prof[:, 0]
+            ctrl[:, plant._steer_acts[0]] = prof[:, 1]
+            ctrl[:, plant._steer_acts[1]] = prof[:, 2]
+            spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+            s0 = np.empty(mujoco.mj_stateSize(m, spec))
+            mujoco.mj_getState(m, d, s0, spec)
+            warm = d.qacc_warmstart.copy()
+            out_state = np.empty((1, nsteps, s0.size))
+            def floor(plant: MujocoPlant = plant, nsteps: int = nsteps) -> None:
+                plant.reset(STRAIGHT, 1.0)
+                mujoco.mj_step(plant.model, plant.data, nstep=nsteps)
+
+            def replay(m: mujoco.MjModel = m, d: mujoco.MjData = d, s0: np.ndarray = s0,
+                       ctrl: np.ndarray = ctrl, warm: np.ndarray = warm,
+                       out: np.ndarray = out_state) -> None:
+                rollout.rollout(m, d, s0, ctrl[None], initial_warmstart=warm, state=out)
+
+            def split(sc: Scenario = sc, plant: MujocoPlant = plant,
+                      ctrl: np.ndarray = ctrl) -> None:
+                plant.reset(sc.initial, sc.u1)
+                replay_split(plant.model._address, plant.data._address, plant.data.ctrl, ctrl)
+
+            def python(sc: Scenario = sc, plant: MujocoPlant = plant) -> None:
+                run_sampled(sc.controller(), plant, *run_args(sc))
+
+            def compiled(sc: Scenario = sc, plant: MujocoPlant = plant) -> None:
+                loop.run_sampled_fast(sc.controller(), plant, *run_args(sc))
+
+            def kinematic(sc: Scenario = sc) -> None:
+                run_kinematic_fast(sc.controller(), KinematicPlant(sc.params), sc.initial,
+                                   sc.u1, sc.p1, sc.horizon, sc.control_period, "k")
+
+            tt = interleaved({"floor": floor, "replay": replay, "split": split,
+                              "python": python, "fast": compiled, "kin": kinematic}, repeat)
+            replay()
+            qadr = 1  # FULLPHYSICS = time, qpos, ...
+            same_end = np.array_equal(out_state[0, -1, qadr:qadr + m.nq], q_end)
+            rate = {k: nsteps / v[0] for k, v in tt.items()}
+            med = {k: v[1] / v[0] for k, v in tt.items()}
+            checks = (f"logs {'bit-identical' if same_logs else 'DIFFER'}; replay end"
+                      f" {'= run' if same_end else 'DIFFERS'}; median/best"
+                      f" {max(med.values()):.2f}")
+            print(f"| {name} | {label} | {rate['floor']:,.0f} | {rate['replay']:,.0f} |"
+                  f" {rate['replay'] / rate['floor']:.2f} | {rate['split'] / rate['replay']:.2f} |"
+                  f" {rate['python']:,.0f} |"
+                  f" {rate['python'] / rate['replay']:.2f} | {rate['fast']:,.0f} |"
+                  f" {rate['fast'] / rate['replay']:.2f} | {rate['fast'] / rate['python']:.1f}"
+                  f" | {tt['kin'][0] / tt['fast'][0]:.3f} | {checks} |")
+
+
+# --------------------------------------------------------------------------- compile
+
+_PROBE = """
+import time
+t0 = time.perf_counter()
+from carsim.fast import loop
+from carsim.experiment import make_physics_plant
+from carsim.scenario import get_scenario
+t1 = time.perf_counter()
+sc = get_scenario("lane_change").with_(horizon=0.02)
+plant = make_physics_plant(sc)
+t2 = time.perf_counter()
+loop.run_sampled_fast(sc.controller(), plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+                      sc.control_period, "physics")
+t3 = time.perf_counter()
+print(t1 - t0, t3 - t2)
+"""
+
+
+def bench_compile() -> None:
+    print(f"\n## compile cost (fresh processes, wall clock; {load()})\n")
+    print("| process | import carsim.fast [s] | first run_sampled_fast [s] |")
+    print("|---|---:|---:|")
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory() as cache:
+        env["NUMBA_CACHE_DIR"] = cache
+        for what in ("empty cache (compiles, writes the cache)",
+                     "second process (reads the cache)"):
+            out = subprocess.run([sys.executable, "-c", _PROBE], env=env, check=True,
+                                 capture_output=True, text=True).stdout.split()
+            print(f"| {what} | {float(out[0]):.2f} | {float(out[1]):.2f} |")
+
+
+# --------------------------------------------------------------------------- sweep
+
+
+def sweep_scenarios(runs: int, horizon: float) -> list[Scenario]:
+    """``runs`` lane changes of ``horizon`` s at 100 Hz, each with its own speed."""
+    base = get_scenario("lane_change").with_(horizon=horizon)
+    return [base.with_(name=f"lc{i}", u1=base.u1 * (0.9 + 0.2 * i / runs))
+            for i in range(runs)]
+
+
+def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
+    scs = sweep_scenarios(runs, horizon)
+    steps = sum(round(sc.horizon / sc.physics.timestep) for sc in scs)
+    plant = make_physics_plant(scs[0])
+    serial = [r.runs["physics"] for r in run_batch(scs, "physics", workers=1)]
+
+    def floor() -> None:  # the same number of straight-ahead steps, one core
+        plant.reset(STRAIGHT, 1.0)
+        mujoco.mj_step(plant.model, plant.data, nstep=steps)
+
+    def sweep(workers: int, backend: str) -> Callable[[], None]:
+        def go() -> None:
+            out = run_batch(scs, "physics", workers, backend=backend)  # type: ignore[arg-type]
+            assert all(identical(a, r.runs["physics"]) for a, r in zip(serial, out, strict=True))
+        return go
+
+    fns = {"floor": floor, "threads 1": sweep(1, "threads"), "threads 2": sweep(2, "threads"),
+           "processes 2": sweep(2, "processes")}
+    best: dict[str, tuple[float, float]] = {}  # (wall, process CPU) of the best round
+    for fn in fns.values():
+        fn()
+    for _ in range(max(1, repeat)):
+        for k, fn in fns.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            w, c = time.perf_counter() - w0, time.process_time() - c0
+            if k not in best or w < best[k][0]:
+                best[k] = (w, c)
+    print(f"\n## sweep ({runs} runs of lane_change {horizon:g} s at 100 Hz, plant='physics',"
+          f" best of {repeat}, wall clock; {load()})\n")
+    print("| backend | physics steps/s (wall) | vs floor (1 core) | vs threads 1 |"
+          " cores used (CPU s / wall s) | steps per CPU-second |")
+    print("|---|---:|---:|---:|---:|---:|")
+    one = steps / best["threads 1"][0]
+    f = steps / best["floor"][0]
+    for k in fns:
+        w, c = best[k]
+        r = steps / w
+        used, per = ((f"{c / w:.2f}", f"{steps / c:,.0f}") if k != "processes 2"
+                     else ("(workers)", "(workers)"))
+        print(f"| {k} | {r:,.0f} | {r / f:.2f} | {r / one:.2f} | {used} | {per} |")
+    print(f"\nEvery sweep's logs bit-identical to serial runs; {available()} cores available.")
+
+
+def available() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def _digest(array: np.ndarray | None) -> str:
+    """As benchmarks/identical_logs.py fingerprints an array."""
+    if array is None:
+        return "none"
+    a = np.ascontiguousarray(np.asarray(array, dtype=float))
+    return f"{a.shape}:" + hashlib.sha256(a.tobytes()).hexdigest()[:16]
+
+
+def check_baseline(path: Path) -> int:
+    """Fingerprint the compiled loop's physics runs against identical_logs.py's saved file."""
+    saved = json.loads(path.read_text())
+    bad = 0
+    for name in SCENARIOS:
+        sc = get_scenario(name)
+        tr = loop.run_sampled_fast(sc.controller(), make_physics_plant(sc), *run_args(sc))
+        logs = {k: _digest(getattr(tr, k)) for k in _ARRAYS}
+        logs.update({f"signal:{k}": _digest(v) for k, v in sorted(tr.signals.items())})
+        logs["events"] = hashlib.sha256(repr(tr.events).encode()).hexdigest()[:16]
+        old = saved[name]["physics"]
+        diff = [k for k in sorted(set(logs) | set(old)) if logs.get(k) != old.get(k)]
+        bad += bool(diff)
+        print(f"{name:<13} compiled physics {len(logs):2d} logs "
+              + ("bit-identical" if not diff else f"DIFFERS in {', '.join(diff)}"))
+    print("all compiled logs bit-identical" if not bad else f"{bad} runs differ")
+    return 1 if bad else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenarios", default=",".join(SCENARIOS))
+    p.add_argument("--horizon", type=float, default=20.0, help="run length [s]")
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--runs", type=int, default=64, help="runs in the sweep")
+    p.add_argument("--sweep-horizon", type=float, default=5.0, help="sweep run length [s]")
+    p.add_argument("--only", default=",".join(SECTIONS))
+    p.add_argument("--check-baseline", type=Path, metavar="JSON",
+                   help="only compare the compiled physics runs of every built-in scenario"
+                        " with fingerprints saved by identical_logs.py --save")
+    args = p.parse_args(argv)
+    if args.check_baseline:
+        return check_baseline(args.check_baseline)
+    only = args.only.split(",")
+    print(f"# carsim.fast benchmark: MuJoCo {mujoco.__version__}, numba {numba.__version__},"
+          f" {os.cpu_count()} cores; {load()} (1, 5, 15 min: {os.getloadavg()})")
+    if "loop" in only:
+        bench_loop(args.scenarios.split(","), args.horizon, args.repeat)
+    if "compile" in only:
+        bench_compile()
+    if "sweep" in only:
+        bench_sweep(args.sweep_horizon, args.runs, args.repeat)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,487 @@
+"""The compiled per-period loop of the sampled-data closed loop on the MuJoCo plant.
+
+:func:`closed_loop` (numba, ``nogil``) runs a whole run: at every control instant it logs the
+true state, the measurement, ``qpos`` and the plant diagnostics, evaluates the controller
+(law (27), compensator, singularity policy) and, except at the last instant, applies the
+command profile at every physics step (drive target, ``tanh`` steering profile, Ackermann
+knuckle angles with velocity feed-forward) and steps MuJoCo through ``mj_step2`` /
+``mj_step1`` called from compiled code (:mod:`carsim.fast.mjbind`). It is a transcription of
+:func:`carsim.simulate.run_sampled` driving :class:`carsim.physics.MujocoPlant` and
+:class:`carsim.controller.DFLController`, operation for operation, so that the logs are the
+Python loop's bit for bit (tests/test_fast_loop.py). The plant's per-step and per-period
+functions are in :mod:`carsim.fast.plant`.
+
+:func:`run_sampled_fast` is the Python driver with :func:`run_sampled`'s signature. It runs
+what the compiled loop supports (servo steering, the built-in reference kinds; noise and
+latency included) and falls back to the Python loop, with a one-line note, for anything
+else. Any failure inside the compiled loop (singular controller, MuJoCo warning, airborne
+wheel, tilt, non-finite value) makes it re-run the Python loop, which raises the
+error with its usual message: error paths are never re-implemented.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
+
+import numba
+import numpy as np
+
+from carsim.console import ProgressFn
+from carsim.controller import DFLController
+from carsim.events import PolicyEvent
+from carsim.fast import kernels
+from carsim.fast._cache import install as _install_cache
+from carsim.fast.mjbind import Binding, bind
+from carsim.fast.plant import (
+    DIAG_NAMES,
+    ERR_CONTROLLER,
+    ERR_REFERENCE,
+    ERR_STATE,
+    OK,
+    PI_NLOADS,
+    PN_AIR0,
+    PN_AIRBORNE,
+    PN_HAS_LAST,
+    PN_LAST_N,
+    PN_NSTEP,
+    PN_PSI_OK,
+    PS_CMD_PSI,
+    PS_CMD_SPEED,
+    PS_HEADING,
+    PS_LM,
+    PS_LMU1,
+    PS_LMU2,
+    PS_LP1,
+    PS_LU1,
+    PS_LW,
+    PS_MEAS_THETA,
+    PS_PSI_BLK,
+    STATUS_TEXT,
+    diagnostics,
+    finish,
+    servo_period,
+    true_state,
+)
+from carsim.kinematics import CarState, w_from_steering
+from carsim.plant import Plant
+from carsim.references import (
+    CircleReference,
+    FigureEightReference,
+    LaneChangeReference,
+    ParkingReference,
+    ShuttleReference,
+    WaypointReference,
+)
+from carsim.timing import control_steps, time_grid
+from carsim.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from carsim.physics import MujocoPlant
+
+_install_cache()  # before any @njit: the package-wide cache stamp
+_jit = numba.njit(cache=True, nogil=True)
+
+#: Event kinds written by the compiled controller.
+EV_COAST_START, EV_COAST_END, EV_PARKED_SLOW, EV_PARKED_LIMIT = range(4)
+
+# Controller constants CF (floats) and controller state CS (floats).
+(CF_L, CF_M, CF_MIN_SPEED, CF_GOAL_TOL, CF_MARGIN, CF_GX, CF_GY, CF_HAS_GOAL, CF_RAISE,
+ CF_MEASURED_W) = range(10)
+CS_U1, CS_P1, CS_W, CS_STOPPED, CS_COASTING = range(5)
+
+
+# --------------------------------------------------------------------------- controller
+
+
+@_jit
+def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, float]:
+    if cf[CF_HAS_GOAL] == 0.0:
+        return False, 0.0
+    dist = kernels.hypot(x - cf[CF_GX], y - cf[CF_GY])
+    if dist > cf[CF_GOAL_TOL]:
+        return False, dist
+    cs[CS_STOPPED] = 1.0
+    return True, dist
+
+
+@_jit
+def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
+        cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
+        u1: float, p1: float, ev: np.ndarray,
+        nev: int) -> tuple[int, float, float, int]:
+    """:meth:`DFLController.law`: ``(status, mu1, mu2, number of events)``.
+
+    An event is a row ``(t, kind, |u1|, distance to the goal)`` of ``ev``.
+    """
+    if cs[CS_STOPPED] != 0.0:
+        return OK, 0.0, 0.0, nev
+    tw = math.tanh(w)
+    at_limit = abs(tw) >= 1.0 - cf[CF_MARGIN]
+    slow = abs(u1) < cf[CF_MIN_SPEED]
+    if at_limit:
+        parked, dist = _park(cf, cs, x, y)
+        if not parked:
+            return ERR_CONTROLLER, 0.0, 0.0, nev
+        ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_LIMIT, abs(u1), dist
+        return OK, 0.0, 0.0, nev + 1
+    if slow:
+        parked, dist = _park(cf, cs, x, y)
+        if parked:
+            ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_SLOW, abs(u1), dist
+            return OK, 0.0, 0.0, nev + 1
+    c, s = math.cos(theta), math.sin(theta)
+    L, M = cf[CF_L], cf[CF_M]
+    b1, b2 = kernels.demanded_cs(kind, rp, breaks, coef, gains, t, x, y, c, s,
+                                 kernels.eta1_t(tw, L, M), u1, p1)
+    if math.isnan(b1) and kind == kernels.REF_WAYPOINTS:
+        return ERR_REFERENCE, 0.0, 0.0, nev
+    if slow:
+        if cf[CF_RAISE] != 0.0:
+            return ERR_CONTROLLER, 0.0, 0.0, nev
+        if cs[CS_COASTING] == 0.0:
+            cs[CS_COASTING] = 1.0
+            ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_START, abs(u1), 0.0
+            nev += 1
+        mu1, mu2 = kernels.coast_inputs_cs(c, s, b1, b2)
+        return OK, mu1, mu2, nev
+    if cs[CS_COASTING] != 0.0:
+        cs[CS_COASTING] = 0.0
+        ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_END, abs(u1), 0.0
+        nev += 1
+    mu1, mu2 = kernels.tracking_inputs_cs(c, s, kernels.beta_t(w, tw, L, M), u1, b1, b2)
+    if not (math.isfinite(mu1) and math.isfinite(mu2)):
+        return ERR_CONTROLLER, 0.0, 0.0, nev
+    return OK, mu1, mu2, nev
+
+
+@_jit
+def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+           gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
+           theta: float, psi: float, period: float, cmd: np.ndarray, ev: np.ndarray,
+           nev: int) -> tuple[int, int]:
+    """:meth:`DFLController.update` at a measurement: ``(status, number of events)``.
+
+    Writes the command ``(u1, p1, w, mu1, mu2)`` into ``cmd`` (5,) and advances the
+    compensator state ``cs`` to the end of the period.
+    """
+    M = cf[CF_M]
+    if cf[CF_MEASURED_W] != 0.0:
+        limit = M * (1.0 - cf[CF_MARGIN])
+        pm = max(-limit, min(limit, psi))
+        if not -M < pm < M:
+            return ERR_CONTROLLER, nev
+        cs[CS_W] = math.atanh(pm / M)
+    st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cf, cs, t, x, y, theta,
+                            cs[CS_W], cs[CS_U1], cs[CS_P1], ev, nev)
+    if st != OK:
+        return st, nev
+    if cs[CS_STOPPED] != 0.0:
+        cs[CS_U1] = 0.0
+        cs[CS_P1] = 0.0
+    cu1, cp1, cw = cs[CS_U1], cs[CS_P1], cs[CS_W]
+    cmd[0], cmd[1], cmd[2], cmd[3], cmd[4] = cu1, cp1, cw, mu1, mu2
+    T = period
+    cs[CS_U1] = cu1 + T * (cp1 + 0.5 * mu1 * T)
+    cs[CS_P1] = cp1 + mu1 * T
+    cs[CS_W] = cw + mu2 * T
+    return OK, nev
+
+
+# --------------------------------------------------------------------------- the run
+
+
+@_jit
+def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndarray,
+                warnings: np.ndarray, ncon: np.ndarray, contacts: np.ndarray, cst: int,
+                cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
+                pi: np.ndarray, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray,
+                normals: np.ndarray, kind: int, rp: np.ndarray,
+                breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray, cf: np.ndarray,
+                cs: np.ndarray, times: np.ndarray, period: float, nsteps: int,
+                meas0: np.ndarray, state: np.ndarray, measured: np.ndarray,
+                cmds: np.ndarray, diag: np.ndarray, qlog: np.ndarray,
+                ev: np.ndarray, k0: int, k1: int, nev: int) -> tuple[int, int, int]:
+    """Instants ``k0 <= k < k1`` of the run (:func:`carsim.simulate.run_sampled`).
+
+    Returns ``(status, instant reached, events so far)``. Logs into the preallocated
+    ``state``, ``measured`` (N, 4), ``cmds`` (N, 5: u1, p1, w, mu1, mu2), ``diag``
+    (N, len(DIAG_NAMES)), ``qlog`` (N, nq), ``ev`` (N, 4); ``meas0`` (4,) holds the
+    measurement of instant ``k0`` and, on return, that of the next instant, so that a run
+    can be made of consecutive calls (``nev`` events so far carried along).
+    """
+    n = times.shape[0]
+    mx, my, mth, mpsi = meas0[0], meas0[1], meas0[2], meas0[3]
+    M = cf[CF_M]
+    nq = qpos.shape[0]
+    for k in range(k0, k1):
+        x, y, th, psi = true_state(qpos, pf, pi, ps)
+        if not math.isfinite(x + y + th + psi):
+            return ERR_STATE, k, nev
+        state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
+        measured[k, 0], measured[k, 1], measured[k, 2], measured[k, 3] = mx, my, mth, mpsi
+        for i in range(nq):
+            qlog[k, i] = qpos[i]
+        diagnostics(sd, pf, pi, ps, pn, diag[k])
+        st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], mx, my, mth, mpsi,
+                         period, cmds[k], ev, nev)
+        if st != OK:
+            return st, k, nev
+        if k + 1 < n:
+            cu1, cp1, cw, mu1, mu2 = cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4]
+            st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pf,
+                              pi, pn, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps)
+            if st != OK:
+                return st, k, nev
+            st, mx, my, mth, mpsi = finish(sd, warnings, pf, pi, ps, pn, ring, normals, cu1,
+                                           cp1, mu1, cw, mu2, M, nsteps)
+            if st != OK:
+                return st, k, nev
+    meas0[0], meas0[1], meas0[2], meas0[3] = mx, my, mth, mpsi
+    return OK, k1, nev
+
+
+# --------------------------------------------------------------------------- Python glue
+
+
+def reference_arrays(reference: object) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(kind, params, breaks, coef)`` of a built-in reference for :func:`kernels.ref_sample`.
+
+    ``None`` for any other reference (exact types only: a subclass may override ``sample``).
+    """
+    empty1, empty2 = np.zeros(1), np.zeros((1, 36))
+    r = reference
+    if type(r) is ParkingReference:
+        return kernels.REF_PARKING, np.array([r.x0, r.y0, r.x_goal, r.y_goal, r.r1, r.r2]), \
+            empty1, empty2
+    if type(r) is CircleReference:
+        return kernels.REF_CIRCLE, np.array([r.R, r.omega, r.cx, r.cy, r.phase]), empty1, empty2
+    if type(r) is FigureEightReference:
+        return kernels.REF_FIGURE_EIGHT, np.array([r.a, r.omega, r.cx, r.cy]), empty1, empty2
+    if type(r) is LaneChangeReference:
+        return kernels.REF_LANE_CHANGE, np.array([r.speed, r.offset, r.t_change, r.duration, r.x0,
+                                            r.y0]), empty1, empty2
+    if type(r) is WaypointReference:
+        return (kernels.REF_WAYPOINTS, np.zeros(1), np.array(r._breaks, dtype=float),
+                np.array(r._coef, dtype=float))
+    if type(r) is ShuttleReference:
+        return kernels.REF_SHUTTLE, np.array([r.amplitude, r.omega, r.x0, r.y0, r._ux, r._uy]), \
+            empty1, empty2
+    return None
+
+
+#: The MujocoPlant internals the compiled loop reads (constants) and writes back (state):
+#: the servo variant's per-step fields, in carsim/physics/plant.py and calibration.py.
+PLANT_FIELDS = ("_airborne", "_blk", "_c", "_chassis_geoms", "_cmd_psi", "_cmd_speed",
+                "_contacts", "_cos_tilt", "_diag_idx", "_drive", "_ff", "_heading", "_inv_r",
+                "_last_cmd", "_last_n", "_latency_steps", "_lead", "_meas_theta", "_noise",
+                "_noisy", "_nstep", "_qk", "_qroot", "_rng", "_s_loads", "_steer_acts",
+                "_tff", "_tyres", "drive_radius", "timestep")
+
+
+def unsupported_reason(controller: object, plant: object,
+                       period: float | None = None) -> str | None:
+    """Why the compiled loop cannot run this pair (``None`` if it can), at ``period`` [s]."""
+    from carsim.physics import MujocoPlant
+
+    if isinstance(plant, MujocoPlant) and plant.config.steering == "linkage":
+        return "the linkage steering variant is not compiled"
+    if type(plant) is not MujocoPlant:
+        return f"plant {type(plant).__name__} is not the MuJoCo plant"
+    if type(controller) is not DFLController:
+        return f"controller {type(controller).__name__} is not DFLController"
+    if reference_arrays(controller.reference) is None:
+        return f"reference {type(controller.reference).__name__} is not a built-in kind"
+    missing = [name for name in PLANT_FIELDS if not hasattr(plant, name)]
+    if missing or not hasattr(plant._contacts, "air"):
+        return (f"MujocoPlant has no {', '.join(missing) or '_contacts.air'}: carsim.fast is"
+                " out of date with carsim.physics")
+    if len(plant._tyres) != 4:
+        return "the car does not have 4 tyres"
+    names = tuple(plant.diagnostics())
+    if names != DIAG_NAMES[:len(names)] or len(names) < 12:
+        return f"plant diagnostics {names} differ from the compiled set"
+    if period is not None:
+        try:
+            control_steps(period, plant.timestep)
+        except Exception:  # noqa: BLE001 - the Python loop raises the proper error
+            return "the control period is not a multiple of the timestep"
+    return None
+
+
+@dataclass
+class _PlantArrays:
+    binding: Binding
+    tyres: np.ndarray
+    chassis: np.ndarray
+    pf: np.ndarray
+    pi: np.ndarray
+
+
+def _plant_arrays(plant: MujocoPlant) -> _PlantArrays:
+    """Constants of a :class:`MujocoPlant` for the compiled functions (cached on it)."""
+    cached = getattr(plant, "_fast_arrays", None)
+    if cached is not None:
+        return cached
+    p = plant
+    m = p.model
+    chassis = np.zeros(m.ngeom, dtype=np.bool_)
+    chassis[list(p._chassis_geoms)] = True
+    loads = list(p._s_loads) + [0] * (4 - len(p._s_loads))
+    iv, ifv, ig, idiff, idrive, _, _ = p._diag_idx
+    pf = np.array([p.timestep, p._inv_r, p._c, p._ff, p._tff, p._lead, p.params.M,
+                   p._cos_tilt, p.drive_radius, *p._noise, 1.0 if p._noisy else 0.0])
+    pi = np.array([p._drive, p._steer_acts[0], p._steer_acts[-1], len(p._tyres), p._qroot,
+                   p._qk[0], p._qk[1], p._blk[0], iv, ifv, ig, idiff, idrive,
+                   p._contacts.limit_steps, len(p._s_loads), *loads, p._latency_steps],
+                  dtype=np.int64)
+    arrays = _PlantArrays(bind(m, p.data), np.array(p._tyres, dtype=np.int64), chassis, pf, pi)
+    p._fast_arrays = arrays  # type: ignore[attr-defined]
+    return arrays
+
+
+def _plant_state(plant: MujocoPlant, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                 np.ndarray]:
+    """Mutable plant state right after :meth:`MujocoPlant.reset`: ``ps, pn, ring, normals``.
+
+    ``normals`` are the ``n - 1`` noise draws of a run of ``n`` instants, taken from the
+    plant's generator now (it ends where the Python loop would leave it).
+    """
+    p = plant
+    ps = np.zeros(PS_PSI_BLK + 1)
+    ps[PS_HEADING], ps[PS_CMD_SPEED], ps[PS_CMD_PSI] = p._heading, p._cmd_speed, p._cmd_psi
+    ps[PS_MEAS_THETA] = p._meas_theta
+    ring = p._ring.copy() if p._latency_steps else np.zeros((1, 11))
+    normals = p._rng.standard_normal((n - 1, 4)) if p._noisy and n > 1 else np.zeros((1, 4))
+    pn = np.zeros(PN_PSI_OK + 1, dtype=np.int64)
+    pn[PN_NSTEP] = p._nstep
+    pn[PN_AIRBORNE] = int(p._airborne)
+    pn[PN_AIR0:PN_AIR0 + 4] = p._contacts.air
+    return ps, pn, ring, normals
+
+
+def _controller_arrays(c: DFLController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    pol = c.policy
+    goal = c.reference.goal
+    cf = np.array([c.params.L, c.params.M, pol.min_speed, pol.goal_tolerance,
+                   pol.steering_margin, goal[0] if goal else 0.0, goal[1] if goal else 0.0,
+                   1.0 if goal is not None else 0.0, 1.0 if pol.on_zero_speed == "raise" else 0.0,
+                   1.0 if c.w_source == "measured" else 0.0])
+    cs = np.array([c.state.u1, c.state.p1, c.state.w, 0.0, 0.0])
+    gains = np.array([*c.gains.x, *c.gains.y])
+    return cf, cs, gains
+
+
+def _event(c: DFLController, row: np.ndarray) -> PolicyEvent:
+    """The :class:`PolicyEvent` the Python controller writes for a compiled event row."""
+    t, kind, u1abs, dist = float(row[0]), int(row[1]), float(row[2]), float(row[3])
+    if kind == EV_COAST_START:
+        return PolicyEvent(t, "coast_start", f"|u1| = {u1abs:.3g} m/s: steering frozen")
+    if kind == EV_COAST_END:
+        return PolicyEvent(t, "coast_end", f"|u1| = {u1abs:.3g} m/s")
+    if kind == EV_PARKED_SLOW:
+        why = f"|u1| = {u1abs:.3g} m/s < {c.policy.min_speed:g}"
+    else:
+        why = f"steering at its limit (|psi| -> M) at |u1| = {u1abs:.3g} m/s"
+    return PolicyEvent(t, "parked", f"{why}, {dist:.3g} m from the goal {c.reference.goal}")
+
+
+def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState, u1: float,
+                     p1: float, horizon: float, period: float, label: str,
+                     progress: ProgressFn | None = None,
+                     note: Callable[[str], None] | None = None) -> Trajectory:
+    """:func:`carsim.simulate.run_sampled` through the compiled loop where it can run.
+
+    Same parameters, result and errors as :func:`run_sampled` (``progress`` is called
+    about 100 times per run, as by :func:`run_sampled`). ``note(text)`` receives the
+    one-line reason when the Python loop runs instead (default:
+    :func:`carsim.fast.dispatch.say`, on stderr).
+    """
+    from carsim.fast.dispatch import say
+    from carsim.simulate import run_sampled
+
+    tell = note if note is not None else say
+    reason = unsupported_reason(controller, plant, period)
+    if reason is not None:
+        tell(f"carsim: the {label} run uses the Python loop: {reason}")
+        return run_sampled(controller, plant, initial, u1, p1, horizon, period, label,
+                           progress)
+    mp = cast("MujocoPlant", plant)  # unsupported_reason checked the type
+    w_from_steering(initial.psi, controller.params.M)  # the checks of run_sampled
+    if not math.isfinite(u1):
+        return run_sampled(controller, plant, initial, u1, p1, horizon, period, label)
+    t = time_grid(horizon, period)
+    n = len(t)
+    meas = plant.reset(initial, u1)
+    controller.reset(meas, u1, p1)
+    arr = _plant_arrays(mp)
+    b = arr.binding
+    ps, pn, ring, normals = _plant_state(mp, n)
+    kind, rp, breaks, coef = reference_arrays(controller.reference)  # type: ignore[misc]
+    cf, cs, gains = _controller_arrays(controller)
+    nq = b.qpos.shape[0]
+    state, measured = np.empty((n, 4)), np.empty((n, 4))
+    cmds, diag = np.empty((n, 5)), np.empty((n, len(DIAG_NAMES)))
+    qlog, ev = np.empty((n, nq)), np.empty((n, 4))
+    meas0 = np.array([meas.x, meas.y, meas.theta, meas.psi])
+    nsteps = control_steps(period, plant.timestep)  # type: ignore[attr-defined]
+    # With a progress callback the run is made of ~100 consecutive calls (as run_sampled
+    # reports), else of one.
+    chunk = max(1, n // 100) if progress is not None else n
+    status, k, nev = OK, 0, 0
+    while status == OK and k < n:
+        k1 = min(n, k + chunk)
+        status, k, nev = closed_loop(
+            b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
+            b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi, ps,
+            pn, ring, normals, kind, rp, breaks, coef, gains, cf, cs, t, float(period),
+            nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1, nev)
+        if progress is not None and status == OK:
+            progress(float(t[k1 - 1]), horizon)  # type: ignore[operator]
+    if status != OK:
+        # Error paths are the Python loop's: re-run it (deterministic) for its exception.
+        run_sampled(controller, plant, initial, u1, p1, horizon, period, label)
+        raise RuntimeError(
+            f"carsim.fast: the compiled loop stopped at instant {k} ({STATUS_TEXT[status]})"
+            " but the Python loop completed; please report this as a bug")
+    # Hand the final state back, as after the Python loop.
+    controller.state.u1, controller.state.p1, controller.state.w = (
+        float(cs[CS_U1]), float(cs[CS_P1]), float(cs[CS_W]))
+    controller.stopped = bool(cs[CS_STOPPED])
+    controller.coasting = bool(cs[CS_COASTING])
+    controller.events = [_event(controller, ev[i]) for i in range(nev)]
+    _sync_plant(mp, ps, pn, ring)
+    names = DIAG_NAMES[:_n_diag(arr)]
+    signals = {name: diag[:, i].copy() for i, name in enumerate(names)}
+    ref = controller.reference.sample_array(t)
+    return Trajectory(label, t, state, measured, cmds[:, :3], cmds[:, 3:], ref,
+                      controller.params.M, period, signals, tuple(controller.events), qlog)
+
+
+def _n_diag(arr: _PlantArrays) -> int:
+    return 13 if arr.pi[PI_NLOADS] == 4 else 12
+
+
+def _sync_plant(plant: MujocoPlant, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray) -> None:
+    """Write the compiled plant state back into the Python plant object."""
+    p = plant
+    p._nstep = int(pn[PN_NSTEP])
+    p._heading = float(ps[PS_HEADING])
+    p._meas_theta = float(ps[PS_MEAS_THETA])
+    if p._latency_steps:
+        p._ring = ring
+    p._contacts.air = [int(v) for v in pn[PN_AIR0:PN_AIR0 + 4]]
+    p._airborne = bool(pn[PN_AIRBORNE])
+    p._cmd_speed, p._cmd_psi = float(ps[PS_CMD_SPEED]), float(ps[PS_CMD_PSI])
+    p._last_cmd = None
+    if pn[PN_HAS_LAST]:
+        from carsim.plant import Command
+
+        p._last_cmd = Command(0.0, float(ps[PS_LU1]), float(ps[PS_LP1]), float(ps[PS_LMU1]),
+                              float(ps[PS_LW]), float(ps[PS_LMU2]), float(ps[PS_LM]))
+        p._last_n = int(pn[PN_LAST_N])
+
+
+__all__ = ["DIAG_NAMES", "closed_loop", "run_sampled_fast", "unsupported_reason"]
