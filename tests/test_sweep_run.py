@@ -192,6 +192,25 @@ horizon = 2.0
     assert local == ray
 
 
+@pytest.mark.slow
+def test_threads_and_local_rows_are_bit_identical(tmp_path):
+    f = write(tmp_path / "threads.toml", """
+base = "lane_change"
+plant = "physics"
+[set]
+horizon = 2.0
+[axes]
+"physics.latency" = [0.0, 0.02]
+"physics.friction" = [0.5, 1.0]
+""")
+    spec = load_sweep(f)
+    run_sweep(spec, tmp_path / "local", workers=2, progress_mode="off")
+    run_sweep(spec, tmp_path / "threads", backend="threads", workers=2, progress_mode="off")
+    local = table(tmp_path / "local" / "sweep.sqlite")
+    assert len(local) == 4
+    assert local == table(tmp_path / "threads" / "sweep.sqlite")
+
+
 def test_the_subcommand_plugs_into_a_parser(tmp_path, capsys):
     import argparse
 

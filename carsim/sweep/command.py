@@ -120,7 +120,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
         bar = Progress(f"sweep {spec.name}", len(todo), "runs", stream=stream,
                        mode=progress_mode)
         it = (run_ray(scs, run, address) if backend == "ray"
-              else run_local(scs, run, spec.plant, workers))
+              else run_local(scs, run, spec.plant, workers, threads=backend == "threads"))
         try:
             for j, row in it:
                 i = todo[j]
@@ -216,7 +216,7 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
                    help="validate, print the run count and a CPU-time estimate, run nothing")
     p.add_argument("--export", choices=("csv",), help="write the stored table (sweep.csv)")
     p.add_argument("--backend", choices=BACKENDS, default="local",
-                   help="local process pool (default) or ray")
+                   help="local process pool (default), threads over the compiled loop, or ray")
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
     p.add_argument("--workers", type=int, help="runs at a time (local; default: all cores)")
     p.add_argument("--pictures", action=argparse.BooleanOptionalAction, default=True,

@@ -15,7 +15,9 @@ from carsim.errors import ConfigurationError
 from carsim.experiment import PlantChoice
 from carsim.scenario import Scenario
 
-BACKENDS = ("local", "ray")
+#: ``local``: worker processes; ``threads``: threads over the compiled loop in this process
+#: (the physics runs release the GIL; best for ``plant = "physics"``); ``ray``: a cluster.
+BACKENDS = ("local", "threads", "ray")
 #: ``error_cause`` of a run whose worker died or was lost: not the run's outcome.
 LOST = "worker_lost"
 
@@ -28,11 +30,13 @@ def failure_row(exc: BaseException) -> dict[str, Any]:
 
 
 def run_local(scenarios: Sequence[Scenario], run: Callable[[Scenario], dict[str, Any]],
-              plant: PlantChoice, workers: int | None) -> Iterator[tuple[int, dict[str, Any]]]:
-    """Every core of this machine (``workers`` runs at a time)."""
+              plant: PlantChoice, workers: int | None,
+              threads: bool = False) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Every core of this machine (``workers`` runs at a time), on processes or threads."""
     from carsim.batch import RunFailure, iter_batch
 
-    for i, out in iter_batch(scenarios, plant, workers=workers, run=run):
+    backend: Any = "threads" if threads else "processes"
+    for i, out in iter_batch(scenarios, plant, workers=workers, run=run, backend=backend):
         yield i, failure_row(out.error) if isinstance(out, RunFailure) else out
 
 
