@@ -22,6 +22,7 @@ import numpy as np
 import carsim
 from carsim.errors import ControllerSingularityError, SimulationError
 from carsim.experiment import PlantChoice, RunResult, run_scenario
+from carsim.fast.threads import cached_physics_plant
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
@@ -137,7 +138,10 @@ def run_row(scenario: Scenario, plant: PlantChoice = "both",
             row.update(_error_fields(label[0], exc))
     if plant in ("physics", "both"):
         try:
-            results["physics"] = run_scenario(sc, "physics")
+            # One MuJoCo model per worker and car configuration, reset for every run (the
+            # same logs as a fresh plant: tests/test_fast_threads.py); saves its build.
+            results["physics"] = run_scenario(sc, "physics",
+                                              physics_factory=cached_physics_plant)
         except Exception as exc:
             errors["physics"] = exc
             if not errors.get("kinematic"):
