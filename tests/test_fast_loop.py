@@ -16,7 +16,7 @@ import pytest
 pytest.importorskip("numba")
 
 from carsim.controller import SingularityPolicy  # noqa: E402
-from carsim.errors import ControllerSingularityError  # noqa: E402
+from carsim.errors import ConfigurationError, ControllerSingularityError  # noqa: E402
 from carsim.experiment import make_physics_plant  # noqa: E402
 from carsim.fast import loop  # noqa: E402
 from carsim.fast import plant as fplant  # noqa: E402
@@ -25,6 +25,7 @@ from carsim.plant import Command  # noqa: E402
 from carsim.references import ParkingReference, ShuttleReference  # noqa: E402
 from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
 from carsim.simulate import run_sampled  # noqa: E402
+from carsim.timing import time_grid  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
@@ -154,3 +155,19 @@ def test_singular_controller_raises_the_python_error() -> None:
     with pytest.raises(ControllerSingularityError) as got:
         loop.run_sampled_fast(sc.controller(), plant, *args)
     assert str(got.value) == str(want.value)
+
+
+@pytest.mark.parametrize("period", [0.01, 0.001])
+def test_reference_log_is_sample_array_bit_for_bit(period: float) -> None:
+    for name in ("waypoints", "parking", "lane_change"):
+        sc = get_scenario(name)
+        ref = sc.controller().reference
+        t = time_grid(sc.horizon, period)
+        assert loop.reference_log(ref, t).tobytes() == ref.sample_array(t).tobytes(), name
+
+
+def test_reference_log_outside_the_spline_raises_the_sample_array_error() -> None:
+    ref = get_scenario("waypoints").controller().reference
+    t = np.array([0.0, ref.t_range[1] + 1.0])
+    with pytest.raises(ConfigurationError, match="outside the range"):
+        loop.reference_log(ref, t)

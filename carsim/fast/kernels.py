@@ -297,6 +297,24 @@ def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
 
 
 @_jit
+def ref_log(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray, t: np.ndarray,
+            out: np.ndarray) -> bool:
+    """:func:`ref_sample` at every time of ``t`` (N,) into ``out`` (N, 4, 2).
+
+    The layout of ``Reference.sample_array``. ``False`` if a time is outside a waypoint
+    spline (``out`` is then incomplete; the caller lets ``sample_array`` raise).
+    """
+    for i in range(t.shape[0]):
+        x, y, vx, vy, ax, ay, jx, jy = ref_sample(kind, p, breaks, coef, t[i])
+        if math.isnan(x) and kind == REF_WAYPOINTS:
+            return False
+        o = out[i]
+        o[0, 0], o[0, 1], o[1, 0], o[1, 1] = x, y, vx, vy
+        o[2, 0], o[2, 1], o[3, 0], o[3, 1] = ax, ay, jx, jy
+    return True
+
+
+@_jit
 def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                 gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
                 u1: float, p1: float) -> tuple[float, float]:

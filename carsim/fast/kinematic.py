@@ -29,6 +29,7 @@ from carsim.fast.loop import (
     _controller_arrays,
     _event,
     reference_arrays,
+    reference_log,
     update,
 )
 from carsim.fast.plant import ERR_STATE, OK
@@ -144,7 +145,7 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     if n > 1:  # as after the last advance
         plant._speed = float(speeds[n - 1])
         plant._t = float(t[n - 2]) + period
-    ref = c.reference.sample_array(t)
+    ref = reference_log(c.reference, t)
     return Trajectory(label, t, state, state.copy(), cmds[:, :3], cmds[:, 3:], ref, M, period,
                       {"speed": speeds}, tuple(c.events), None)
 

@@ -272,6 +272,25 @@ def reference_arrays(reference: object) -> tuple[int, np.ndarray, np.ndarray, np
     return None
 
 
+def reference_log(reference: object, t: np.ndarray) -> np.ndarray:
+    """``reference.sample_array(t)`` (N, 4, 2), bit for bit, compiled where that is exact.
+
+    The waypoint spline is arithmetic only (Horner), which numba evaluates with the same
+    operations as numpy, so :func:`kernels.ref_log` gives the same bits at a fraction of the
+    cost. The closed-form kinds call ``sin``/``cos``/``exp``, whose numpy versions may be
+    vectorised implementations that differ from libm's in the last bit: they stay numpy.
+    """
+    arrays = reference_arrays(reference)
+    if arrays is not None and arrays[0] == kernels.REF_WAYPOINTS:
+        kind, rp, breaks, coef = arrays
+        tt = np.asarray(t, dtype=float)
+        if tt.ndim == 1:
+            out = np.empty((tt.shape[0], 4, 2))
+            if kernels.ref_log(kind, rp, breaks, coef, tt, out):
+                return out
+    return reference.sample_array(t)  # type: ignore[attr-defined]
+
+
 #: The MujocoPlant internals the compiled loop reads (constants) and writes back (state):
 #: the servo variant's per-step fields, in carsim/physics/plant.py and calibration.py.
 PLANT_FIELDS = ("_airborne", "_blk", "_c", "_chassis_geoms", "_cmd_psi", "_cmd_speed",
@@ -455,7 +474,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     _sync_plant(mp, ps, pn, ring)
     names = DIAG_NAMES[:_n_diag(arr)]
     signals = {name: diag[:, i].copy() for i, name in enumerate(names)}
-    ref = controller.reference.sample_array(t)
+    ref = reference_log(controller.reference, t)
     return Trajectory(label, t, state, measured, cmds[:, :3], cmds[:, 3:], ref,
                       controller.params.M, period, signals, tuple(controller.events), qlog)
 
@@ -484,4 +503,5 @@ def _sync_plant(plant: MujocoPlant, ps: np.ndarray, pn: np.ndarray, ring: np.nda
         p._last_n = int(pn[PN_LAST_N])
 
 
-__all__ = ["DIAG_NAMES", "closed_loop", "run_sampled_fast", "unsupported_reason"]
+__all__ = ["DIAG_NAMES", "closed_loop", "reference_log", "run_sampled_fast",
+           "unsupported_reason"]
