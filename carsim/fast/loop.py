@@ -83,6 +83,7 @@ if TYPE_CHECKING:
 
 _install_cache()  # before any @njit: the package-wide cache stamp
 _jit = numba.njit(cache=True, nogil=True)
+_jit_inline = numba.njit(cache=True, nogil=True, inline="always")  # see carsim.fast.plant
 
 #: Event kinds written by the compiled controller.
 EV_COAST_START, EV_COAST_END, EV_PARKED_SLOW, EV_PARKED_LIMIT = range(4)
@@ -96,7 +97,7 @@ CS_U1, CS_P1, CS_W, CS_STOPPED, CS_COASTING = range(5)
 # --------------------------------------------------------------------------- controller
 
 
-@_jit
+@_jit_inline
 def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, float]:
     if cf[CF_HAS_GOAL] == 0.0:
         return False, 0.0
@@ -107,7 +108,7 @@ def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, flo
     return True, dist
 
 
-@_jit
+@_jit_inline
 def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
         cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
         u1: float, p1: float, ev: np.ndarray,
@@ -157,7 +158,7 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
     return OK, mu1, mu2, nev
 
 
-@_jit
+@_jit_inline
 def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
            gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
            theta: float, psi: float, period: float, cmd: np.ndarray, ev: np.ndarray,

@@ -19,6 +19,9 @@ from carsim.fast.mjbind import mj_step1, mj_step2
 
 _install_cache()  # before any @njit: the package-wide cache stamp
 _jit = numba.njit(cache=True, nogil=True)
+# Functions taking arrays that the loop calls every period or step: inlined in numba IR, so
+# that the runtime's atomic reference counting of their array arguments is pruned.
+_jit_inline = numba.njit(cache=True, nogil=True, inline="always")
 _TWO_PI = 2.0 * math.pi
 
 #: Status codes of the compiled functions (anything but OK sends the run to Python).
@@ -43,7 +46,7 @@ PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
 PN_NOISE_I = PN_AIR0 + 4
 PN_PSI_OK = PN_NOISE_I + 1  # PS_PSI_BLK holds the steering angle of the sensors now
 
-@_jit
+@_jit_inline
 def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres: np.ndarray,
                    chassis: np.ndarray, air: np.ndarray, air_steps: int) -> tuple[int, bool]:
     """:meth:`MujocoPlant._check_contacts`: ``(status, any wheel airborne)``."""
@@ -99,7 +102,7 @@ def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: 
     return drive, math.atan(t / a) + s / (a * a + t * t), math.atan(t / b) + s / (b * b + t * t)
 
 
-@_jit
+@_jit_inline
 def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
                  cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
                  pi: np.ndarray, pn: np.ndarray, sd: np.ndarray, ring: np.ndarray, u1: float,
@@ -163,7 +166,7 @@ def _psi_of(c: float, dl: float, dr: float) -> float:
     return 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
 
 
-@_jit
+@_jit_inline
 def measure(blk: np.ndarray, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
             normals: np.ndarray) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant._measure` of a sensor block: ``(x, y, theta, psi)``.
@@ -187,7 +190,7 @@ def measure(blk: np.ndarray, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
     return x, y, theta, psi
 
 
-@_jit
+@_jit_inline
 def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
            ps: np.ndarray, pn: np.ndarray, ring: np.ndarray, normals: np.ndarray, u1: float,
            p1: float, mu1: float, w: float, mu2: float, M: float,
@@ -229,7 +232,7 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     return OK, sd[a], sd[a + 1], h, psi
 
 
-@_jit
+@_jit_inline
 def true_state(qpos: np.ndarray, pf: np.ndarray, pi: np.ndarray,
                ps: np.ndarray) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant.true_state` (servo variant)."""
@@ -242,7 +245,7 @@ def true_state(qpos: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     return x, y, theta, _psi_of(pf[PF_C], qpos[pi[PI_QK0]], qpos[pi[PI_QK1]])
 
 
-@_jit
+@_jit_inline
 def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
                 pn: np.ndarray, out: np.ndarray) -> None:
     """:meth:`MujocoPlant.diagnostics` into ``out`` (order :data:`DIAG_NAMES`)."""
