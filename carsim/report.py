@@ -22,7 +22,6 @@ from carsim.experiment import RunResult
 from carsim.metrics import check_tolerances
 from carsim.outputs import Destination, Replacement, claim
 from carsim.plots import difference_panels, mark_failure, paper_panels, save_figure
-from carsim.references import WaypointReference
 from carsim.trajectory import COLUMN_UNITS, Trajectory
 from carsim.units import format_quantity
 
@@ -128,7 +127,7 @@ def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object
              if lbl in result.runs]
     if order:
         ref = result.scenario.reference
-        waypoints = np.array(ref.points) if isinstance(ref, WaypointReference) else None
+        waypoints = np.array(ref.waypoints) if ref.waypoints is not None else None
         fig = paper_panels([result.runs[lbl] for lbl in order], title, goal=ref.goal,
                            waypoints=waypoints)
         if mark is not None:

@@ -479,3 +479,17 @@ def test_bad_from_waypoints_raise(kwargs: dict, match: str) -> None:
     kwargs = {"points": _P, **kwargs}
     with pytest.raises(ConfigurationError, match=match):
         WaypointReference.from_waypoints(**kwargs)
+
+
+def test_waypoints_are_the_points_a_reference_passes_through() -> None:
+    from carsim.references import REFERENCES
+    from carsim.sweep.timescale import TimeScaledReference
+
+    for name, cls in REFERENCES.items():
+        ref = cls.example()
+        if name == "waypoints":
+            assert ref.waypoints == ref.points and len(ref.waypoints) >= 2
+        else:
+            assert ref.waypoints is None, name
+    spline = REFERENCES["waypoints"].example()
+    assert TimeScaledReference(spline, 2.0).waypoints == spline.points

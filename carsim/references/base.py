@@ -192,6 +192,11 @@ class Reference(ABC):
         return None
 
     @property
+    def waypoints(self) -> tuple[tuple[float, float], ...] | None:
+        """Points ``(x, y)`` [m] the reference is built to pass through, or ``None``."""
+        return None
+
+    @property
     def t_range(self) -> tuple[float, float]:
         """Interval ``(t_min, t_max)`` [s] on which the reference is defined."""
         return (-_INF, _INF)

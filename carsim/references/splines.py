@@ -257,6 +257,11 @@ class WaypointReference(Reference):
         return (self.times[0], self.times[-1])
 
     @property
+    def waypoints(self) -> tuple[tuple[float, float], ...]:
+        """The points the spline interpolates [m]."""
+        return self.points
+
+    @property
     def goal(self) -> tuple[float, float] | None:
         """The last waypoint if ``end == "clamped"`` (at rest there), else ``None``."""
         return self.points[-1] if self.end == "clamped" else None

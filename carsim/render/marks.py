@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from carsim.errors import ConfigurationError
+from carsim.references import Reference
 from carsim.render.gl import mujoco
 from carsim.render.scene import add_mesh
 
@@ -62,15 +63,13 @@ def check_waypoints(waypoints: object) -> np.ndarray | None:
     return w
 
 
-def reference_marks(reference: object) -> dict[str, Any]:
+def reference_marks(reference: Reference) -> dict[str, Any]:
     """``goal`` and ``waypoints`` of a reference, as keyword arguments of the renderers.
 
     ``render_video(physics, path, ghost=ghost, **reference_marks(scenario.reference))``
-    shows the goal where the reference comes to rest (``reference.goal``) and the points of
-    a waypoint reference (``reference.points``).
+    shows the goal where the reference comes to rest and the points it passes through.
     """
-    return {"goal": getattr(reference, "goal", None),
-            "waypoints": getattr(reference, "points", None)}
+    return {"goal": reference.goal, "waypoints": reference.waypoints}
 
 
 def ring(center: np.ndarray, r_out: float, r_in: float,

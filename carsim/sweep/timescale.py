@@ -67,6 +67,10 @@ class TimeScaledReference(Reference):
         return self.base.goal
 
     @property
+    def waypoints(self) -> tuple[tuple[float, float], ...] | None:
+        return self.base.waypoints
+
+    @property
     def t_range(self) -> tuple[float, float]:
         t0, t1 = self.base.t_range
         return (t0 / self.scale, t1 / self.scale)
