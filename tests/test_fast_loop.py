@@ -59,8 +59,13 @@ def test_supported_and_unsupported_pairs() -> None:
     assert "not the MuJoCo plant" in loop.unsupported_reason(sc.controller(), object())
     for name in SCENARIOS:
         assert loop.reference_arrays(get_scenario(name).reference) is not None, name
-    del plant._lead  # as if carsim.physics had renamed a field the compiled loop reads
-    assert "no _lead" in loop.unsupported_reason(sc.controller(), plant)
+    # The plant's structure is checked once per plant: a fresh plant, as if carsim.physics
+    # had renamed a field the compiled loop reads.
+    renamed = MujocoPlant(PhysicsConfig(timestep=sc.physics.timestep))
+    del renamed._lead
+    assert "no _lead" in loop.unsupported_reason(sc.controller(), renamed)
+    assert "no _lead" in loop.unsupported_reason(sc.controller(), renamed)  # cached
+    assert loop.unsupported_reason(sc.controller(), plant) is None
 
 
 @pytest.mark.slow
@@ -171,3 +176,20 @@ def test_reference_log_outside_the_spline_raises_the_sample_array_error() -> Non
     t = np.array([0.0, ref.t_range[1] + 1.0])
     with pytest.raises(ConfigurationError, match="outside the range"):
         loop.reference_log(ref, t)
+
+
+def test_compiled_run_does_not_pay_mujoco_timers() -> None:
+    """MuJoCo's profiling timers are off inside the compiled loop, on again after it."""
+    import mujoco
+
+    sc = get_scenario("lane_change").with_(horizon=0.2)
+    plant = make_physics_plant(sc)
+    args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
+    step = mujoco.mjtTimer.mjTIMER_STEP
+    run_sampled(sc.controller(), plant, *args)
+    assert plant.data.timer[step].duration > 0.0  # the Python loop's steps are timed
+    loop.run_sampled_fast(sc.controller(), plant, *args)
+    timer = plant.data.timer[step]  # reset zeroed it; the compiled steps count, untimed
+    assert timer.number == round(sc.horizon / plant.timestep) and timer.duration == 0.0
+    mujoco.mj_step(plant.model, plant.data)
+    assert plant.data.timer[step].duration > 0.0

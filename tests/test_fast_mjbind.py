@@ -65,3 +65,42 @@ def test_compiled_steps_equal_python_steps() -> None:
     assert da.time == db.time > 0.0
     assert np.array_equal(da.qpos, db.qpos)
     assert np.array_equal(da.sensordata, db.sensordata)
+
+
+def _step_timer(m: mujoco.MjModel, d: mujoco.MjData) -> float:
+    """Duration MuJoCo's profiling timer credits to one ``mj_step``."""
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_step(m, d)
+    return float(d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration)
+
+
+def test_timers_paused_stops_mujoco_timers_and_restores_them() -> None:
+    import threading
+
+    m, d = _car()
+    assert _step_timer(m, d) > 0.0  # the bindings' timer callback is on
+    with mjbind.timers_paused():
+        assert _step_timer(m, d) == 0.0
+        with mjbind.timers_paused():  # nested
+            assert _step_timer(m, d) == 0.0
+        assert _step_timer(m, d) == 0.0  # still off: the outer block is open
+
+        # A block opened and closed on another thread leaves this one's in force.
+        done = threading.Event()
+
+        def other() -> None:
+            with mjbind.timers_paused():
+                pass
+            done.set()
+
+        threading.Thread(target=other).start()
+        assert done.wait(10)
+        assert _step_timer(m, d) == 0.0
+    assert _step_timer(m, d) > 0.0
+
+
+def test_timers_restored_after_an_exception() -> None:
+    m, d = _car()
+    with pytest.raises(RuntimeError), mjbind.timers_paused():
+        raise RuntimeError("inside")
+    assert _step_timer(m, d) > 0.0

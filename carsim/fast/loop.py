@@ -34,7 +34,7 @@ from carsim.controller import DFLController
 from carsim.events import PolicyEvent
 from carsim.fast import kernels
 from carsim.fast._cache import install as _install_cache
-from carsim.fast.mjbind import Binding, bind
+from carsim.fast.mjbind import Binding, bind, timers_paused
 from carsim.fast.plant import (
     DIAG_NAMES,
     ERR_CONTROLLER,
@@ -47,7 +47,7 @@ from carsim.fast.plant import (
     PN_HAS_LAST,
     PN_LAST_N,
     PN_NSTEP,
-    PN_PSI_OK,
+    PN_SIZE,
     PS_CMD_PSI,
     PS_CMD_SPEED,
     PS_HEADING,
@@ -58,10 +58,13 @@ from carsim.fast.plant import (
     PS_LU1,
     PS_LW,
     PS_MEAS_THETA,
-    PS_PSI_BLK,
+    PS_SIZE,
+    PS_TANH_ARG,
+    PS_TANH_VAL,
     STATUS_TEXT,
     diagnostics,
     finish,
+    same_bits,
     servo_period,
     true_state,
 )
@@ -111,15 +114,17 @@ def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, flo
 @_jit_inline
 def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
         cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
-        u1: float, p1: float, ev: np.ndarray,
-        nev: int) -> tuple[int, float, float, int]:
+        u1: float, p1: float, ev: np.ndarray, nev: int, tanh_arg: float,
+        tanh_val: float) -> tuple[int, float, float, int]:
     """:meth:`DFLController.law`: ``(status, mu1, mu2, number of events)``.
 
-    An event is a row ``(t, kind, |u1|, distance to the goal)`` of ``ev``.
+    An event is a row ``(t, kind, |u1|, distance to the goal)`` of ``ev``. ``tanh_val`` is
+    ``tanh(tanh_arg)``, already computed: it stands for ``tanh(w)`` when ``w`` is
+    ``tanh_arg``.
     """
     if cs[CS_STOPPED] != 0.0:
         return OK, 0.0, 0.0, nev
-    tw = math.tanh(w)
+    tw = tanh_val if same_bits(w, tanh_arg) else math.tanh(w)
     at_limit = abs(tw) >= 1.0 - cf[CF_MARGIN]
     slow = abs(u1) < cf[CF_MIN_SPEED]
     if at_limit:
@@ -162,7 +167,8 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
 def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
            gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
            theta: float, psi: float, period: float, cmd: np.ndarray, ev: np.ndarray,
-           nev: int) -> tuple[int, int]:
+           nev: int, tanh_arg: float = math.nan,
+           tanh_val: float = math.nan) -> tuple[int, int]:
     """:meth:`DFLController.update` at a measurement: ``(status, number of events)``.
 
     Writes the command ``(u1, p1, w, mu1, mu2)`` into ``cmd`` (5,) and advances the
@@ -176,7 +182,7 @@ def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
             return ERR_CONTROLLER, nev
         cs[CS_W] = math.atanh(pm / M)
     st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cf, cs, t, x, y, theta,
-                            cs[CS_W], cs[CS_U1], cs[CS_P1], ev, nev)
+                            cs[CS_W], cs[CS_U1], cs[CS_P1], ev, nev, tanh_arg, tanh_val)
     if st != OK:
         return st, nev
     if cs[CS_STOPPED] != 0.0:
@@ -209,25 +215,27 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
 
     Returns ``(status, instant reached, events so far)``. Logs into the preallocated
     ``state``, ``measured`` (N, 4), ``cmds`` (N, 5: u1, p1, w, mu1, mu2), ``diag``
-    (N, len(DIAG_NAMES)), ``qlog`` (N, nq), ``ev`` (N, 4); ``meas0`` (4,) holds the
-    measurement of instant ``k0`` and, on return, that of the next instant, so that a run
-    can be made of consecutive calls (``nev`` events so far carried along).
+    (len(DIAG_NAMES), N: a row per signal, each a contiguous array), ``qlog`` (N, nq),
+    ``ev`` (N, 4); ``meas0`` (4,) holds the measurement of instant ``k0`` and, on return,
+    that of the next instant, so that a run can be made of consecutive calls (``nev``
+    events so far carried along).
     """
     n = times.shape[0]
     mx, my, mth, mpsi = meas0[0], meas0[1], meas0[2], meas0[3]
     M = cf[CF_M]
     nq = qpos.shape[0]
     for k in range(k0, k1):
-        x, y, th, psi = true_state(qpos, pf, pi, ps)
+        x, y, th, psi = true_state(qpos, sd, pf, pi, ps, pn)
         if not math.isfinite(x + y + th + psi):
             return ERR_STATE, k, nev
         state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
         measured[k, 0], measured[k, 1], measured[k, 2], measured[k, 3] = mx, my, mth, mpsi
         for i in range(nq):
             qlog[k, i] = qpos[i]
-        diagnostics(sd, pf, pi, ps, pn, diag[k])
+        ps[PS_TANH_ARG] = math.nan
+        diagnostics(sd, pf, pi, ps, pn, diag[:, k])
         st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], mx, my, mth, mpsi,
-                         period, cmds[k], ev, nev)
+                         period, cmds[k], ev, nev, ps[PS_TANH_ARG], ps[PS_TANH_VAL])
         if st != OK:
             return st, k, nev
         if k + 1 < n:
@@ -314,6 +322,21 @@ def unsupported_reason(controller: object, plant: object,
         return f"controller {type(controller).__name__} is not DFLController"
     if reference_arrays(controller.reference) is None:
         return f"reference {type(controller.reference).__name__} is not a built-in kind"
+    # The plant's structure is fixed at construction: checked once per plant object.
+    if "_fast_structure" not in plant.__dict__:
+        plant._fast_structure = _structure_reason(plant)  # type: ignore[attr-defined]
+    if plant._fast_structure is not None:  # type: ignore[attr-defined]
+        return plant._fast_structure  # type: ignore[attr-defined,no-any-return]
+    if period is not None:
+        try:
+            control_steps(period, plant.timestep)
+        except Exception:  # noqa: BLE001 - the Python loop raises the proper error
+            return "the control period is not a multiple of the timestep"
+    return None
+
+
+def _structure_reason(plant: MujocoPlant) -> str | None:
+    """Why this plant's fields or sensors do not fit the compiled loop (``None``: they do)."""
     missing = [name for name in PLANT_FIELDS if not hasattr(plant, name)]
     if missing or not hasattr(plant._contacts, "air"):
         return (f"MujocoPlant has no {', '.join(missing) or '_contacts.air'}: carsim.fast is"
@@ -323,11 +346,6 @@ def unsupported_reason(controller: object, plant: object,
     names = tuple(plant.diagnostics())
     if names != DIAG_NAMES[:len(names)] or len(names) < 12:
         return f"plant diagnostics {names} differ from the compiled set"
-    if period is not None:
-        try:
-            control_steps(period, plant.timestep)
-        except Exception:  # noqa: BLE001 - the Python loop raises the proper error
-            return "the control period is not a multiple of the timestep"
     return None
 
 
@@ -370,12 +388,12 @@ def _plant_state(plant: MujocoPlant, n: int) -> tuple[np.ndarray, np.ndarray, np
     plant's generator now (it ends where the Python loop would leave it).
     """
     p = plant
-    ps = np.zeros(PS_PSI_BLK + 1)
+    ps = np.zeros(PS_SIZE)
     ps[PS_HEADING], ps[PS_CMD_SPEED], ps[PS_CMD_PSI] = p._heading, p._cmd_speed, p._cmd_psi
     ps[PS_MEAS_THETA] = p._meas_theta
     ring = p._ring.copy() if p._latency_steps else np.zeros((1, 11))
     normals = p._rng.standard_normal((n - 1, 4)) if p._noisy and n > 1 else np.zeros((1, 4))
-    pn = np.zeros(PN_PSI_OK + 1, dtype=np.int64)
+    pn = np.zeros(PN_SIZE, dtype=np.int64)
     pn[PN_NSTEP] = p._nstep
     pn[PN_AIRBORNE] = int(p._airborne)
     pn[PN_AIR0:PN_AIR0 + 4] = p._contacts.air
@@ -443,7 +461,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     cf, cs, gains = _controller_arrays(controller)
     nq = b.qpos.shape[0]
     state, measured = np.empty((n, 4)), np.empty((n, 4))
-    cmds, diag = np.empty((n, 5)), np.empty((n, len(DIAG_NAMES)))
+    cmds, diag = np.empty((n, 5)), np.empty((len(DIAG_NAMES), n))
     qlog, ev = np.empty((n, nq)), np.empty((n, 4))
     meas0 = np.array([meas.x, meas.y, meas.theta, meas.psi])
     nsteps = control_steps(period, plant.timestep)  # type: ignore[attr-defined]
@@ -453,11 +471,13 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     status, k, nev = OK, 0, 0
     while status == OK and k < n:
         k1 = min(n, k + chunk)
-        status, k, nev = closed_loop(
-            b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
-            b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi, ps,
-            pn, ring, normals, kind, rp, breaks, coef, gains, cf, cs, t, float(period),
-            nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1, nev)
+        with timers_paused():
+            status, k, nev = closed_loop(
+                b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
+                b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi,
+                ps, pn, ring, normals, kind, rp, breaks, coef, gains, cf, cs, t,
+                float(period), nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1,
+                nev)
         if progress is not None and status == OK:
             progress(float(t[k1 - 1]), horizon)  # type: ignore[operator]
     if status != OK:
@@ -474,7 +494,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     controller.events = [_event(controller, ev[i]) for i in range(nev)]
     _sync_plant(mp, ps, pn, ring)
     names = DIAG_NAMES[:_n_diag(arr)]
-    signals = {name: diag[:, i].copy() for i, name in enumerate(names)}
+    signals = {name: diag[i] for i, name in enumerate(names)}
     ref = reference_log(controller.reference, t)
     return Trajectory(label, t, state, measured, cmds[:, :3], cmds[:, 3:], ref,
                       controller.params.M, period, signals, tuple(controller.events), qlog)

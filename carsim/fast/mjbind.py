@@ -22,6 +22,13 @@ bindings only expose as scalars or per-call copies:
   the stride and the offset of ``mjContact.geom`` come from the bindings' ``contact`` views
   and are checked against ``data.contact.geom``.
 
+MuJoCo's profiling timers: the ``mujoco`` bindings install a C ``mjcb_time`` callback, so
+every ``mj_step1`` / ``mj_step2`` reads the clock at each stage of the pipeline to fill
+``mjData.timer``. carsim never reads those timers, and on the car they cost about a tenth
+of a step (``clock_gettime`` about 20 times per step; ``benchmarks/fast_loop.py`` measures
+it). :func:`timers_paused` sets ``mjcb_time`` to NULL while compiled loops run (no physics
+quantity depends on it: logs are unchanged) and restores it when the last one ends.
+
 Pitfall: a MuJoCo *error* (not a warning) inside a compiled call is not turned into
 ``mujoco.FatalError``: the bindings install their error handler only around their own calls,
 so MuJoCo's default handler runs, which prints the message and exits the process. Warnings
@@ -32,6 +39,9 @@ from __future__ import annotations
 
 import ctypes
 import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -65,6 +75,35 @@ mj_step2: Any = _nbtypes.ExternalFunction(
 mj_version: Any = _nbtypes.ExternalFunction("mj_version", _nbtypes.intc())
 
 _INT32 = np.dtype(np.int32).itemsize
+
+#: ``mjfTime mjcb_time`` of the loaded library (a global function pointer).
+_MJCB_TIME = ctypes.c_void_p.in_dll(ctypes.CDLL(LIB_PATH), "mjcb_time")
+_timers_lock = threading.Lock()
+_timers_users = 0
+_timers_saved: int | None = None
+
+
+@contextmanager
+def timers_paused() -> Iterator[None]:
+    """MuJoCo's profiling timers off (``mjcb_time = NULL``) for the duration of the block.
+
+    Process-wide, since ``mjcb_time`` is a global: nested and concurrent blocks (threads)
+    are counted, and the callback the bindings installed is restored when the last block
+    ends. ``mjData.timer`` is not updated meanwhile, for any model stepped in the process.
+    """
+    global _timers_users, _timers_saved
+    with _timers_lock:
+        if _timers_users == 0:
+            _timers_saved = _MJCB_TIME.value
+            _MJCB_TIME.value = None
+        _timers_users += 1
+    try:
+        yield
+    finally:
+        with _timers_lock:
+            _timers_users -= 1
+            if _timers_users == 0:
+                _MJCB_TIME.value = _timers_saved
 
 
 def library_version() -> int:
@@ -164,4 +203,4 @@ def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
 
 
 __all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_step1", "mj_step2",
-           "mj_version"]
+           "mj_version", "timers_paused"]

@@ -40,11 +40,15 @@ DIAG_NAMES = ("speed", "lateral_slip", "front_slip", "yaw_rate", "psi", "psi_cmd
 (PI_IA, PI_IL, PI_IR, PI_NW, PI_QR, PI_QK0, PI_QK1, PI_BLK, PI_IV, PI_IFV, PI_IG, PI_IDIFF,
  PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0, PI_LOAD1, PI_LOAD2, PI_LOAD3, PI_LAT) = range(20)
 # Plant state: float array PS, int array PN.
+# PS_TANH_ARG / PS_TANH_VAL: the last tanh the diagnostics evaluated (argument, value), which
+# the law needs again at the same instant when the compensator's w is that argument.
 (PS_HEADING, PS_CMD_SPEED, PS_CMD_PSI, PS_LU1, PS_LP1, PS_LMU1, PS_LW, PS_LMU2,
- PS_LM, PS_MEAS_THETA, PS_PSI_BLK) = range(11)
+ PS_LM, PS_MEAS_THETA, PS_PSI_BLK, PS_TANH_ARG, PS_TANH_VAL) = range(13)
+PS_SIZE = PS_TANH_VAL + 1
 PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
 PN_NOISE_I = PN_AIR0 + 4
 PN_PSI_OK = PN_NOISE_I + 1  # PS_PSI_BLK holds the steering angle of the sensors now
+PN_SIZE = PN_PSI_OK + 1
 
 @_jit_inline
 def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres: np.ndarray,
@@ -160,6 +164,16 @@ def servo_profile(pf: np.ndarray, cmds: np.ndarray, M: float, n: int,
                                                             ff, pmax, c)
 
 
+@_jit_inline
+def same_bits(a: float, b: float) -> bool:
+    """``a`` and ``b`` are the same float (``-0.0`` is not ``0.0``; NaN is not NaN).
+
+    A function of one of them gives the other's result when this holds, so a value
+    computed once can stand for the second call.
+    """
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
 @_jit
 def _psi_of(c: float, dl: float, dr: float) -> float:
     tl, tr = math.tan(dl), math.tan(dr)
@@ -233,16 +247,24 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
 
 
 @_jit_inline
-def true_state(qpos: np.ndarray, pf: np.ndarray, pi: np.ndarray,
-               ps: np.ndarray) -> tuple[float, float, float, float]:
-    """:meth:`MujocoPlant.true_state` (servo variant)."""
+def true_state(qpos: np.ndarray, sd: np.ndarray, pf: np.ndarray, pi: np.ndarray,
+               ps: np.ndarray, pn: np.ndarray) -> tuple[float, float, float, float]:
+    """:meth:`MujocoPlant.true_state` (servo variant).
+
+    The steering angle is that of the knuckle sensors, computed by :func:`finish`, when the
+    sensors read the very knuckle angles of ``qpos`` (no noise, no latency): same inputs,
+    same result, one evaluation.
+    """
     qr = pi[PI_QR]
     x, y = qpos[qr], qpos[qr + 1]
     qw, qx, qy, qz = qpos[qr + 3], qpos[qr + 4], qpos[qr + 5], qpos[qr + 6]
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     h = ps[PS_HEADING]
     theta = h + ((yaw - h + math.pi) % _TWO_PI - math.pi)
-    return x, y, theta, _psi_of(pf[PF_C], qpos[pi[PI_QK0]], qpos[pi[PI_QK1]])
+    dl, dr, a = qpos[pi[PI_QK0]], qpos[pi[PI_QK1]], pi[PI_BLK]
+    if pn[PN_PSI_OK] and same_bits(dl, sd[a + 6]) and same_bits(dr, sd[a + 7]):
+        return x, y, theta, ps[PS_PSI_BLK]
+    return x, y, theta, _psi_of(pf[PF_C], dl, dr)
 
 
 @_jit_inline
@@ -258,7 +280,9 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
     if pn[PN_HAS_LAST]:
         tau = pn[PN_LAST_N] * pf[PF_DT]
         ps[PS_CMD_SPEED] = ps[PS_LU1] + tau * (ps[PS_LP1] + 0.5 * ps[PS_LMU1] * tau)
-        pc = ps[PS_LM] * math.tanh(ps[PS_LW] + ps[PS_LMU2] * tau)
+        arg = ps[PS_LW] + ps[PS_LMU2] * tau
+        ps[PS_TANH_ARG], ps[PS_TANH_VAL] = arg, math.tanh(arg)
+        pc = ps[PS_LM] * ps[PS_TANH_VAL]
         pm = pf[PF_PMAX]
         ps[PS_CMD_PSI] = pm if pc > pm else (-pm if pc < -pm else pc)
         pn[PN_HAS_LAST] = 0
@@ -285,4 +309,5 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
 
 
 __all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "check_contacts", "diagnostics", "drive_target",
-           "finish", "measure", "servo_period", "servo_profile", "servo_targets", "true_state"]
+           "finish", "measure", "same_bits", "servo_period", "servo_profile", "servo_targets",
+           "true_state"]
