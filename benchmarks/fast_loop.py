@@ -12,6 +12,11 @@ and control rate (100 Hz, 1 kHz), runs of ``--horizon`` seconds:
   the compiled run's logged commands by :func:`carsim.fast.plant.servo_profile`), same model,
   same initial state, same number of steps: the physics limit of this trajectory (the
   solver iterates more while steering). Its end state is checked against the run's;
+* MuJoCo's profiling timers: the compiled loop runs with them off
+  (:func:`carsim.fast.mjbind.timers_paused`); ``floor``, ``replay`` and ``split replay``
+  are measured the same way (like for like), and ``replay, timers on`` is the replay as the
+  bindings run it by default (every stage of every step reads the clock). The Python loop
+  runs with the timers on, as it does in carsim;
 * ``split replay`` the same ctrl through ``mj_step2`` + ``mj_step1`` called from compiled
   code, without any loop logic (what the compiled loop pays for the physics alone);
 * ``python``  ``carsim.simulate.run_sampled`` (the Python loop);
@@ -118,12 +123,14 @@ def replay_split(mp: int, dp: int, dctrl: np.ndarray, ctrl: np.ndarray) -> None:
 
 def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
     print(f"\n## single runs ({horizon:g} s each, best of {repeat}, CPU clock; {load()})\n")
-    print("Rates in physics steps per CPU-second; every ratio from this one run. kin/phys:"
-          " the compiled kinematic sampled run's time over the compiled physics run's.\n")
+    print("Rates in physics steps per CPU-second; every ratio from this one run. floor, replay"
+          " and split replay with MuJoCo's timers off, as the compiled loop runs; 'replay,"
+          " timers on': the bindings' default. kin/phys: the compiled kinematic sampled run's"
+          " time over the compiled physics run's.\n")
     print("| scenario | control | floor [steps/s] | replay [steps/s] | replay/floor |"
           " split replay/replay | python [steps/s] | python/replay | fast [steps/s] |"
-          " fast/replay | fast/python | kin/phys | checks |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+          " **fast/replay** | fast/(replay, timers on) | fast/python | kin/phys | checks |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for name in names:
         for period, label in ((0.01, "100 Hz"), (0.001, "1 kHz")):
             sc = scenario(name, horizon, period)
@@ -153,17 +160,24 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
             out_state = np.empty((1, nsteps, s0.size))
             def floor(plant: MujocoPlant = plant, nsteps: int = nsteps) -> None:
                 plant.reset(STRAIGHT, 1.0)
-                mujoco.mj_step(plant.model, plant.data, nstep=nsteps)
+                with mjbind.timers_paused():
+                    mujoco.mj_step(plant.model, plant.data, nstep=nsteps)
 
-            def replay(m: mujoco.MjModel = m, d: mujoco.MjData = d, s0: np.ndarray = s0,
-                       ctrl: np.ndarray = ctrl, warm: np.ndarray = warm,
-                       out: np.ndarray = out_state) -> None:
+            def replay_timers(m: mujoco.MjModel = m, d: mujoco.MjData = d,
+                              s0: np.ndarray = s0, ctrl: np.ndarray = ctrl,
+                              warm: np.ndarray = warm, out: np.ndarray = out_state) -> None:
                 rollout.rollout(m, d, s0, ctrl[None], initial_warmstart=warm, state=out)
+
+            def replay(fn: Callable[[], None] = replay_timers) -> None:
+                with mjbind.timers_paused():
+                    fn()
 
             def split(sc: Scenario = sc, plant: MujocoPlant = plant,
                       ctrl: np.ndarray = ctrl) -> None:
                 plant.reset(sc.initial, sc.u1)
-                replay_split(plant.model._address, plant.data._address, plant.data.ctrl, ctrl)
+                with mjbind.timers_paused():
+                    replay_split(plant.model._address, plant.data._address, plant.data.ctrl,
+                                 ctrl)
 
             def python(sc: Scenario = sc, plant: MujocoPlant = plant) -> None:
                 run_sampled(sc.controller(), plant, *run_args(sc))
@@ -175,8 +189,9 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
                 run_kinematic_fast(sc.controller(), KinematicPlant(sc.params), sc.initial,
                                    sc.u1, sc.p1, sc.horizon, sc.control_period, "k")
 
-            tt = interleaved({"floor": floor, "replay": replay, "split": split,
-                              "python": python, "fast": compiled, "kin": kinematic}, repeat)
+            tt = interleaved({"floor": floor, "replay": replay, "replay_timers": replay_timers,
+                              "split": split, "python": python, "fast": compiled,
+                              "kin": kinematic}, repeat)
             replay()
             qadr = 1  # FULLPHYSICS = time, qpos, ...
             same_end = np.array_equal(out_state[0, -1, qadr:qadr + m.nq], q_end)
@@ -189,7 +204,9 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
                   f" {rate['replay'] / rate['floor']:.2f} | {rate['split'] / rate['replay']:.2f} |"
                   f" {rate['python']:,.0f} |"
                   f" {rate['python'] / rate['replay']:.2f} | {rate['fast']:,.0f} |"
-                  f" {rate['fast'] / rate['replay']:.2f} | {rate['fast'] / rate['python']:.1f}"
+                  f" **{rate['fast'] / rate['replay']:.2f}** |"
+                  f" {rate['fast'] / rate['replay_timers']:.2f} |"
+                  f" {rate['fast'] / rate['python']:.1f}"
                   f" | {tt['kin'][0] / tt['fast'][0]:.3f} | {checks} |")
 
 
@@ -242,9 +259,13 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
     plant = make_physics_plant(scs[0])
     serial = [r.runs["physics"] for r in run_batch(scs, "physics", workers=1)]
 
-    def floor() -> None:  # the same number of straight-ahead steps, one core
+    def floor_timers() -> None:  # the same number of straight-ahead steps, one core
         plant.reset(STRAIGHT, 1.0)
         mujoco.mj_step(plant.model, plant.data, nstep=steps)
+
+    def floor() -> None:  # the same, MuJoCo's timers off as in the compiled loop
+        with mjbind.timers_paused():
+            floor_timers()
 
     def sweep(workers: int, backend: str) -> Callable[[], None]:
         def go() -> None:
@@ -252,8 +273,8 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
             assert all(identical(a, r.runs["physics"]) for a, r in zip(serial, out, strict=True))
         return go
 
-    fns = {"floor": floor, "threads 1": sweep(1, "threads"), "threads 2": sweep(2, "threads"),
-           "processes 2": sweep(2, "processes")}
+    fns = {"floor": floor, "floor, timers on": floor_timers, "threads 1": sweep(1, "threads"),
+           "threads 2": sweep(2, "threads"), "processes 2": sweep(2, "processes")}
     best: dict[str, tuple[float, float]] = {}  # (wall, process CPU) of the best round
     for fn in fns.values():
         fn()
@@ -266,17 +287,21 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
                 best[k] = (w, c)
     print(f"\n## sweep ({runs} runs of lane_change {horizon:g} s at 100 Hz, plant='physics',"
           f" best of {repeat}, wall clock; {load()})\n")
-    print("| backend | physics steps/s (wall) | vs floor (1 core) | vs threads 1 |"
-          " cores used (CPU s / wall s) | steps per CPU-second |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print("floor: straight-ahead mj_step on one core, MuJoCo's timers off as in the compiled"
+          " loop; 'floor, timers on': the bindings' default.\n")
+    print("| backend | physics steps/s (wall) | vs floor (1 core) | vs floor, timers on |"
+          " vs threads 1 | cores used (CPU s / wall s) | steps per CPU-second |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     one = steps / best["threads 1"][0]
     f = steps / best["floor"][0]
+    f_on = steps / best["floor, timers on"][0]
     for k in fns:
         w, c = best[k]
         r = steps / w
         used, per = ((f"{c / w:.2f}", f"{steps / c:,.0f}") if k != "processes 2"
                      else ("(workers)", "(workers)"))
-        print(f"| {k} | {r:,.0f} | {r / f:.2f} | {r / one:.2f} | {used} | {per} |")
+        print(f"| {k} | {r:,.0f} | {r / f:.2f} | {r / f_on:.2f} | {r / one:.2f} | {used} |"
+              f" {per} |")
     print(f"\nEvery sweep's logs bit-identical to serial runs; {available()} cores available.")
 
 
