@@ -142,10 +142,10 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
             ctrl[:] = d.ctrl
             prof = np.empty((len(cmds) * n, 3))
             arr = loop._plant_arrays(plant)
-            servo_profile(arr.pf, cmds, sc.params.M, n, prof)
+            servo_profile(arr.pf, arr.pi, cmds, sc.params.M, n, prof)
             ctrl[:, plant._drive] = prof[:, 0]
             ctrl[:, plant._steer_acts[0]] = prof[:, 1]
-            ctrl[:, plant._steer_acts[1]] = prof[:, 2]
+            ctrl[:, plant._steer_acts[-1]] = prof[:, 2]  # one column servo: the same target
             spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
             s0 = np.empty(mujoco.mj_stateSize(m, spec))
             mujoco.mj_getState(m, d, s0, spec)

@@ -8,6 +8,7 @@ tests/test_fast_dispatch.py.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -20,7 +21,8 @@ from carsim.errors import ConfigurationError, ControllerSingularityError  # noqa
 from carsim.experiment import make_physics_plant  # noqa: E402
 from carsim.fast import loop  # noqa: E402
 from carsim.fast import plant as fplant  # noqa: E402
-from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
+from carsim.kinematics import CarParams  # noqa: E402
+from carsim.physics import LinkagePlant, MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Command  # noqa: E402
 from carsim.references import ParkingReference, ShuttleReference  # noqa: E402
 from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
@@ -42,8 +44,9 @@ def _differences(a: Trajectory, b: Trajectory) -> list[str]:
     return bad
 
 
-def _both(sc: Scenario) -> tuple[Trajectory, Trajectory]:
-    plant = make_physics_plant(sc)
+def _both(sc: Scenario, plant: MujocoPlant | None = None) -> tuple[Trajectory, Trajectory]:
+    """The Python and the compiled run of ``sc`` on ``plant`` (default: the scenario's)."""
+    plant = plant if plant is not None else make_physics_plant(sc)
     args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
     ref = run_sampled(sc.controller(), plant, *args)
     notes: list[str] = []
@@ -68,11 +71,68 @@ def test_supported_and_unsupported_pairs() -> None:
     assert loop.unsupported_reason(sc.controller(), plant) is None
 
 
-@pytest.mark.slow
-def test_linkage_variant_is_not_compiled() -> None:
-    sc = get_scenario("lane_change")
-    linkage = MujocoPlant(PhysicsConfig(steering="linkage"))
-    assert "linkage" in loop.unsupported_reason(sc.controller(), linkage)
+def _linkage(sc: Scenario, **physics: object) -> Scenario:
+    """``sc`` on the linkage steering variant (and further ``PhysicsConfig`` fields)."""
+    return sc.with_(physics=dataclasses.replace(sc.physics, steering="linkage", **physics))
+
+
+class _OwnLinkage(LinkagePlant):
+    """A plant type the compiled loop does not know (it could override a steering hook)."""
+
+
+def test_linkage_variant_is_compiled() -> None:
+    sc = _linkage(get_scenario("lane_change"))
+    linkage = make_physics_plant(sc)
+    assert type(linkage) is LinkagePlant
+    assert loop.unsupported_reason(sc.controller(), linkage, sc.control_period) is None
+    own = _OwnLinkage(sc.physics, sc.params)
+    assert "_OwnLinkage" in loop.unsupported_reason(sc.controller(), own)
+
+
+@pytest.mark.parametrize("period", [0.01, 0.001])
+@pytest.mark.parametrize("name", ["lane_change", "parking"])
+def test_linkage_variant_bit_identical(name: str, period: float) -> None:
+    sc = _linkage(get_scenario(name).with_(horizon=3.0, control_period=period))
+    ref, fast = _both(sc)
+    assert not _differences(ref, fast)
+
+
+@pytest.mark.parametrize(("period", "latency"), [(0.01, 0.0), (0.01, 0.025), (0.001, 0.004)])
+def test_linkage_noise_and_latency_bit_identical(period: float, latency: float) -> None:
+    sc = _linkage(get_scenario("figure_eight").with_(horizon=4.0, control_period=period),
+                  noise_std=(2e-3, 2e-3, 1e-3, 1e-3), latency=latency, seed=5)
+    ref, fast = _both(sc)
+    assert not _differences(ref, fast)
+
+
+def test_linkage_steering_clamp_bit_identical() -> None:
+    """A plant built to a smaller steering limit than the controller's: targets clamped."""
+    sc = _linkage(get_scenario("parking").with_(horizon=3.0))
+    small = CarParams(L=sc.params.L, M=0.8)
+    plant = MujocoPlant(sc.physics, small)
+    ref, fast = _both(sc, plant)
+    assert np.abs(ref.signals["psi_cmd"]).max() == plant.params.M  # the clamp was reached
+    assert not _differences(ref, fast)
+
+
+def test_servo_profile_is_the_linkage_loop_ctrl() -> None:
+    """servo_profile on the linkage variant: the column target the per-step loop applies."""
+    sc = _linkage(get_scenario("parking").with_(horizon=0.5))
+    plant = make_physics_plant(sc)
+    rec = run_sampled(sc.controller(), plant, sc.initial, sc.u1, sc.p1, sc.horizon,
+                      sc.control_period, "physics")
+    cmds = np.hstack([rec.compensator, rec.inputs])[:-1]
+    n = plant.steps_per_period(sc.control_period)
+    prof = np.empty((len(cmds) * n, 3))
+    fplant.servo_profile(loop._plant_arrays(plant).pf, loop._plant_arrays(plant).pi, cmds,
+                         sc.params.M, n, prof)
+    plant.reset(sc.initial, sc.u1)
+    col = plant._steer_acts[0]
+    for j, (u1, p1, w, mu1, mu2) in enumerate(cmds.tolist()):
+        plant.advance(Command(0.0, u1, p1, mu1, w, mu2, sc.params.M), sc.control_period)
+        last = prof[(j + 1) * n - 1]  # the targets of the period's last step
+        assert (plant.data.ctrl[plant._drive], plant.data.ctrl[col]) == (last[0], last[1])
+        assert last[2] == last[1]
 
 
 class _OwnParking(ParkingReference):

@@ -3,17 +3,19 @@
 :func:`closed_loop` (numba, ``nogil``) runs a whole run: at every control instant it logs the
 true state, the measurement, ``qpos`` and the plant diagnostics, evaluates the controller
 (law (27), compensator, singularity policy) and, except at the last instant, applies the
-command profile at every physics step (drive target, ``tanh`` steering profile, Ackermann
-knuckle angles with velocity feed-forward) and steps MuJoCo through ``mj_step2`` /
-``mj_step1`` called from compiled code (:mod:`carsim.fast.mjbind`). It is a transcription of
-:func:`carsim.simulate.run_sampled` driving :class:`carsim.physics.MujocoPlant` and
+command profile at every physics step (drive target, ``tanh`` steering profile, then either
+Ackermann knuckle angles with velocity feed-forward or, in the ``"linkage"`` variant, the
+steering-column target) and steps MuJoCo through ``mj_step2`` / ``mj_step1`` called from
+compiled code (:mod:`carsim.fast.mjbind`). It is a transcription of
+:func:`carsim.simulate.run_sampled` driving :class:`carsim.physics.MujocoPlant` (or its
+subclass :class:`carsim.physics.linkage.LinkagePlant`) and
 :class:`carsim.controller.DFLController`, operation for operation, so that the logs are the
 Python loop's bit for bit (tests/test_fast_loop.py). The plant's per-step and per-period
 functions are in :mod:`carsim.fast.plant`.
 
 :func:`run_sampled_fast` is the Python driver with :func:`run_sampled`'s signature. It runs
-what the compiled loop supports (servo steering, the built-in reference kinds; noise and
-latency included) and falls back to the Python loop, with a one-line note, for anything
+what the compiled loop supports (both steering variants, the built-in reference kinds; noise
+and latency included) and falls back to the Python loop, with a one-line note, for anything
 else. Any failure inside the compiled loop (singular controller, MuJoCo warning, airborne
 wheel, tilt, non-finite value) makes it re-run the Python loop, which raises the
 error with its usual message: error paths are never re-implemented.
@@ -42,6 +44,7 @@ from carsim.fast.plant import (
     ERR_STATE,
     OK,
     PI_NLOADS,
+    PI_SIZE,
     PN_AIR0,
     PN_AIRBORNE,
     PN_HAS_LAST,
@@ -301,22 +304,23 @@ def reference_log(reference: object, t: np.ndarray) -> np.ndarray:
 
 
 #: The MujocoPlant internals the compiled loop reads (constants) and writes back (state):
-#: the servo variant's per-step fields, in carsim/physics/plant.py and calibration.py.
+#: the per-step fields, in carsim/physics/plant.py and calibration.py.
 PLANT_FIELDS = ("_airborne", "_blk", "_c", "_chassis_geoms", "_cmd_psi", "_cmd_speed",
                 "_contacts", "_cos_tilt", "_diag_idx", "_drive", "_ff", "_heading", "_inv_r",
                 "_last_cmd", "_last_n", "_latency_steps", "_lead", "_meas_theta", "_noise",
                 "_noisy", "_nstep", "_qk", "_qroot", "_rng", "_s_loads", "_steer_acts",
                 "_tff", "_tyres", "drive_radius", "timestep")
+#: The further LinkagePlant internals it reads (carsim/physics/linkage.py).
+LINKAGE_FIELDS = ("_qsteer", "_s_steer")
 
 
 def unsupported_reason(controller: object, plant: object,
                        period: float | None = None) -> str | None:
     """Why the compiled loop cannot run this pair (``None`` if it can), at ``period`` [s]."""
-    from carsim.physics import MujocoPlant
+    from carsim.physics import LinkagePlant, MujocoPlant
 
-    if isinstance(plant, MujocoPlant) and plant.config.steering == "linkage":
-        return "the linkage steering variant is not compiled"
-    if type(plant) is not MujocoPlant:
+    # Exact types only: a subclass may override the per-step loop or a steering hook.
+    if type(plant) is not MujocoPlant and type(plant) is not LinkagePlant:
         return f"plant {type(plant).__name__} is not the MuJoCo plant"
     if type(controller) is not DFLController:
         return f"controller {type(controller).__name__} is not DFLController"
@@ -337,7 +341,8 @@ def unsupported_reason(controller: object, plant: object,
 
 def _structure_reason(plant: MujocoPlant) -> str | None:
     """Why this plant's fields or sensors do not fit the compiled loop (``None``: they do)."""
-    missing = [name for name in PLANT_FIELDS if not hasattr(plant, name)]
+    fields = PLANT_FIELDS + (LINKAGE_FIELDS if _is_linkage(plant) else ())
+    missing = [name for name in fields if not hasattr(plant, name)]
     if missing or not hasattr(plant._contacts, "air"):
         return (f"MujocoPlant has no {', '.join(missing) or '_contacts.air'}: carsim.fast is"
                 " out of date with carsim.physics")
@@ -347,6 +352,12 @@ def _structure_reason(plant: MujocoPlant) -> str | None:
     if names != DIAG_NAMES[:len(names)] or len(names) < 12:
         return f"plant diagnostics {names} differ from the compiled set"
     return None
+
+
+def _is_linkage(plant: MujocoPlant) -> bool:
+    from carsim.physics import LinkagePlant
+
+    return isinstance(plant, LinkagePlant)
 
 
 @dataclass
@@ -371,10 +382,15 @@ def _plant_arrays(plant: MujocoPlant) -> _PlantArrays:
     iv, ifv, ig, idiff, idrive, _, _ = p._diag_idx
     pf = np.array([p.timestep, p._inv_r, p._c, p._ff, p._tff, p._lead, p.params.M,
                    p._cos_tilt, p.drive_radius, *p._noise, 1.0 if p._noisy else 0.0])
+    # Linkage variant: the column's sensor is entry 6 of the block, its qpos the true psi.
+    lk = _is_linkage(p)
+    s6 = p._s_steer if lk else p._blk[0] + 6  # type: ignore[attr-defined]
+    qsteer = p._qsteer if lk else 0  # type: ignore[attr-defined]
     pi = np.array([p._drive, p._steer_acts[0], p._steer_acts[-1], len(p._tyres), p._qroot,
                    p._qk[0], p._qk[1], p._blk[0], iv, ifv, ig, idiff, idrive,
-                   p._contacts.limit_steps, len(p._s_loads), *loads, p._latency_steps],
-                  dtype=np.int64)
+                   p._contacts.limit_steps, len(p._s_loads), *loads, p._latency_steps,
+                   int(lk), s6, qsteer], dtype=np.int64)
+    assert pi.shape[0] == PI_SIZE
     arrays = _PlantArrays(bind(m, p.data), np.array(p._tyres, dtype=np.int64), chassis, pf, pi)
     p._fast_arrays = arrays  # type: ignore[attr-defined]
     return arrays

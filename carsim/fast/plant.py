@@ -1,10 +1,17 @@
-"""Compiled per-step and per-period functions of the MuJoCo plant (servo steering).
+"""Compiled per-step and per-period functions of the MuJoCo plant (both steering variants).
 
 Transcriptions of :class:`carsim.physics.MujocoPlant`'s ``_run_servo``, ``_check_contacts``,
 ``_finish``, ``_measure``, ``true_state`` and ``diagnostics``, operation for operation, over
 arrays: the plant's constants (``pf`` floats, ``pi`` ints), its mutable state (``ps``, ``pn``)
 and the raw MuJoCo views of :mod:`carsim.fast.mjbind`. Each function returns a status code
 instead of raising; :mod:`carsim.fast.loop` hands any failure to the Python loop.
+
+The ``"linkage"`` variant (:class:`carsim.physics.linkage.LinkagePlant`: ``_run_linkage`` and
+the steering hooks ``_read_block``, ``_psi_of``, ``_sensor_psi``, ``_true_psi``) is the flag
+``pi[PI_LINKAGE]``: the functions branch on it (once per step in the per-step loop, once per
+period elsewhere). Its steering measurement is the column sensor ``sd[pi[PI_S6]]``, which
+stands for entry 6 of every measurement block (for the servo variant ``pi[PI_S6]`` is that
+entry itself, the left knuckle sensor), and its true steering angle ``qpos[pi[PI_QSTEER]]``.
 """
 
 from __future__ import annotations
@@ -37,8 +44,13 @@ DIAG_NAMES = ("speed", "lateral_slip", "front_slip", "yaw_rate", "psi", "psi_cmd
 # Plant constants: float array PF and int array PI (indices).
 (PF_DT, PF_INV_R, PF_C, PF_FF, PF_TFF, PF_LEAD, PF_PMAX, PF_COS_TILT, PF_DRIVE_R, PF_SX, PF_SY,
  PF_ST, PF_SP, PF_NOISY) = range(14)
+# PI_IL, PI_IR: the knuckle servos (both the column servo in the linkage variant); PI_LINKAGE:
+# 1 for the linkage variant, else 0; PI_S6: sensordata index of measurement block entry 6;
+# PI_QSTEER: qpos index of the steering column (linkage variant; 0 otherwise).
 (PI_IA, PI_IL, PI_IR, PI_NW, PI_QR, PI_QK0, PI_QK1, PI_BLK, PI_IV, PI_IFV, PI_IG, PI_IDIFF,
- PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0, PI_LOAD1, PI_LOAD2, PI_LOAD3, PI_LAT) = range(20)
+ PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0, PI_LOAD1, PI_LOAD2, PI_LOAD3, PI_LAT,
+ PI_LINKAGE, PI_S6, PI_QSTEER) = range(23)
+PI_SIZE = PI_QSTEER + 1
 # Plant state: float array PS, int array PN.
 # PS_TANH_ARG / PS_TANH_VAL: the last tanh the diagnostics evaluated (argument, value), which
 # the law needs again at the same instant when the compensator's w is that argument.
@@ -49,6 +61,7 @@ PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
 PN_NOISE_I = PN_AIR0 + 4
 PN_PSI_OK = PN_NOISE_I + 1  # PS_PSI_BLK holds the steering angle of the sensors now
 PN_SIZE = PN_PSI_OK + 1
+
 
 @_jit_inline
 def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres: np.ndarray,
@@ -106,6 +119,25 @@ def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: 
     return drive, math.atan(t / a) + s / (a * a + t * t), math.atan(t / b) + s / (b * b + t * t)
 
 
+@_jit
+def linkage_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: float,
+                    w: float, mu2: float, ff: float, pmax: float) -> tuple[float, float]:
+    """Drive and steering-column targets at ``tau`` [s] into the period (linkage variant).
+
+    Unlike the servo variant's, the clamp to ``pmax`` is tested at every step
+    (:meth:`LinkagePlant._run_linkage`).
+    """
+    Mmu2 = M * mu2
+    Minv_mu2 = mu2 / M if M != 0.0 else 0.0
+    drive = (d0 + tau * (d1 + d2 * tau)) * inv_r
+    psi = M * math.tanh(w + mu2 * tau)
+    rate = (Mmu2 - psi * psi * Minv_mu2) * ff
+    if psi > pmax or psi < -pmax:
+        psi = pmax if psi > 0.0 else -pmax
+        rate = 0.0
+    return drive, psi + rate
+
+
 @_jit_inline
 def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
                  cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
@@ -113,7 +145,9 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
                  p1: float, mu1: float, w: float, mu2: float, M: float, n: int) -> int:
     """:meth:`MujocoPlant._run_servo` for one command over ``n`` physics steps; a status.
 
-    With latency, the measurement block of every step goes into the ring buffer ``ring``.
+    :meth:`LinkagePlant._run_linkage` when ``pi[PI_LINKAGE]`` is set. With latency, the
+    measurement block of every step goes into the ring buffer ``ring`` (entry 6 the
+    steering column's sensor in the linkage variant).
     """
     dt, inv_r, c, ff = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF]
     pmax = pf[PF_PMAX]
@@ -122,11 +156,15 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
     air = pn[PN_AIRBORNE] != 0
     airc = pn[PN_AIR0:PN_AIR0 + 4]
     lat, blk, nring = pi[PI_LAT], pi[PI_BLK], ring.shape[0]
+    lk, s6 = pi[PI_LINKAGE] != 0, pi[PI_S6]
     pn[PN_PSI_OK] = 0
     for k in range(n):
         tau = (k + 0.5) * dt
-        ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
-                                                     pmax, c)
+        if lk:
+            ctrl[ia], ctrl[il] = linkage_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff, pmax)
+        else:
+            ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2,
+                                                         ff, pmax, c)
         mj_step2(mp, dp)
         mj_step1(mp, dp)
         nc = ncon[0]
@@ -140,28 +178,38 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
             row = (pn[PN_NSTEP] + k + 1) % nring
             for i in range(11):
                 ring[row, i] = sd[blk + i]
+            if lk:
+                ring[row, 6] = sd[s6]
     pn[PN_AIRBORNE] = 1 if air else 0
     return OK
 
 
 @_jit
-def servo_profile(pf: np.ndarray, cmds: np.ndarray, M: float, n: int,
+def servo_profile(pf: np.ndarray, pi: np.ndarray, cmds: np.ndarray, M: float, n: int,
                   out: np.ndarray) -> None:
-    """The actuator controls the servo loop applies for logged commands, without stepping.
+    """The actuator controls the per-step loop applies for logged commands, without stepping.
 
     ``cmds`` (P, 5) rows ``(u1, p1, w, mu1, mu2)`` as in :func:`closed_loop`'s log, ``M``
-    the controller's steering limit [rad]; ``out``
-    (P * n, 3) gets ``(drive, left, right)`` of every physics step (for a ``rollout`` replay).
+    the controller's steering limit [rad]; ``out`` (P * n, 3) gets ``(drive, left, right)``
+    of every physics step (for a ``rollout`` replay): the targets of actuators
+    ``pi[PI_IA]``, ``pi[PI_IL]``, ``pi[PI_IR]`` (in the linkage variant ``left`` and
+    ``right`` are both the column target).
     """
     dt, inv_r, c, ff, pmax = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF], pf[PF_PMAX]
+    lk = pi[PI_LINKAGE] != 0
     for j in range(cmds.shape[0]):
         u1, p1, w, mu1, mu2 = cmds[j, 0], cmds[j, 1], cmds[j, 2], cmds[j, 3], cmds[j, 4]
         d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
         for k in range(n):
             tau = (k + 0.5) * dt
             r = j * n + k
-            out[r, 0], out[r, 1], out[r, 2] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2,
-                                                            ff, pmax, c)
+            if lk:
+                out[r, 0], out[r, 1] = linkage_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
+                                                       pmax)
+                out[r, 2] = out[r, 1]
+            else:
+                out[r, 0], out[r, 1], out[r, 2] = servo_targets(tau, d0, d1, d2, inv_r, M, w,
+                                                                mu2, ff, pmax, c)
 
 
 @_jit_inline
@@ -181,19 +229,19 @@ def _psi_of(c: float, dl: float, dr: float) -> float:
 
 
 @_jit_inline
-def measure(blk: np.ndarray, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
+def measure(blk: np.ndarray, psi: float, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
             normals: np.ndarray) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant._measure` of a sensor block: ``(x, y, theta, psi)``.
 
-    The noise is the next row of ``normals``, drawn beforehand from the plant's generator
-    (``standard_normal((N, 4))`` gives the same stream as N draws of 4).
+    ``psi`` [rad] is the block's steering angle (``MujocoPlant._psi_of``), computed by the
+    caller. The noise is the next row of ``normals``, drawn beforehand from the plant's
+    generator (``standard_normal((N, 4))`` gives the same stream as N draws of 4).
     """
     x, y = blk[0], blk[1]
     mt = ps[PS_MEAS_THETA]
     mt += (math.atan2(blk[4], blk[3]) - mt + math.pi) % (2.0 * math.pi) - math.pi
     ps[PS_MEAS_THETA] = mt
     theta = mt
-    psi = _psi_of(pf[PF_C], blk[6], blk[7])
     if pf[PF_NOISY] != 0.0:
         j = pn[PN_NOISE_I]
         pn[PN_NOISE_I] = j + 1
@@ -218,13 +266,15 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     for i in range(warnings.shape[0]):
         if warnings[i] != 0:
             return ERR_WARNING, 0.0, 0.0, 0.0, 0.0
-    a = pi[PI_BLK]
+    a, s6 = pi[PI_BLK], pi[PI_S6]
+    lk = pi[PI_LINKAGE] != 0
+    # The block as the plant reads it: entry 6 is sd[s6] (sd[a + 6] in the servo variant).
     tot = 0.0
     for i in range(11):
-        tot += sd[a + i]
+        tot += sd[s6 if i == 6 else a + i]
     if not math.isfinite(tot) or sd[a + 10] < pf[PF_COS_TILT]:
         for i in range(11):
-            if not math.isfinite(sd[a + i]):
+            if not math.isfinite(sd[s6 if i == 6 else a + i]):
                 return ERR_POSE, 0.0, 0.0, 0.0, 0.0
         if sd[a + 10] < pf[PF_COS_TILT]:
             return ERR_POSE, 0.0, 0.0, 0.0, 0.0
@@ -234,13 +284,15 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     lat = pi[PI_LAT]
     if lat:
         s = pn[PN_NSTEP] - lat
-        x, y, th, psi = measure(ring[0 if s <= 0 else s % (lat + 1)], pf, ps, pn, normals)
+        row = ring[0 if s <= 0 else s % (lat + 1)]  # entry 6 already the column (linkage)
+        psi = row[6] if lk else _psi_of(pf[PF_C], row[6], row[7])
+        x, y, th, psi = measure(row, psi, pf, ps, pn, normals)
         return OK, x, y, th, psi
+    psi = sd[s6] if lk else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
     if pf[PF_NOISY] != 0.0:
-        x, y, th, psi = measure(sd[a:a + 11], pf, ps, pn, normals)
+        x, y, th, psi = measure(sd[a:a + 11], psi, pf, ps, pn, normals)
         return OK, x, y, th, psi
     ps[PS_MEAS_THETA] = h
-    psi = _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
     ps[PS_PSI_BLK] = psi
     pn[PN_PSI_OK] = 1
     return OK, sd[a], sd[a + 1], h, psi
@@ -249,11 +301,12 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
 @_jit_inline
 def true_state(qpos: np.ndarray, sd: np.ndarray, pf: np.ndarray, pi: np.ndarray,
                ps: np.ndarray, pn: np.ndarray) -> tuple[float, float, float, float]:
-    """:meth:`MujocoPlant.true_state` (servo variant).
+    """:meth:`MujocoPlant.true_state`.
 
-    The steering angle is that of the knuckle sensors, computed by :func:`finish`, when the
-    sensors read the very knuckle angles of ``qpos`` (no noise, no latency): same inputs,
-    same result, one evaluation.
+    Servo variant: the steering angle is that of the knuckle sensors, computed by
+    :func:`finish`, when the sensors read the very knuckle angles of ``qpos`` (no noise, no
+    latency): same inputs, same result, one evaluation. Linkage variant: the column's
+    ``qpos``.
     """
     qr = pi[PI_QR]
     x, y = qpos[qr], qpos[qr + 1]
@@ -261,6 +314,8 @@ def true_state(qpos: np.ndarray, sd: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     h = ps[PS_HEADING]
     theta = h + ((yaw - h + math.pi) % _TWO_PI - math.pi)
+    if pi[PI_LINKAGE]:
+        return x, y, theta, qpos[pi[PI_QSTEER]]
     dl, dr, a = qpos[pi[PI_QK0]], qpos[pi[PI_QK1]], pi[PI_BLK]
     if pn[PN_PSI_OK] and same_bits(dl, sd[a + 6]) and same_bits(dr, sd[a + 7]):
         return x, y, theta, ps[PS_PSI_BLK]
@@ -274,7 +329,10 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
     iv, ifv, ig, a = pi[PI_IV], pi[PI_IFV], pi[PI_IG], pi[PI_BLK]
     vx, vy = sd[iv], sd[iv + 1]
     fvx, fvy = sd[ifv], sd[ifv + 1]
-    psi = ps[PS_PSI_BLK] if pn[PN_PSI_OK] else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+    if pi[PI_LINKAGE]:
+        psi = sd[pi[PI_S6]]
+    else:
+        psi = ps[PS_PSI_BLK] if pn[PN_PSI_OK] else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
     wheel = sd[pi[PI_IDIFF]] * pf[PF_DRIVE_R]
     zz = sd[a + 10]
     if pn[PN_HAS_LAST]:
@@ -309,5 +367,5 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
 
 
 __all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "check_contacts", "diagnostics", "drive_target",
-           "finish", "measure", "same_bits", "servo_period", "servo_profile", "servo_targets",
-           "true_state"]
+           "finish", "linkage_targets", "measure", "same_bits", "servo_period", "servo_profile",
+           "servo_targets", "true_state"]
