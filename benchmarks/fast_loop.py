@@ -65,8 +65,10 @@ from carsim.fast.plant import servo_profile
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
 from carsim.physics import MujocoPlant
+from carsim.physics.loop_view import loop_constants
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.simulate import run_sampled
+from carsim.trajectory import Trajectory
 
 SECTIONS = ("loop", "compile", "sweep")
 #: The straight-ahead start of the floor measurement (driving at 1 m/s).
@@ -121,6 +123,34 @@ def replay_split(mp: int, dp: int, dctrl: np.ndarray, ctrl: np.ndarray) -> None:
         mjbind.mj_step1(mp, dp)
 
 
+def replay_input(sc: Scenario, plant: MujocoPlant,
+                 run: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(ctrl, state, warmstart)`` of the ``rollout`` replay of a compiled ``run`` of ``sc``.
+
+    ``ctrl`` (steps, nu): the actuator controls of every physics step, rebuilt from the
+    run's logged commands (:func:`carsim.fast.plant.servo_profile`); ``state``: the full
+    physics state after :meth:`MujocoPlant.reset` (left so), and ``warmstart`` its
+    ``qacc_warmstart``.
+    """
+    m, d = plant.model, plant.data
+    cmds = np.hstack([run.compensator, run.inputs])[:-1]
+    n = plant.steps_per_period(run.period)
+    ctrl = np.empty((len(cmds) * n, m.nu))
+    plant.reset(sc.initial, sc.u1)
+    ctrl[:] = d.ctrl
+    prof = np.empty((len(cmds) * n, 3))
+    arr = loop._plant_arrays(plant)
+    servo_profile(arr.pf, arr.pi, cmds, sc.params.M, n, prof)
+    c = loop_constants(plant)
+    ctrl[:, c.drive_actuator] = prof[:, 0]
+    ctrl[:, c.steer_actuators[0]] = prof[:, 1]
+    ctrl[:, c.steer_actuators[-1]] = prof[:, 2]  # one column servo: the same target
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    s0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, s0, spec)
+    return ctrl, s0, d.qacc_warmstart.copy()
+
+
 def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
     print(f"\n## single runs ({horizon:g} s each, best of {repeat}, CPU clock; {load()})\n")
     print("Rates in physics steps per CPU-second; every ratio from this one run. floor, replay"
@@ -141,22 +171,7 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
             fast = loop.run_sampled_fast(sc.controller(), plant, *run_args(sc))
             same_logs = identical(ref, fast)
             q_end = d.qpos.copy()
-            # Replay input: ctrl of every physics step, and the state after reset.
-            cmds = np.hstack([fast.compensator, fast.inputs])[:-1]
-            n = plant.steps_per_period(period)
-            ctrl = np.empty((len(cmds) * n, m.nu))
-            plant.reset(sc.initial, sc.u1)
-            ctrl[:] = d.ctrl
-            prof = np.empty((len(cmds) * n, 3))
-            arr = loop._plant_arrays(plant)
-            servo_profile(arr.pf, arr.pi, cmds, sc.params.M, n, prof)
-            ctrl[:, plant._drive] = prof[:, 0]
-            ctrl[:, plant._steer_acts[0]] = prof[:, 1]
-            ctrl[:, plant._steer_acts[-1]] = prof[:, 2]  # one column servo: the same target
-            spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-            s0 = np.empty(mujoco.mj_stateSize(m, spec))
-            mujoco.mj_getState(m, d, s0, spec)
-            warm = d.qacc_warmstart.copy()
+            ctrl, s0, warm = replay_input(sc, plant, fast)
             out_state = np.empty((1, nsteps, s0.size))
             def floor(plant: MujocoPlant = plant, nsteps: int = nsteps) -> None:
                 plant.reset(STRAIGHT, 1.0)

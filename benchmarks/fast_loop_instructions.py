@@ -57,9 +57,12 @@ def _inner(argv: list[str], tmp: Path) -> int:
     import numpy as np
     from mujoco import rollout
 
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+    from fast_loop import replay_input  # type: ignore[import-not-found]
+
     from carsim.experiment import make_physics_plant
     from carsim.fast import loop, mjbind
-    from carsim.fast.plant import servo_profile
     from carsim.physics import MujocoPlant
     from carsim.scenario import SCENARIOS, Scenario, get_scenario
 
@@ -94,20 +97,7 @@ def _inner(argv: list[str], tmp: Path) -> int:
             m, d = plant.model, plant.data
             run = (sc.initial, sc.u1, sc.p1, sc.horizon, period, "physics")
             fast = loop.run_sampled_fast(sc.controller(), plant, *run)
-            n = plant.steps_per_period(period)
-            cmds = np.hstack([fast.compensator, fast.inputs])[:-1]
-            plant.reset(sc.initial, sc.u1)
-            ctrl = np.empty((len(cmds) * n, m.nu))
-            ctrl[:] = d.ctrl
-            prof = np.empty((len(cmds) * n, 3))
-            servo_profile(loop._plant_arrays(plant).pf, cmds, sc.params.M, n, prof)
-            ctrl[:, plant._drive] = prof[:, 0]
-            ctrl[:, plant._steer_acts[0]] = prof[:, 1]
-            ctrl[:, plant._steer_acts[1]] = prof[:, 2]
-            spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-            s0 = np.empty(mujoco.mj_stateSize(m, spec))
-            mujoco.mj_getState(m, d, s0, spec)
-            warm = d.qacc_warmstart.copy()
+            ctrl, s0, warm = replay_input(sc, plant, fast)
             out = np.empty((1, len(ctrl), s0.size))
 
             def replay(m: mujoco.MjModel = m, d: mujoco.MjData = d, s0: np.ndarray = s0,

@@ -84,6 +84,16 @@ class KinematicPlant:
     def diagnostics(self) -> dict[str, float]:
         return {"speed": self._speed}
 
+    def restore(self, q: tuple[float, float, float, float], speed: float, t: float) -> None:
+        """Leave the plant as an :meth:`advance` ending at ``t`` [s] would.
+
+        For loops that integrate the model themselves (:mod:`carsim.fast.kinematic`):
+        ``q = (x, y, theta, psi)`` [m, m, rad, rad] and ``speed`` [m/s] at ``t``.
+        """
+        self._q = [q[0], q[1], q[2], q[3]]
+        self._speed = speed
+        self._t = t
+
     def _measure(self) -> Measurement:
         x, y, th, psi = self._q
         return Measurement(self._t, x, y, th, psi)

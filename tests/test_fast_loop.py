@@ -63,11 +63,12 @@ def test_supported_and_unsupported_pairs() -> None:
     for name in SCENARIOS:
         assert loop.reference_arrays(get_scenario(name).reference) is not None, name
     # The plant's structure is checked once per plant: a fresh plant, as if carsim.physics
-    # had renamed a field the compiled loop reads.
+    # had renamed a field the compiled loop reads (through carsim.physics.loop_view).
     renamed = MujocoPlant(PhysicsConfig(timestep=sc.physics.timestep))
     del renamed._lead
-    assert "no _lead" in loop.unsupported_reason(sc.controller(), renamed)
-    assert "no _lead" in loop.unsupported_reason(sc.controller(), renamed)  # cached
+    why = loop.unsupported_reason(sc.controller(), renamed)
+    assert "cannot read the plant" in why and "'_lead'" in why
+    assert loop.unsupported_reason(sc.controller(), renamed) == why  # cached
     assert loop.unsupported_reason(sc.controller(), plant) is None
 
 
@@ -167,7 +168,7 @@ def test_servo_period_equals_run_servo() -> None:
     cc.reset(sc.initial, sc.u1)
     arr = loop._plant_arrays(cc)
     b = arr.binding
-    ps, pn, ring, normals = loop._plant_state(cc, len(cmds))
+    ps, pn, ring, normals = loop._plant_state(cc, arr, len(cmds))
     n = cc.steps_per_period(sc.control_period)
     for cmd in cmds[:-1]:
         mp = py.advance(cmd, sc.control_period)

@@ -125,11 +125,12 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     kind, rp, breaks, coef = arrays
     cf, cs, gains = _controller_arrays(controller)
     nsub = max(1, math.ceil(period / MAX_SUBSTEP - 1e-9))
-    q = np.array(plant._q, dtype=float)
+    st = plant.true_state()
+    q = np.array([st.x, st.y, st.theta, st.psi])
     state, speeds = np.empty((n, 4)), np.empty(n)
     cmds, ev = np.empty((n, 5)), np.empty((n, 4))
     M = controller.params.M
-    status, k, nev = kinematic_loop(q, float(plant._speed), plant.params.L, M, nsub,
+    status, k, nev = kinematic_loop(q, float(u1), plant.params.L, M, nsub,
                                     period / nsub, kind, rp, breaks, coef, gains, cf, cs, t,
                                     float(period), state, speeds, cmds, ev)
     if status != OK:
@@ -141,10 +142,9 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     c.state.u1, c.state.p1, c.state.w = float(cs[CS_U1]), float(cs[CS_P1]), float(cs[CS_W])
     c.stopped, c.coasting = bool(cs[CS_STOPPED]), bool(cs[CS_COASTING])
     c.events = [_event(c, ev[i]) for i in range(nev)]
-    plant._q = q.tolist()
     if n > 1:  # as after the last advance
-        plant._speed = float(speeds[n - 1])
-        plant._t = float(t[n - 2]) + period
+        x, y, th, psi = q.tolist()
+        plant.restore((x, y, th, psi), float(speeds[n - 1]), float(t[n - 2]) + period)
     ref = reference_log(c.reference, t)
     return Trajectory(label, t, state, state.copy(), cmds[:, :3], cmds[:, 3:], ref, M, period,
                       {"speed": speeds}, tuple(c.events), None)

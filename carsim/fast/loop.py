@@ -72,7 +72,15 @@ from carsim.fast.plant import (
     true_state,
 )
 from carsim.kinematics import CarState, w_from_steering
-from carsim.plant import Plant
+from carsim.physics.loop_view import (
+    LoopConstants,
+    LoopState,
+    draw_noise,
+    loop_constants,
+    loop_state,
+    restore_loop_state,
+)
+from carsim.plant import Command, Plant
 from carsim.references import (
     CircleReference,
     FigureEightReference,
@@ -303,17 +311,6 @@ def reference_log(reference: object, t: np.ndarray) -> np.ndarray:
     return reference.sample_array(t)  # type: ignore[attr-defined]
 
 
-#: The MujocoPlant internals the compiled loop reads (constants) and writes back (state):
-#: the per-step fields, in carsim/physics/plant.py and calibration.py.
-PLANT_FIELDS = ("_airborne", "_blk", "_c", "_chassis_geoms", "_cmd_psi", "_cmd_speed",
-                "_contacts", "_cos_tilt", "_diag_idx", "_drive", "_ff", "_heading", "_inv_r",
-                "_last_cmd", "_last_n", "_latency_steps", "_lead", "_meas_theta", "_noise",
-                "_noisy", "_nstep", "_qk", "_qroot", "_rng", "_s_loads", "_steer_acts",
-                "_tff", "_tyres", "drive_radius", "timestep")
-#: The further LinkagePlant internals it reads (carsim/physics/linkage.py).
-LINKAGE_FIELDS = ("_qsteer", "_s_steer")
-
-
 def unsupported_reason(controller: object, plant: object,
                        period: float | None = None) -> str | None:
     """Why the compiled loop cannot run this pair (``None`` if it can), at ``period`` [s]."""
@@ -340,13 +337,12 @@ def unsupported_reason(controller: object, plant: object,
 
 
 def _structure_reason(plant: MujocoPlant) -> str | None:
-    """Why this plant's fields or sensors do not fit the compiled loop (``None``: they do)."""
-    fields = PLANT_FIELDS + (LINKAGE_FIELDS if _is_linkage(plant) else ())
-    missing = [name for name in fields if not hasattr(plant, name)]
-    if missing or not hasattr(plant._contacts, "air"):
-        return (f"MujocoPlant has no {', '.join(missing) or '_contacts.air'}: carsim.fast is"
-                " out of date with carsim.physics")
-    if len(plant._tyres) != 4:
+    """Why this plant's car does not fit the compiled loop (``None``: it does)."""
+    try:
+        c = loop_constants(plant)
+    except AttributeError as exc:  # a plant object patched or built around __init__
+        return f"carsim.physics.loop_view cannot read the plant ({exc})"
+    if len(c.tyres) != 4:
         return "the car does not have 4 tyres"
     names = tuple(plant.diagnostics())
     if names != DIAG_NAMES[:len(names)] or len(names) < 12:
@@ -354,14 +350,9 @@ def _structure_reason(plant: MujocoPlant) -> str | None:
     return None
 
 
-def _is_linkage(plant: MujocoPlant) -> bool:
-    from carsim.physics import LinkagePlant
-
-    return isinstance(plant, LinkagePlant)
-
-
 @dataclass
 class _PlantArrays:
+    constants: LoopConstants
     binding: Binding
     tyres: np.ndarray
     chassis: np.ndarray
@@ -374,45 +365,47 @@ def _plant_arrays(plant: MujocoPlant) -> _PlantArrays:
     cached = getattr(plant, "_fast_arrays", None)
     if cached is not None:
         return cached
-    p = plant
-    m = p.model
+    c = loop_constants(plant)
+    m = plant.model
     chassis = np.zeros(m.ngeom, dtype=np.bool_)
-    chassis[list(p._chassis_geoms)] = True
-    loads = list(p._s_loads) + [0] * (4 - len(p._s_loads))
-    iv, ifv, ig, idiff, idrive, _, _ = p._diag_idx
-    pf = np.array([p.timestep, p._inv_r, p._c, p._ff, p._tff, p._lead, p.params.M,
-                   p._cos_tilt, p.drive_radius, *p._noise, 1.0 if p._noisy else 0.0])
+    chassis[list(c.chassis_geoms)] = True
+    loads = list(c.wheel_loads) + [0] * (4 - len(c.wheel_loads))
+    pf = np.array([c.timestep, c.inv_drive_radius, c.half_track_ratio, c.steer_feedforward,
+                   c.drive_feedforward, c.drive_lead, c.steer_limit, c.cos_tilt_limit,
+                   c.drive_radius, *c.noise_std, 1.0 if c.noisy else 0.0])
     # Linkage variant: the column's sensor is entry 6 of the block, its qpos the true psi.
-    lk = _is_linkage(p)
-    s6 = p._s_steer if lk else p._blk[0] + 6  # type: ignore[attr-defined]
-    qsteer = p._qsteer if lk else 0  # type: ignore[attr-defined]
-    pi = np.array([p._drive, p._steer_acts[0], p._steer_acts[-1], len(p._tyres), p._qroot,
-                   p._qk[0], p._qk[1], p._blk[0], iv, ifv, ig, idiff, idrive,
-                   p._contacts.limit_steps, len(p._s_loads), *loads, p._latency_steps,
-                   int(lk), s6, qsteer], dtype=np.int64)
+    s6 = c.column_sensor if c.linkage else c.block + 6
+    qsteer = c.column_qpos if c.linkage else 0
+    pi = np.array([c.drive_actuator, c.steer_actuators[0], c.steer_actuators[-1],
+                   len(c.tyres), c.root_qpos, c.knuckle_qpos[0], c.knuckle_qpos[1], c.block,
+                   c.rear_velocity, c.front_velocity, c.gyro, c.differential_rate,
+                   c.drive_force, c.airborne_steps, len(c.wheel_loads), *loads,
+                   c.latency_steps, int(c.linkage), s6, qsteer], dtype=np.int64)
     assert pi.shape[0] == PI_SIZE
-    arrays = _PlantArrays(bind(m, p.data), np.array(p._tyres, dtype=np.int64), chassis, pf, pi)
-    p._fast_arrays = arrays  # type: ignore[attr-defined]
+    arrays = _PlantArrays(c, bind(m, plant.data), np.array(c.tyres, dtype=np.int64), chassis,
+                          pf, pi)
+    plant._fast_arrays = arrays  # type: ignore[attr-defined]
     return arrays
 
 
-def _plant_state(plant: MujocoPlant, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                 np.ndarray]:
+def _plant_state(plant: MujocoPlant, arr: _PlantArrays,
+                 n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Mutable plant state right after :meth:`MujocoPlant.reset`: ``ps, pn, ring, normals``.
 
     ``normals`` are the ``n - 1`` noise draws of a run of ``n`` instants, taken from the
     plant's generator now (it ends where the Python loop would leave it).
     """
-    p = plant
+    st = loop_state(plant)
     ps = np.zeros(PS_SIZE)
-    ps[PS_HEADING], ps[PS_CMD_SPEED], ps[PS_CMD_PSI] = p._heading, p._cmd_speed, p._cmd_psi
-    ps[PS_MEAS_THETA] = p._meas_theta
-    ring = p._ring.copy() if p._latency_steps else np.zeros((1, 11))
-    normals = p._rng.standard_normal((n - 1, 4)) if p._noisy and n > 1 else np.zeros((1, 4))
+    ps[PS_HEADING], ps[PS_MEAS_THETA] = st.heading, st.measured_heading
+    ps[PS_CMD_SPEED], ps[PS_CMD_PSI] = st.commanded_speed, st.commanded_steering
+    ring = st.latency_ring if st.latency_ring is not None else np.zeros((1, 11))
+    noisy = arr.constants.noisy
+    normals = draw_noise(plant, n - 1) if noisy and n > 1 else np.zeros((1, 4))
     pn = np.zeros(PN_SIZE, dtype=np.int64)
-    pn[PN_NSTEP] = p._nstep
-    pn[PN_AIRBORNE] = int(p._airborne)
-    pn[PN_AIR0:PN_AIR0 + 4] = p._contacts.air
+    pn[PN_NSTEP] = st.step
+    pn[PN_AIRBORNE] = int(st.airborne)
+    pn[PN_AIR0:PN_AIR0 + 4] = st.air_steps
     return ps, pn, ring, normals
 
 
@@ -472,7 +465,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     controller.reset(meas, u1, p1)
     arr = _plant_arrays(mp)
     b = arr.binding
-    ps, pn, ring, normals = _plant_state(mp, n)
+    ps, pn, ring, normals = _plant_state(mp, arr, n)
     kind, rp, breaks, coef = reference_arrays(controller.reference)  # type: ignore[misc]
     cf, cs, gains = _controller_arrays(controller)
     nq = b.qpos.shape[0]
@@ -508,7 +501,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     controller.stopped = bool(cs[CS_STOPPED])
     controller.coasting = bool(cs[CS_COASTING])
     controller.events = [_event(controller, ev[i]) for i in range(nev)]
-    _sync_plant(mp, ps, pn, ring)
+    _sync_plant(mp, arr, ps, pn, ring)
     names = DIAG_NAMES[:_n_diag(arr)]
     signals = {name: diag[i] for i, name in enumerate(names)}
     ref = reference_log(controller.reference, t)
@@ -520,24 +513,20 @@ def _n_diag(arr: _PlantArrays) -> int:
     return 13 if arr.pi[PI_NLOADS] == 4 else 12
 
 
-def _sync_plant(plant: MujocoPlant, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray) -> None:
+def _sync_plant(plant: MujocoPlant, arr: _PlantArrays, ps: np.ndarray, pn: np.ndarray,
+                ring: np.ndarray) -> None:
     """Write the compiled plant state back into the Python plant object."""
-    p = plant
-    p._nstep = int(pn[PN_NSTEP])
-    p._heading = float(ps[PS_HEADING])
-    p._meas_theta = float(ps[PS_MEAS_THETA])
-    if p._latency_steps:
-        p._ring = ring
-    p._contacts.air = [int(v) for v in pn[PN_AIR0:PN_AIR0 + 4]]
-    p._airborne = bool(pn[PN_AIRBORNE])
-    p._cmd_speed, p._cmd_psi = float(ps[PS_CMD_SPEED]), float(ps[PS_CMD_PSI])
-    p._last_cmd = None
+    last = None
     if pn[PN_HAS_LAST]:
-        from carsim.plant import Command
-
-        p._last_cmd = Command(0.0, float(ps[PS_LU1]), float(ps[PS_LP1]), float(ps[PS_LMU1]),
-                              float(ps[PS_LW]), float(ps[PS_LMU2]), float(ps[PS_LM]))
-        p._last_n = int(pn[PN_LAST_N])
+        last = Command(0.0, float(ps[PS_LU1]), float(ps[PS_LP1]), float(ps[PS_LMU1]),
+                       float(ps[PS_LW]), float(ps[PS_LMU2]), float(ps[PS_LM]))
+    restore_loop_state(plant, LoopState(
+        step=int(pn[PN_NSTEP]), heading=float(ps[PS_HEADING]),
+        measured_heading=float(ps[PS_MEAS_THETA]), commanded_speed=float(ps[PS_CMD_SPEED]),
+        commanded_steering=float(ps[PS_CMD_PSI]), airborne=bool(pn[PN_AIRBORNE]),
+        air_steps=[int(v) for v in pn[PN_AIR0:PN_AIR0 + 4]],
+        latency_ring=ring if arr.constants.latency_steps else None,
+        last_command=last, last_steps=int(pn[PN_LAST_N]) if last is not None else 0))
 
 
 __all__ = ["DIAG_NAMES", "closed_loop", "reference_log", "run_sampled_fast",
