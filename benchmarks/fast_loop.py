@@ -134,7 +134,7 @@ def replay_input(sc: Scenario, plant: MujocoPlant,
     """
     m, d = plant.model, plant.data
     cmds = np.hstack([run.compensator, run.inputs])[:-1]
-    n = plant.steps_per_period(run.period)
+    n = plant.steps_per_period(sc.control_period)
     ctrl = np.empty((len(cmds) * n, m.nu))
     plant.reset(sc.initial, sc.u1)
     ctrl[:] = d.ctrl
