@@ -108,8 +108,8 @@ _IR = r"""
 @fmt_func = private unnamed_addr constant [7 x i8] c"%s: %s\00"
 @fmt_subject = private unnamed_addr constant [3 x i8] c"%s\00"
 
-declare void @mj_step1(ptr, ptr)
-declare void @mj_step2(ptr, ptr)
+declare void @{first}(ptr, ptr)
+declare void @{second}(ptr, ptr)
 declare ptr @_mjPRIVATE_getGlobalLogHandler()
 declare ptr @pthread_getspecific(i32) nounwind
 declare i32 @_setjmp(ptr) returns_twice
@@ -119,6 +119,7 @@ declare void @abort() noreturn nounwind
 
 define i32 @{step}(ptr %m, ptr %d) {{
 entry:
+  %buf = alloca [{jmp_bytes} x i8], align 16  ; in the entry block: a fixed frame slot
   %ctx = call ptr @pthread_getspecific(i32 {key})
   %none = icmp eq ptr %ctx, null
   br i1 %none, label %not_installed, label %arm
@@ -127,7 +128,6 @@ not_installed:
   ret i32 2
 
 arm:
-  %buf = alloca [{jmp_bytes} x i8], align 16
   %slot = getelementptr inbounds %ctx_t, ptr %ctx, i32 0, i32 0
   %outer = load ptr, ptr %slot
   %jumped = call i32 @_setjmp(ptr %buf) returns_twice
@@ -136,8 +136,8 @@ arm:
 
 run:
   store ptr %buf, ptr %slot
-  call void @mj_step2(ptr %m, ptr %d)
-  call void @mj_step1(ptr %m, ptr %d)
+  call void @{first}(ptr %m, ptr %d)
+  call void @{second}(ptr %m, ptr %d)
   store ptr %outer, ptr %slot
   ret i32 0
 
@@ -242,20 +242,27 @@ def _create_key() -> int:
     return int(key.value)
 
 
-def _compile(key: int) -> tuple[Any, int, int]:
-    """JIT the IR; ``(engine, step address, handler address)``."""
+def _compile(key: int, first: str = "mj_step2", second: str = "mj_step1",
+             step_symbol: str = _STEP_SYMBOL,
+             handler_symbol: str = _HANDLER_SYMBOL) -> tuple[Any, int, int]:
+    """JIT the IR; ``(engine, step address, handler address)``.
+
+    ``first`` / ``second``: the ``void (const mjModel*, mjData*)`` functions the step calls
+    (other ones only for ``benchmarks/guard_step.py``, which times the guard around
+    near-empty calls).
+    """
     _llvm.initialize_native_target()
     _llvm.initialize_native_asmprinter()
-    ir = _IR.format(key=key, step=_STEP_SYMBOL, handler=_HANDLER_SYMBOL,
-                    msg_bytes=MESSAGE_BYTES, jmp_bytes=_JMP_BUF_BYTES,
+    ir = _IR.format(key=key, step=step_symbol, handler=handler_symbol, first=first,
+                    second=second, msg_bytes=MESSAGE_BYTES, jmp_bytes=_JMP_BUF_BYTES,
                     log_error=_MJ_LOG_ERROR)
     module = _llvm.parse_assembly(ir)
     module.verify()
     target = _llvm.Target.from_default_triple()
     engine = _llvm.create_mcjit_compiler(module, target.create_target_machine(opt=2))
     engine.finalize_object()
-    step = engine.get_function_address(_STEP_SYMBOL)
-    handler = engine.get_function_address(_HANDLER_SYMBOL)
+    step = engine.get_function_address(step_symbol)
+    handler = engine.get_function_address(handler_symbol)
     if not step or not handler:  # pragma: no cover - a broken llvmlite
         raise ImportError("carsim.fast.guard: the guard functions did not compile")
     return engine, step, handler
