@@ -25,8 +25,8 @@ _HERE = Path(__file__).resolve().parent
 
 #: The package's modules that import numba (the compiled code and what it calls); the
 #: pure-Python ones (dispatch, threads) are left out so that editing them recompiles nothing.
-COMPILED_SOURCES = ("_cache.py", "kernels.py", "kinematic.py", "loop.py", "mjbind.py",
-                    "plant.py")
+COMPILED_SOURCES = ("_cache.py", "guard.py", "kernels.py", "kinematic.py", "loop.py",
+                    "mjbind.py", "plant.py")
 
 
 _digests: dict[tuple[str, float, int], str] = {}
