@@ -25,9 +25,12 @@ bindings use), else to the global one; an error handler must not return. Two sma
 are compiled at import, from the LLVM IR below, by llvmlite's MCJIT:
 
 * ``int carsim_guarded_step21(const mjModel*, mjData*)`` sets a jump point (libc
-  ``_setjmp``: no signal mask saved, a few nanoseconds), publishes it in the thread's
-  context, calls ``mj_step2`` then ``mj_step1`` and returns 0; it returns 1 when an error
-  jumped back to that point. Nothing else is installed per step.
+  ``_setjmp``: no signal mask saved), publishes it in the thread's context, calls
+  ``mj_step2`` then ``mj_step1`` and returns 0; it returns 1 when an error jumped back to
+  that point. Nothing else is installed per step. Cost: about 7 ns and 83 instructions per
+  step over the two plain calls (``benchmarks/guard_step.py``), 0.1 % of a car step.
+  (LLVM's own ``llvm.eh.sjlj.setjmp`` would save about 4 ns, but only on x86_64: LLVM 22
+  lowers it to nothing on aarch64, silently.)
 * ``void carsim_log_handler(const mjLogMessage*)``: on an error, with a jump point armed on
   the thread, copies the text (``"func: subject"`` or ``"subject"``, as the bindings word a
   ``mujoco.FatalError``) to the thread's context and ``longjmp``\\ s back. Anything else
@@ -51,7 +54,13 @@ name is resolved again when the cache is loaded in a new process (any process th
 such a cache imports this module first, through the module that declares the call).
 
 After an error the ``mjData`` is left mid-step (state partly advanced, MuJoCo's stack marks
-not released): reset it (``mj_resetData`` / a keyframe) before stepping it again.
+not released: ``pstack`` / ``pbase`` stay set): reset it (``mj_resetData`` / a keyframe)
+before stepping it again.
+
+Every compiled function that reaches :data:`guarded_step21` must be called inside
+:func:`installed` on its thread (tests calling such a function directly included): outside,
+the step returns :data:`STEP_NOT_INSTALLED` without stepping, rather than run unguarded.
+MuJoCo's own worker threads (``mju_threadPoolCreate``) are not covered.
 
 Platform: Linux with glibc (``_setjmp`` / ``longjmp`` / ``pthread_key_t`` as ``unsigned``);
 the jump buffer is sized generously (:data:`_JMP_BUF_BYTES`) for x86_64 and aarch64.
