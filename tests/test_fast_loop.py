@@ -19,7 +19,7 @@ pytest.importorskip("numba")
 from carsim.controller import SingularityPolicy  # noqa: E402
 from carsim.errors import ConfigurationError, ControllerSingularityError  # noqa: E402
 from carsim.experiment import make_physics_plant  # noqa: E402
-from carsim.fast import loop  # noqa: E402
+from carsim.fast import guard, loop  # noqa: E402
 from carsim.fast import plant as fplant  # noqa: E402
 from carsim.kinematics import CarParams  # noqa: E402
 from carsim.physics import LinkagePlant, MujocoPlant, PhysicsConfig  # noqa: E402
@@ -172,10 +172,11 @@ def test_servo_period_equals_run_servo() -> None:
     n = cc.steps_per_period(sc.control_period)
     for cmd in cmds[:-1]:
         mp = py.advance(cmd, sc.control_period)
-        st = fplant.servo_period(b.model_ptr, b.data_ptr, b.ctrl, b.ncon, b.contacts,
-                               b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf,
-                               arr.pi, pn, b.sensordata, ring, cmd.u1, cmd.p1, cmd.mu1,
-                               cmd.w, cmd.mu2, cmd.M, n)
+        with guard.installed():  # the compiled physics step runs only under the guard
+            st = fplant.servo_period(b.model_ptr, b.data_ptr, b.ctrl, b.ncon, b.contacts,
+                                     b.con_stride, b.con_geom, arr.tyres, arr.chassis,
+                                     arr.pf, arr.pi, pn, b.sensordata, ring, cmd.u1, cmd.p1,
+                                     cmd.mu1, cmd.w, cmd.mu2, cmd.M, n)
         assert st == fplant.OK
         st, x, y, th, psi = fplant.finish(b.sensordata, b.warnings, arr.pf, arr.pi, ps, pn,
                                         ring, normals, cmd.u1, cmd.p1, cmd.mu1, cmd.w,

@@ -6,7 +6,8 @@ true state, the measurement, ``qpos`` and the plant diagnostics, evaluates the c
 command profile at every physics step (drive target, ``tanh`` steering profile, then either
 Ackermann knuckle angles with velocity feed-forward or, in the ``"linkage"`` variant, the
 steering-column target) and steps MuJoCo through ``mj_step2`` / ``mj_step1`` called from
-compiled code (:mod:`carsim.fast.mjbind`). It is a transcription of
+compiled code (:mod:`carsim.fast.mjbind`), guarded so that a MuJoCo error returns a status
+instead of ending the process (:mod:`carsim.fast.guard`). It is a transcription of
 :func:`carsim.simulate.run_sampled` driving :class:`carsim.physics.MujocoPlant` (or its
 subclass :class:`carsim.physics.linkage.LinkagePlant`) and
 :class:`carsim.controller.DFLController`, operation for operation, so that the logs are the
@@ -16,8 +17,8 @@ functions are in :mod:`carsim.fast.plant`.
 :func:`run_sampled_fast` is the Python driver with :func:`run_sampled`'s signature. It runs
 what the compiled loop supports (both steering variants, the built-in reference kinds; noise
 and latency included) and falls back to the Python loop, with a one-line note, for anything
-else. Any failure inside the compiled loop (singular controller, MuJoCo warning, airborne
-wheel, tilt, non-finite value) makes it re-run the Python loop, which raises the
+else. Any failure inside the compiled loop (singular controller, MuJoCo warning or error,
+airborne wheel, tilt, non-finite value) makes it re-run the Python loop, which raises the
 error with its usual message: error paths are never re-implemented.
 """
 
@@ -34,7 +35,7 @@ import numpy as np
 from carsim.console import ProgressFn
 from carsim.controller import DFLController
 from carsim.events import PolicyEvent
-from carsim.fast import kernels
+from carsim.fast import guard, kernels
 from carsim.fast._cache import install as _install_cache
 from carsim.fast.mjbind import Binding, bind, timers_paused
 from carsim.fast.plant import (
@@ -480,7 +481,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     status, k, nev = OK, 0, 0
     while status == OK and k < n:
         k1 = min(n, k + chunk)
-        with timers_paused():
+        with timers_paused(), guard.installed():
             status, k, nev = closed_loop(
                 b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
                 b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi,

@@ -29,10 +29,12 @@ of a step (``clock_gettime`` about 20 times per step; ``benchmarks/fast_loop.py`
 it). :func:`timers_paused` sets ``mjcb_time`` to NULL while compiled loops run (no physics
 quantity depends on it: logs are unchanged) and restores it when the last one ends.
 
-Pitfall: a MuJoCo *error* (not a warning) inside a compiled call is not turned into
-``mujoco.FatalError``: the bindings install their error handler only around their own calls,
-so MuJoCo's default handler runs, which prints the message and exits the process. Warnings
-are unaffected (counted in ``mjData.warning`` as usual, and checked by the loop).
+A MuJoCo *error* (not a warning) inside a plain compiled call of ``mj_step1`` /
+``mj_step2`` would not become ``mujoco.FatalError``: the bindings install their error
+handler only around their own calls, so MuJoCo's default handler would print the message
+and exit the process. The compiled loop therefore steps through
+:data:`carsim.fast.guard.guarded_step21`, which returns a status instead. Warnings are
+unaffected (counted in ``mjData.warning`` as usual, and checked by the loop).
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ import numba
 import numpy as np
 
 from carsim.fast._cache import install as _install_cache
-from carsim.fast.mjbind import mj_step1, mj_step2
+from carsim.fast.guard import STEP_OK, guarded_step21
 
 _install_cache()  # before any @njit: the package-wide cache stamp
 _jit = numba.njit(cache=True, nogil=True)
@@ -32,9 +32,11 @@ _jit_inline = numba.njit(cache=True, nogil=True, inline="always")
 _TWO_PI = 2.0 * math.pi
 
 #: Status codes of the compiled functions (anything but OK sends the run to Python).
-OK, ERR_CONTACT, ERR_WARNING, ERR_POSE, ERR_CONTROLLER, ERR_STATE, ERR_REFERENCE = range(7)
+(OK, ERR_CONTACT, ERR_WARNING, ERR_POSE, ERR_CONTROLLER, ERR_STATE, ERR_REFERENCE,
+ ERR_MUJOCO) = range(8)
 STATUS_TEXT = ("ok", "contact check failed", "MuJoCo warning", "non-finite or tilted pose",
-               "controller singular", "non-finite true state", "reference out of range")
+               "controller singular", "non-finite true state", "reference out of range",
+               "MuJoCo error")
 
 #: Diagnostics in the order the compiled loop writes them (MujocoPlant.diagnostics keys).
 DIAG_NAMES = ("speed", "lateral_slip", "front_slip", "yaw_rate", "psi", "psi_cmd",
@@ -165,8 +167,8 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
         else:
             ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2,
                                                          ff, pmax, c)
-        mj_step2(mp, dp)
-        mj_step1(mp, dp)
+        if guarded_step21(mp, dp) != STEP_OK:
+            return ERR_MUJOCO
         nc = ncon[0]
         if nc != nw or air:
             st, air = check_contacts(nc, contacts, cst, cgeom, tyres, chassis, airc,
