@@ -62,7 +62,7 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
         state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
         speeds[k] = speed
         st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], x, y, th, psi,
-                         period, cmds[k], ev, nev)
+                         period, cmds, k, ev, nev)
         if st != OK:
             return st, k, nev
         if k + 1 < n:

@@ -178,12 +178,12 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
 @_jit_inline
 def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
            gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
-           theta: float, psi: float, period: float, cmd: np.ndarray, ev: np.ndarray,
+           theta: float, psi: float, period: float, cmds: np.ndarray, k: int, ev: np.ndarray,
            nev: int, tanh_arg: float = math.nan,
            tanh_val: float = math.nan) -> tuple[int, int]:
     """:meth:`DFLController.update` at a measurement: ``(status, number of events)``.
 
-    Writes the command ``(u1, p1, w, mu1, mu2)`` into ``cmd`` (5,) and advances the
+    Writes the command ``(u1, p1, w, mu1, mu2)`` into row ``k`` of ``cmds`` and advances the
     compensator state ``cs`` to the end of the period.
     """
     M = cf[CF_M]
@@ -201,7 +201,9 @@ def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
         cs[CS_U1] = 0.0
         cs[CS_P1] = 0.0
     cu1, cp1, cw = cs[CS_U1], cs[CS_P1], cs[CS_W]
-    cmd[0], cmd[1], cmd[2], cmd[3], cmd[4] = cu1, cp1, cw, mu1, mu2
+    # Rows written by index, not through a view: a view costs the runtime two atomic
+    # reference-count updates per period.
+    cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4] = cu1, cp1, cw, mu1, mu2
     T = period
     cs[CS_U1] = cu1 + T * (cp1 + 0.5 * mu1 * T)
     cs[CS_P1] = cp1 + mu1 * T
@@ -245,9 +247,9 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
         for i in range(nq):
             qlog[k, i] = qpos[i]
         ps[PS_TANH_ARG] = math.nan
-        diagnostics(sd, pf, pi, ps, pn, diag[:, k])
+        diagnostics(sd, pf, pi, ps, pn, diag, k)
         st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], mx, my, mth, mpsi,
-                         period, cmds[k], ev, nev, ps[PS_TANH_ARG], ps[PS_TANH_VAL])
+                         period, cmds, k, ev, nev, ps[PS_TANH_ARG], ps[PS_TANH_VAL])
         if st != OK:
             return st, k, nev
         if k + 1 < n:

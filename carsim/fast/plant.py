@@ -156,7 +156,6 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
     ia, il, ir, nw = pi[PI_IA], pi[PI_IL], pi[PI_IR], pi[PI_NW]
     d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
     air = pn[PN_AIRBORNE] != 0
-    airc = pn[PN_AIR0:PN_AIR0 + 4]
     lat, blk, nring = pi[PI_LAT], pi[PI_BLK], ring.shape[0]
     lk, s6 = pi[PI_LINKAGE] != 0, pi[PI_S6]
     pn[PN_PSI_OK] = 0
@@ -171,7 +170,8 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
             return ERR_MUJOCO
         nc = ncon[0]
         if nc != nw or air:
-            st, air = check_contacts(nc, contacts, cst, cgeom, tyres, chassis, airc,
+            st, air = check_contacts(nc, contacts, cst, cgeom, tyres, chassis,
+                                     pn[PN_AIR0:PN_AIR0 + 4],
                                      pi[PI_AIR_STEPS])
             if st != OK:
                 pn[PN_AIRBORNE] = 1 if air else 0
@@ -231,17 +231,19 @@ def _psi_of(c: float, dl: float, dr: float) -> float:
 
 
 @_jit_inline
-def measure(blk: np.ndarray, psi: float, pf: np.ndarray, ps: np.ndarray, pn: np.ndarray,
+def measure(x: float, y: float, ax: float, ay: float, psi: float, pf: np.ndarray,
+            ps: np.ndarray, pn: np.ndarray,
             normals: np.ndarray) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant._measure` of a sensor block: ``(x, y, theta, psi)``.
 
-    ``psi`` [rad] is the block's steering angle (``MujocoPlant._psi_of``), computed by the
-    caller. The noise is the next row of ``normals``, drawn beforehand from the plant's
-    generator (``standard_normal((N, 4))`` gives the same stream as N draws of 4).
+    The block's entries 0, 1 (``x``, ``y`` [m]) and 3, 4 (``ax``, ``ay``: the heading axis),
+    passed as floats (a view of the block would cost reference counting every period), and
+    ``psi`` [rad], its steering angle (``MujocoPlant._psi_of``), computed by the caller. The
+    noise is the next row of ``normals``, drawn beforehand from the plant's generator
+    (``standard_normal((N, 4))`` gives the same stream as N draws of 4).
     """
-    x, y = blk[0], blk[1]
     mt = ps[PS_MEAS_THETA]
-    mt += (math.atan2(blk[4], blk[3]) - mt + math.pi) % (2.0 * math.pi) - math.pi
+    mt += (math.atan2(ay, ax) - mt + math.pi) % (2.0 * math.pi) - math.pi
     ps[PS_MEAS_THETA] = mt
     theta = mt
     if pf[PF_NOISY] != 0.0:
@@ -286,13 +288,15 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     lat = pi[PI_LAT]
     if lat:
         s = pn[PN_NSTEP] - lat
-        row = ring[0 if s <= 0 else s % (lat + 1)]  # entry 6 already the column (linkage)
-        psi = row[6] if lk else _psi_of(pf[PF_C], row[6], row[7])
-        x, y, th, psi = measure(row, psi, pf, ps, pn, normals)
+        r = 0 if s <= 0 else s % (lat + 1)  # entry 6 of a row: already the column (linkage)
+        psi = ring[r, 6] if lk else _psi_of(pf[PF_C], ring[r, 6], ring[r, 7])
+        x, y, th, psi = measure(ring[r, 0], ring[r, 1], ring[r, 3], ring[r, 4], psi, pf, ps,
+                                pn, normals)
         return OK, x, y, th, psi
     psi = sd[s6] if lk else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
     if pf[PF_NOISY] != 0.0:
-        x, y, th, psi = measure(sd[a:a + 11], psi, pf, ps, pn, normals)
+        x, y, th, psi = measure(sd[a], sd[a + 1], sd[a + 3], sd[a + 4], psi, pf, ps, pn,
+                                normals)
         return OK, x, y, th, psi
     ps[PS_MEAS_THETA] = h
     ps[PS_PSI_BLK] = psi
@@ -326,8 +330,8 @@ def true_state(qpos: np.ndarray, sd: np.ndarray, pf: np.ndarray, pi: np.ndarray,
 
 @_jit_inline
 def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
-                pn: np.ndarray, out: np.ndarray) -> None:
-    """:meth:`MujocoPlant.diagnostics` into ``out`` (order :data:`DIAG_NAMES`)."""
+                pn: np.ndarray, out: np.ndarray, k: int) -> None:
+    """:meth:`MujocoPlant.diagnostics` into column ``k`` of ``out`` (rows :data:`DIAG_NAMES`)."""
     iv, ifv, ig, a = pi[PI_IV], pi[PI_IFV], pi[PI_IG], pi[PI_BLK]
     vx, vy = sd[iv], sd[iv + 1]
     fvx, fvy = sd[ifv], sd[ifv + 1]
@@ -347,25 +351,25 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
         ps[PS_CMD_PSI] = pm if pc > pm else (-pm if pc < -pm else pc)
         pn[PN_HAS_LAST] = 0
     psi_cmd = ps[PS_CMD_PSI]
-    out[0] = vx
-    out[1] = vy
-    out[2] = fvy * math.cos(psi) - fvx * math.sin(psi)
-    out[3] = sd[ig + 2]
-    out[4] = psi
-    out[5] = psi_cmd
-    out[6] = psi - psi_cmd
-    out[7] = ps[PS_CMD_SPEED]
-    out[8] = wheel
-    out[9] = wheel - vx
-    out[10] = sd[pi[PI_IDRIVE]]
-    out[11] = math.acos(zz if -1.0 <= zz <= 1.0 else math.copysign(1.0, zz))
+    out[0, k] = vx
+    out[1, k] = vy
+    out[2, k] = fvy * math.cos(psi) - fvx * math.sin(psi)
+    out[3, k] = sd[ig + 2]
+    out[4, k] = psi
+    out[5, k] = psi_cmd
+    out[6, k] = psi - psi_cmd
+    out[7, k] = ps[PS_CMD_SPEED]
+    out[8, k] = wheel
+    out[9, k] = wheel - vx
+    out[10, k] = sd[pi[PI_IDRIVE]]
+    out[11, k] = math.acos(zz if -1.0 <= zz <= 1.0 else math.copysign(1.0, zz))
     if pi[PI_NLOADS] == 4:
         m = sd[pi[PI_LOAD0]]
         for i in range(1, 4):
             v = sd[pi[PI_LOAD0 + i]]
             if v < m:
                 m = v
-        out[12] = m
+        out[12, k] = m
 
 
 __all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "check_contacts", "diagnostics", "drive_target",
