@@ -151,7 +151,8 @@ def replay_input(sc: Scenario, plant: MujocoPlant,
     return ctrl, s0, d.qacc_warmstart.copy()
 
 
-def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
+def bench_loop(names: list[str], horizon: float, repeat: int,
+               rates: tuple[float, ...] = (100.0, 1000.0)) -> None:
     print(f"\n## single runs ({horizon:g} s each, best of {repeat}, CPU clock; {load()})\n")
     print("Rates in physics steps per CPU-second; every ratio from this one run. floor, replay"
           " and split replay with MuJoCo's timers off, as the compiled loop runs; 'replay,"
@@ -162,7 +163,9 @@ def bench_loop(names: list[str], horizon: float, repeat: int) -> None:
           " **fast/replay** | fast/(replay, timers on) | fast/python | kin/phys | checks |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for name in names:
-        for period, label in ((0.01, "100 Hz"), (0.001, "1 kHz")):
+        for rate in rates:
+            period = 1.0 / rate
+            label = f"{rate / 1000:g} kHz" if rate >= 1000 else f"{rate:g} Hz"
             sc = scenario(name, horizon, period)
             plant = make_physics_plant(sc)
             m, d = plant.model, plant.data
@@ -356,6 +359,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenarios", default=",".join(SCENARIOS))
     p.add_argument("--horizon", type=float, default=20.0, help="run length [s]")
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--rates", default="100,1000", help="control rates [Hz], comma-separated")
     p.add_argument("--runs", type=int, default=64, help="runs in the sweep")
     p.add_argument("--sweep-horizon", type=float, default=5.0, help="sweep run length [s]")
     p.add_argument("--only", default=",".join(SECTIONS))
@@ -369,7 +373,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# carsim.fast benchmark: MuJoCo {mujoco.__version__}, numba {numba.__version__},"
           f" {os.cpu_count()} cores; {load()} (1, 5, 15 min: {os.getloadavg()})")
     if "loop" in only:
-        bench_loop(args.scenarios.split(","), args.horizon, args.repeat)
+        bench_loop(args.scenarios.split(","), args.horizon, args.repeat,
+                   tuple(float(r) for r in args.rates.split(",")))
     if "compile" in only:
         bench_compile()
     if "sweep" in only:

@@ -20,6 +20,7 @@ import numpy as np
 from carsim.controller import DFLController
 from carsim.fast._cache import install as _install_cache
 from carsim.fast.loop import (
+    CF_MEASURED_W,
     CS_COASTING,
     CS_P1,
     CS_STOPPED,
@@ -32,7 +33,7 @@ from carsim.fast.loop import (
     reference_log,
     update,
 )
-from carsim.fast.plant import ERR_STATE, OK
+from carsim.fast.plant import ERR_STATE, OK, same_bits
 from carsim.kinematic_plant import MAX_SUBSTEP, KinematicPlant
 from carsim.kinematics import CarState
 from carsim.timing import time_grid
@@ -58,11 +59,20 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
     x, y, th, psi = q[0], q[1], q[2], q[3]
     inv_L = 1.0 / L
     nev = 0
+    # The last tanh evaluated (argument, value). The law's tanh(w) at an instant, the first
+    # substep's tanh(w + mu2 * 0) and, at the previous instant, the last substep's and the
+    # final steering angle's tanh(w + mu2 * T) are usually of the same argument, bit for
+    # bit (same_bits decides): one evaluation stands for all of them.
+    targ, tval = math.nan, math.nan
+    compute_w = cf[CF_MEASURED_W] == 0.0  # else the law takes w from the measurement
     for k in range(n):
         state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
         speeds[k] = speed
+        if compute_w and not same_bits(cs[CS_W], targ):
+            targ = cs[CS_W]
+            tval = math.tanh(targ)
         st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], x, y, th, psi,
-                         period, cmds, k, ev, nev)
+                         period, cmds, k, ev, nev, targ, tval)
         if st != OK:
             return st, k, nev
         if k + 1 < n:
@@ -70,9 +80,14 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
             tau = 0.0
             for _ in range(nsub):
                 ta, tm, tb = tau, tau + 0.5 * h, tau + h
-                u_a, p_a = u1 + ta * (p1 + 0.5 * mu1 * ta), M * math.tanh(w + mu2 * ta)
+                a = w + mu2 * ta
+                if not same_bits(a, targ):
+                    targ, tval = a, math.tanh(a)
+                u_a, p_a = u1 + ta * (p1 + 0.5 * mu1 * ta), M * tval
                 u_m, p_m = u1 + tm * (p1 + 0.5 * mu1 * tm), M * math.tanh(w + mu2 * tm)
-                u_b, p_b = u1 + tb * (p1 + 0.5 * mu1 * tb), M * math.tanh(w + mu2 * tb)
+                targ = w + mu2 * tb
+                tval = math.tanh(targ)
+                u_b, p_b = u1 + tb * (p1 + 0.5 * mu1 * tb), M * tval
                 k1t = math.tan(p_a) * u_a * inv_L
                 th2 = th + 0.5 * h * k1t
                 k2t = math.tan(p_m) * u_m * inv_L
@@ -86,7 +101,10 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
                                 + 2.0 * math.sin(th3) * u_m + math.sin(th4) * u_b)
                 th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t)
                 tau += h
-            psi = M * math.tanh(w + mu2 * period)
+            a = w + mu2 * period
+            if not same_bits(a, targ):
+                targ, tval = a, math.tanh(a)
+            psi = M * tval
             speed = u1 + period * (p1 + 0.5 * mu1 * period)
             if not math.isfinite(x + y + th):
                 return ERR_STATE, k, nev
