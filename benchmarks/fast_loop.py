@@ -48,6 +48,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -111,6 +112,14 @@ def load() -> str:
 
 
 # --------------------------------------------------------------------------- single runs
+
+
+@numba.njit(nogil=True)
+def straight_steps(mp: int, dp: int, n: int) -> None:
+    """``n`` physics steps from compiled code with the controls as they are (GIL released)."""
+    for _ in range(n):
+        mjbind.mj_step2(mp, dp)
+        mjbind.mj_step1(mp, dp)
 
 
 @numba.njit(nogil=True)
@@ -285,14 +294,29 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
         with mjbind.timers_paused():
             floor_timers()
 
+    plant2 = make_physics_plant(scs[0])
+
+    def floor_two() -> None:  # the same steps split over two threads: what the machine gives
+        def half(p: MujocoPlant) -> None:
+            p.reset(STRAIGHT, 1.0)
+            straight_steps(p.model._address, p.data._address, steps // 2)
+
+        with mjbind.timers_paused():
+            pair = [threading.Thread(target=half, args=(p,)) for p in (plant, plant2)]
+            for t in pair:
+                t.start()
+            for t in pair:
+                t.join()
+
     def sweep(workers: int, backend: str) -> Callable[[], None]:
         def go() -> None:
             out = run_batch(scs, "physics", workers, backend=backend)  # type: ignore[arg-type]
             assert all(identical(a, r.runs["physics"]) for a, r in zip(serial, out, strict=True))
         return go
 
-    fns = {"floor": floor, "floor, timers on": floor_timers, "threads 1": sweep(1, "threads"),
-           "threads 2": sweep(2, "threads"), "processes 2": sweep(2, "processes")}
+    fns = {"floor": floor, "floor, timers on": floor_timers, "floor, 2 threads": floor_two,
+           "threads 1": sweep(1, "threads"), "threads 2": sweep(2, "threads"),
+           "processes 2": sweep(2, "processes")}
     best: dict[str, tuple[float, float]] = {}  # (wall, process CPU) of the best round
     for fn in fns.values():
         fn()
@@ -306,7 +330,9 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
     print(f"\n## sweep ({runs} runs of lane_change {horizon:g} s at 100 Hz, plant='physics',"
           f" best of {repeat}, wall clock; {load()})\n")
     print("floor: straight-ahead mj_step on one core, MuJoCo's timers off as in the compiled"
-          " loop; 'floor, timers on': the bindings' default.\n")
+          " loop; 'floor, timers on': the bindings' default; 'floor, 2 threads': the same"
+          " steps split over two threads stepping from compiled code (the machine's own"
+          " two-core scaling, the ceiling of any 2-thread sweep).\n")
     print("| backend | physics steps/s (wall) | vs floor (1 core) | vs floor, timers on |"
           " vs threads 1 | cores used (CPU s / wall s) | steps per CPU-second |")
     print("|---|---:|---:|---:|---:|---:|---:|")
@@ -320,7 +346,12 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
                      else ("(workers)", "(workers)"))
         print(f"| {k} | {r:,.0f} | {r / f:.2f} | {r / f_on:.2f} | {r / one:.2f} | {used} |"
               f" {per} |")
-    print(f"\nEvery sweep's logs bit-identical to serial runs; {available()} cores available.")
+    f2 = steps / best["floor, 2 threads"][0]
+    r2 = steps / best["threads 2"][0]
+    print(f"\nThe machine's two-thread scaling of straight-ahead steps in this run: {f2 / f:.2f}"
+          f" (2.00 = two whole cores); the 2-thread sweep reaches {r2 / f2:.2f} of that"
+          f" two-thread floor, and one thread {one / f:.2f} of the one-core floor.")
+    print(f"Every sweep's logs bit-identical to serial runs; {available()} cores available.")
 
 
 def available() -> int:

@@ -29,6 +29,7 @@ from carsim.fast.loop import (
     STATUS_TEXT,
     _controller_arrays,
     _event,
+    _jit_loop,
     reference_arrays,
     reference_log,
     update,
@@ -43,7 +44,7 @@ _install_cache()  # before any @njit: the package-wide cache stamp
 _jit = numba.njit(cache=True, nogil=True)
 
 
-@_jit
+@_jit_loop
 def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
                    h: float, kind: int, rp: np.ndarray, breaks: np.ndarray,
                    coef: np.ndarray, gains: np.ndarray, cf: np.ndarray, cs: np.ndarray,

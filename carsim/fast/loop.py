@@ -98,6 +98,13 @@ if TYPE_CHECKING:
 
 _install_cache()  # before any @njit: the package-wide cache stamp
 _jit = numba.njit(cache=True, nogil=True)
+# The whole-run loops allocate nothing and return no array: every array they touch is the
+# caller's for the whole call. Without numba's runtime (NRT) they carry no reference counts:
+# the inlined per-period helpers otherwise take about 30 references a period, two atomic
+# updates each, which numba's pruning leaves in place (~4 % of a run at 1 kHz, perf).
+# ``_nrt`` is an option numba's own library code uses; where it is gone, the default.
+_NO_NRT = {"_nrt": False} if hasattr(numba.core.options.DefaultOptions, "_nrt") else {}
+_jit_loop = numba.njit(cache=True, nogil=True, **_NO_NRT)  # type: ignore[call-overload]
 _jit_inline = numba.njit(cache=True, nogil=True, inline="always")  # see carsim.fast.plant
 
 #: Event kinds written by the compiled controller.
@@ -214,7 +221,7 @@ def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
 # --------------------------------------------------------------------------- the run
 
 
-@_jit
+@_jit_loop
 def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndarray,
                 warnings: np.ndarray, ncon: np.ndarray, contacts: np.ndarray, cst: int,
                 cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
