@@ -29,9 +29,6 @@ from carsim.fast._cache import install as _install_cache
 
 _install_cache()  # before any @njit: the package-wide cache stamp
 _jit = numba.njit(cache=True, nogil=True)
-# Functions taking arrays that the loops call every period: inlined in numba IR, so that
-# passing the arrays costs no reference counting (two atomic updates per array per call).
-_jit_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 #: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).
 REF_KINDS = ("parking", "circle", "figure_eight", "lane_change", "waypoints", "shuttle")
@@ -205,7 +202,7 @@ def _smoothstep7(u: float) -> tuple[float, float, float, float]:
             840.0 * uv * (5.0 * u * u - 5.0 * u + 1.0))
 
 
-@_jit_inline
+@_jit
 def _bisect_right(a: np.ndarray, x: float) -> int:
     lo, hi = 0, a.shape[0]
     while lo < hi:
@@ -217,7 +214,7 @@ def _bisect_right(a: np.ndarray, x: float) -> int:
     return lo
 
 
-@_jit_inline
+@_jit
 def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                t: float) -> tuple[float, float, float, float, float, float, float, float]:
     """``(x, y, vx, vy, ax, ay, jx, jy)`` of a built-in reference at ``t`` [s].
@@ -317,7 +314,7 @@ def ref_log(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray, t: n
     return True
 
 
-@_jit_inline
+@_jit
 def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                 gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
                 u1: float, p1: float) -> tuple[float, float]:
