@@ -46,6 +46,8 @@ def compiled_unavailable() -> str | None:
         import carsim.fast.loop  # noqa: F401 - imports numba
     except ImportError as exc:  # numba missing, or no MuJoCo shared library to bind
         return f"the compiled loop cannot be loaded: {exc}"
+    except Exception as exc:  # noqa: BLE001 - e.g. LLVM cannot build the guard on this platform
+        return f"the compiled loop cannot be loaded: {type(exc).__name__}: {exc}"
     return None
 
 
