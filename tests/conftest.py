@@ -6,7 +6,8 @@ thread count when numpy is first imported.
 
 Also: one run of each built-in scenario through both plants per session
 (:func:`scenario_run`), shared by the agreement tests and the command-line tests so that the
-paper's full-length runs happen once; and a builder of small hand-made trajectories.
+paper's full-length runs happen once; a builder of small hand-made trajectories; the shipped
+car's model and data (:func:`shipped_car`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,24 @@ def scenario_run() -> Callable[[str], object]:
         return cache[name]
 
     return get
+
+
+@pytest.fixture
+def shipped_car() -> Callable[[], tuple[object, object]]:
+    """``shipped_car()``: a fresh ``(MjModel, MjData)`` of the shipped car at its home key,
+    after ``mj_forward`` (so that it touches the floor)."""
+    import mujoco
+
+    from carsim.physics import DEFAULT_SCENE
+
+    def make() -> tuple[object, object]:
+        m = mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE))
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        mujoco.mj_forward(m, d)
+        return m, d
+
+    return make
 
 
 @pytest.fixture

@@ -146,33 +146,31 @@ def test_a_singular_run_fails_the_same_way(monkeypatch: pytest.MonkeyPatch) -> N
     assert not differences(log_p, log_f)
 
 
-@pytest.mark.slow
-def test_without_numba_the_python_loop_runs_with_a_note() -> None:
-    code = ("import sys; sys.modules['numba'] = None\n"
-            "from carsim.experiment import run_scenario\n"
+def _fallback_run(prelude: str) -> subprocess.CompletedProcess[str]:
+    """A short physics run in a fresh interpreter after ``prelude``; prints the loop used."""
+    code = (prelude
+            + "from carsim.experiment import run_scenario\n"
             "from carsim.scenario import get_scenario\n"
             "r = run_scenario(get_scenario('lane_change').with_(horizon=0.2), 'physics')\n"
             "print(r.loops['physics'])\n")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, check=True)
     assert p.stdout.strip() == "python"
-    assert "the compiled loop cannot be loaded" in p.stderr and "numba" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+    return p
+
+
+@pytest.mark.slow
+def test_without_numba_the_python_loop_runs_with_a_note() -> None:
+    p = _fallback_run("import sys; sys.modules['numba'] = None\n")
+    assert "the compiled loop cannot be loaded" in p.stderr and "numba" in p.stderr
 
 
 @pytest.mark.slow
 def test_a_compiled_loop_that_fails_to_load_falls_back_with_its_reason() -> None:
     """Not only a missing numba: any error building the compiled loop (here the guard's JIT)."""
-    code = ("import llvmlite.binding as b\n"
-            "def refuse(*a, **k):\n"
-            "    raise RuntimeError('no JIT on this platform')\n"
-            "b.create_mcjit_compiler = refuse\n"
-            "from carsim.experiment import run_scenario\n"
-            "from carsim.scenario import get_scenario\n"
-            "r = run_scenario(get_scenario('lane_change').with_(horizon=0.2), 'physics')\n"
-            "print(r.loops['physics'])\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       timeout=300, check=True)
-    assert p.stdout.strip() == "python"
+    p = _fallback_run("import llvmlite.binding as b\n"
+                      "def refuse(*a, **k):\n"
+                      "    raise RuntimeError('no JIT on this platform')\n"
+                      "b.create_mcjit_compiler = refuse\n")
     assert "cannot be loaded: RuntimeError: no JIT on this platform" in p.stderr, p.stderr
-    assert len(p.stderr.strip().splitlines()) == 1, p.stderr

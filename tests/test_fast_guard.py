@@ -15,6 +15,7 @@ import os
 import subprocess
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -26,7 +27,6 @@ numba = pytest.importorskip("numba")
 import llvmlite.binding as llvm  # noqa: E402
 
 from carsim.fast import guard, mjbind  # noqa: E402
-from carsim.physics import DEFAULT_SCENE  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 _LINK = ('<body pos="0 0 0.1"><joint type="hinge" axis="0 1 0"/>'
@@ -120,13 +120,6 @@ def _plain(mp: int, dp: int, ctrl: np.ndarray, n: int) -> None:
         mjbind.mj_step1(mp, dp)
 
 
-def _car() -> tuple[mujoco.MjModel, mujoco.MjData]:
-    m = mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE))
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, 0)
-    mujoco.mj_forward(m, d)
-    return m, d
-
 
 def _overflow() -> tuple[mujoco.MjModel, mujoco.MjData]:
     m = mujoco.MjModel.from_xml_string(OVERFLOW_XML)
@@ -208,17 +201,18 @@ def test_bindings_errors_inside_the_block_still_raise(survives: dict[str, object
         assert _guarded(m._address, d._address, _NO_CTRL, 1)[0] == guard.STEP_MUJOCO_ERROR
 
 
-def test_not_installed_returns_a_status_without_stepping() -> None:
-    m, d = _car()
+def test_not_installed_returns_a_status_without_stepping(shipped_car: Callable[[], tuple]) -> None:
+    m, d = shipped_car()
     t0 = d.time
     assert not guard.is_installed()
     assert _guarded(m._address, d._address, _NO_CTRL, 3) == (guard.STEP_NOT_INSTALLED, 0)
     assert d.time == t0
 
 
-def test_guarded_steps_are_bit_identical_to_mj_step2_then_mj_step1() -> None:
-    m, da = _car()
-    _, db = _car()
+def test_guarded_steps_are_bit_identical_to_mj_step2_then_mj_step1(
+        shipped_car: Callable[[], tuple]) -> None:
+    m, da = shipped_car()
+    _, db = shipped_car()
     n = 300
     with guard.installed():
         assert _guarded(m._address, da._address, da.ctrl, n) == (guard.STEP_OK, n)
@@ -229,11 +223,11 @@ def test_guarded_steps_are_bit_identical_to_mj_step2_then_mj_step1() -> None:
 
 
 def test_warnings_are_counted_and_reported_as_through_the_bindings(
-        capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
-        tmp_path: Path) -> None:
+        capfd: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+        shipped_car: Callable[[], tuple]) -> None:
     monkeypatch.chdir(tmp_path)  # MuJoCo's default handler appends to ./MUJOCO_LOG.TXT
-    m, dg = _car()
-    _, db = _car()
+    m, dg = shipped_car()
+    _, db = shipped_car()
     dg.qvel[0] = db.qvel[0] = np.nan
     capfd.readouterr()
     with guard.installed():
@@ -271,10 +265,11 @@ def test_installed_nests_per_thread_and_restores_the_handler() -> None:
 
 
 @pytest.mark.slow
-def test_two_threads_at_once_one_erroring(survives: dict[str, object]) -> None:
+def test_two_threads_at_once_one_erroring(
+        survives: dict[str, object], shipped_car: Callable[[], tuple]) -> None:
     n = 3000
-    m, d = _car()
-    _, ref = _car()
+    m, d = shipped_car()
+    _, ref = shipped_car()
     _plain(m._address, ref._address, ref.ctrl, n)
     mb, db = _overflow()
     expected = _bindings_error(mb)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 import pytest
@@ -13,20 +15,12 @@ from carsim.fast import mjbind  # noqa: E402
 from carsim.physics import DEFAULT_SCENE  # noqa: E402
 
 
-def _car() -> tuple[mujoco.MjModel, mujoco.MjData]:
-    m = mujoco.MjModel.from_xml_path(str(DEFAULT_SCENE))
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, 0)
-    mujoco.mj_forward(m, d)
-    return m, d
-
-
 def test_library_is_the_bindings_library() -> None:
     assert mjbind.library_version() == mujoco.mj_version()
 
 
-def test_bind_views_follow_mjdata() -> None:
-    m, d = _car()
+def test_bind_views_follow_mjdata(shipped_car: Callable[[], tuple]) -> None:
+    m, d = shipped_car()
     b = mjbind.bind(m, d)
     assert b.ncon[0] == d.ncon > 0
     d.ncon = d.ncon - 1  # a write through the bindings shows in the raw view
@@ -46,7 +40,7 @@ def test_bind_without_contacts_is_a_clear_error() -> None:
 
 
 @pytest.mark.slow
-def test_compiled_steps_equal_python_steps() -> None:
+def test_compiled_steps_equal_python_steps(shipped_car: Callable[[], tuple]) -> None:
     @numba.njit
     def run(mp: int, dp: int, ctrl: np.ndarray, n: int) -> int:
         for k in range(n):
@@ -55,8 +49,8 @@ def test_compiled_steps_equal_python_steps() -> None:
             mjbind.mj_step1(mp, dp)
         return mjbind.mj_version()
 
-    m, da = _car()
-    _, db = _car()
+    m, da = shipped_car()
+    _, db = shipped_car()
     assert run(m._address, da._address, da.ctrl, 300) == mujoco.mj_version()
     for k in range(300):
         db.ctrl[0] = 0.5 + 1e-3 * k
@@ -74,10 +68,11 @@ def _step_timer(m: mujoco.MjModel, d: mujoco.MjData) -> float:
     return float(d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration)
 
 
-def test_timers_paused_stops_mujoco_timers_and_restores_them() -> None:
+def test_timers_paused_stops_mujoco_timers_and_restores_them(
+        shipped_car: Callable[[], tuple]) -> None:
     import threading
 
-    m, d = _car()
+    m, d = shipped_car()
     assert _step_timer(m, d) > 0.0  # the bindings' timer callback is on
     with mjbind.timers_paused():
         assert _step_timer(m, d) == 0.0
@@ -99,8 +94,8 @@ def test_timers_paused_stops_mujoco_timers_and_restores_them() -> None:
     assert _step_timer(m, d) > 0.0
 
 
-def test_timers_restored_after_an_exception() -> None:
-    m, d = _car()
+def test_timers_restored_after_an_exception(shipped_car: Callable[[], tuple]) -> None:
+    m, d = shipped_car()
     with pytest.raises(RuntimeError), mjbind.timers_paused():
         raise RuntimeError("inside")
     assert _step_timer(m, d) > 0.0
