@@ -34,7 +34,7 @@ from carsim.fast.loop import (
     reference_log,
     update,
 )
-from carsim.fast.plant import ERR_STATE, OK, same_bits
+from carsim.fast.plant import ERR_STATE, OK, tanh_reusing
 from carsim.kinematic_plant import MAX_SUBSTEP, KinematicPlant
 from carsim.kinematics import CarState
 from carsim.timing import time_grid
@@ -69,9 +69,8 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
     for k in range(n):
         state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
         speeds[k] = speed
-        if compute_w and not same_bits(cs[CS_W], targ):
-            targ = cs[CS_W]
-            tval = math.tanh(targ)
+        if compute_w:
+            targ, tval = cs[CS_W], tanh_reusing(cs[CS_W], targ, tval)
         st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], x, y, th, psi,
                          period, cmds, k, ev, nev, targ, tval)
         if st != OK:
@@ -82,8 +81,7 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
             for _ in range(nsub):
                 ta, tm, tb = tau, tau + 0.5 * h, tau + h
                 a = w + mu2 * ta
-                if not same_bits(a, targ):
-                    targ, tval = a, math.tanh(a)
+                targ, tval = a, tanh_reusing(a, targ, tval)
                 u_a, p_a = u1 + ta * (p1 + 0.5 * mu1 * ta), M * tval
                 u_m, p_m = u1 + tm * (p1 + 0.5 * mu1 * tm), M * math.tanh(w + mu2 * tm)
                 targ = w + mu2 * tb
@@ -103,8 +101,7 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
                 th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t)
                 tau += h
             a = w + mu2 * period
-            if not same_bits(a, targ):
-                targ, tval = a, math.tanh(a)
+            targ, tval = a, tanh_reusing(a, targ, tval)
             psi = M * tval
             speed = u1 + period * (p1 + 0.5 * mu1 * period)
             if not math.isfinite(x + y + th):

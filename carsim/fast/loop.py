@@ -68,8 +68,8 @@ from carsim.fast.plant import (
     STATUS_TEXT,
     diagnostics,
     finish,
-    same_bits,
     servo_period,
+    tanh_reusing,
     true_state,
 )
 from carsim.kinematics import CarState, w_from_steering
@@ -143,7 +143,7 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
     """
     if cs[CS_STOPPED] != 0.0:
         return OK, 0.0, 0.0, nev
-    tw = tanh_val if same_bits(w, tanh_arg) else math.tanh(w)
+    tw = tanh_reusing(w, tanh_arg, tanh_val)
     at_limit = abs(tw) >= 1.0 - cf[CF_MARGIN]
     slow = abs(u1) < cf[CF_MIN_SPEED]
     if at_limit:
@@ -253,7 +253,6 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
         measured[k, 0], measured[k, 1], measured[k, 2], measured[k, 3] = mx, my, mth, mpsi
         for i in range(nq):
             qlog[k, i] = qpos[i]
-        ps[PS_TANH_ARG] = math.nan
         diagnostics(sd, pf, pi, ps, pn, diag, k)
         st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], mx, my, mth, mpsi,
                          period, cmds, k, ev, nev, ps[PS_TANH_ARG], ps[PS_TANH_VAL])

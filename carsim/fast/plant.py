@@ -55,7 +55,8 @@ DIAG_NAMES = ("speed", "lateral_slip", "front_slip", "yaw_rate", "psi", "psi_cmd
 PI_SIZE = PI_QSTEER + 1
 # Plant state: float array PS, int array PN.
 # PS_TANH_ARG / PS_TANH_VAL: the last tanh the diagnostics evaluated (argument, value), which
-# the law needs again at the same instant when the compensator's w is that argument.
+# the law needs again at the same instant when the compensator's w is that argument. Any
+# pair written together is valid at any later instant (the zeros of a fresh array too).
 (PS_HEADING, PS_CMD_SPEED, PS_CMD_PSI, PS_LU1, PS_LP1, PS_LMU1, PS_LW, PS_LMU2,
  PS_LM, PS_MEAS_THETA, PS_PSI_BLK, PS_TANH_ARG, PS_TANH_VAL) = range(13)
 PS_SIZE = PS_TANH_VAL + 1
@@ -224,6 +225,12 @@ def same_bits(a: float, b: float) -> bool:
     return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
 
 
+@_jit_inline
+def tanh_reusing(x: float, arg: float, val: float) -> float:
+    """``tanh(x)``, taken from ``val = tanh(arg)`` when ``x`` is ``arg`` (:func:`same_bits`)."""
+    return val if same_bits(x, arg) else math.tanh(x)
+
+
 @_jit
 def _psi_of(c: float, dl: float, dr: float) -> float:
     tl, tr = math.tan(dl), math.tan(dr)
@@ -374,4 +381,4 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
 
 __all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "check_contacts", "diagnostics", "drive_target",
            "finish", "linkage_targets", "measure", "same_bits", "servo_period", "servo_profile",
-           "servo_targets", "true_state"]
+           "servo_targets", "tanh_reusing", "true_state"]
