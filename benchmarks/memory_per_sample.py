@@ -3,7 +3,7 @@
 Each measurement is a fresh process that runs ``lane_change`` at one horizon through one
 plant and writes its report (CSV and plots, no video); the slope of the peak resident set
 size between two horizons is the memory per sample. Prints the measured figures next to
-:data:`carsim.preflight.BYTES_PER_SAMPLE`.
+:attr:`carsim.roster.RunKind.bytes_per_sample`.
 
     PYTHONPATH=$PWD python benchmarks/memory_per_sample.py [--short 40] [--long 200]
 """
@@ -41,15 +41,15 @@ def main() -> None:
     p.add_argument("--short", type=float, default=40.0, help="short horizon [s]")
     p.add_argument("--long", type=float, default=200.0, help="long horizon [s]")
     args = p.parse_args()
-    from carsim.preflight import BYTES_PER_SAMPLE, RUNS
+    from carsim.roster import ROSTER
 
     print(f"{'plant':<10} {'samples':>16} {'peak RSS [MB]':>16} {'measured B/sample/run':>22}"
           f" {'estimate':>9}")
-    for plant in ("kinematic", "physics"):
+    for plant in ROSTER.names():
         (r0, n0), (r1, n1) = peak(plant, args.short), peak(plant, args.long)
-        runs = RUNS[plant]
+        runs = ROSTER[plant].runs
         per = (r1 - r0) / (n1 - n0) / len(runs)
-        est = sum(BYTES_PER_SAMPLE[r] for r in runs) / len(runs)
+        est = sum(r.bytes_per_sample for r in runs) / len(runs)
         print(f"{plant:<10} {n0:>7} -> {n1:<7} {r0 / 1e6:>7.0f} -> {r1 / 1e6:<6.0f}"
               f" {per:>22.0f} {est:>9.0f}")
 

@@ -1,6 +1,6 @@
 """Many scenario runs at once on a process pool, streamed or collected in input order.
 
-``iter_batch(scenarios, plant="both", *, workers=None, pool=None, run=None)`` yields
+``iter_batch(scenarios, plant=None, *, workers=None, pool=None, run=None)`` yields
 ``(index, outcome)`` as each run finishes: the scenario's input position and what
 ``run(scenario)`` returned (default: :func:`carsim.experiment.run_scenario` with
 ``plant``), or a :class:`RunFailure` if it raised, so that a caller can store each result
@@ -47,7 +47,8 @@ from functools import partial
 from typing import Any, Literal, TypeVar, overload
 
 from carsim.errors import CarsimError, ConfigurationError
-from carsim.experiment import PLANT_CHOICES, PlantChoice, RunResult, run_scenario
+from carsim.experiment import RunResult, run_scenario
+from carsim.roster import PlantChoice, parse_plants
 from carsim.scenario import Scenario
 
 R = TypeVar("R")
@@ -217,18 +218,18 @@ def _dumps(obj: object, what: str) -> bytes:
 
 
 @overload
-def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = ..., *,
+def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice | None = ..., *,
                workers: int | None = ..., pool: BatchPool | None = ..., run: None = ...,
                backend: Backend = ...) -> Batch[RunResult]: ...
 
 
 @overload
-def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = ..., *,
+def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice | None = ..., *,
                workers: int | None = ..., pool: BatchPool | None = ...,
                run: Callable[[Scenario], R], backend: Backend = ...) -> Batch[R]: ...
 
 
-def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
+def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice | None = None, *,
                workers: int | None = None, pool: BatchPool | None = None,
                run: Callable[[Scenario], Any] | None = None,
                backend: Backend = "processes") -> Batch[Any]:
@@ -238,8 +239,9 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
     ----------
     scenarios : iterable of Scenario
         What to run; each must pickle (built-in references and gains do).
-    plant : {"kinematic", "physics", "both"}
-        Plants of the default run, ``run_scenario(scenario, plant)``.
+    plant : str or sequence of str, optional
+        Plants of the default run, ``run_scenario(scenario, plant)``
+        (:func:`carsim.roster.parse_plants`); None: each scenario's own choice.
     workers : int, optional
         Worker processes (default: the available cores, at most one per scenario); ``1``
         runs in this process. Ignored if ``pool`` is given.
@@ -251,7 +253,7 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
     backend : {"processes", "threads"}
         ``"threads"``: ``workers`` threads in this process over the compiled loop, which
         releases the GIL (:mod:`carsim.fast.threads`; one MuJoCo model per thread and car
-        configuration, reused); best for ``plant="physics"`` sweeps. ``pool`` is ignored.
+        configuration, reused); best for sweeps of the MuJoCo car alone. ``pool`` is ignored.
 
     Raises
     ------
@@ -259,8 +261,8 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
         At the call, on bad arguments or a scenario or ``run`` that does not pickle (named).
     """
     scs = list(scenarios)
-    if plant not in PLANT_CHOICES:
-        raise ConfigurationError(f"plant={plant!r}; choose one of {', '.join(PLANT_CHOICES)}")
+    if plant is not None:
+        plant = parse_plants(plant, "plant")
     for i, sc in enumerate(scs):
         if not isinstance(sc, Scenario):
             raise ConfigurationError(f"scenarios[{i}] is a {type(sc).__name__}, not a Scenario")
@@ -346,20 +348,20 @@ def _pooled(scs: list[Scenario], run_blob: bytes, blobs: list[bytes], bp: BatchP
 
 
 @overload
-def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = ...,
+def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice | None = ...,
               workers: int | None = ..., *, errors: Literal["raise"] = ...,
               pool: BatchPool | None = ..., progress: BatchProgress | None = ...,
               backend: Backend = ...) -> list[RunResult]: ...
 
 
 @overload
-def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = ...,
+def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice | None = ...,
               workers: int | None = ..., *, errors: Literal["return"],
               pool: BatchPool | None = ..., progress: BatchProgress | None = ...,
               backend: Backend = ...) -> list[RunResult | RunFailure]: ...
 
 
-def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice = "both",
+def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice | None = None,
               workers: int | None = None, *, errors: ErrorMode = "raise",
               pool: BatchPool | None = None, progress: BatchProgress | None = None,
               backend: Backend = "processes") -> list[RunResult] | list[RunResult | RunFailure]:

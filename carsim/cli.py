@@ -23,7 +23,7 @@ import numpy as np
 import carsim
 from carsim.console import Progress, ProgressFn, format_table
 from carsim.errors import CarsimError, ConfigurationError
-from carsim.experiment import PLANT_CHOICES, RunFailedError, RunResult, run_scenario
+from carsim.experiment import RunFailedError, RunResult, run_scenario
 from carsim.metric_names import check_tolerance_names, metric_names
 from carsim.metrics import Check, check_tolerances
 from carsim.outputs import claim, default_destination
@@ -36,6 +36,7 @@ from carsim.preflight import (
     prepare_gl,
     video_frames,
 )
+from carsim.roster import ALIASES, DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.scenario_file import resolve_scenario
 
@@ -107,8 +108,10 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="report folder (default: renders/<scenario>/ in the working directory)")
     p.add_argument("--force", action="store_true",
                    help="replace --out even if it is a file or a folder carsim did not write")
-    p.add_argument("--plant", choices=PLANT_CHOICES, default="both",
-                   help="which plants to run (default: both)")
+    p.add_argument("--plant", metavar="NAME[,NAME...]",
+                   help=f"which plants to run: {', '.join(ROSTER.names())}, or"
+                        f" {', '.join(f'{a} (= {chr(44).join(v)})' for a, v in ALIASES.items())};"
+                        " comma-separated (default: the scenario's plant, else both)")
     p.add_argument("--video", action=argparse.BooleanOptionalAction, default=True,
                    help="render the physics run to video.mp4 (default: on)")
     p.add_argument("--seed", type=int, help="seed of the measurement noise")
@@ -146,12 +149,13 @@ def _apply_overrides(sc: Scenario, args: argparse.Namespace) -> Scenario:
     return sc
 
 
-def run_banner(sc: Scenario, plant: str) -> str:
+def run_banner(sc: Scenario, plant: str | Sequence[str]) -> str:
     """What will run, from the scenario as it is (overrides included), in a few lines."""
     s = sc.initial
     period = sc.control_period
+    shown = plant if isinstance(plant, str) else ", ".join(plant)
     lines = [
-        f"carsim: running {sc.name!r} through plant(s): {plant}",
+        f"carsim: running {sc.name!r} through plant(s): {shown}",
         f"  reference: {sc.reference.describe()}",
         f"  start: x = {s.x:g} m, y = {s.y:g} m, theta = {s.theta:g} rad, psi = {s.psi:g} rad,"
         f" u1(0) = {sc.u1:g} m/s",
@@ -174,10 +178,10 @@ class RunPlan:
     ----------
     scenario : Scenario
         With the command line's overrides.
-    plant : str
-        Plant choice.
+    plant : tuple of str
+        The chosen plants (:func:`carsim.roster.parse_plants`).
     video : bool
-        Whether a video will be rendered (needs the physics plant).
+        Whether a video will be rendered (needs a plant that can be rendered).
     width, height, fps : int
         Video size [px] and frame rate [frame/s].
     speedup : float
@@ -193,7 +197,7 @@ class RunPlan:
     """
 
     scenario: Scenario
-    plant: str
+    plant: tuple[str, ...]
     video: bool
     width: int
     height: int
@@ -205,29 +209,41 @@ class RunPlan:
     budget: Budget
 
 
-def _check_viewer(plant: str) -> None:
+def video_plant(plants: Sequence[str]) -> str | None:
+    """The chosen plant whose run is rendered (the first that can be), or None."""
+    return next((p for p in plants if ROSTER[p].video), None)
+
+
+def _needs_video_plant(what: str) -> str:
+    able = [p.name for p in ROSTER if p.video]
+    return f"{what}: add {' or '.join(able)} to --plant"
+
+
+def _check_viewer(plants: Sequence[str]) -> None:
     """Refuse ``--viewer`` where it cannot show anything, in one line, before any work."""
     from carsim.viewer import viewer_unavailable
 
-    if plant == "kinematic":
-        raise ConfigurationError("--viewer shows the MuJoCo car: use --plant both or physics")
+    if video_plant(plants) is None:
+        raise ConfigurationError(_needs_video_plant("--viewer shows the MuJoCo car"))
     reason = viewer_unavailable()
     if reason is not None:
         raise ConfigurationError(f"--viewer: {reason}; run without --viewer (the report and"
                                  " the video need no display)")
 
 
-def _viewed_physics(sc: Scenario, speedup: float,
-                    shown: list[ViewedPlant]) -> Callable[[Scenario], Plant]:
-    """A physics-plant factory whose plant is shown live in the viewer (kept in ``shown``)."""
-    from carsim.experiment import make_physics_plant
+def _viewed_plant(sc: Scenario, speedup: float, shown: list[ViewedPlant],
+                  plant: str) -> Callable[[Scenario], Plant]:
+    """A factory of ``plant`` whose plant is shown live in the viewer (kept in ``shown``)."""
+    from carsim.roster import resolve
     from carsim.viewer import ViewedPlant
+
+    make = resolve(ROSTER[plant].factory)
 
     grid = np.linspace(0.0, sc.horizon, 2000)
     path = sc.reference.sample_array(grid)[:, 0, :]
 
     def factory(s: Scenario) -> Plant:
-        shown.append(ViewedPlant(make_physics_plant(s), path, speedup))
+        shown.append(ViewedPlant(make(s), path, speedup))
         return shown[-1]
 
     return factory
@@ -244,27 +260,29 @@ def plan_run(sc: Scenario, args: argparse.Namespace) -> RunPlan:
     """
     check_tolerance_names(f"scenario {sc.name!r}", sc.tolerances,
                           sc.reference.goal is not None)
+    plants = parse_plants(args.plant if args.plant is not None else sc.plants or DEFAULT_PLANTS,
+                          "--plant")
     if not 1 <= args.fps <= MAX_FPS:
         raise ConfigurationError(f"--fps {args.fps} must lie in 1..{MAX_FPS} frame/s")
     if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
         raise ConfigurationError(f"--speedup {args.speedup!r} must be a finite number > 0")
     width, height = _parse_size(args.size)
-    video = bool(args.video) and args.plant != "kinematic"
+    video = bool(args.video) and video_plant(plants) is not None
     speedup = (args.speedup if args.speedup is not None
                else max(1.0, math.ceil(sc.horizon / DEFAULT_VIDEO_SECONDS)))
     prepare_gl(video)  # before anything imports mujoco
     if getattr(args, "viewer", False):
-        _check_viewer(args.plant)
+        _check_viewer(plants)
     frames = 0
     if video:
         from carsim.render import check_video_options
 
         check_video_options(width, height, args.fps, speedup, args.camera)
         frames = video_frames(sc.horizon, args.fps, speedup)
-    budget = estimate(sc.horizon, sc.control_period, args.plant, frames, width * height)
+    budget = estimate(sc.horizon, sc.control_period, plants, frames, width * height)
     check_budget(budget, f"scenario {sc.name!r}")
     out = args.out if args.out is not None else default_destination(sc.name)
-    return RunPlan(sc, args.plant, video, width, height, args.fps, speedup, args.camera, out,
+    return RunPlan(sc, plants, video, width, height, args.fps, speedup, args.camera, out,
                    bool(args.force), budget)
 
 
@@ -279,7 +297,7 @@ def plan_command(argv: Sequence[str]) -> RunPlan:
     return plan_run(_apply_overrides(resolve_scenario(args.scenario), args), args)
 
 
-def skipped_checks(sc: Scenario, plant: str) -> list[str]:
+def skipped_checks(sc: Scenario, plant: str | Sequence[str]) -> list[str]:
     """Tolerances of ``sc`` on metrics that a run through ``plant`` does not report."""
     have = metric_names(plant, sc.reference.goal is not None)
     return [name for name in sc.tolerances if name not in have]
@@ -305,20 +323,21 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
         check_gl_context()
     with claim(plan.out, sc.name, force=plan.force,
                needed_bytes=plan.budget.disk_bytes) as dest:
-        skipped = skipped_checks(sc, args.plant)
+        skipped = skipped_checks(sc, plan.plant)
         if skipped:
-            print(f"carsim: checks skipped (plant {args.plant!r} does not report their"
-                  f" metrics; use --plant both): {', '.join(skipped)}")
+            print(f"carsim: checks skipped (plant {plant_key(plan.plant)!r} does not report"
+                  f" their metrics; add plants with --plant): {', '.join(skipped)}")
         for stale in dest.stale_removed:
             print(f"carsim: removed {stale.name}, left in {stale.parent} by a killed run")
-        print(run_banner(sc, args.plant))
+        print(run_banner(sc, plan.plant))
         try:
             shown: list[ViewedPlant] = []
-            extra = ({"physics_factory": _viewed_physics(sc, args.speedup or 1.0, shown)}
-                     if getattr(args, "viewer", False) else {})
+            viewed = video_plant(plan.plant)
+            extra = ({viewed: _viewed_plant(sc, args.speedup or 1.0, shown, viewed)}
+                     if getattr(args, "viewer", False) and viewed is not None else {})
             try:
-                result = run_scenario(sc, args.plant, progress=_progress(True),
-                                      keep_partial=True, **extra)
+                result = run_scenario(sc, plan.plant, progress=_progress(True),
+                                      keep_partial=True, factories=extra)
             finally:
                 for plant in shown:
                     plant.close()
@@ -330,10 +349,13 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
             from carsim.physics import build_spec
             from carsim.render import reference_marks, render_video
 
-            ghost = result.runs.get("kinematic-sampled")
+            shown_run = ROSTER[cast(str, video_plant(plan.plant))].compared.label
+            others = [ROSTER[p].compared.label for p in plan.plant
+                      if ROSTER[p].compared.label != shown_run]
+            ghost = result.runs.get(others[0]) if others else None
 
             def video(path: Path) -> None:
-                info = render_video(result.runs["physics"], path, ghost=ghost, fps=plan.fps,
+                info = render_video(result.runs[shown_run], path, ghost=ghost, fps=plan.fps,
                                     speedup=plan.speedup, width=plan.width,
                                     height=plan.height,
                                     camera=cast("CameraName", plan.camera), progress=None,
@@ -344,7 +366,7 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
         elif plan.video:
             print("video: skipped (the run failed)")
         elif args.video:
-            print("video: skipped (needs the physics plant; use --plant both or physics)")
+            print(f"video: skipped ({_needs_video_plant('needs the MuJoCo car')})")
         replaced = write_report(result, dest, video)
     if replaced.describe():
         print(f"carsim: {replaced.describe()}")
@@ -385,7 +407,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         if not sc.tolerances:
             print(f"{sc.name}: no tolerances set, nothing to check", file=sys.stderr)
             continue
-        check_budget(estimate(sc.horizon, sc.control_period, "both"), f"scenario {sc.name!r}")
+        check_budget(estimate(sc.horizon, sc.control_period, sc.plants or DEFAULT_PLANTS),
+                     f"scenario {sc.name!r}")
         scenarios.append(sc)
     t0 = time.perf_counter()
 
@@ -395,7 +418,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     checks: list[Check] = []
     run_failed = False
-    outcomes = run_batch(scenarios, "both", errors="return", progress=done) if scenarios else []
+    outcomes = run_batch(scenarios, None, errors="return", progress=done) if scenarios else []
     for sc, outcome in zip(scenarios, outcomes, strict=True):
         if isinstance(outcome, RunFailure):
             print(f"{sc.name}: run failed: {outcome.error}", file=sys.stderr)

@@ -3,34 +3,42 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Literal
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.fast.dispatch import run_sampled_auto
 from carsim.kinematic_plant import KinematicPlant
-from carsim.metrics import (
-    Metric,
-    agreement_metrics,
-    physics_metrics,
-    sampling_metrics,
-    tracking_metrics,
-)
+from carsim.metrics import Metric, agreement_metrics, tracking_metrics
 from carsim.plant import Plant
 from carsim.preflight import check_budget, estimate
+from carsim.roster import (
+    DEFAULT_PLANTS,
+    PHYSICS,
+    ROSTER,
+    PlantChoice,
+    pair_prefix,
+    pairs,
+    parse_plants,
+    resolve,
+)
 from carsim.scenario import Scenario
 from carsim.simulate import run_continuous, take_partial
 from carsim.trajectory import Trajectory
 
-PlantChoice = Literal["kinematic", "physics", "both"]
-PLANT_CHOICES: tuple[str, ...] = ("kinematic", "physics", "both")
+__all__ = ["PlantChoice", "RunResult", "RunFailedError", "Failure", "run_scenario",
+           "make_kinematic_plant", "make_physics_plant", "check_plant_car"]
 
 
 #: How far the physics plant's wheelbase [m] and steering limit [rad] may differ from the
 #: controller's: a car built to them reads them back exact to ~1e-15; more is another car.
 CAR_MATCH_TOL = 1e-9
+
+
+def make_kinematic_plant(scenario: Scenario) -> Plant:
+    """The ideal kinematic car of the scenario (model (2), ideal actuators)."""
+    return KinematicPlant(scenario.params)
 
 
 def make_physics_plant(scenario: Scenario) -> Plant:
@@ -51,7 +59,7 @@ def check_plant_car(plant: Plant, scenario: Scenario) -> None:
     got, want = plant.params, scenario.params
     if abs(got.L - want.L) > CAR_MATCH_TOL or abs(got.M - want.M) > CAR_MATCH_TOL:
         raise ConfigurationError(
-            f"scenario {scenario.name!r}: the physics plant is a different car from the"
+            f"scenario {scenario.name!r}: the plant is a different car from the"
             f" controller's: plant L = {got.L!r} m, M = {got.M!r} rad; scenario [car]"
             f" L = {want.L!r} m, M = {want.M!r} rad. Build the plant from the scenario"
             " (carsim.experiment.make_physics_plant) or set [car] to the plant's values")
@@ -64,8 +72,7 @@ class Failure:
     Attributes
     ----------
     plant : str
-        Label of the run that raised (``"kinematic-continuous"``, ``"kinematic-sampled"``,
-        ``"physics"``).
+        Label of the run that raised (a :class:`carsim.roster.RunKind` label).
     error : Exception
         What it raised.
     """
@@ -117,7 +124,7 @@ class RunResult:
     scenario : Scenario
         What was run.
     runs : dict[str, Trajectory]
-        By label: ``"kinematic-continuous"``, ``"kinematic-sampled"``, ``"physics"``.
+        By run label (:data:`carsim.roster.ROSTER`), in roster order.
     metrics : dict[str, Metric]
         By metric name.
     wall_time : dict[str, float]
@@ -128,6 +135,8 @@ class RunResult:
         The physics plant's car read back from its compiled model (``geometry()``:
         ``{name: {"value", "unit"}}``); None without a physics run or a plant that has no
         ``geometry``.
+    cars : dict[str, dict]
+        ``geometry()`` of every built plant that has one, by plant name.
     loops : dict[str, str]
         Which loop ran each sampled run, by label: ``"compiled"`` or ``"python"``
         (:mod:`carsim.fast.dispatch`; the logs are the same bit for bit).
@@ -140,6 +149,7 @@ class RunResult:
     failure: Failure | None = None
     physics_car: dict[str, dict[str, float | str]] | None = None
     loops: dict[str, str] = field(default_factory=dict)
+    cars: dict[str, dict[str, dict[str, float | str]]] = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -156,30 +166,36 @@ class RunResult:
             ) from None
 
 
-def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
+def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
                  progress: Callable[[str], ProgressFn | None] | None = None,
-                 physics_factory: Callable[[Scenario], Plant] = make_physics_plant,
-                 keep_partial: bool = False) -> RunResult:
+                 physics_factory: Callable[[Scenario], Plant] | None = None,
+                 keep_partial: bool = False,
+                 factories: Mapping[str, Callable[[Scenario], Plant]] | None = None,
+                 ) -> RunResult:
     """Run ``scenario`` through the chosen plants on one time grid and compute metrics.
 
     The kinematic side is run twice: in continuous time (the paper) and in the same
-    sampled-data form as the physics car, so that the physics-vs-kinematic comparison does
-    not book sampling as physics error; sampling is reported on its own.
+    sampled-data form as the other plants, so that a comparison between plants does not
+    book sampling as plant error; sampling is reported on its own.
 
     Parameters
     ----------
     scenario : Scenario
         The experiment.
-    plant : {"kinematic", "physics", "both"}
-        Which plants to run.
+    plant : str or sequence of str, optional
+        Which plants to run (:func:`carsim.roster.parse_plants`: names, ``"both"``, or a
+        comma-separated list); default: the scenario's ``plants``, else ``"both"``.
     progress : callable(label) -> progress function, optional
         Gives a progress callback for each run.
-    physics_factory : callable(Scenario) -> Plant
-        Builds the physics plant (tests substitute variants here), before any run; a plant
-        whose ``params`` differ from the scenario's is refused (:func:`check_plant_car`).
+    physics_factory : callable(Scenario) -> Plant, optional
+        Builds the physics plant (shorthand for ``factories={"physics": ...}``).
     keep_partial : bool
         When a run raises (anything but a :class:`ConfigurationError`): False re-raises
         its error; True raises :class:`RunFailedError` with everything logged until then.
+    factories : mapping of plant name to callable(Scenario) -> Plant, optional
+        Plant builders replacing the roster's (tests substitute variants here); every plant
+        is built before any run, and one whose ``params`` differ from the scenario's is
+        refused (:func:`check_plant_car`).
 
     Returns
     -------
@@ -190,19 +206,26 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
     ConfigurationError
         Bad input, or a run that would exceed the memory limit (:mod:`carsim.preflight`).
     """
-    if plant not in PLANT_CHOICES:
-        raise ConfigurationError(f"plant={plant!r}; choose one of {', '.join(PLANT_CHOICES)}")
     sc = scenario
-    check_budget(estimate(sc.horizon, sc.control_period, plant), f"scenario {sc.name!r}")
+    chosen = parse_plants(plant if plant is not None else sc.plants or DEFAULT_PLANTS, "plant")
+    kinds = [ROSTER[name] for name in chosen]
+    check_budget(estimate(sc.horizon, sc.control_period, chosen), f"scenario {sc.name!r}")
+    builders = dict(factories or {})
+    if physics_factory is not None:
+        builders.setdefault(PHYSICS.name, physics_factory)
     runs: dict[str, Trajectory] = {}
     wall: dict[str, float] = {}
     loops: dict[str, str] = {}
-    physics_car = None
-    if plant in ("physics", "both"):  # built first: a car that cannot run fails at once
-        phys_plant = physics_factory(sc)
-        check_plant_car(phys_plant, sc)
-        geometry = getattr(phys_plant, "geometry", None)
-        physics_car = geometry() if callable(geometry) else None
+    built: dict[str, Plant] = {}
+    cars: dict[str, dict[str, dict[str, float | str]]] = {}
+    for kind in kinds:  # built first: a car that cannot run fails at once
+        p = builders.get(kind.name, resolve(kind.factory))(sc)
+        check_plant_car(p, sc)
+        built[kind.name] = p
+        geometry = getattr(p, "geometry", None)
+        if callable(geometry):
+            cars[kind.name] = geometry()
+    physics_car = cars.get(PHYSICS.name)
 
     def timed(label: str, fn: Callable[[], Trajectory]) -> None:
         t0 = time.perf_counter()
@@ -219,49 +242,52 @@ def run_scenario(scenario: Scenario, plant: PlantChoice = "both",
             done = dict(runs)
             logged = dict(done, **({label: partial} if partial is not None else {}))
             result = RunResult(sc, logged, _metrics(sc, done), wall, Failure(label, exc),
-                               physics_car, loops)
+                               physics_car, loops, cars)
             raise RunFailedError(result) from exc
         wall[label] = time.perf_counter() - t0
 
-    def cb(label: str) -> ProgressFn | None:
-        return progress(label) if progress is not None else None
+    for kind in kinds:
+        for run in kind.runs:
+            label = run.label
+            if not run.sampled:
 
-    if plant in ("kinematic", "both"):
-        timed("kinematic-continuous", lambda: run_continuous(
-            sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period))
+                def continuous(label: str = label) -> Trajectory:
+                    return run_continuous(sc.controller(), sc.initial, sc.u1, sc.p1,
+                                          sc.horizon, sc.control_period, label)
 
-        def kinematic() -> Trajectory:
-            traj, loops["kinematic-sampled"] = run_sampled_auto(
-                sc.controller(), KinematicPlant(sc.params), sc.initial, sc.u1, sc.p1,
-                sc.horizon, sc.control_period, "kinematic-sampled", cb("kinematic-sampled"))
-            return traj
+                timed(label, continuous)
+                continue
 
-        timed("kinematic-sampled", kinematic)
-    if plant in ("physics", "both"):
+            def sampled(label: str = label, p: Plant = built[kind.name]) -> Trajectory:
+                cb = progress(label) if progress is not None else None
+                traj, loops[label] = run_sampled_auto(
+                    sc.controller(), p, sc.initial, sc.u1, sc.p1, sc.horizon,
+                    sc.control_period, label, cb)
+                return traj
 
-        def physics() -> Trajectory:
-            traj, loops["physics"] = run_sampled_auto(
-                sc.controller(), phys_plant, sc.initial, sc.u1, sc.p1, sc.horizon,
-                sc.control_period, "physics", cb("physics"))
-            return traj
+            timed(label, sampled)
 
-        timed("physics", physics)
-
-    return RunResult(sc, runs, _metrics(sc, runs), wall, physics_car=physics_car, loops=loops)
+    return RunResult(sc, runs, _metrics(sc, runs), wall, physics_car=physics_car, loops=loops,
+                     cars=cars)
 
 
 def _metrics(sc: Scenario, runs: dict[str, Trajectory]) -> dict[str, Metric]:
     """The metrics of the (complete) runs there are."""
     metrics: list[Metric] = []
     goal = sc.reference.goal
-    for label, prefix in (("kinematic-continuous", "continuous"),
-                          ("kinematic-sampled", "kinematic"), ("physics", "physics")):
-        if label in runs:
-            metrics += tracking_metrics(runs[label], prefix, sc.steady_seconds, goal)
-    if "kinematic-sampled" in runs and "kinematic-continuous" in runs:
-        metrics += sampling_metrics(runs["kinematic-sampled"], runs["kinematic-continuous"])
-    if "physics" in runs:
-        metrics += physics_metrics(runs["physics"])
-        if "kinematic-sampled" in runs:
-            metrics += agreement_metrics(runs["physics"], runs["kinematic-sampled"])
+    for kind in ROSTER:
+        for run in kind.runs:
+            if run.label in runs:
+                metrics += tracking_metrics(runs[run.label], run.prefix, sc.steady_seconds, goal)
+    for kind in ROSTER:
+        if kind.internal_metrics is not None and all(r.label in runs for r in kind.runs):
+            metrics += resolve(kind.internal_metrics)(*(runs[r.label] for r in kind.runs))
+    present = [kind.name for kind in ROSTER if kind.compared.label in runs]
+    for kind in ROSTER:
+        if kind.name in present and kind.own_metrics is not None:
+            metrics += resolve(kind.own_metrics)(runs[kind.compared.label])
+    for a, b in pairs(present):
+        metrics += agreement_metrics(runs[b.compared.label], runs[a.compared.label],
+                                     pair_prefix(a.name, b.name), (b.name, a.name)
+                                     if pair_prefix(a.name, b.name) else ("phys", "kin"))
     return {m.name: m for m in metrics}

@@ -1,68 +1,67 @@
 """Which metrics a run reports, by plant choice: what a tolerance may name.
 
-Kept beside :mod:`carsim.metrics` (which computes them) so that a scenario can reject a
-misspelt tolerance, or one on a metric its plants never produce, before anything runs.
-``tests/test_limits.py`` checks this list against the metrics of real runs.
+The names come from :data:`carsim.roster.ROSTER` (each plant declares its runs' prefixes and
+its own metrics), so that a scenario can reject a misspelt tolerance, or one on a metric
+its plants never produce, before anything runs. ``tests/test_limits.py`` checks these names
+against the metrics of real runs.
 """
 
 from __future__ import annotations
 
+from carsim import roster
 from carsim.errors import ConfigurationError
 
-_TRACKING = ("rms_error", "max_error", "final_error", "steady_error")
-_GOAL = "final_goal_distance"
-#: Metrics of the physics run alone (diagnostics of the MuJoCo plant).
-PHYSICS_ONLY = ("lateral_slip_rms", "lateral_slip_max", "steering_error_rms",
-                "steering_error_max", "steering_max_abs", "speed_error_rms", "speed_error_max")
-#: Metrics comparing the physics and the kinematic sampled run (plant "both").
-AGREEMENT = ("max_error_difference", "max_trajectory_distance", "final_trajectory_distance",
-             "max_heading_difference")
-#: Metrics comparing the sampled and the continuous kinematic runs.
-SAMPLING = ("sampling_max_distance", "sampling_final_distance")
 
-
-def metric_names(plant: str, has_goal: bool) -> frozenset[str]:
+def metric_names(plant: roster.PlantChoice, has_goal: bool) -> frozenset[str]:
     """Names of the metrics a run through ``plant`` reports.
 
     Parameters
     ----------
-    plant : {"kinematic", "physics", "both"}
-        The plant choice.
+    plant : str or sequence of str
+        The plant choice (:func:`carsim.roster.parse_plants`).
     has_goal : bool
         Whether the reference has a goal point (adds ``*_final_goal_distance``).
     """
-    tracking = _TRACKING + ((_GOAL,) if has_goal else ())
-    names: list[str] = []
-    if plant in ("kinematic", "both"):
-        names += [f"{p}_{m}" for p in ("continuous", "kinematic") for m in tracking]
-        names += SAMPLING
-    if plant in ("physics", "both"):
-        names += [f"physics_{m}" for m in tracking]
-        names += PHYSICS_ONLY
-    if plant == "both":
-        names += AGREEMENT
-    return frozenset(names)
+    return roster.metric_names(roster.parse_plants(plant), has_goal)
+
+
+def every_metric_name(has_goal: bool = True) -> frozenset[str]:
+    """Names of the metrics a run through every registered plant reports."""
+    return roster.metric_names(roster.ROSTER.names(), has_goal)
 
 
 def check_tolerance_names(where: str, tolerances: dict[str, float], has_goal: bool,
-                          plant: str = "both") -> None:
+                          plant: roster.PlantChoice | None = None) -> None:
     """Raise :class:`ConfigurationError` for a tolerance no run through ``plant`` reports.
 
+    ``plant`` None: every registered plant (only misspelt names are refused).
+
     A name no plant choice knows is misspelt (the message lists the known names); a name
-    that only another plant choice reports says which one to use.
+    that only another plant choice reports says which plants to add.
     """
-    every = metric_names("both", has_goal)
-    here = metric_names(plant, has_goal)
+    every = every_metric_name(has_goal)
+    chosen = roster.parse_plants(plant if plant is not None else roster.ROSTER.names())
+    here = roster.metric_names(chosen, has_goal)
     for name in tolerances:
         if name not in every:
             goal_note = (" (final_goal_distance needs a reference with a goal, e.g. parking)"
-                         if name.endswith(_GOAL) else "")
+                         if name.endswith(roster.GOAL_METRIC) else "")
             raise ConfigurationError(
                 f"{where}: unknown tolerance '{name}'{goal_note}; known metrics:"
                 f" {', '.join(sorted(every))}")
         if name not in here:
-            needs = [p for p in ("physics", "kinematic") if name in metric_names(p, has_goal)]
-            hint = f"--plant {needs[0]} or both" if needs else "--plant both"
+            hint = _plants_for(name, has_goal)
             raise ConfigurationError(
                 f"{where}: the check on '{name}' needs a metric that a run through plant"
-                f" '{plant}' does not report; run with {hint}, or remove the tolerance")
+                f" '{roster.plant_key(chosen)}' does not report; run with --plant {hint},"
+                " or remove the tolerance")
+
+
+def _plants_for(name: str, has_goal: bool) -> str:
+    """The smallest plant choice (canonical text) that reports metric ``name``."""
+    names = roster.ROSTER.names()
+    for choice in [(n,) for n in names] + [(a, b) for i, a in enumerate(names)
+                                          for b in names[i + 1:]]:
+        if name in roster.metric_names(choice, has_goal):
+            return roster.plant_key(choice)
+    return roster.plant_key(names)

@@ -62,22 +62,35 @@ def tracking_metrics(traj: Trajectory, prefix: str, steady_window: float,
     return out
 
 
-def agreement_metrics(physics: Trajectory, kinematic: Trajectory) -> list[Metric]:
-    """How far the physics run is from the kinematic run of the same sampled-data loop."""
+def agreement_metrics(physics: Trajectory, kinematic: Trajectory, prefix: str = "",
+                      names: tuple[str, str] = ("phys", "kin")) -> list[Metric]:
+    """How far one run is from another of the same sampled-data loop.
+
+    Parameters
+    ----------
+    physics, kinematic : Trajectory
+        The two runs, on the same time grid (``physics - kinematic`` is measured).
+    prefix : str
+        Metric-name prefix (``carsim.roster.pair_prefix``; empty for the kinematic–MuJoCo
+        pair).
+    names : (str, str)
+        Short names of the two runs in the descriptions.
+    """
     if not np.array_equal(physics.t, kinematic.t):
         raise ValueError("agreement_metrics needs two runs on the same time grid")
+    p, k = names
     de = np.abs(physics.error_norm - kinematic.error_norm)
     dist = np.hypot(physics.x - kinematic.x, physics.y - kinematic.y)
     dtheta = np.abs(physics.theta - kinematic.theta)
     return [
-        Metric("max_error_difference", float(de.max()), "m",
-               "max over time of | |e_phys(t)| - |e_kin(t)| |, tracking-error magnitudes"),
-        Metric("max_trajectory_distance", float(dist.max()), "m",
-               "max over time of the distance between the two cars (= |e_phys - e_kin|)"),
-        Metric("final_trajectory_distance", float(dist[-1]), "m",
+        Metric(f"{prefix}max_error_difference", float(de.max()), "m",
+               f"max over time of | |e_{p}(t)| - |e_{k}(t)| |, tracking-error magnitudes"),
+        Metric(f"{prefix}max_trajectory_distance", float(dist.max()), "m",
+               f"max over time of the distance between the two cars (= |e_{p} - e_{k}|)"),
+        Metric(f"{prefix}final_trajectory_distance", float(dist[-1]), "m",
                "distance between the two cars at the end"),
-        Metric("max_heading_difference", float(dtheta.max()), "rad",
-               "max over time of |theta_phys - theta_kin|"),
+        Metric(f"{prefix}max_heading_difference", float(dtheta.max()), "rad",
+               f"max over time of |theta_{p} - theta_{k}|"),
     ]
 
 
@@ -148,3 +161,8 @@ def check_tolerances(scenario: str, metrics: dict[str, Metric],
         out.append(Check(scenario, name, m.value if m else math.nan, tol,
                          m.unit if m else "?"))
     return out
+
+
+def sampling_metrics_of(continuous: Trajectory, sampled: Trajectory) -> list[Metric]:
+    """:func:`sampling_metrics`, with the kinematic plant's runs in their roster order."""
+    return sampling_metrics(sampled, continuous)

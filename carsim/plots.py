@@ -16,18 +16,11 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from carsim.atomic import atomic_path  # noqa: E402
+from carsim.roster import ROSTER  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
-#: Line style per run label, so that every figure reads the same way.
-STYLES: dict[str, dict[str, Any]] = {
-    # The runs agree to the millimetre: a wide pale line under a dashed one under a thin
-    # one keeps all three visible where they overlap.
-    "kinematic-continuous": {"color": "#1f77b4", "lw": 4.0, "alpha": 0.35,
-                             "label": "ideal model (continuous)"},
-    "kinematic-sampled": {"color": "#2ca02c", "lw": 1.6, "ls": "--",
-                          "label": "ideal model (sampled, same loop as physics)"},
-    "physics": {"color": "#d62728", "lw": 0.9, "label": "MuJoCo car"},
-}
+#: Line style per run label, so that every figure reads the same way (from the roster).
+STYLES: dict[str, dict[str, Any]] = {r.label: r.style for r in ROSTER.runs()}
 REFERENCE_STYLE: dict[str, Any] = {"color": "k", "lw": 1.0, "ls": ":", "label": "reference"}
 #: A signal has settled once within this fraction of its largest excursion from its end
 #: value (2 %: the usual settling band of control engineering).
@@ -35,7 +28,19 @@ SETTLED_FRACTION = 0.02
 
 
 def _style(traj: Trajectory) -> dict[str, Any]:
-    return dict(STYLES.get(traj.label, {"lw": 1.2, "label": traj.label}))
+    """The roster's style of the run (read at call time: plants registered later count)."""
+    try:
+        return dict(ROSTER.run(traj.label).style)
+    except KeyError:
+        return {"lw": 1.2, "label": traj.label}
+
+
+def _plant_title(traj: Trajectory) -> str:
+    """Human name of the plant that logged ``traj`` (its label if not in the roster)."""
+    try:
+        return ROSTER.plant_of(traj.label).title
+    except KeyError:
+        return traj.label
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = 150) -> Path:
@@ -181,6 +186,7 @@ def difference_panels(physics: Trajectory, kinematic: Trajectory, title: str) ->
     if physics.t.shape != kinematic.t.shape or not np.array_equal(physics.t, kinematic.t):
         raise ValueError("difference_panels needs two runs on the same time grid")
     t = physics.t
+    name = _plant_title(physics)
     fig, axes = plt.subplots(3, 2, figsize=(11, 9.5), layout="constrained")
     fig.suptitle(title)
     (ax_de, ax_dp), (ax_slip, ax_dv), (ax_psi, ax_dpsi) = axes
@@ -194,21 +200,20 @@ def difference_panels(physics: Trajectory, kinematic: Trajectory, title: str) ->
     if "lateral_slip" in physics.signals:
         ax_slip.plot(t, 1000.0 * physics.signals["lateral_slip"], color="#8c564b")
     ax_slip.set(xlabel="t [s]", ylabel="lateral slip speed [mm/s]",
-                title="rear-axle lateral slip (physics)")
+                title=f"rear-axle lateral slip ({name})")
     if "speed" in physics.signals:
         ax_dv.plot(t, 1000.0 * (physics.u1 - physics.signals["speed"]), color="#17becf")
     ax_dv.set(xlabel="t [s]", ylabel="$u_1$ - achieved speed [mm/s]",
-              title="drive speed: commanded minus achieved (physics)")
+              title=f"drive speed: commanded minus achieved ({name})")
     lo, hi = _active_window(t, physics.psi, kinematic.psi)
-    ax_psi.plot(t, np.degrees(kinematic.psi), **{**STYLES["kinematic-sampled"],
-                                                  "label": "ideal model (sampled)"})
-    ax_psi.plot(t, np.degrees(physics.psi), **STYLES["physics"])
+    ax_psi.plot(t, np.degrees(kinematic.psi), **_style(kinematic))
+    ax_psi.plot(t, np.degrees(physics.psi), **_style(physics))
     ax_psi.set(xlabel="t [s]", ylabel="steering angle $\\psi$ [deg]",
                title=f"steering angle, t = {lo:.3g} to {hi:.3g} s (where it moves)")
     ax_psi.legend(fontsize=8)
     ax_dpsi.plot(t, 1000.0 * (physics.psi_command - physics.psi), color="#ff7f0e")
     ax_dpsi.set(xlabel="t [s]", ylabel="$\\psi_{cmd} - \\psi$ [mrad]",
-                title="steering: commanded minus achieved (physics)")
+                title=f"steering: commanded minus achieved ({name})")
     for ax in (ax_psi, ax_dpsi):
         ax.set_xlim(lo, hi)
     for ax in (ax_de, ax_dp, ax_slip, ax_dv):

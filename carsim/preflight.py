@@ -5,7 +5,9 @@ from the scenario before the first step: samples x bytes per sample for each pla
 the video's frames. :func:`check_budget` refuses a run whose estimate exceeds the limit
 (:data:`DEFAULT_MEMORY_LIMIT`, or ``CARSIM_MEMORY_LIMIT_MB`` in the environment) with an
 error naming both, instead of growing until the kernel kills it. The per-sample figures
-are upper bounds measured by ``benchmarks/memory_per_sample.py``.
+are upper bounds measured by ``benchmarks/memory_per_sample.py``, declared per run in
+:data:`carsim.roster.ROSTER` (``RunKind.bytes_per_sample``): the Python tuples of the loop,
+the arrays built from them, the CSV columns and the plots' copies.
 """
 
 from __future__ import annotations
@@ -16,14 +18,8 @@ import sys
 from dataclasses import dataclass
 
 from carsim.errors import ConfigurationError
+from carsim.roster import ROSTER, PlantChoice, parse_plants
 
-#: Peak memory per logged sample and run [bytes], by run label: the Python tuples of the
-#: loop, the arrays built from them, the CSV columns and the plots' copies.
-#: ``benchmarks/memory_per_sample.py`` (4 001 -> 40 001 samples) measured 489 B per sample
-#: and kinematic run and 1 702 B per physics sample (with generalized positions); these
-#: are about twice that.
-BYTES_PER_SAMPLE: dict[str, int] = {"kinematic-continuous": 1_000, "kinematic-sampled": 1_000,
-                                    "physics": 3_500}
 #: Memory of the process before any run (interpreter, numpy, scipy, mujoco, matplotlib);
 #: the benchmark's short runs peak at 140-180 MB.
 BASE_BYTES = 300 * 1024**2
@@ -46,9 +42,6 @@ MAX_VIDEO_FRAMES = 100_000
 #: Highest video frame rate [frame/s].
 MAX_FPS = 240
 
-#: Run labels, by plant choice.
-RUNS = {"kinematic": ("kinematic-continuous", "kinematic-sampled"), "physics": ("physics",),
-        "both": ("kinematic-continuous", "kinematic-sampled", "physics")}
 #: Values of MUJOCO_GL that mujoco accepts on Linux (it raises at import on any other).
 GL_BACKENDS = ("egl", "osmesa", "glfw", "glx", "enable", "enabled", "on", "true", "1", "")
 GL_DISABLED = ("disable", "disabled", "off", "false", "0")
@@ -101,7 +94,7 @@ def video_frames(horizon: float, fps: float, speedup: float) -> int:
     return math.floor(n + 1e-9) + 1
 
 
-def estimate(horizon: float, control_period: float, plant: str, frames: int = 0,
+def estimate(horizon: float, control_period: float, plant: PlantChoice, frames: int = 0,
              pixels: int = 640 * 480) -> Budget:
     """Estimate memory and disk use of a run (no simulation).
 
@@ -109,16 +102,17 @@ def estimate(horizon: float, control_period: float, plant: str, frames: int = 0,
     ----------
     horizon, control_period : float
         Length of the run and control period [s].
-    plant : {"kinematic", "physics", "both"}
-        Which plants run.
+    plant : str or sequence of str
+        Which plants run (:func:`carsim.roster.parse_plants`).
     frames : int
         Video frames (0: no video).
     pixels : int
         Pixels per video frame.
     """
     samples = round(horizon / control_period) + 1
-    runs = RUNS[plant]
-    memory = BASE_BYTES + samples * sum(BYTES_PER_SAMPLE[r] for r in runs)
+    kinds = ROSTER.runs(parse_plants(plant))
+    runs = tuple(r.label for r in kinds)
+    memory = BASE_BYTES + samples * sum(r.bytes_per_sample for r in kinds)
     memory += frames * BYTES_PER_FRAME
     disk = float(samples * len(runs) * CSV_COLUMNS * CSV_BYTES_PER_VALUE + PLOT_BYTES)
     disk += frames * VIDEO_BYTES_PER_FRAME * max(1.0, pixels / (640 * 480))

@@ -22,12 +22,21 @@ from carsim.experiment import RunResult
 from carsim.metrics import check_tolerances
 from carsim.outputs import Destination, Replacement, claim
 from carsim.plots import difference_panels, mark_failure, paper_panels, save_figure
+from carsim.roster import ROSTER, pair_prefix, pairs
 from carsim.trajectory import COLUMN_UNITS, Trajectory
 from carsim.units import format_quantity
 
-#: File name of each run's CSV in the report folder.
-CSV_NAMES = {"kinematic-sampled": "kinematic.csv", "kinematic-continuous": "continuous.csv",
-             "physics": "physics.csv"}
+
+def csv_name(label: str) -> str:
+    """File name of run ``label``'s CSV in the report folder (from the roster)."""
+    return ROSTER.run(label).csv_name
+
+
+def difference_file(a: str, b: str) -> str:
+    """File name of the difference figure of plants ``a`` and ``b`` (``difference.png`` for
+    the kinematic–MuJoCo pair, as ever)."""
+    prefix = pair_prefix(a, b)
+    return f"difference_{prefix.rstrip('_')}.png" if prefix else "difference.png"
 
 
 def _jsonable(obj: object) -> object:
@@ -85,7 +94,8 @@ def metrics_document(result: RunResult) -> dict[str, object]:
         "events": {label: [_jsonable(e) for e in tr.events]
                    for label, tr in result.runs.items()},
         "samples": {label: len(tr.t) for label, tr in result.runs.items()},
-        "csv_columns": {CSV_NAMES[label]: {name: COLUMN_UNITS.get(name, "?")
+        "cars": result.cars,
+        "csv_columns": {csv_name(label): {name: COLUMN_UNITS.get(name, "?")
                                            for name in tr.columns()}
                         for label, tr in result.runs.items()},
         "wall_time_s": result.wall_time,
@@ -120,11 +130,10 @@ def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object
     doc = metrics_document(result)
     (folder / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
     for label, traj in result.runs.items():
-        traj.write_csv(folder / CSV_NAMES[label])
+        traj.write_csv(folder / csv_name(label))
     mark = _failure_mark(result)
     title = f"{result.scenario.name}: {result.scenario.description}"
-    order = [lbl for lbl in ("kinematic-continuous", "kinematic-sampled", "physics")
-             if lbl in result.runs]
+    order = [r.label for r in ROSTER.runs() if r.label in result.runs]
     if order:
         ref = result.scenario.reference
         waypoints = np.array(ref.waypoints) if ref.waypoints is not None else None
@@ -133,15 +142,16 @@ def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object
         if mark is not None:
             mark_failure(fig, *mark)
         save_figure(fig, folder / "paper_panels.png")
-    if "physics" in result.runs and "kinematic-sampled" in result.runs:
-        m = min(len(result.runs["physics"].t), len(result.runs["kinematic-sampled"].t))
-        fig = difference_panels(_head(result.runs["physics"], m),
-                                _head(result.runs["kinematic-sampled"], m),
-                                f"{result.scenario.name}: physics minus kinematic"
+    present = [p.name for p in ROSTER if p.compared.label in result.runs]
+    for a, b in pairs(present):
+        first, second = result.runs[a.compared.label], result.runs[b.compared.label]
+        m = min(len(first.t), len(second.t))
+        fig = difference_panels(_head(second, m), _head(first, m),
+                                f"{result.scenario.name}: {b.title} minus {a.title}"
                                 " (same sampled-data loop)")
         if mark is not None:
             mark_failure(fig, mark[0], mark[1], None)
-        save_figure(fig, folder / "difference.png")
+        save_figure(fig, folder / difference_file(a.name, b.name))
     if video is not None and result.failure is None:
         video(folder / "video.mp4")
 
@@ -201,7 +211,7 @@ def summary_table(result: RunResult) -> str:
     for c in checks:
         name = f"check {c.metric} <= {format_quantity(c.tolerance, c.unit)}"
         if c.metric not in result.metrics:
-            rows.append((name, "-", "skipped (needs --plant both)"))
+            rows.append((name, "-", "skipped (needs other plants: --plant)"))
             continue
         rows.append((name, format_quantity(c.value, c.unit), "PASS" if c.passed else "FAIL"))
     return format_table(rows, right=(1,)) + _event_lines(result)

@@ -30,6 +30,7 @@ from carsim.references import (
     ShuttleReference,
     WaypointReference,
 )
+from carsim.roster import parse_plants
 from carsim.timing import control_steps
 
 #: Longest description [characters]: it is a one-line title (10 MB hung matplotlib).
@@ -83,6 +84,9 @@ class Scenario:
     steady_window : float or None
         Length of the final window over which the steady-state error is taken [s]; None
         means the last quarter of the horizon.
+    plants : tuple of str or None
+        The plants a run goes through when the caller names none (scenario files'
+        ``plant = [...]``; :func:`carsim.roster.parse_plants`); None: ``both``.
     """
 
     name: str
@@ -100,6 +104,7 @@ class Scenario:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     tolerances: dict[str, float] = field(default_factory=dict)
     steady_window: float | None = None
+    plants: tuple[str, ...] | None = None
 
     @property
     def steady_seconds(self) -> float:
@@ -114,6 +119,9 @@ class Scenario:
             raise ConfigurationError(
                 f"scenario {self.name!r}: description is {len(self.description)} characters"
                 f" long; at most {MAX_DESCRIPTION_LENGTH} (it is the plots' title)")
+        if self.plants is not None:
+            object.__setattr__(self, "plants",
+                               parse_plants(self.plants, f"scenario {self.name!r}: plant"))
         check_reference(self.reference)
         check_finite(f"scenario {self.name!r}", u1=self.u1, p1=self.p1, horizon=self.horizon,
                      control_period=self.control_period)

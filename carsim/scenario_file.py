@@ -27,9 +27,10 @@ from typing import Any
 from carsim.controller import Gains, SingularityPolicy
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.kinematics import CarParams, CarState
-from carsim.metric_names import metric_names
+from carsim.metric_names import every_metric_name
 from carsim.physics.config import CAR_BOUNDS, PHYSICAL, PhysicsConfig
 from carsim.references import REFERENCES, make_reference
+from carsim.roster import parse_plants
 from carsim.scenario import (
     SCENARIOS,
     Scenario,
@@ -57,6 +58,7 @@ _TOP: dict[str, tuple[tuple[type, ...], str]] = {
     "policy": ((dict,), "a table"),
     "physics": ((dict,), "a table"),
     "tolerances": ((dict,), "a table of metric = upper bound"),
+    "plant": ((str, list), "a plant name or a list of them (e.g. [\"kinematic\", \"physics\"])"),
 }
 _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
     "gains": {k: ((list,), "a list of 3 numbers") for k in ("x", "y", "x_poles", "y_poles")},
@@ -72,10 +74,6 @@ _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
                 **{k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
                    for k, b in PHYSICAL.items()}},
 }
-
-
-#: Every metric a tolerance may bound (the plant choice is checked at run time).
-_TOLERANCE_KEYS = metric_names("both", has_goal=True)
 
 
 def _check_type(where: str, key: str, value: Any, spec: tuple[tuple[type, ...], str]) -> None:
@@ -174,6 +172,8 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
     for key in ("horizon", "control_period", "u1", "p1", "steady_window"):
         if key in doc:
             fields[key] = float(doc[key])
+    if "plant" in doc:
+        fields["plants"] = parse_plants(doc["plant"], f"{where}: plant")
     window = fields.get("steady_window")
     if ("steady_window" not in doc and "horizon" in doc and window is not None
             and window > fields["horizon"]):
@@ -212,11 +212,12 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
                 ) from None
     if "tolerances" in doc:  # extends (and may tighten or loosen) the base's checks
         tol = dict(fields.get("tolerances", {}))
+        known = every_metric_name()  # the plant choice is checked at run time
         for key, value in doc["tolerances"].items():
-            if key not in _TOLERANCE_KEYS:
+            if key not in known:
                 raise ConfigurationError(
                     f"{where} [tolerances]: unknown key '{key}'; allowed keys (metric"
-                    f" names): {', '.join(sorted(_TOLERANCE_KEYS))}")
+                    f" names): {', '.join(sorted(known))}")
             _check_type(f"{where} [tolerances]", key, value, (_NUM, _NUM_NAME))
             if not math.isfinite(value) or value < 0:
                 raise ConfigurationError(

@@ -36,8 +36,7 @@ class Trajectory:
     Attributes
     ----------
     label : str
-        Which plant and form: ``"kinematic-continuous"``, ``"kinematic-sampled"``,
-        ``"physics"``.
+        Which plant and form: a run label of :data:`carsim.roster.ROSTER`.
     t : ndarray, shape (N,)
         Times [s].
     state : ndarray, shape (N, 4)

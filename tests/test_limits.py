@@ -89,7 +89,7 @@ def test_an_oversized_file_is_refused_unread(tmp_path: Path) -> None:
     (["--horizon", "1e6"], "GB"),
     (["--horizon", "inf"], "finite"),
     (["--size", "1x2x3"], "WIDTHxHEIGHT"),
-    (["--plant", "rocket"], "invalid choice"),
+    (["--plant", "rocket"], "unknown plant 'rocket'"),
     (["--no-such-option"], "unrecognized"),
 ])
 def test_run_options_are_checked_before_anything_runs(option: list[str], says: str) -> None:

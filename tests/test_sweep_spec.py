@@ -43,7 +43,7 @@ def doc(**extra):
     ({"axes": {"u1": {"values": [1], "step": 2}}}, "unknown key(s) 'step'"),
     ({"axes": {"speed_scale": [0.0, 1.0]}}, "speed_scale 0.0 must be > 0"),
     ({"axes": {"initial.x": [0.0]}, "start_poses": {"x": [0.0, 1.0]}}, "swept twice"),
-    ({"axes": {"u1": [0.5]}, "plant": "car"}, "plant = 'car'"),
+    ({"axes": {"u1": [0.5]}, "plant": "car"}, "unknown plant 'car'"),
 ])
 def test_invalid_sweep_files_are_named(bad, named):
     with pytest.raises(ConfigurationError) as err:

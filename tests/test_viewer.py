@@ -74,4 +74,4 @@ def test_viewer_needs_the_physics_plant(capsys) -> None:
     from carsim.cli import main
 
     assert main(["run", "lane_change", "--viewer", "--plant", "kinematic"]) == 2
-    assert "use --plant both or physics" in capsys.readouterr().err
+    assert "add physics to --plant" in capsys.readouterr().err

@@ -3,7 +3,8 @@
 Two scenarios that run the same way give the same text: dataclasses become objects with
 their type and fields (keys sorted), tuples and arrays become lists, floats keep every bit
 (``repr`` round-trips). ``name`` and ``description`` are left out: they label a run, they
-do not change it, so renaming a sweep does not invalidate its stored rows.
+do not change it, so renaming a sweep does not invalidate its stored rows; so is ``plants``
+(the run key holds the plant choice itself).
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ import numpy as np
 
 from carsim.scenario import Scenario
 
-#: Scenario fields that do not change what a run computes.
-_LABELS = ("name", "description")
+#: Scenario fields that do not change what a run computes (``plants`` is a default of the
+#: plant choice, which the run key holds on its own).
+_LABELS = ("name", "description", "plants")
 
 
 def to_plain(obj: Any) -> Any:

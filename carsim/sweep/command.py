@@ -72,25 +72,23 @@ def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
     physics step; each run's estimate scales them by its own horizon and rates.
     """
     from carsim.experiment import run_scenario
+    from carsim.roster import PHYSICS
 
     sc0 = points[0].scenario
     cal = sc0.with_(horizon=min(sc0.horizon, CALIBRATION_HORIZON))
     with contextlib.suppress(CarsimError):  # warm-up: imports, first model compile, caches
         run_scenario(cal.with_(horizon=min(cal.horizon, 10 * cal.control_period)), spec.plant)
-    kin_rate = phys_rate = 0.0
-    if spec.plant in ("kinematic", "both"):
+    control_rate = phys_rate = 0.0  # [s] per control period / per physics step
+    for name in spec.plants:
         try:
-            w = run_scenario(cal, "kinematic").wall_time
-            kin_rate = sum(w.values()) / (cal.horizon / cal.control_period)
+            w = run_scenario(cal, (name,)).wall_time
         except CarsimError:
-            kin_rate = 0.0
-    if spec.plant in ("physics", "both"):
-        try:
-            w = run_scenario(cal, "physics").wall_time
-            phys_rate = w["physics"] / (cal.horizon / cal.physics.timestep)
-        except CarsimError:
-            phys_rate = 0.0
-    return sum(kin_rate * p.scenario.horizon / p.scenario.control_period
+            continue
+        if name == PHYSICS.name:  # its cost follows the physics step, a sweepable key
+            phys_rate += sum(w.values()) / (cal.horizon / cal.physics.timestep)
+        else:
+            control_rate += sum(w.values()) / (cal.horizon / cal.control_period)
+    return sum(control_rate * p.scenario.horizon / p.scenario.control_period
                + phys_rate * p.scenario.horizon / p.scenario.physics.timestep for p in points)
 
 

@@ -12,11 +12,12 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from carsim.errors import ConfigurationError
-from carsim.experiment import PlantChoice
+from carsim.roster import PlantChoice
 from carsim.scenario import Scenario
 
 #: ``local``: worker processes; ``threads``: threads over the compiled loop in this process
-#: (the physics runs release the GIL; best for ``plant = "physics"``); ``ray``: a cluster.
+#: (the compiled runs release the GIL; best for sweeps of the MuJoCo car alone); ``ray``: a
+#: cluster.
 BACKENDS = ("local", "threads", "ray")
 #: ``error_cause`` of a run whose worker died or was lost: not the run's outcome.
 LOST = "worker_lost"

@@ -31,6 +31,7 @@ from matplotlib.colors import LogNorm, Normalize  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
 from carsim.plots import save_figure  # noqa: E402
+from carsim.roster import ROSTER
 from carsim.sweep.spec import SPEED_KEY, Axis, SweepSpec  # noqa: E402
 
 #: Metrics drawn when the sweep file does not list its own (those the rows have).
@@ -333,9 +334,9 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
     yk = "initial.y" if "initial.y" in keys else next((k for k in keys if k != xk), None)
     fk = next((k for k in keys if k not in (xk, yk)), None)
     facets = _values(rows, fk)[:MAX_FACETS] if fk is not None else [None]
-    plants = [p for p in ("kinematic", "physics") if any(f"outcome_{p}" in r for r in rows)]
+    plants = [p for p in ROSTER.names() if any(f"outcome_{p}" in r for r in rows)]
     finals = np.array([v for r in rows for p in plants
-                       if (v := _final(r, p)) is not None and v > 0])
+                       if (v := _final(r, ROSTER[p].compared.prefix)) is not None and v > 0])
     lo, hi = ((float(finals.min()), max(float(finals.max()), float(finals.min()) * 1.01))
               if finals.size else (0.0, 1.0))
     norm = LogNorm(lo, hi) if finals.size else Normalize(lo, hi)
@@ -360,7 +361,7 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
                 oc = r.get(f"outcome_{p}") or "not_run"
                 counts[oc] = counts.get(oc, 0) + 1
                 yv = r[yk] if yk is not None else 0.0
-                fe = _final(r, p)
+                fe = _final(r, ROSTER[p].compared.prefix)
                 if oc in ("converged", "not_converged") and fe is not None and fe > 0:
                     ax.scatter([r[xk]], [yv], color=[cmap(norm(fe))], s=ms, linewidths=0,
                                marker="s" if oc == "converged" else "o")
@@ -369,7 +370,7 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
                     ax.scatter([r[xk]], [yv], color=[colour], marker="X", s=ms * 0.8,
                                linewidths=0)
             conv = counts.get("converged", 0)
-            plant_name = "ideal model" if p == "kinematic" else "MuJoCo car"
+            plant_name = ROSTER[p].title
             head = ""
             if fk is not None:
                 short = {"initial.theta": "θ0", "initial.x": "x0", "initial.y": "y0"}.get(fk, fk)

@@ -21,9 +21,18 @@ import numpy as np
 
 import carsim
 from carsim.errors import ControllerSingularityError, SimulationError
-from carsim.experiment import PlantChoice, RunResult, run_scenario
+from carsim.experiment import RunResult, run_scenario
 from carsim.fast.threads import cached_physics_plant
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
+from carsim.roster import (
+    DEFAULT_PLANTS,
+    PHYSICS,
+    ROSTER,
+    PlantChoice,
+    pair_prefix,
+    pairs,
+    parse_plants,
+)
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
 
@@ -94,7 +103,7 @@ def _outcome(exc: BaseException | None, result: RunResult | None, prefix: str,
 
 def _creep(result: RunResult, tau_c: float) -> dict[str, float]:
     """Error budget: lateral creep predicted ``a_c tau_c / 2`` against the measured slip."""
-    traj = result.runs["physics"]
+    traj = result.runs[PHYSICS.compared.label]
     if "lateral_slip" not in traj.signals or len(traj.t) < 3:
         return {}
     speed = traj.signals.get("speed", traj.u1)
@@ -109,15 +118,16 @@ def _creep(result: RunResult, tau_c: float) -> dict[str, float]:
             "slip_ratio": slip_rms / pred_rms if pred_rms > 0 else math.nan}
 
 
-def run_row(scenario: Scenario, plant: PlantChoice = "both",
+def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
             converge_tol: float = 0.01) -> dict[str, Any]:
     """Run ``scenario`` through the chosen plants; the row of the results store.
 
-    Each plant runs on its own (``run_scenario(sc, "kinematic")`` and ``"physics"``), so a
-    singular ideal run still leaves the physics run's outcome, and the agreement metrics
-    are computed from the two trajectories exactly as ``run_scenario(sc, "both")`` does.
+    Each plant runs on its own (``run_scenario(sc, name)``), so a singular ideal run still
+    leaves the other plants' outcomes, and the agreement metrics of every pair are computed
+    from the compared runs exactly as ``run_scenario(sc, plants)`` does.
     """
     sc = scenario
+    plants = parse_plants(plant, "plant")
     t_start = time.perf_counter()
     cpu_start = time.process_time()
     row: dict[str, Any] = {"status": "ok", "error_class": None, "error_cause": None,
@@ -125,36 +135,32 @@ def run_row(scenario: Scenario, plant: PlantChoice = "both",
     named: dict[str, Metric] = {}
     results: dict[str, RunResult] = {}
     errors: dict[str, BaseException] = {}
-    if plant in ("kinematic", "both"):
-        label = ["kinematic-continuous"]
+    for name in plants:
+        kind = ROSTER[name]
+        label = [kind.runs[0].label]
 
-        def note(name: str) -> None:  # which run is going (the progress hook says so)
-            label[0] = name
+        def note(run_label: str, label: list[str] = label) -> None:
+            label[0] = run_label  # which run is going (the progress hook says so)
 
+        # One MuJoCo model per worker and car configuration, reset for every run (the same
+        # logs as a fresh plant: tests/test_fast_threads.py); saves its build.
+        factories = {PHYSICS.name: cached_physics_plant}
         try:
-            results["kinematic"] = run_scenario(sc, "kinematic", progress=note)
+            results[name] = run_scenario(sc, (name,), progress=note, factories=factories)
         except Exception as exc:
-            errors["kinematic"] = exc
-            row.update(_error_fields(label[0], exc))
-    if plant in ("physics", "both"):
-        try:
-            # One MuJoCo model per worker and car configuration, reset for every run (the
-            # same logs as a fresh plant: tests/test_fast_threads.py); saves its build.
-            results["physics"] = run_scenario(sc, "physics",
-                                              physics_factory=cached_physics_plant)
-        except Exception as exc:
-            errors["physics"] = exc
-            if not errors.get("kinematic"):
-                row.update(_error_fields("physics", exc))
+            errors[name] = exc
+            if row["error_class"] is None:
+                row.update(_error_fields(label[0], exc))
     for res in results.values():
         named.update(res.metrics)
-    if "kinematic" in results and "physics" in results:
+    for a, b in pairs(list(results)):
         named.update({m.name: m for m in agreement_metrics(
-            results["physics"].runs["physics"], results["kinematic"].runs["kinematic-sampled"])})
+            results[b.name].runs[b.compared.label], results[a.name].runs[a.compared.label],
+            pair_prefix(a.name, b.name))})
     metrics = {k: m.value for k, m in named.items()}
     mu, tau_c = contact_of(sc)
-    if "physics" in results:
-        row.update(_creep(results["physics"], tau_c))
+    if PHYSICS.name in results:
+        row.update(_creep(results[PHYSICS.name], tau_c))
     failed_checks = [c.metric for c in check_tolerances(
         sc.name, named, sc.tolerances) if not c.passed]
     row["failed_checks"] = ",".join(failed_checks) or None
@@ -162,9 +168,9 @@ def run_row(scenario: Scenario, plant: PlantChoice = "both",
         row["status"] = "failed"
     elif failed_checks:
         row["status"] = "check_failed"
-    for p, prefix in (("kinematic", "kinematic"), ("physics", "physics")):
-        if plant in (p, "both"):
-            row[f"outcome_{p}"] = _outcome(errors.get(p), results.get(p), prefix, converge_tol)
+    for name in plants:
+        row[f"outcome_{name}"] = _outcome(errors.get(name), results.get(name),
+                                          ROSTER[name].compared.prefix, converge_tol)
     t = np.linspace(0.0, sc.horizon, max(2, round(sc.horizon / sc.control_period) + 1))
     a_y = float(lateral_acceleration(sc.reference, t).max())
     d = sc.reference.sample_array(t)
@@ -172,7 +178,7 @@ def run_row(scenario: Scenario, plant: PlantChoice = "both",
                 "ref_lat_accel_max": a_y, "ay_over_mu_g": a_y / (mu * GRAVITY),
                 "mu": mu, "tau_c": tau_c,
                 "physics_steps": round(sc.horizon / sc.physics.timestep)
-                if plant != "kinematic" else 0})
+                if PHYSICS.name in plants else 0})
     row["metrics"] = metrics
     row["versions"] = versions()
     row["wall_time"] = time.perf_counter() - t_start

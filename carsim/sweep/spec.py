@@ -7,7 +7,7 @@ sweepable and validated in one place. Example::
 
     name = "latency_noise"
     base = "lane_change"            # a built-in scenario, or a scenario file (*.toml)
-    plant = "both"                  # kinematic | physics | both
+    plant = ["kinematic", "physics"]  # plant names (carsim.roster), or "both"
     mode = "grid"                   # grid | random | lhs  (random/lhs need samples)
 
     [set]                           # fixed overrides of every run
@@ -39,12 +39,12 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeGuard
+from typing import Any
 
 import numpy as np
 
 from carsim.errors import ConfigurationError
-from carsim.experiment import PLANT_CHOICES, PlantChoice
+from carsim.roster import ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario
 from carsim.scenario_file import scenario_from_dict
 
@@ -61,7 +61,8 @@ MAX_RUNS = 200_000
 _TOP = {
     "name": "a string", "description": "a string",
     "base": f"a built-in scenario ({', '.join(SCENARIOS)}) or a scenario file path",
-    "plant": f"one of {', '.join(PLANT_CHOICES)}", "mode": f"one of {', '.join(MODES)}",
+    "plant": f"a plant name or a list of them ({', '.join(ROSTER.names())}; 'both')",
+    "mode": f"one of {', '.join(MODES)}",
     "samples": "a positive integer (random/lhs)", "seed": "an integer",
     "scale_horizon": "true or false", "converge_tol": "a number of metres > 0",
     "metrics": "a list of metric names to plot",
@@ -127,7 +128,7 @@ class SweepSpec:
     description: str
     path: Path | None
     base: str
-    plant: PlantChoice
+    plant: str  # canonical plant choice (carsim.roster.plant_key): part of every run key
     mode: str
     samples: int | None
     seed: int
@@ -141,6 +142,11 @@ class SweepSpec:
     base_doc: dict[str, Any] = field(repr=False)
     #: Scenario documents of the values of a ``base`` axis, by value.
     base_docs: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
+
+    @property
+    def plants(self) -> tuple[str, ...]:
+        """The plant names of :attr:`plant`, in roster order."""
+        return parse_plants(self.plant)
 
     @property
     def axis_keys(self) -> list[str]:
@@ -204,11 +210,6 @@ def _num(where: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise ConfigurationError(f"{where}: {v!r} must be a finite number")
     return float(v)
-
-
-def is_plant(v: object) -> TypeGuard[PlantChoice]:
-    """Whether ``v`` names a plant choice (``carsim.experiment.PLANT_CHOICES``)."""
-    return isinstance(v, str) and v in PLANT_CHOICES
 
 
 def _count(where: str, v: Any) -> int:
@@ -361,10 +362,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(
             f"{where}: axis 'base' must be a non-empty list of scenario names or files")
     base = typed("base", (str,), "") if "base" in doc or base_axis is None else base_axis[0]
-    plant = typed("plant", (str,), "both")
-    if not is_plant(plant):
-        raise ConfigurationError(f"{where}: plant = {plant!r}; choose one of"
-                                 f" {', '.join(PLANT_CHOICES)}")
+    plant = plant_key(parse_plants(typed("plant", (str, list), "both"), f"{where}: plant"))
     mode = typed("mode", (str,), "grid")
     if mode not in MODES:
         raise ConfigurationError(f"{where}: mode = {mode!r}; choose one of {', '.join(MODES)}")

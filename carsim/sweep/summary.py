@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from carsim.atomic import atomic_path
+from carsim.roster import DEFAULT_PLANTS, PHYSICS, ROSTER
 from carsim.sweep.spec import SPEED_KEY, SweepSpec
 
 #: The agreement metric of the envelope and its tolerance when the scenario sets none [m]:
@@ -96,7 +97,7 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
     tol = _tolerance(rows)
     have = [r for r in rows if _num(r.get(ENVELOPE_METRIC)) is not None
             or r["status"] == "failed"]
-    if not have or spec.plant != "both":
+    if not have or spec.plants != DEFAULT_PLANTS:
         return []
     n_in = sum(_within(r, tol) for r in have)
     ran = [r for r in have if r["status"] != "failed"]
@@ -168,7 +169,8 @@ def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     if not spec.start_pose:
         return []
     out = []
-    for p, label in (("kinematic", "ideal model"), ("physics", "MuJoCo car")):
+    for kind in ROSTER:
+        p, label = kind.name, kind.title
         oc = [r.get(f"outcome_{p}") for r in rows if r.get(f"outcome_{p}")]
         if not oc:
             continue
@@ -252,7 +254,7 @@ def write_summary(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path
                         ("Region of attraction", roa_lines(spec, rows)),
                         ("Failures", failure_lines(rows)),
                         ("Error budget: soft-contact creep", creep_lines(spec, rows)
-                         if spec.plant != "kinematic" else [])):
+                         if PHYSICS.name in spec.plants else [])):
         if body:
             lines += [f"## {title}", "", *body, ""]
     if pictures:
