@@ -253,7 +253,8 @@ def parse_plants(choice: PlantChoice, where: str = "plant") -> tuple[str, ...]:
     elif isinstance(choice, Sequence):
         parts = list(choice)
     else:
-        raise ConfigurationError(f"{where} = {choice!r}: give a plant name or a list of them")
+        raise ConfigurationError(f"{where} = {choice!r}: give a plant name or a list of them"
+                                 f" ({_known()})")
     for part in parts:
         if not isinstance(part, str):
             raise ConfigurationError(f"{where}: {part!r} is not a plant name; known: {_known()}")
@@ -266,7 +267,8 @@ def parse_plants(choice: PlantChoice, where: str = "plant") -> tuple[str, ...]:
         raise ConfigurationError(f"{where}: unknown plant {unknown[0]!r}; choose from {_known()}")
     if len(set(items)) != len(items):
         twice = sorted({n for n in items if items.count(n) > 1})
-        raise ConfigurationError(f"{where}: plant {twice[0]!r} chosen twice")
+        raise ConfigurationError(f"{where}: plant {twice[0]!r} chosen twice; choose each of"
+                                 f" {_known()} once")
     return tuple(n for n in ROSTER.names() if n in items)
 
 

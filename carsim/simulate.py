@@ -24,6 +24,7 @@ from carsim.errors import ConfigurationError, SimulationError
 from carsim.flatness import extended_rhs
 from carsim.kinematics import CarState, steering_from_w, w_from_steering
 from carsim.plant import Measurement, Plant, QposPlant
+from carsim.roster import KINEMATIC
 from carsim.timing import time_grid
 from carsim.trajectory import Trajectory
 
@@ -168,7 +169,7 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
 
 def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: float,
                    horizon: float, period: float,
-                   label: str = "kinematic-continuous") -> Trajectory:
+                   label: str = KINEMATIC.runs[0].label) -> Trajectory:
     """Integrate the ideal closed loop (11)+(17)+(27) in continuous time.
 
     The law is evaluated at every integrator stage; the result is sampled (dense output) at

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from carsim.errors import ConfigurationError
-from carsim.roster import ROSTER, parse_plants, plant_key
+from carsim.roster import DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario
 from carsim.scenario_file import scenario_from_dict
 
@@ -362,7 +362,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(
             f"{where}: axis 'base' must be a non-empty list of scenario names or files")
     base = typed("base", (str,), "") if "base" in doc or base_axis is None else base_axis[0]
-    plant = plant_key(parse_plants(typed("plant", (str, list), "both"), f"{where}: plant"))
+    plant = plant_key(parse_plants(typed("plant", (str, list), DEFAULT_PLANTS),
+                                   f"{where}: plant"))
     mode = typed("mode", (str,), "grid")
     if mode not in MODES:
         raise ConfigurationError(f"{where}: mode = {mode!r}; choose one of {', '.join(MODES)}")
