@@ -7,7 +7,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from carsim.console import ProgressFn
-from carsim.errors import CarsimError, ConfigurationError
+from carsim.errors import CarsimError, ConfigurationError, failure_fields
 from carsim.fast.dispatch import run_sampled_auto
 from carsim.kinematic_plant import KinematicPlant
 from carsim.metrics import Metric, agreement_metrics, tracking_metrics
@@ -82,16 +82,14 @@ class Failure:
 
     def as_dict(self) -> dict[str, object]:
         """The typed error as plain values: class, message, cause, time, state, plant."""
-        err = self.error
-        t = getattr(err, "t", None)
-        state = getattr(err, "state", None)
+        cause, t, state = failure_fields(self.error)
         return {
             "plant": self.plant,
-            "class": type(err).__name__,
-            "message": str(err),
-            "cause": getattr(err, "cause", None) or getattr(err, "what", None),
-            "t": float(t) if isinstance(t, int | float) else None,
-            "state": dict(state) if isinstance(state, dict) else None,
+            "class": type(self.error).__name__,
+            "message": str(self.error),
+            "cause": cause,
+            "t": t,
+            "state": state,
         }
 
 

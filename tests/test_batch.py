@@ -23,6 +23,7 @@ from carsim.errors import (
     CarsimError,
     ConfigurationError,
     ControllerSingularityError,
+    RunError,
     SimulationError,
 )
 from carsim.experiment import RunFailedError, RunResult, run_scenario
@@ -291,7 +292,8 @@ def test_every_error_a_run_can_raise_pickles(batch) -> None:
     failure = RunFailure(1, batch[0], SimulationError(1.0, "diverged"), "Traceback ...")
     errors = [CarsimError("plain"), ConfigurationError("bad value"),
               ControllerSingularityError(1.5, {"x": 1.0, "u1": 0.0}, "speed", "u1 -> 0"),
-              SimulationError(2.0, "diverged"), RenderUnavailableError("no EGL"),
+              SimulationError(2.0, "diverged"), RunError(0.5, "a toy cause", {"x": 0.0}),
+              RenderUnavailableError("no EGL"),
               BatchError([failure], 3, [2]), OutputError("refused"),
               DestinationBusyError("held by pid 1"), UsageError("bad option"),
               _failed_run_error()]

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 import carsim
-from carsim.errors import ControllerSingularityError, SimulationError
+from carsim.errors import ControllerSingularityError, SimulationError, failure_fields
 from carsim.experiment import RunResult, run_scenario
 from carsim.fast.threads import cached_physics_plant
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
@@ -79,10 +79,8 @@ def contact_of(sc: Scenario) -> tuple[float, float]:
 
 
 def _error_fields(plant: str, exc: BaseException) -> dict[str, Any]:
-    cause = getattr(exc, "cause", None) or getattr(exc, "what", None)
-    t = getattr(exc, "t", None)
-    return {"error_class": type(exc).__name__, "error_cause": None if cause is None
-            else str(cause), "error_time": None if t is None else float(t),
+    cause, t, _ = failure_fields(exc)
+    return {"error_class": type(exc).__name__, "error_cause": cause, "error_time": t,
             "error_plant": plant, "error_message": str(exc).splitlines()[0][:500]}
 
 

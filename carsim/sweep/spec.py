@@ -362,7 +362,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(
             f"{where}: axis 'base' must be a non-empty list of scenario names or files")
     base = typed("base", (str,), "") if "base" in doc or base_axis is None else base_axis[0]
-    plant = plant_key(parse_plants(typed("plant", (str, list), DEFAULT_PLANTS),
+    plant = plant_key(parse_plants(typed("plant", (str, list), list(DEFAULT_PLANTS)),
                                    f"{where}: plant"))
     mode = typed("mode", (str,), "grid")
     if mode not in MODES:
