@@ -78,7 +78,7 @@ def test_circle_script_runs_in_full(tmp_path: Path, scenario_run, monkeypatch) -
     monkeypatch.setattr(cli, "run_scenario", shared_run)
     out = tmp_path / "circle"
     assert scenario_main("circle", ["--no-video", "--out", str(out)]) == 0
-    assert asked == [(get_scenario("circle"), "both")]  # the paper's circle, unmodified
+    assert asked == [(get_scenario("circle"), ("kinematic", "physics"))]  # the paper's circle, unmodified
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["scenario"]["horizon"] == 400.0
     assert all(c["passed"] for c in doc["checks"]), doc["checks"]
