@@ -12,9 +12,6 @@ from __future__ import annotations
 
 import math
 import time
-import xml.etree.ElementTree as ET
-from functools import cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,6 +21,7 @@ from carsim.errors import ControllerSingularityError, SimulationError, failure_f
 from carsim.experiment import RunResult, run_scenario
 from carsim.fast.threads import cached_physics_plant
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
+from carsim.physics.config import SHIPPED
 from carsim.roster import (
     DEFAULT_PLANTS,
     PHYSICS,
@@ -40,23 +38,9 @@ from carsim.sweep.timescale import lateral_acceleration
 GRAVITY = 9.81
 #: Below this speed [m/s] the car's path curvature is undefined; creep prediction is 0 there.
 _MIN_SPEED = 1e-6
-_CAR_XML = Path(carsim.__file__).resolve().parent / "models" / "car.xml"
 
 #: Outcomes of one plant's run, in the order the maps list them.
 OUTCOMES = ("converged", "not_converged", "singular", "sim_failure", "error", "not_run")
-
-
-@cache
-def mjcf_tyre_contact() -> tuple[float, float]:
-    """(friction, contact time constant [s]) of the tyre default class in the shipped MJCF."""
-    root = ET.parse(_CAR_XML).getroot()
-    for default in root.iter("default"):
-        if default.get("class") == "tyre":
-            geom = default.find("geom")
-            if geom is not None:
-                return (float(geom.get("friction", "1").split()[0]),
-                        float(geom.get("solref", "0.02 1").split()[0]))
-    return (1.0, 0.02)  # MuJoCo's own defaults
 
 
 def versions() -> dict[str, str]:
@@ -71,8 +55,9 @@ def versions() -> dict[str, str]:
 
 
 def contact_of(sc: Scenario) -> tuple[float, float]:
-    """(mu, tau_c [s]) the physics car runs with: the scenario's if it sets them, else MJCF."""
-    mu0, tau0 = mjcf_tyre_contact()
+    """(mu, tau_c [s]) the physics car runs with: the scenario's if it sets them, else the
+    shipped model's (``carsim.physics.config.SHIPPED``, checked against car.xml)."""
+    mu0, tau0 = SHIPPED["friction"], SHIPPED["contact_timeconst"]
     mu = getattr(sc.physics, "friction", None)
     tau = getattr(sc.physics, "contact_timeconst", None)
     return (float(mu) if mu is not None else mu0, float(tau) if tau is not None else tau0)
