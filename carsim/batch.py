@@ -250,7 +250,7 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
         ``backend="threads"``).
     backend : {"processes", "threads"}
         ``"threads"``: ``workers`` threads in this process over the compiled loop, which
-        releases the GIL (:mod:`carsim.fast.threads`; one MuJoCo model per thread and car
+        releases the GIL (:mod:`carsim.threads`; one MuJoCo model per thread and car
         configuration, reused); best for ``plant="physics"`` sweeps. ``pool`` is ignored.
 
     Raises
@@ -267,7 +267,7 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice = "both", *,
     if backend not in BACKENDS:
         raise ConfigurationError(f"backend={backend!r}; choose one of {', '.join(BACKENDS)}")
     if backend == "threads":
-        from carsim.fast.threads import cached_physics_plant, iter_threads
+        from carsim.threads import cached_physics_plant, iter_threads
 
         fn = run if run is not None else partial(run_scenario, plant=plant,
                                                  physics_factory=cached_physics_plant)

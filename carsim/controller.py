@@ -204,6 +204,26 @@ def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
     return math.cos(theta) * b1 + math.sin(theta) * b2, 0.0
 
 
+def coast_event(t: float, u1: float, start: bool) -> PolicyEvent:
+    """The event of starting (``start``) or ending coasting at time ``t`` [s], speed ``u1``."""
+    if start:
+        return PolicyEvent(t, "coast_start", f"|u1| = {abs(u1):.3g} m/s: steering frozen")
+    return PolicyEvent(t, "coast_end", f"|u1| = {abs(u1):.3g} m/s")
+
+
+def parked_event(t: float, u1: float, dist: float, goal: tuple[float, float],
+                 min_speed: float, at_limit: bool) -> PolicyEvent:
+    """The event of parking at ``dist`` [m] from ``goal``: at the steering limit or too slow.
+
+    ``u1`` [m/s] is the speed then, ``min_speed`` [m/s] the policy's.
+    """
+    if at_limit:
+        why = f"steering at its limit (|psi| -> M) at |u1| = {abs(u1):.3g} m/s"
+    else:
+        why = f"|u1| = {abs(u1):.3g} m/s < {min_speed:g}"
+    return PolicyEvent(t, "parked", f"{why}, {dist:.3g} m from the goal {goal}")
+
+
 def check_reference(reference: object) -> Reference:
     """Ensure ``reference`` is a :class:`Reference` whose samples carry finite derivatives."""
     if not isinstance(reference, Reference):
@@ -302,8 +322,7 @@ class DFLController:
         if at_limit:
             self.steering_limit(t, x, y, theta, w, u1, p1)
             return 0.0, 0.0
-        if slow and self._park_at_goal(t, x, y, f"|u1| = {abs(u1):.3g} m/s <"
-                                       f" {policy.min_speed:g}"):
+        if slow and self._park_at_goal(t, x, y, u1, at_limit=False):
             return 0.0, 0.0
         b1, b2 = self.demanded(t, x, y, theta, w, u1, p1)
 
@@ -316,12 +335,11 @@ class DFLController:
                                " SingularityPolicy(on_zero_speed='coast')")
             if not self.coasting:
                 self.coasting = True
-                self.events.append(PolicyEvent(t, "coast_start",
-                                               f"|u1| = {abs(u1):.3g} m/s: steering frozen"))
+                self.events.append(coast_event(t, u1, start=True))
             return coast_inputs(theta, b1, b2)
         if self.coasting:
             self.coasting = False
-            self.events.append(PolicyEvent(t, "coast_end", f"|u1| = {abs(u1):.3g} m/s"))
+            self.events.append(coast_event(t, u1, start=False))
         mu1, mu2 = tracking_inputs(theta, w, u1, b1, b2, self.params)
         if not (math.isfinite(mu1) and math.isfinite(mu2)):
             self._singular(t, x, y, theta, w, u1, p1, "non_finite",
@@ -339,13 +357,12 @@ class DFLController:
             With cause ``"steering_limit"``, unless the car is within ``goal_tolerance`` of
             the reference's goal (then the controller stops).
         """
-        if not self._park_at_goal(t, x, y, "steering at its limit (|psi| -> M) at"
-                                           f" |u1| = {abs(u1):.3g} m/s"):
+        if not self._park_at_goal(t, x, y, u1, at_limit=True):
             self._singular(t, x, y, theta, w, u1, p1, "steering_limit",
                            "steering pressed against its limit |psi| -> M, so beta -> 0;"
                            " the reference curves tighter than the steering allows")
 
-    def _park_at_goal(self, t: float, x: float, y: float, why: str) -> bool:
+    def _park_at_goal(self, t: float, x: float, y: float, u1: float, at_limit: bool) -> bool:
         """Stop for good if the car is within ``goal_tolerance`` of the goal; say if it did."""
         goal = self.reference.goal
         if goal is None:
@@ -354,7 +371,7 @@ class DFLController:
         if dist > self.policy.goal_tolerance:
             return False
         self.stopped = True
-        self.events.append(PolicyEvent(t, "parked", f"{why}, {dist:.3g} m from the goal {goal}"))
+        self.events.append(parked_event(t, u1, dist, goal, self.policy.min_speed, at_limit))
         return True
 
     def demanded(self, t: float, x: float, y: float, theta: float, w: float, u1: float,

@@ -60,7 +60,8 @@ def take_partial(exc: BaseException) -> Trajectory | None:
     return exc.__dict__.pop(PARTIAL_ATTRIBUTE, None) if hasattr(exc, "__dict__") else None
 
 
-def _check_initial(controller: DFLController, initial: CarState, u1: float) -> None:
+def check_initial(controller: DFLController, initial: CarState, u1: float) -> None:
+    """Refuse an initial state the closed loops cannot start from (steering, speed)."""
     w_from_steering(initial.psi, controller.params.M)  # raises outside (-M, M)
     if not math.isfinite(u1):
         raise ConfigurationError(f"initial speed u1(0) = {u1!r} is not finite")
@@ -101,7 +102,7 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
         last sample is the failing instant, with ``nan`` commands if the controller
         raised there.
     """
-    _check_initial(controller, initial, u1)
+    check_initial(controller, initial, u1)
     t = time_grid(horizon, period)
     n = len(t)
     meas = plant.reset(initial, u1)
@@ -182,7 +183,7 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
     """
     from scipy.integrate import solve_ivp  # only here: scipy dominates carsim's import time
 
-    _check_initial(controller, initial, u1)
+    check_initial(controller, initial, u1)
     t_grid = time_grid(horizon, period)
     params = controller.params
     w0 = w_from_steering(initial.psi, params.M)
@@ -293,5 +294,5 @@ def _continuous_log(controller: DFLController, segments: list[Segment],
                       inputs, ref, params.M, None, {}, tuple(controller.events))
 
 
-__all__ = ["PARTIAL_ATTRIBUTE", "attach_partial", "run_continuous", "run_sampled",
-           "take_partial", "time_grid"]
+__all__ = ["PARTIAL_ATTRIBUTE", "attach_partial", "check_initial", "run_continuous",
+           "run_sampled", "take_partial", "time_grid"]

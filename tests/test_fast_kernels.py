@@ -12,7 +12,7 @@ pytest.importorskip("numba")
 from carsim import flatness, kinematics  # noqa: E402
 from carsim.controller import coast_inputs, tracking_inputs  # noqa: E402
 from carsim.fast import kernels  # noqa: E402
-from carsim.fast.loop import reference_arrays  # noqa: E402
+from carsim.fast.reference import reference_arrays  # noqa: E402
 from carsim.references import REFERENCES  # noqa: E402
 from carsim.scenario import SCENARIOS, get_scenario  # noqa: E402
 
@@ -80,6 +80,10 @@ def test_cache_stamp_covers_every_compiled_source() -> None:
         _cache.PackageStampLocator, _cache.UserWidePackageStampLocator)
     names = {name for name, _ in _cache.sources_stamp()}
     here = Path(kernels.__file__).parent
+    marks = ("import numba", "from numba", "from carsim.fast.jit import",
+             "from carsim.fast.plant import", "from carsim.fast.control import",
+             "from carsim.fast import kernels")
     uses_numba = {p.name for p in here.glob("*.py")
-                  if "import numba" in p.read_text() or "from numba" in p.read_text()}
-    assert names == uses_numba >= {"kernels.py", "loop.py", "mjbind.py", "plant.py"}
+                  if any(mark in p.read_text() for mark in marks)}
+    assert names == uses_numba >= {"control.py", "jit.py", "kernels.py", "kinematic.py",
+                                   "loop.py", "mjbind.py", "plant.py", "reference.py"}

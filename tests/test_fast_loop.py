@@ -19,8 +19,9 @@ pytest.importorskip("numba")
 from carsim.controller import SingularityPolicy  # noqa: E402
 from carsim.errors import ConfigurationError, ControllerSingularityError  # noqa: E402
 from carsim.experiment import make_physics_plant  # noqa: E402
-from carsim.fast import guard, loop  # noqa: E402
+from carsim.fast import dispatch, guard, loop  # noqa: E402
 from carsim.fast import plant as fplant  # noqa: E402
+from carsim.fast.reference import reference_arrays, reference_log  # noqa: E402
 from carsim.kinematics import CarParams  # noqa: E402
 from carsim.physics import LinkagePlant, MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Command  # noqa: E402
@@ -49,9 +50,9 @@ def _both(sc: Scenario, plant: MujocoPlant | None = None) -> tuple[Trajectory, T
     plant = plant if plant is not None else make_physics_plant(sc)
     args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
     ref = run_sampled(sc.controller(), plant, *args)
-    notes: list[str] = []
-    fast = loop.run_sampled_fast(sc.controller(), plant, *args, note=notes.append)
-    assert not notes, notes
+    controller = sc.controller()
+    assert loop.unsupported_reason(controller, plant, sc.control_period) is None
+    fast = loop.run_sampled_fast(controller, plant, *args)
     return ref, fast
 
 
@@ -61,7 +62,7 @@ def test_supported_and_unsupported_pairs() -> None:
     assert loop.unsupported_reason(sc.controller(), plant) is None
     assert "not the MuJoCo plant" in loop.unsupported_reason(sc.controller(), object())
     for name in SCENARIOS:
-        assert loop.reference_arrays(get_scenario(name).reference) is not None, name
+        assert reference_arrays(get_scenario(name).reference) is not None, name
     # The plant's structure is checked once per plant: a fresh plant, as if carsim.physics
     # had renamed a field the compiled loop reads (through carsim.physics.loop_view).
     renamed = MujocoPlant(PhysicsConfig(timestep=sc.physics.timestep))
@@ -147,9 +148,12 @@ def test_fallback_is_announced_and_equal() -> None:
     plant = make_physics_plant(sc)
     ref = run_sampled(sc.controller(), plant, *args)
     notes: list[str] = []
-    got = loop.run_sampled_fast(sc.controller(), plant, *args, note=notes.append)
-    assert len(notes) == 1 and "_OwnParking" in notes[0]
+    got, how = dispatch.run_sampled_auto(sc.controller(), plant, *args, note=notes.append)
+    assert how == "python" and len(notes) == 1 and "_OwnParking" in notes[0]
     assert not _differences(ref, got)
+    # The compiled driver itself runs only what it supports: the choice is dispatch's.
+    with pytest.raises(ValueError, match="_OwnParking"):
+        loop.run_sampled_fast(sc.controller(), plant, *args)
 
 
 @pytest.mark.slow
@@ -230,14 +234,14 @@ def test_reference_log_is_sample_array_bit_for_bit(period: float) -> None:
         sc = get_scenario(name)
         ref = sc.controller().reference
         t = time_grid(sc.horizon, period)
-        assert loop.reference_log(ref, t).tobytes() == ref.sample_array(t).tobytes(), name
+        assert reference_log(ref, t).tobytes() == ref.sample_array(t).tobytes(), name
 
 
 def test_reference_log_outside_the_spline_raises_the_sample_array_error() -> None:
     ref = get_scenario("waypoints").controller().reference
     t = np.array([0.0, ref.t_range[1] + 1.0])
     with pytest.raises(ConfigurationError, match="outside the range"):
-        loop.reference_log(ref, t)
+        reference_log(ref, t)
 
 
 def test_compiled_run_does_not_pay_mujoco_timers() -> None:

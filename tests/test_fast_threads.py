@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from carsim import threads
 from carsim.batch import RunFailure, iter_batch, run_batch
 from carsim.errors import ConfigurationError
 from carsim.experiment import run_scenario
-from carsim.fast import threads
 from carsim.physics import PhysicsConfig
 from carsim.scenario import Scenario, get_scenario
 from carsim.trajectory import Trajectory

@@ -24,9 +24,9 @@ _HERE = Path(__file__).resolve().parent
 
 
 #: The package's modules that import numba (the compiled code and what it calls); the
-#: pure-Python ones (dispatch, threads) are left out so that editing them recompiles nothing.
-COMPILED_SOURCES = ("_cache.py", "guard.py", "kernels.py", "kinematic.py", "loop.py",
-                    "mjbind.py", "plant.py")
+#: pure-Python one (dispatch) are left out so that editing them recompiles nothing.
+COMPILED_SOURCES = ("_cache.py", "control.py", "guard.py", "jit.py", "kernels.py",
+                    "kinematic.py", "loop.py", "mjbind.py", "plant.py", "reference.py")
 
 
 _digests: dict[tuple[str, float, int], str] = {}

@@ -7,7 +7,8 @@ logs, the same typed errors with the same partial log) whenever numba imports an
 loop supports the run, and the Python loop otherwise; the reason for the Python loop is one
 line through ``note`` (default: :func:`say`, on stderr, each distinct line once per
 process). Set ``CARSIM_LOOP=python`` to run the Python loop always (quietly: the choice
-is the caller's).
+is the caller's). This is the one place that chooses: the compiled drivers run only what
+they support and refuse anything else.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from carsim.controller import DFLController
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
 from carsim.plant import Plant
+from carsim.simulate import run_sampled
 from carsim.trajectory import Trajectory
 
 #: Environment variable choosing the loop: ``auto`` (default) or ``python``.
@@ -61,8 +63,6 @@ def run_sampled_auto(controller: DFLController, plant: Plant, initial: CarState,
     :func:`carsim.simulate.run_sampled`; ``note`` gets the one-line reason whenever the
     Python loop runs (except when ``CARSIM_LOOP=python`` asked for it).
     """
-    from carsim.simulate import run_sampled
-
     tell = note if note is not None else say
     why = compiled_unavailable()
     if why is None and isinstance(plant, KinematicPlant):

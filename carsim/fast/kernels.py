@@ -22,13 +22,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from carsim.fast._cache import install as _install_cache
-
-_install_cache()  # before any @njit: the package-wide cache stamp
-_jit = numba.njit(cache=True, nogil=True)
+from carsim.fast.jit import jit as _jit
 
 #: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).
 REF_KINDS = ("parking", "circle", "figure_eight", "lane_change", "waypoints", "shuttle")
@@ -219,8 +215,8 @@ def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                t: float) -> tuple[float, float, float, float, float, float, float, float]:
     """``(x, y, vx, vy, ax, ay, jx, jy)`` of a built-in reference at ``t`` [s].
 
-    ``p`` holds the reference's parameters in the order of :func:`carsim.fast.loop`'s
-    ``reference_arrays``; ``breaks``/``coef`` are the waypoint spline's (empty otherwise).
+    ``p`` holds the reference's parameters in the order of
+    :func:`carsim.fast.reference.reference_arrays`; ``breaks``/``coef`` are the waypoint spline's (empty otherwise).
     Same operations as each class's ``sample``. A waypoint time outside the spline returns
     NaN (the caller checks).
     """
@@ -318,7 +314,11 @@ def ref_log(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray, t: n
 def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                 gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
                 u1: float, p1: float) -> tuple[float, float]:
-    """:func:`demanded` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
+    """``v - a(x)`` of eqs. (23), (26) [m/s^3] (:meth:`DFLController.demanded`).
+
+    From ``cos theta``, ``sin theta`` and ``e = eta1(w)``; ``gains`` =
+    ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
+    """
     rx, ry, vx, vy, ax, ay, jx, jy = ref_sample(kind, rp, breaks, coef, t)
     xd1, xd2, yd1, yd2 = z_coordinates_cs(c, s, e, u1, p1)
     kx2, kx1, kx0, ky2, ky1, ky0 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
@@ -328,17 +328,5 @@ def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
     return v1 - a1, v2 - a2
 
 
-@_jit
-def demanded(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-             gains: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
-             u1: float, p1: float, L: float, M: float) -> tuple[float, float]:
-    """``v - a(x)`` of eqs. (23), (26) [m/s^3] (:meth:`DFLController.demanded`).
-
-    ``gains`` = ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
-    """
-    return demanded_cs(kind, rp, breaks, coef, gains, t, x, y, math.cos(theta),
-                       math.sin(theta), eta1(w, L, M), u1, p1)
-
-
-__all__ = ["REF_KINDS", "beta", "coast_inputs", "demanded", "drift_terms", "eta1", "hypot",
+__all__ = ["REF_KINDS", "beta", "coast_inputs", "drift_terms", "eta1", "hypot",
            "ref_sample", "tracking_inputs", "z_coordinates"]

@@ -3,7 +3,7 @@
 :func:`kinematic_loop` (numba, ``nogil``) is :func:`carsim.simulate.run_sampled` driving
 :class:`carsim.kinematic_plant.KinematicPlant` with :class:`~carsim.controller.DFLController`:
 per instant the state (the measurement is the state: ideal sensors), the controller
-(:func:`carsim.fast.loop.update`) and the plant's RK4 over the command profile, operation
+(:func:`carsim.fast.control.update`) and the plant's RK4 over the command profile, operation
 for operation as ``KinematicPlant.advance`` writes them, so that the logs are the Python
 loop's bit for bit (tests/test_fast_kinematic.py). :func:`run_kinematic_fast` is its
 Python driver; failures re-run the Python loop for its exception, as the physics driver
@@ -14,37 +14,21 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from carsim.controller import DFLController
-from carsim.fast._cache import install as _install_cache
-from carsim.fast.loop import (
-    CF_MEASURED_W,
-    CS_COASTING,
-    CS_P1,
-    CS_STOPPED,
-    CS_U1,
-    CS_W,
-    STATUS_TEXT,
-    _controller_arrays,
-    _event,
-    _jit_loop,
-    reference_arrays,
-    reference_log,
-    update,
-)
-from carsim.fast.plant import ERR_STATE, OK, tanh_reusing
+from carsim.fast.control import CF_MEASURED_W, CS_W, controller_arrays, hand_back, update
+from carsim.fast.jit import jit_loop
+from carsim.fast.plant import ERR_STATE, OK, STATUS_TEXT, tanh_reusing
+from carsim.fast.reference import reference_arrays, reference_log
 from carsim.kinematic_plant import MAX_SUBSTEP, KinematicPlant
 from carsim.kinematics import CarState
+from carsim.simulate import check_initial, run_sampled
 from carsim.timing import time_grid
 from carsim.trajectory import Trajectory
 
-_install_cache()  # before any @njit: the package-wide cache stamp
-_jit = numba.njit(cache=True, nogil=True)
 
-
-@_jit_loop
+@jit_loop
 def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
                    h: float, kind: int, rp: np.ndarray, breaks: np.ndarray,
                    coef: np.ndarray, gains: np.ndarray, cf: np.ndarray, cs: np.ndarray,
@@ -129,9 +113,7 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     The caller checks :func:`unsupported_reason` first. Same result and errors as the
     Python loop (which is re-run for its exception if the compiled loop stops).
     """
-    from carsim.simulate import _check_initial, run_sampled
-
-    _check_initial(controller, initial, u1)
+    check_initial(controller, initial, u1)
     t = time_grid(horizon, period)
     n = len(t)
     meas = plant.reset(initial, u1)
@@ -139,7 +121,7 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     arrays = reference_arrays(controller.reference)
     assert arrays is not None  # unsupported_reason said so
     kind, rp, breaks, coef = arrays
-    cf, cs, gains = _controller_arrays(controller)
+    cf, cs, gains = controller_arrays(controller)
     nsub = max(1, math.ceil(period / MAX_SUBSTEP - 1e-9))
     st = plant.true_state()
     q = np.array([st.x, st.y, st.theta, st.psi])
@@ -154,16 +136,13 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
         raise RuntimeError(
             f"carsim.fast: the compiled kinematic loop stopped at instant {k}"
             f" ({STATUS_TEXT[status]}) but the Python loop completed; please report this")
-    c = controller
-    c.state.u1, c.state.p1, c.state.w = float(cs[CS_U1]), float(cs[CS_P1]), float(cs[CS_W])
-    c.stopped, c.coasting = bool(cs[CS_STOPPED]), bool(cs[CS_COASTING])
-    c.events = [_event(c, ev[i]) for i in range(nev)]
+    hand_back(controller, cs, ev, nev)
     if n > 1:  # as after the last advance
         x, y, th, psi = q.tolist()
         plant.restore((x, y, th, psi), float(speeds[n - 1]), float(t[n - 2]) + period)
-    ref = reference_log(c.reference, t)
+    ref = reference_log(controller.reference, t)
     return Trajectory(label, t, state, state.copy(), cmds[:, :3], cmds[:, 3:], ref, M, period,
-                      {"speed": speeds}, tuple(c.events), None)
+                      {"speed": speeds}, tuple(controller.events), None)
 
 
 __all__ = ["kinematic_loop", "run_kinematic_fast", "unsupported_reason"]

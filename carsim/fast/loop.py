@@ -25,23 +25,19 @@ error with its usual message: error paths are never re-implemented.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, cast
 
-import numba
 import numpy as np
 
 from carsim.console import ProgressFn
 from carsim.controller import DFLController
-from carsim.events import PolicyEvent
-from carsim.fast import guard, kernels
-from carsim.fast._cache import install as _install_cache
+from carsim.fast import guard
+from carsim.fast.control import CF_M, controller_arrays, hand_back, update
+from carsim.fast.jit import jit_loop
 from carsim.fast.mjbind import Binding, bind, timers_paused
 from carsim.fast.plant import (
     DIAG_NAMES,
-    ERR_CONTROLLER,
-    ERR_REFERENCE,
     ERR_STATE,
     OK,
     PI_NLOADS,
@@ -69,10 +65,10 @@ from carsim.fast.plant import (
     diagnostics,
     finish,
     servo_period,
-    tanh_reusing,
     true_state,
 )
-from carsim.kinematics import CarState, w_from_steering
+from carsim.fast.reference import reference_arrays, reference_log
+from carsim.kinematics import CarState
 from carsim.physics.loop_view import (
     LoopConstants,
     LoopState,
@@ -82,146 +78,18 @@ from carsim.physics.loop_view import (
     restore_loop_state,
 )
 from carsim.plant import Command, Plant
-from carsim.references import (
-    CircleReference,
-    FigureEightReference,
-    LaneChangeReference,
-    ParkingReference,
-    ShuttleReference,
-    WaypointReference,
-)
+from carsim.simulate import check_initial, run_sampled
 from carsim.timing import control_steps, time_grid
 from carsim.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from carsim.physics import MujocoPlant
 
-_install_cache()  # before any @njit: the package-wide cache stamp
-_jit = numba.njit(cache=True, nogil=True)
-# The whole-run loops allocate nothing and return no array: every array they touch is the
-# caller's for the whole call. Without numba's runtime (NRT) they carry no reference counts:
-# the inlined per-period helpers otherwise take about 30 references a period, two atomic
-# updates each, which numba's pruning leaves in place (~4 % of a run at 1 kHz, perf).
-# ``_nrt`` is an option numba's own library code uses; where it is gone, the default.
-_NO_NRT = {"_nrt": False} if hasattr(numba.core.options.DefaultOptions, "_nrt") else {}
-_jit_loop = numba.njit(cache=True, nogil=True, **_NO_NRT)  # type: ignore[call-overload]
-_jit_inline = numba.njit(cache=True, nogil=True, inline="always")  # see carsim.fast.plant
-
-#: Event kinds written by the compiled controller.
-EV_COAST_START, EV_COAST_END, EV_PARKED_SLOW, EV_PARKED_LIMIT = range(4)
-
-# Controller constants CF (floats) and controller state CS (floats).
-(CF_L, CF_M, CF_MIN_SPEED, CF_GOAL_TOL, CF_MARGIN, CF_GX, CF_GY, CF_HAS_GOAL, CF_RAISE,
- CF_MEASURED_W) = range(10)
-CS_U1, CS_P1, CS_W, CS_STOPPED, CS_COASTING = range(5)
-
-
-# --------------------------------------------------------------------------- controller
-
-
-@_jit_inline
-def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, float]:
-    if cf[CF_HAS_GOAL] == 0.0:
-        return False, 0.0
-    dist = kernels.hypot(x - cf[CF_GX], y - cf[CF_GY])
-    if dist > cf[CF_GOAL_TOL]:
-        return False, dist
-    cs[CS_STOPPED] = 1.0
-    return True, dist
-
-
-@_jit_inline
-def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
-        cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
-        u1: float, p1: float, ev: np.ndarray, nev: int, tanh_arg: float,
-        tanh_val: float) -> tuple[int, float, float, int]:
-    """:meth:`DFLController.law`: ``(status, mu1, mu2, number of events)``.
-
-    An event is a row ``(t, kind, |u1|, distance to the goal)`` of ``ev``. ``tanh_val`` is
-    ``tanh(tanh_arg)``, already computed: it stands for ``tanh(w)`` when ``w`` is
-    ``tanh_arg``.
-    """
-    if cs[CS_STOPPED] != 0.0:
-        return OK, 0.0, 0.0, nev
-    tw = tanh_reusing(w, tanh_arg, tanh_val)
-    at_limit = abs(tw) >= 1.0 - cf[CF_MARGIN]
-    slow = abs(u1) < cf[CF_MIN_SPEED]
-    if at_limit:
-        parked, dist = _park(cf, cs, x, y)
-        if not parked:
-            return ERR_CONTROLLER, 0.0, 0.0, nev
-        ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_LIMIT, abs(u1), dist
-        return OK, 0.0, 0.0, nev + 1
-    if slow:
-        parked, dist = _park(cf, cs, x, y)
-        if parked:
-            ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_SLOW, abs(u1), dist
-            return OK, 0.0, 0.0, nev + 1
-    c, s = math.cos(theta), math.sin(theta)
-    L, M = cf[CF_L], cf[CF_M]
-    b1, b2 = kernels.demanded_cs(kind, rp, breaks, coef, gains, t, x, y, c, s,
-                                 kernels.eta1_t(tw, L, M), u1, p1)
-    if math.isnan(b1) and kind == kernels.REF_WAYPOINTS:
-        return ERR_REFERENCE, 0.0, 0.0, nev
-    if slow:
-        if cf[CF_RAISE] != 0.0:
-            return ERR_CONTROLLER, 0.0, 0.0, nev
-        if cs[CS_COASTING] == 0.0:
-            cs[CS_COASTING] = 1.0
-            ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_START, abs(u1), 0.0
-            nev += 1
-        mu1, mu2 = kernels.coast_inputs_cs(c, s, b1, b2)
-        return OK, mu1, mu2, nev
-    if cs[CS_COASTING] != 0.0:
-        cs[CS_COASTING] = 0.0
-        ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_END, abs(u1), 0.0
-        nev += 1
-    mu1, mu2 = kernels.tracking_inputs_cs(c, s, kernels.beta_t(w, tw, L, M), u1, b1, b2)
-    if not (math.isfinite(mu1) and math.isfinite(mu2)):
-        return ERR_CONTROLLER, 0.0, 0.0, nev
-    return OK, mu1, mu2, nev
-
-
-@_jit_inline
-def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-           gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
-           theta: float, psi: float, period: float, cmds: np.ndarray, k: int, ev: np.ndarray,
-           nev: int, tanh_arg: float = math.nan,
-           tanh_val: float = math.nan) -> tuple[int, int]:
-    """:meth:`DFLController.update` at a measurement: ``(status, number of events)``.
-
-    Writes the command ``(u1, p1, w, mu1, mu2)`` into row ``k`` of ``cmds`` and advances the
-    compensator state ``cs`` to the end of the period.
-    """
-    M = cf[CF_M]
-    if cf[CF_MEASURED_W] != 0.0:
-        limit = M * (1.0 - cf[CF_MARGIN])
-        pm = max(-limit, min(limit, psi))
-        if not -M < pm < M:
-            return ERR_CONTROLLER, nev
-        cs[CS_W] = math.atanh(pm / M)
-    st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cf, cs, t, x, y, theta,
-                            cs[CS_W], cs[CS_U1], cs[CS_P1], ev, nev, tanh_arg, tanh_val)
-    if st != OK:
-        return st, nev
-    if cs[CS_STOPPED] != 0.0:
-        cs[CS_U1] = 0.0
-        cs[CS_P1] = 0.0
-    cu1, cp1, cw = cs[CS_U1], cs[CS_P1], cs[CS_W]
-    # Rows written by index, not through a view: a view costs the runtime two atomic
-    # reference-count updates per period.
-    cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4] = cu1, cp1, cw, mu1, mu2
-    T = period
-    cs[CS_U1] = cu1 + T * (cp1 + 0.5 * mu1 * T)
-    cs[CS_P1] = cp1 + mu1 * T
-    cs[CS_W] = cw + mu2 * T
-    return OK, nev
-
 
 # --------------------------------------------------------------------------- the run
 
 
-@_jit_loop
+@jit_loop
 def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndarray,
                 warnings: np.ndarray, ncon: np.ndarray, contacts: np.ndarray, cst: int,
                 cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
@@ -273,51 +141,6 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
 
 
 # --------------------------------------------------------------------------- Python glue
-
-
-def reference_arrays(reference: object) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
-    """``(kind, params, breaks, coef)`` of a built-in reference for :func:`kernels.ref_sample`.
-
-    ``None`` for any other reference (exact types only: a subclass may override ``sample``).
-    """
-    empty1, empty2 = np.zeros(1), np.zeros((1, 36))
-    r = reference
-    if type(r) is ParkingReference:
-        return kernels.REF_PARKING, np.array([r.x0, r.y0, r.x_goal, r.y_goal, r.r1, r.r2]), \
-            empty1, empty2
-    if type(r) is CircleReference:
-        return kernels.REF_CIRCLE, np.array([r.R, r.omega, r.cx, r.cy, r.phase]), empty1, empty2
-    if type(r) is FigureEightReference:
-        return kernels.REF_FIGURE_EIGHT, np.array([r.a, r.omega, r.cx, r.cy]), empty1, empty2
-    if type(r) is LaneChangeReference:
-        return kernels.REF_LANE_CHANGE, np.array([r.speed, r.offset, r.t_change, r.duration, r.x0,
-                                            r.y0]), empty1, empty2
-    if type(r) is WaypointReference:
-        return (kernels.REF_WAYPOINTS, np.zeros(1), np.array(r._breaks, dtype=float),
-                np.array(r._coef, dtype=float))
-    if type(r) is ShuttleReference:
-        return kernels.REF_SHUTTLE, np.array([r.amplitude, r.omega, r.x0, r.y0, r._ux, r._uy]), \
-            empty1, empty2
-    return None
-
-
-def reference_log(reference: object, t: np.ndarray) -> np.ndarray:
-    """``reference.sample_array(t)`` (N, 4, 2), bit for bit, compiled where that is exact.
-
-    The waypoint spline is arithmetic only (Horner), which numba evaluates with the same
-    operations as numpy, so :func:`kernels.ref_log` gives the same bits at a fraction of the
-    cost. The closed-form kinds call ``sin``/``cos``/``exp``, whose numpy versions may be
-    vectorised implementations that differ from libm's in the last bit: they stay numpy.
-    """
-    arrays = reference_arrays(reference)
-    if arrays is not None and arrays[0] == kernels.REF_WAYPOINTS:
-        kind, rp, breaks, coef = arrays
-        tt = np.asarray(t, dtype=float)
-        if tt.ndim == 1:
-            out = np.empty((tt.shape[0], 4, 2))
-            if kernels.ref_log(kind, rp, breaks, coef, tt, out):
-                return out
-    return reference.sample_array(t)  # type: ignore[attr-defined]
 
 
 def unsupported_reason(controller: object, plant: object,
@@ -418,56 +241,22 @@ def _plant_state(plant: MujocoPlant, arr: _PlantArrays,
     return ps, pn, ring, normals
 
 
-def _controller_arrays(c: DFLController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    pol = c.policy
-    goal = c.reference.goal
-    cf = np.array([c.params.L, c.params.M, pol.min_speed, pol.goal_tolerance,
-                   pol.steering_margin, goal[0] if goal else 0.0, goal[1] if goal else 0.0,
-                   1.0 if goal is not None else 0.0, 1.0 if pol.on_zero_speed == "raise" else 0.0,
-                   1.0 if c.w_source == "measured" else 0.0])
-    cs = np.array([c.state.u1, c.state.p1, c.state.w, 0.0, 0.0])
-    gains = np.array([*c.gains.x, *c.gains.y])
-    return cf, cs, gains
-
-
-def _event(c: DFLController, row: np.ndarray) -> PolicyEvent:
-    """The :class:`PolicyEvent` the Python controller writes for a compiled event row."""
-    t, kind, u1abs, dist = float(row[0]), int(row[1]), float(row[2]), float(row[3])
-    if kind == EV_COAST_START:
-        return PolicyEvent(t, "coast_start", f"|u1| = {u1abs:.3g} m/s: steering frozen")
-    if kind == EV_COAST_END:
-        return PolicyEvent(t, "coast_end", f"|u1| = {u1abs:.3g} m/s")
-    if kind == EV_PARKED_SLOW:
-        why = f"|u1| = {u1abs:.3g} m/s < {c.policy.min_speed:g}"
-    else:
-        why = f"steering at its limit (|psi| -> M) at |u1| = {u1abs:.3g} m/s"
-    return PolicyEvent(t, "parked", f"{why}, {dist:.3g} m from the goal {c.reference.goal}")
-
-
 def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState, u1: float,
                      p1: float, horizon: float, period: float, label: str,
-                     progress: ProgressFn | None = None,
-                     note: Callable[[str], None] | None = None) -> Trajectory:
-    """:func:`carsim.simulate.run_sampled` through the compiled loop where it can run.
+                     progress: ProgressFn | None = None) -> Trajectory:
+    """:func:`carsim.simulate.run_sampled` through the compiled loop.
 
     Same parameters, result and errors as :func:`run_sampled` (``progress`` is called
-    about 100 times per run, as by :func:`run_sampled`). ``note(text)`` receives the
-    one-line reason when the Python loop runs instead (default:
-    :func:`carsim.fast.dispatch.say`, on stderr).
+    about 100 times per run, as by :func:`run_sampled`). The pair must be one the loop
+    supports (:func:`unsupported_reason` is ``None``; else :class:`ValueError`):
+    :func:`carsim.fast.dispatch.run_sampled_auto` chooses the loop of a run.
     """
-    from carsim.fast.dispatch import say
-    from carsim.simulate import run_sampled
-
-    tell = note if note is not None else say
     reason = unsupported_reason(controller, plant, period)
     if reason is not None:
-        tell(f"carsim: the {label} run uses the Python loop: {reason}")
-        return run_sampled(controller, plant, initial, u1, p1, horizon, period, label,
-                           progress)
+        raise ValueError(f"run_sampled_fast cannot run this pair: {reason}; use"
+                         " carsim.fast.dispatch.run_sampled_auto, which falls back")
     mp = cast("MujocoPlant", plant)  # unsupported_reason checked the type
-    w_from_steering(initial.psi, controller.params.M)  # the checks of run_sampled
-    if not math.isfinite(u1):
-        return run_sampled(controller, plant, initial, u1, p1, horizon, period, label)
+    check_initial(controller, initial, u1)
     t = time_grid(horizon, period)
     n = len(t)
     meas = plant.reset(initial, u1)
@@ -476,7 +265,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     b = arr.binding
     ps, pn, ring, normals = _plant_state(mp, arr, n)
     kind, rp, breaks, coef = reference_arrays(controller.reference)  # type: ignore[misc]
-    cf, cs, gains = _controller_arrays(controller)
+    cf, cs, gains = controller_arrays(controller)
     nq = b.qpos.shape[0]
     state, measured = np.empty((n, 4)), np.empty((n, 4))
     cmds, diag = np.empty((n, 5)), np.empty((len(DIAG_NAMES), n))
@@ -505,11 +294,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
             f"carsim.fast: the compiled loop stopped at instant {k} ({STATUS_TEXT[status]})"
             " but the Python loop completed; please report this as a bug")
     # Hand the final state back, as after the Python loop.
-    controller.state.u1, controller.state.p1, controller.state.w = (
-        float(cs[CS_U1]), float(cs[CS_P1]), float(cs[CS_W]))
-    controller.stopped = bool(cs[CS_STOPPED])
-    controller.coasting = bool(cs[CS_COASTING])
-    controller.events = [_event(controller, ev[i]) for i in range(nev)]
+    hand_back(controller, cs, ev, nev)
     _sync_plant(mp, arr, ps, pn, ring)
     names = DIAG_NAMES[:_n_diag(arr)]
     signals = {name: diag[i] for i, name in enumerate(names)}

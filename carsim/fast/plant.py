@@ -18,17 +18,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from carsim.fast._cache import install as _install_cache
 from carsim.fast.guard import STEP_OK, guarded_step21
-
-_install_cache()  # before any @njit: the package-wide cache stamp
-_jit = numba.njit(cache=True, nogil=True)
-# Functions taking arrays that the loop calls every period or step: inlined in numba IR, so
-# that the runtime's atomic reference counting of their array arguments is pruned.
-_jit_inline = numba.njit(cache=True, nogil=True, inline="always")
+from carsim.fast.jit import jit as _jit
+from carsim.fast.jit import jit_inline as _jit_inline
 _TWO_PI = 2.0 * math.pi
 
 #: Status codes of the compiled functions (anything but OK sends the run to Python).

@@ -61,8 +61,9 @@ if TYPE_CHECKING:
     from carsim.physics.plant import MujocoPlant
 
 #: Names imported from a submodule on first use: they import ``mujoco``, which
-#: :class:`PhysicsConfig` (held by every scenario) does not need.
-_LAZY = {"LinkagePlant": "linkage", "MujocoPlant": "plant", "build_model": "model",
+#: :class:`PhysicsConfig` (held by every scenario) does not need. ``MujocoPlant`` comes
+#: through :mod:`~carsim.physics.linkage`, which registers the linkage variant with it.
+_LAZY = {"LinkagePlant": "linkage", "MujocoPlant": "linkage", "build_model": "model",
          "build_spec": "model", "find": "model"}
 
 __all__ = ["DEFAULT_SCENE", "MODELS_DIR", "PHYSICAL", "SHIPPED", "WHEELS", "LinkagePlant",

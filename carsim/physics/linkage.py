@@ -19,7 +19,7 @@ from carsim.errors import ConfigurationError
 from carsim.kinematics import CarParams
 from carsim.physics.config import PhysicsConfig
 from carsim.physics.model import find
-from carsim.physics.plant import MujocoPlant
+from carsim.physics.plant import STEERING_VARIANTS, MujocoPlant
 from carsim.plant import Command
 
 
@@ -113,3 +113,6 @@ class LinkagePlant(MujocoPlant):
         self._airborne = air
 
     _run = _run_linkage
+
+
+STEERING_VARIANTS["linkage"] = LinkagePlant

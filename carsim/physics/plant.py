@@ -67,6 +67,12 @@ def _car_state(x: float, y: float, theta: float, psi: float) -> CarState:
     return CarState(x, y, theta, psi)
 
 
+#: The subclass of each steering variant but the servo one, by ``PhysicsConfig.steering``.
+#: Each variant's module registers itself (:mod:`carsim.physics` imports them all), so
+#: that this module imports none of its subclasses.
+STEERING_VARIANTS: dict[str, type[MujocoPlant]] = {}
+
+
 def _wrap(a: float) -> float:
     """Angle in [-pi, pi) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -113,10 +119,10 @@ class MujocoPlant:
 
     def __new__(cls, config: PhysicsConfig | None = None,
                 params: CarParams | None = None) -> MujocoPlant:
-        if cls is MujocoPlant and config is not None and config.steering == "linkage":
-            from carsim.physics.linkage import LinkagePlant  # the subclass imports this module
-
-            return super().__new__(LinkagePlant)
+        if cls is MujocoPlant and config is not None:
+            variant = STEERING_VARIANTS.get(config.steering)
+            if variant is not None:
+                return super().__new__(variant)
         return super().__new__(cls)
 
     def __init__(self, config: PhysicsConfig | None = None,

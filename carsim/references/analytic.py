@@ -378,6 +378,11 @@ class ShuttleReference(ClosedFormReference):
         """A 5 m stroke each side at up to 0.25 m/s; first stop at t = 10 pi (about 31.4 s)."""
         return cls()
 
+    @property
+    def direction(self) -> tuple[float, float]:
+        """Unit vector ``(cos heading, sin heading)`` of the stroke."""
+        return self._ux, self._uy
+
     def signed_speed(self, t: float) -> float:
         """Velocity along ``heading``, ``amplitude omega cos(omega t)`` [m/s]: < 0 reversing."""
         return self.amplitude * self.omega * math.cos(self.omega * t)

@@ -210,6 +210,16 @@ class WaypointReference(Reference):
         object.__setattr__(self, "_coef", tuple(tuple(float(v) for v in row) for row in coef))
         object.__setattr__(self, "_coef_array", coef)
 
+    @property
+    def breaks(self) -> np.ndarray:
+        """The spline's interval bounds [s], shape (P + 1,) (a copy)."""
+        return np.array(self._breaks, dtype=float)
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """Horner coefficients of each interval, shape (P, 36) (a copy; see ``horner``)."""
+        return np.array(self._coef_array, dtype=float)
+
     @classmethod
     def from_waypoints(cls, points: Any, speed: float, start: str = "natural",
                        end: str = "clamped", t0: float = 0.0) -> WaypointReference:

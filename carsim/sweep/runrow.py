@@ -22,7 +22,7 @@ import numpy as np
 import carsim
 from carsim.errors import ControllerSingularityError, SimulationError
 from carsim.experiment import PlantChoice, RunResult, run_scenario
-from carsim.fast.threads import cached_physics_plant
+from carsim.threads import cached_physics_plant
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
