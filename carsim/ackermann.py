@@ -107,20 +107,6 @@ def bicycle_angle(delta_left: float, delta_right: float, c: float) -> float:
     return 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
 
 
-def knuckle_ranges(M: float, L: float,
-                   track: float) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Knuckle ranges [rad] that limit the bicycle angle to ``[-M, M]`` exactly.
-
-    Returns
-    -------
-    ((left_lo, left_hi), (right_lo, right_hi))
-        ``left = (-outer, inner)``, ``right = (-inner, outer)`` with ``inner, outer`` the
-        knuckle angles of ``psi = M``.
-    """
-    inner, outer = knuckle_angles(M, L, track)
-    return (-outer, inner), (-inner, outer)
-
-
 def wheel_ground_speeds(speed: float, psi: float, L: float,
                         track: float) -> tuple[float, float, float, float]:
     """Speed of each wheel centre along its own rolling direction, rigid no-slip motion [m/s].

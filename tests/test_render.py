@@ -29,13 +29,13 @@ from carsim.render import (
     RenderUnavailableError,
     TrajectoryRenderer,
     VideoInfo,
-    _Interp,
     frame_times,
     interpolate_qpos,
     qpos_from_states,
     render_video,
     save_still,
 )
+from carsim.render.qpos import Interp
 from carsim.trajectory import Trajectory
 
 #: Clip length [s] and rate [frame/s] of the encoded test video: short, still many frames.
@@ -445,12 +445,12 @@ def test_quaternions_are_interpolated_on_the_short_arc() -> None:
     qpos[:, 3] = (1.0, -math.cos(0.5))   # yaw 0, then yaw 1 rad written with the sign flipped
     qpos[1, 6] = -math.sin(0.5)
     qpos[:, 7] = (0.0, 2.0)             # a hinge: linear
-    q = interpolate_qpos(_Interp(t), qpos, [3], 0.5)
+    q = interpolate_qpos(Interp(t), qpos, [3], 0.5)
     assert np.linalg.norm(q[3:7]) == pytest.approx(1.0, abs=QUAT_NORM_TOL)
     yaw = 2.0 * math.atan2(q[6], q[3])
     assert yaw == pytest.approx(0.5, abs=1e-12)
     assert q[7] == pytest.approx(1.0)
-    assert np.array_equal(interpolate_qpos(_Interp(t), qpos, [3], -5.0), qpos[0])
+    assert np.array_equal(interpolate_qpos(Interp(t), qpos, [3], -5.0), qpos[0])
 
 
 def test_qpos_from_states_poses_the_free_joint(ghost: Trajectory) -> None:

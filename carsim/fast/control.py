@@ -145,7 +145,7 @@ def controller_arrays(c: DFLController) -> tuple[np.ndarray, np.ndarray, np.ndar
 def policy_event(c: DFLController, row: np.ndarray) -> PolicyEvent:
     """The :class:`PolicyEvent` the Python controller writes for a compiled event row."""
     t, kind, u1abs, dist = float(row[0]), int(row[1]), float(row[2]), float(row[3])
-    if kind == EV_COAST_START or kind == EV_COAST_END:
+    if kind in (EV_COAST_START, EV_COAST_END):
         return coast_event(t, u1abs, start=kind == EV_COAST_START)
     goal = c.reference.goal
     assert goal is not None  # the compiled controller parks only with a goal

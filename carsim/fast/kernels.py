@@ -216,9 +216,9 @@ def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
     """``(x, y, vx, vy, ax, ay, jx, jy)`` of a built-in reference at ``t`` [s].
 
     ``p`` holds the reference's parameters in the order of
-    :func:`carsim.fast.reference.reference_arrays`; ``breaks``/``coef`` are the waypoint spline's (empty otherwise).
-    Same operations as each class's ``sample``. A waypoint time outside the spline returns
-    NaN (the caller checks).
+    :func:`carsim.fast.reference.reference_arrays`; ``breaks``/``coef`` are the waypoint
+    spline's (empty otherwise). Same operations as each class's ``sample``. A waypoint time
+    outside the spline returns NaN (the caller checks).
     """
     if kind == REF_PARKING:
         x0, y0, xg, yg, r1, r2 = p[0], p[1], p[2], p[3], p[4], p[5]

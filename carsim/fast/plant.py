@@ -23,6 +23,7 @@ import numpy as np
 from carsim.fast.guard import STEP_OK, guarded_step21
 from carsim.fast.jit import jit as _jit
 from carsim.fast.jit import jit_inline as _jit_inline
+
 _TWO_PI = 2.0 * math.pi
 
 #: Status codes of the compiled functions (anything but OK sends the run to Python).

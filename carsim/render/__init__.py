@@ -53,7 +53,6 @@ from carsim.render.options import (
     check_video_options,
     frame_times,
 )
-from carsim.render.qpos import Interp as _Interp  # noqa: F401  (tests import it from here)
 from carsim.render.qpos import interpolate_qpos, qpos_from_states
 from carsim.render.renderer import REUSE_PIXELS, TrajectoryRenderer, render_frame
 from carsim.render.scene import DEFAULT_MODEL_PATH

@@ -22,10 +22,10 @@ import numpy as np
 import carsim
 from carsim.errors import ControllerSingularityError, SimulationError
 from carsim.experiment import PlantChoice, RunResult, run_scenario
-from carsim.threads import cached_physics_plant
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
+from carsim.threads import cached_physics_plant
 
 #: Standard gravity [m/s^2], MuJoCo's default ``gravity="0 0 -9.81"`` (the scene keeps it).
 GRAVITY = 9.81
