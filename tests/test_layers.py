@@ -50,7 +50,7 @@ def _is_private(name: str) -> bool:
 
 
 def private_imports() -> list[tuple[str, str, str, int]]:
-    """``(importer, module, name, line)`` of every ``from carsim... import _name`` across modules."""
+    """``(importer, module, name, line)`` of each ``from carsim... import _name`` across modules."""
     found = []
     for path in sorted(PACKAGE.rglob("*.py")):
         importer = _module_name(path)
@@ -89,7 +89,7 @@ def test_the_allow_list_has_no_stale_entry() -> None:
     assert not stale, f"remove from ALLOWED, these imports are gone: {stale}"
 
 
-def test_the_check_sees_a_private_import(tmp_path: Path) -> None:
+def test_the_check_sees_a_private_import() -> None:
     """The parser itself: a private name through an absolute and a relative import."""
     tree = ast.parse("from carsim.fast.loop import _x\nfrom .loop import _y\n")
     names = [a.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
