@@ -1,8 +1,10 @@
 """What a function call costs in the plant's Ackermann maths: inlined vs called.
 
-* per physics step (``MujocoPlant._run_servo``): the knuckle servo targets of a steering
-  angle and rate -- exact Ackermann angles plus the rate feed-forward -- written inline, vs
-  the same arithmetic behind one function call returning both targets;
+* per physics step (``MujocoPlant._run``, which now calls
+  :func:`carsim.physics.steps.servo_targets`, the one source it shares with the compiled
+  loop): the knuckle servo targets of a steering angle and rate -- exact Ackermann angles
+  plus the rate feed-forward -- written inline, vs the same arithmetic behind one function
+  call returning both targets (what the Python loop pays for the one source);
 * per control period (``_finish``, ``true_state``, ``diagnostics``, ``_measure``): the
   inverse Ackermann map inline vs :func:`carsim.ackermann.bicycle_angle` vs the plant's
   ``_psi_of`` method (method call + that function).

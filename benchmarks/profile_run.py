@@ -9,7 +9,7 @@ its call stack, innermost frame first:
 =================================  =====================================================
 mj_step (MuJoCo C)                 ``mj_step`` / ``mj_step1`` / ``mj_step2``
 MuJoCo other                       ``mj_forward``, ``mj_resetData*``, other ``mj*`` calls
-plant per-step Python              ``MujocoPlant._run_servo``: ctrl of the command profile
+plant per-step Python              ``MujocoPlant._run``: ctrl of the command profile
                                    at every physics step, contact-count check
 plant per-period                   ``advance`` / ``_finish`` / ``_measure``: warning and
                                    pose checks, heading unwrap, the Measurement
@@ -76,11 +76,12 @@ CATEGORIES = (
 )
 
 _PHYSICS_FN = {
-    "_run_servo": "plant per-step Python", "_run_linkage": "plant per-step Python",
+    "_run": "plant per-step Python", "servo_targets": "plant per-step Python",
+    "linkage_targets": "plant per-step Python", "drive_target": "plant per-step Python",
     "_taus": "plant per-step Python", "_check_contacts": "plant per-step Python",
     "check": "plant per-step Python",  # ContactWatch.check, from the per-step loop
     "advance": "plant per-period", "_finish": "plant per-period",
-    "_measure": "plant per-period", "advance_reference": "plant per-period",
+    "_measure": "plant per-period",
     "check_pose": "plant per-period", "warning_text": "plant per-period",
     "true_state": "log: true_state/diagnostics", "diagnostics": "log: true_state/diagnostics",
     "qpos": "log: true_state/diagnostics",

@@ -45,3 +45,32 @@ def test_chassis_contact_stops_the_run() -> None:
     hit = _contacts([(0, 10), (0, 11), (12, 0), (13, 0), (0, 5)])
     st, _ = fplant.check_contacts(5, hit, STRIDE, GEOM, TYRES, CHASSIS, air, 3)
     assert st == fplant.ERR_CONTACT
+
+
+def test_the_compiled_targets_are_the_python_plants_functions() -> None:
+    """One source: the compiled per-step targets are numba builds of carsim.physics.steps."""
+    from carsim import ackermann
+    from carsim.physics import steps
+
+    assert fplant.drive_target.py_func is steps.drive_target
+    assert fplant.servo_targets.py_func is steps.servo_targets
+    assert fplant.linkage_targets.py_func is steps.linkage_targets
+    assert fplant.bicycle_angle.py_func is ackermann.bicycle_angle
+
+
+def test_compiled_targets_equal_the_interpreted_ones_bit_for_bit() -> None:
+    """numba's build of each target function gives the interpreter's bits (libm, no FMA)."""
+    rng = np.random.default_rng(4)
+    for _ in range(2000):
+        tau, d0, d1, d2 = rng.uniform(0.0, 0.01), *rng.normal(0.0, 1.0, 3)
+        M, w, mu2 = rng.uniform(0.3, 1.0), rng.normal(0.0, 1.5), rng.normal(0.0, 3.0)
+        ff, c = rng.uniform(0.0, 0.05), rng.uniform(0.1, 0.5)
+        pmax = M * rng.choice([0.8, 1.0, 1.2])
+        args = (tau, d0, d1, d2, 7.5, M, w, mu2, ff, pmax)
+        assert fplant.servo_targets(*args, c) == fplant.servo_targets.py_func(*args, c)
+        assert fplant.linkage_targets(*args) == fplant.linkage_targets.py_func(*args)
+        u1, p1, mu1, lead, tff = rng.normal(0.0, 1.0, 5)
+        assert (fplant.drive_target(u1, p1, mu1, lead, tff)
+                == fplant.drive_target.py_func(u1, p1, mu1, lead, tff))
+        dl, dr = rng.uniform(-0.8, 0.8, 2)
+        assert fplant.bicycle_angle(dl, dr, c) == fplant.bicycle_angle.py_func(dl, dr, c)

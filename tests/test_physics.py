@@ -22,7 +22,7 @@ from carsim.physics import (
     PhysicsConfig,
     control_steps,
 )
-from carsim.plant import Command
+from carsim.plant import Command, Measurement
 
 M = math.pi / 3
 #: Reset places the rear-axle site exactly; only quaternion rounding remains [m, rad].
@@ -202,9 +202,37 @@ def test_measurement_matches_ground_truth_without_noise(plant: MujocoPlant) -> N
     assert meas.t == pytest.approx(0.5, abs=1e-12)
 
 
+def _plain_advance(p: MujocoPlant, command: Command, duration: float) -> Measurement:
+    """:meth:`MujocoPlant.advance` written plainly: ``mj_step`` + ``mj_forward``, the
+    :class:`Command` profile and :mod:`carsim.ackermann`'s knuckle angles and rates."""
+    n = p.steps_per_period(duration)
+    m, d = p.model, p.data
+    pmax = p.params.M
+    for k in range(n):
+        tau = (k + 0.5) * p.timestep
+        td = tau - p._lead
+        accel = command.p1 + command.mu1 * td
+        d.ctrl[p._drive] = (command.speed(td) + p._tff * accel) / p.drive_radius
+        psi = command.steering(tau)
+        rate = command.steering_rate(tau)
+        if abs(psi) > pmax:
+            psi, rate = math.copysign(pmax, psi), 0.0
+        if isinstance(p, LinkagePlant):
+            d.ctrl[p._steer_acts[0]] = psi + p._ff * rate
+        else:
+            L, track = p.params.L, p.track
+            dl, dr = ackermann.knuckle_angles(psi, L, track)
+            rl, rr = ackermann.knuckle_rates(psi, rate, L, track)
+            d.ctrl[p._steer_acts[0]] = dl + p._ff * rl
+            d.ctrl[p._steer_acts[1]] = dr + p._ff * rr
+        mujoco.mj_step(m, d)
+    mujoco.mj_forward(m, d)
+    return p._finish(command, n)
+
+
 @pytest.mark.parametrize("steering", ["servo", "linkage"])
 def test_fast_path_equals_plain_twin(steering: str) -> None:
-    """advance (split step, inlined maths) == advance_reference (mj_step + Command methods)."""
+    """advance (split step, carsim.physics.steps) == the plain loop above (mj_step, Command)."""
     results = []
     for fast in (True, False):
         p = MujocoPlant(PhysicsConfig(steering=steering))
@@ -214,7 +242,7 @@ def test_fast_path_equals_plain_twin(steering: str) -> None:
             t = 0.02 * k
             cmd = Command(t, 0.3 + 0.1 * math.sin(t), 0.1 * math.cos(t), -0.1 * math.sin(t),
                           math.atanh(0.5 * math.sin(2 * t) / M), 0.3 * math.cos(2 * t), M)
-            m = p.advance(cmd, 0.02) if fast else p.advance_reference(cmd, 0.02)
+            m = p.advance(cmd, 0.02) if fast else _plain_advance(p, cmd, 0.02)
             out.append((m.x, m.y, m.theta, m.psi))
         results.append(np.array(out))
     np.testing.assert_allclose(results[0], results[1], rtol=0.0, atol=TWIN_ATOL)

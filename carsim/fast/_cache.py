@@ -4,12 +4,12 @@ numba's ``cache=True`` keys a function's cache on the stamp of *its own* source 
 ``closed_loop`` (loop.py) compiled with the kernels of an older kernels.py would be loaded
 again after kernels.py changed. The locator below gives every function defined in this
 package one stamp made of the sources of all its compiled modules
-(:data:`COMPILED_SOURCES`), so that any edit of them recompiles everything. It is
-registered first in numba's list of cache locators
-(``numba.core.caching.CacheImpl._locator_classes``, a semi-private API) and answers only
-for files of this directory; the cache lives where numba's default would put it
-(``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the sources, else numba's
-user-wide cache directory when the sources' directory is read-only).
+(:data:`COMPILED_SOURCES`, and :data:`SHARED_SOURCES`, the plain-Python modules it compiles
+functions of), so that any edit of them recompiles everything. It is registered first in
+numba's list of cache locators (``numba.core.caching.CacheImpl._locator_classes``, a
+semi-private API) and answers only for those files; the cache lives where numba's default
+would put it (``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the sources, else
+numba's user-wide cache directory when the sources' directory is read-only).
 """
 
 from __future__ import annotations
@@ -27,19 +27,24 @@ _HERE = Path(__file__).resolve().parent
 #: pure-Python one (dispatch) are left out so that editing them recompiles nothing.
 COMPILED_SOURCES = ("_cache.py", "control.py", "guard.py", "jit.py", "kernels.py",
                     "kinematic.py", "loop.py", "mjbind.py", "plant.py", "reference.py")
+#: Plain-Python modules outside the package whose functions carsim.fast compiles (the one
+#: source of a formula both loops use), relative to this directory: in the stamp too, and
+#: their compiled functions cached with it.
+SHARED_SOURCES = ("../ackermann.py", "../physics/steps.py")
+_STAMPED = {(_HERE / name).resolve() for name in COMPILED_SOURCES + SHARED_SOURCES}
 
 
 _digests: dict[tuple[str, float, int], str] = {}
 
 
 def sources_stamp() -> tuple[tuple[str, str], ...]:
-    """``(name, sha256 of the contents)`` of every file of :data:`COMPILED_SOURCES`.
+    """``(name, sha256 of the contents)`` of every compiled and shared source file.
 
     Contents, not modification times: a checkout that rewrites a file unchanged (``git
     checkout``, a copy) keeps the cache.
     """
     out = []
-    for name in COMPILED_SOURCES:
+    for name in COMPILED_SOURCES + SHARED_SOURCES:
         path = _HERE / name
         st = path.stat()
         key = (name, st.st_mtime, st.st_size)
@@ -65,7 +70,7 @@ class PackageStampLocator(caching.InTreeCacheLocator):
 
     @classmethod
     def from_function(cls, py_func: object, py_file: str) -> PackageStampLocator | None:
-        if Path(py_file).resolve().parent != _HERE:
+        if Path(py_file).resolve() not in _STAMPED:
             return None
         return super().from_function(py_func, py_file)
 
@@ -80,7 +85,7 @@ class UserWidePackageStampLocator(caching.UserWideCacheLocator):
     @classmethod
     def from_function(cls, py_func: object,
                       py_file: str) -> UserWidePackageStampLocator | None:
-        if Path(py_file).resolve().parent != _HERE:
+        if Path(py_file).resolve() not in _STAMPED:
             return None
         return super().from_function(py_func, py_file)
 

@@ -1,17 +1,19 @@
 """Compiled per-step and per-period functions of the MuJoCo plant (both steering variants).
 
-Transcriptions of :class:`carsim.physics.MujocoPlant`'s ``_run_servo``, ``_check_contacts``,
+Transcriptions of :class:`carsim.physics.MujocoPlant`'s ``_run``, ``_check_contacts``,
 ``_finish``, ``_measure``, ``true_state`` and ``diagnostics``, operation for operation, over
 arrays: the plant's constants (``pf`` floats, ``pi`` ints), its mutable state (``ps``, ``pn``)
 and the raw MuJoCo views of :mod:`carsim.fast.mjbind`. Each function returns a status code
 instead of raising; :mod:`carsim.fast.loop` hands any failure to the Python loop.
 
-The ``"linkage"`` variant (:class:`carsim.physics.linkage.LinkagePlant`: ``_run_linkage`` and
-the steering hooks ``_read_block``, ``_psi_of``, ``_sensor_psi``, ``_true_psi``) is the flag
-``pi[PI_LINKAGE]``: the functions branch on it (once per step in the per-step loop, once per
-period elsewhere). Its steering measurement is the column sensor ``sd[pi[PI_S6]]``, which
-stands for entry 6 of every measurement block (for the servo variant ``pi[PI_S6]`` is that
-entry itself, the left knuckle sensor), and its true steering angle ``qpos[pi[PI_QSTEER]]``.
+The ``"linkage"`` variant (:class:`carsim.physics.linkage.LinkagePlant`: the steering hooks
+``_read_block``, ``_psi_of``, ``_sensor_psi``, ``_true_psi``) is the flag ``pi[PI_LINKAGE]``:
+the functions branch on it (once per step in the per-step loop, once per period elsewhere).
+The per-step targets and the inverse Ackermann map are the Python plant's own functions
+(:mod:`carsim.physics.steps`, :func:`carsim.ackermann.bicycle_angle`), compiled. The
+linkage variant's steering measurement is the column sensor ``sd[pi[PI_S6]]``, which stands
+for entry 6 of every measurement block (for the servo variant ``pi[PI_S6]`` is that entry
+itself, the left knuckle sensor), and its true steering angle ``qpos[pi[PI_QSTEER]]``.
 """
 
 from __future__ import annotations
@@ -20,9 +22,11 @@ import math
 
 import numpy as np
 
+from carsim import ackermann
 from carsim.fast.guard import STEP_OK, guarded_step21
 from carsim.fast.jit import jit as _jit
 from carsim.fast.jit import jit_inline as _jit_inline
+from carsim.physics import steps
 
 _TWO_PI = 2.0 * math.pi
 
@@ -88,52 +92,12 @@ def check_contacts(ncon: int, contacts: np.ndarray, cst: int, cgeom: int, tyres:
     return OK, any_air
 
 
-@_jit
-def drive_target(u1: float, p1: float, mu1: float, lead: float,
-                 tff: float) -> tuple[float, float, float]:
-    """:meth:`MujocoPlant._drive_target`: ``(c0, c1, c2)`` of ``c0 + tau (c1 + c2 tau)``."""
-    hj = 0.5 * mu1
-    return (u1 - lead * (p1 - hj * lead) + tff * (p1 - 2.0 * hj * lead),
-            p1 - 2.0 * hj * lead + tff * 2.0 * hj, hj)
-
-
-@_jit
-def servo_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: float,
-                  w: float, mu2: float, ff: float, pmax: float,
-                  c: float) -> tuple[float, float, float]:
-    """Drive, left and right knuckle targets at ``tau`` [s] into the period (one step)."""
-    Mmu2 = M * mu2
-    Minv_mu2 = mu2 / M if M != 0.0 else 0.0
-    drive = (d0 + tau * (d1 + d2 * tau)) * inv_r
-    psi = M * math.tanh(w + mu2 * tau)
-    rate = (Mmu2 - psi * psi * Minv_mu2) * ff  # (kv/kp) dpsi/dt
-    if pmax < M and (psi > pmax or psi < -pmax):
-        psi = pmax if psi > 0.0 else -pmax
-        rate = 0.0
-    t = math.tan(psi)
-    a = 1.0 - c * t
-    b = 1.0 + c * t
-    s = (1.0 + t * t) * rate
-    return drive, math.atan(t / a) + s / (a * a + t * t), math.atan(t / b) + s / (b * b + t * t)
-
-
-@_jit
-def linkage_targets(tau: float, d0: float, d1: float, d2: float, inv_r: float, M: float,
-                    w: float, mu2: float, ff: float, pmax: float) -> tuple[float, float]:
-    """Drive and steering-column targets at ``tau`` [s] into the period (linkage variant).
-
-    Unlike the servo variant's, the clamp to ``pmax`` is tested at every step
-    (:meth:`LinkagePlant._run_linkage`).
-    """
-    Mmu2 = M * mu2
-    Minv_mu2 = mu2 / M if M != 0.0 else 0.0
-    drive = (d0 + tau * (d1 + d2 * tau)) * inv_r
-    psi = M * math.tanh(w + mu2 * tau)
-    rate = (Mmu2 - psi * psi * Minv_mu2) * ff
-    if psi > pmax or psi < -pmax:
-        psi = pmax if psi > 0.0 else -pmax
-        rate = 0.0
-    return drive, psi + rate
+# One source with the Python per-step loop (MujocoPlant._run): these very functions.
+drive_target = _jit(steps.drive_target)
+servo_targets = _jit(steps.servo_targets)
+linkage_targets = _jit(steps.linkage_targets)
+# One source with the Python plant's measurement, ground truth and diagnostics.
+bicycle_angle = _jit(ackermann.bicycle_angle)
 
 
 @_jit_inline
@@ -141,9 +105,9 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
                  cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
                  pi: np.ndarray, pn: np.ndarray, sd: np.ndarray, ring: np.ndarray, u1: float,
                  p1: float, mu1: float, w: float, mu2: float, M: float, n: int) -> int:
-    """:meth:`MujocoPlant._run_servo` for one command over ``n`` physics steps; a status.
+    """:meth:`MujocoPlant._run` for one command over ``n`` physics steps; a status.
 
-    :meth:`LinkagePlant._run_linkage` when ``pi[PI_LINKAGE]`` is set. With latency, the
+    The linkage variant's when ``pi[PI_LINKAGE]`` is set. With latency, the
     measurement block of every step goes into the ring buffer ``ring`` (entry 6 the
     steering column's sensor in the linkage variant).
     """
@@ -226,12 +190,6 @@ def tanh_reusing(x: float, arg: float, val: float) -> float:
     return val if same_bits(x, arg) else math.tanh(x)
 
 
-@_jit
-def _psi_of(c: float, dl: float, dr: float) -> float:
-    tl, tr = math.tan(dl), math.tan(dr)
-    return 0.5 * (math.atan(tl / (1.0 + c * tl)) + math.atan(tr / (1.0 - c * tr)))
-
-
 @_jit_inline
 def measure(x: float, y: float, ax: float, ay: float, psi: float, pf: np.ndarray,
             ps: np.ndarray, pn: np.ndarray,
@@ -291,11 +249,11 @@ def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     if lat:
         s = pn[PN_NSTEP] - lat
         r = 0 if s <= 0 else s % (lat + 1)  # entry 6 of a row: already the column (linkage)
-        psi = ring[r, 6] if lk else _psi_of(pf[PF_C], ring[r, 6], ring[r, 7])
+        psi = ring[r, 6] if lk else bicycle_angle(ring[r, 6], ring[r, 7], pf[PF_C])
         x, y, th, psi = measure(ring[r, 0], ring[r, 1], ring[r, 3], ring[r, 4], psi, pf, ps,
                                 pn, normals)
         return OK, x, y, th, psi
-    psi = sd[s6] if lk else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+    psi = sd[s6] if lk else bicycle_angle(sd[a + 6], sd[a + 7], pf[PF_C])
     if pf[PF_NOISY] != 0.0:
         x, y, th, psi = measure(sd[a], sd[a + 1], sd[a + 3], sd[a + 4], psi, pf, ps, pn,
                                 normals)
@@ -327,7 +285,7 @@ def true_state(qpos: np.ndarray, sd: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     dl, dr, a = qpos[pi[PI_QK0]], qpos[pi[PI_QK1]], pi[PI_BLK]
     if pn[PN_PSI_OK] and same_bits(dl, sd[a + 6]) and same_bits(dr, sd[a + 7]):
         return x, y, theta, ps[PS_PSI_BLK]
-    return x, y, theta, _psi_of(pf[PF_C], dl, dr)
+    return x, y, theta, bicycle_angle(dl, dr, pf[PF_C])
 
 
 @_jit_inline
@@ -340,7 +298,7 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
     if pi[PI_LINKAGE]:
         psi = sd[pi[PI_S6]]
     else:
-        psi = ps[PS_PSI_BLK] if pn[PN_PSI_OK] else _psi_of(pf[PF_C], sd[a + 6], sd[a + 7])
+        psi = ps[PS_PSI_BLK] if pn[PN_PSI_OK] else bicycle_angle(sd[a + 6], sd[a + 7], pf[PF_C])
     wheel = sd[pi[PI_IDIFF]] * pf[PF_DRIVE_R]
     zz = sd[a + 10]
     if pn[PN_HAS_LAST]:
@@ -374,6 +332,7 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
         out[12, k] = m
 
 
-__all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "check_contacts", "diagnostics", "drive_target",
+__all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "bicycle_angle", "check_contacts", "diagnostics",
+           "drive_target",
            "finish", "linkage_targets", "measure", "same_bits", "servo_period", "servo_profile",
            "servo_targets", "tanh_reusing", "true_state"]

@@ -8,10 +8,8 @@ the left-knuckle entry (offset 6) of every measurement block.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
-import mujoco
 import numpy as np
 
 from carsim import ackermann
@@ -20,7 +18,6 @@ from carsim.kinematics import CarParams
 from carsim.physics.config import PhysicsConfig
 from carsim.physics.model import find
 from carsim.physics.plant import STEERING_VARIANTS, MujocoPlant
-from carsim.plant import Command
 
 
 class LinkagePlant(MujocoPlant):
@@ -33,6 +30,8 @@ class LinkagePlant(MujocoPlant):
     params : CarParams, optional
         Wheelbase and steering limit to build the car to; None keeps the file's.
     """
+
+    _linkage = True
 
     def __init__(self, config: PhysicsConfig | None = None,
                  params: CarParams | None = None) -> None:
@@ -64,9 +63,6 @@ class LinkagePlant(MujocoPlant):
         d.qpos[self._qsteer] = psi
         d.ctrl[self._steer_acts[0]] = psi
 
-    def _reference_steer(self, psi: float, rate: float) -> None:
-        self.data.ctrl[self._steer_acts[0]] = psi + self._ff * rate
-
     def _read_block(self) -> list[float]:
         blk = self._sd[self._blk[0]:self._blk[1]].tolist()
         blk[6] = self._sd[self._s_steer].item()
@@ -80,39 +76,6 @@ class LinkagePlant(MujocoPlant):
 
     def _true_psi(self, q: np.ndarray) -> float:
         return q[self._qsteer].item()
-
-    # ------------------------------------------------------------------ per-step loop
-
-    def _run_linkage(self, command: Command, n: int) -> None:
-        """Per-step loop of the steering column (plain floats, cached views)."""
-        m, d, ctrl, inv_r, _, ff, tff, ia, isteer, _, pmax, nw = self._fast
-        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        tanh = math.tanh
-        u1, p1, hj = self._drive_target(command, tff)
-        w, mu2, M = command.w, command.mu2, command.M
-        Mmu2 = M * mu2
-        Minv_mu2 = mu2 / M if M != 0.0 else 0.0
-        ring = self._ring if self._latency_steps else None
-        air = self._airborne
-        for k, tau in enumerate(self._taus(n)):
-            ctrl[ia] = (u1 + tau * (p1 + hj * tau)) * inv_r
-            psi = M * tanh(w + mu2 * tau)
-            rate = (Mmu2 - psi * psi * Minv_mu2) * ff
-            if psi > pmax or psi < -pmax:
-                psi = pmax if psi > 0.0 else -pmax
-                rate = 0.0
-            ctrl[isteer] = psi + rate
-            step2(m, d)
-            step1(m, d)
-            if d.ncon != nw or air:
-                air = self._check_contacts(k)
-            if ring is not None:
-                row = self._sd[self._blk[0]:self._blk[1]].tolist()
-                row[6] = self._sd[self._s_steer].item()
-                ring[(self._nstep + k + 1) % len(ring)] = row
-        self._airborne = air
-
-    _run = _run_linkage
 
 
 STEERING_VARIANTS["linkage"] = LinkagePlant

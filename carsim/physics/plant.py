@@ -2,11 +2,14 @@
 
 :class:`MujocoPlant` resolves the model's components by name, settles the car
 (:mod:`carsim.physics.calibration`), and per control period runs the per-step loop
-(:meth:`MujocoPlant._run_servo`), the failure checks (:mod:`carsim.physics.checks`) and the
+(:meth:`MujocoPlant._run`), the failure checks (:mod:`carsim.physics.checks`) and the
 sensor model (latency ring, noise, heading unwrap). The ``"linkage"`` steering variant is
 the subclass :class:`~carsim.physics.linkage.LinkagePlant`; it overrides the steering hooks
-(``_bind_steering``, ``_place_steering``, ``_reference_steer``, ``_read_block``,
-``_psi_of``, ``_sensor_psi``, ``_true_psi``) and the per-step loop.
+(``_bind_steering``, ``_place_steering``, ``_read_block``, ``_psi_of``, ``_sensor_psi``,
+``_true_psi``) and sets :attr:`StepViews.linkage`, which the per-step loop branches on.
+The per-step loop is the plain Python reference of the compiled loop
+(:mod:`carsim.fast.plant`, tested bit for bit against it); both take the actuator targets
+from :mod:`carsim.physics.steps`.
 
 The module is a little over 500 lines: the per-step loop, the per-period checks and the
 sensor model share the plant's cached views and counters, and moving them behind another
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -35,6 +39,7 @@ from carsim.physics.checks import (
 )
 from carsim.physics.config import WHEELS, PhysicsConfig
 from carsim.physics.model import build_model, find
+from carsim.physics.steps import drive_target, linkage_targets, servo_targets
 from carsim.plant import Command, Measurement
 from carsim.timing import control_steps
 
@@ -71,6 +76,46 @@ def _car_state(x: float, y: float, theta: float, psi: float) -> CarState:
 #: Each variant's module registers itself (:mod:`carsim.physics` imports them all), so
 #: that this module imports none of its subclasses.
 STEERING_VARIANTS: dict[str, type[MujocoPlant]] = {}
+
+
+class StepViews(NamedTuple):
+    """What the per-step loop reads: cached MuJoCo views, indices and constants.
+
+    Attributes
+    ----------
+    model, data : MjModel, MjData
+    ctrl : ndarray
+        ``data.ctrl``.
+    inv_drive_radius : float
+        [1/m].
+    half_track_ratio : float
+        ``c`` of the Ackermann map.
+    steer_feedforward, drive_feedforward, drive_lead : float
+        Servo ``kv / kp``, drive feed-forward and lead [s].
+    drive, left, right : int
+        Actuator ids (``left`` = ``right`` = the column servo in the linkage variant).
+    steer_limit : float
+        The car's ``M`` [rad].
+    tyres : int
+        Number of tyres (the contact count of all wheels down).
+    linkage : bool
+        The steering-column variant.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    ctrl: np.ndarray
+    inv_drive_radius: float
+    half_track_ratio: float
+    steer_feedforward: float
+    drive_feedforward: float
+    drive_lead: float
+    drive: int
+    left: int
+    right: int
+    steer_limit: float
+    tyres: int
+    linkage: bool
 
 
 def _wrap(a: float) -> float:
@@ -116,6 +161,8 @@ class MujocoPlant:
     """
 
     _steer_acts: tuple[int, ...]
+    #: The steering-column variant (set by :class:`~carsim.physics.linkage.LinkagePlant`).
+    _linkage: bool = False
 
     def __new__(cls, config: PhysicsConfig | None = None,
                 params: CarParams | None = None) -> MujocoPlant:
@@ -211,9 +258,10 @@ class MujocoPlant:
         self.drive_inertia = cal.drive_inertia
         self._inv_r = 1.0 / self.drive_radius
         self._tff, self._lead = cal.drive_ff, cal.drive_lead
-        self._fast = (m, d, self._ctrl, self._inv_r, self._c, self._ff, self._tff, self._drive,
-                      self._steer_acts[0], self._steer_acts[-1], self.params.M,
-                      len(self._tyres))
+        self._fast = StepViews(m, d, self._ctrl, self._inv_r, self._c, self._ff, self._tff,
+                               self._lead, self._drive, self._steer_acts[0],
+                               self._steer_acts[-1], self.params.M, len(self._tyres),
+                               self._linkage)
         self._cmd_speed = 0.0
         self._cmd_psi = 0.0
         self.reset(CarState(0.0, 0.0, 0.0, 0.0), 0.0)
@@ -236,14 +284,6 @@ class MujocoPlant:
         dl, dr = ackermann.knuckle_angles(psi, self.params.L, self.track)
         d.qpos[self._qk[0]], d.qpos[self._qk[1]] = dl, dr
         d.ctrl[self._steer_acts[0]], d.ctrl[self._steer_acts[1]] = dl, dr
-
-    def _reference_steer(self, psi: float, rate: float) -> None:
-        """Steering servo targets of :meth:`advance_reference` [rad, rad/s]."""
-        L, track, ctrl = self.params.L, self.track, self.data.ctrl
-        dl, dr = ackermann.knuckle_angles(psi, L, track)
-        rl, rr = ackermann.knuckle_rates(psi, rate, L, track)
-        ctrl[self._steer_acts[0]] = dl + self._ff * rl
-        ctrl[self._steer_acts[1]] = dr + self._ff * rr
 
     def _read_block(self) -> list[float]:
         """The measurement sensor block now, as floats (see ``_BLOCK``)."""
@@ -413,56 +453,39 @@ class MujocoPlant:
 
     # ------------------------------------------------------------------ per-step paths
 
-    def _drive_target(self, command: Command, tff: float) -> tuple[float, float, float]:
-        """Coefficients ``(c0, c1, c2)`` of the drive target ``c0 + tau (c1 + c2 tau)``.
+    def _run(self, command: Command, n: int) -> None:
+        """The per-step loop: ``n`` physics steps of ``command``'s profile, with the checks.
 
-        The target is ``u1(tau - lead) + tff u1'(tau - lead)`` of the command's speed
-        profile: still a quadratic in ``tau`` [m/s, m/s^2, m/s^3].
+        At every step the actuator targets of :mod:`carsim.physics.steps` (two knuckle
+        servos, or the steering column of the linkage variant), then ``mj_step2`` +
+        ``mj_step1`` (the sensors are those of the new state), the contact check when the
+        contact count is unusual and, with latency, the measurement block into the ring.
         """
-        u1, p1, hj = command.u1, command.p1, 0.5 * command.mu1
-        lead = self._lead
-        return (u1 - lead * (p1 - hj * lead) + tff * (p1 - 2.0 * hj * lead),
-                p1 - 2.0 * hj * lead + tff * 2.0 * hj, hj)
-
-    def _run_servo(self, command: Command, n: int) -> None:
-        """Per-step loop of the two-knuckle-servo steering (plain floats, cached views).
-
-        The Ackermann knuckle angles and rates (:func:`carsim.ackermann.knuckle_angles`,
-        :func:`~carsim.ackermann.knuckle_rates`) stay inlined: even one call per physics
-        step costs ~0.18 us, ~2 % of a step (``benchmarks/bench_inline.py``).
-        """
-        m, d, ctrl, inv_r, c, ff, tff, ia, il, ir, pmax, nw = self._fast
+        v = self._fast
+        m, d, ctrl = v.model, v.data, v.ctrl
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        tanh, tan, atan = math.tanh, math.tan, math.atan
-        u1, p1, hj = self._drive_target(command, tff)
+        inv_r, c, ff, pmax, nw = (v.inv_drive_radius, v.half_track_ratio,
+                                  v.steer_feedforward, v.steer_limit, v.tyres)
+        ia, il, ir, linkage = v.drive, v.left, v.right, v.linkage
+        d0, d1, d2 = drive_target(command.u1, command.p1, command.mu1, v.drive_lead,
+                                  v.drive_feedforward)
         w, mu2, M = command.w, command.mu2, command.M
-        big = command.M > self.params.M
-        Mmu2 = M * mu2
-        Minv_mu2 = mu2 / M if M != 0.0 else 0.0
         ring = self._ring if self._latency_steps else None
         air = self._airborne
         for k, tau in enumerate(self._taus(n)):
-            ctrl[ia] = (u1 + tau * (p1 + hj * tau)) * inv_r
-            psi = M * tanh(w + mu2 * tau)
-            rate = (Mmu2 - psi * psi * Minv_mu2) * ff  # (kv/kp) dpsi/dt
-            if big and (psi > pmax or psi < -pmax):
-                psi = pmax if psi > 0.0 else -pmax
-                rate = 0.0
-            t = tan(psi)
-            a = 1.0 - c * t
-            b = 1.0 + c * t
-            s = (1.0 + t * t) * rate
-            ctrl[il] = atan(t / a) + s / (a * a + t * t)
-            ctrl[ir] = atan(t / b) + s / (b * b + t * t)
+            if linkage:
+                ctrl[ia], ctrl[il] = linkage_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
+                                                     pmax)
+            else:
+                ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w,
+                                                             mu2, ff, pmax, c)
             step2(m, d)
             step1(m, d)
             if d.ncon != nw or air:
                 air = self._check_contacts(k)
             if ring is not None:
-                ring[(self._nstep + k + 1) % len(ring)] = self._sd[self._blk[0]:self._blk[1]]
+                ring[(self._nstep + k + 1) % len(ring)] = self._read_block()
         self._airborne = air
-
-    _run = _run_servo
 
     def _taus(self, n: int) -> list[float]:
         """Step midpoints ``(k + 1/2) dt``, k < n, of a period [s] (cached per length)."""
@@ -474,29 +497,6 @@ class MujocoPlant:
     def _check_contacts(self, k: int) -> bool:
         """Slow path when the contact count is unusual (step ``k`` of the period)."""
         return self._contacts.check((self._nstep + k + 1) * self.timestep)
-
-    def advance_reference(self, command: Command, duration: float) -> Measurement:
-        """Plain, slow twin of :meth:`advance` (``mj_step`` + ``mj_forward``), for tests.
-
-        Uses the :class:`Command` methods and :mod:`carsim.ackermann` directly; the fast
-        path must agree with it (tests/test_physics.py).
-        """
-        n = control_steps(duration, self.timestep)
-        m, d = self.model, self.data
-        pmax = self.params.M
-        for k in range(n):
-            tau = (k + 0.5) * self.timestep
-            td = tau - self._lead
-            accel = command.p1 + command.mu1 * td
-            d.ctrl[self._drive] = (command.speed(td) + self._tff * accel) / self.drive_radius
-            psi = command.steering(tau)
-            rate = command.steering_rate(tau)
-            if abs(psi) > pmax:
-                psi, rate = math.copysign(pmax, psi), 0.0
-            self._reference_steer(psi, rate)
-            mujoco.mj_step(m, d)
-        mujoco.mj_forward(m, d)
-        return self._finish(command, n)
 
     # ------------------------------------------------------------------ per period
 
