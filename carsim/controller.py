@@ -46,8 +46,16 @@ import numpy as np
 
 from carsim.errors import ConfigurationError, ControllerSingularityError, check_finite
 from carsim.events import PolicyEvent
-from carsim.flatness import decoupling_matrix, drift_terms, z_coordinates
 from carsim.kinematics import CarParams, beta, steering_from_w, w_from_steering
+from carsim.law import (
+    beta_t,
+    coast_inputs_cs,
+    demanded_terms,
+    drift_terms_cs,
+    eta1_t,
+    tracking_inputs_cs,
+    z_coordinates_cs,
+)
 from carsim.plant import Command, Measurement
 from carsim.references import Reference, RefSample
 
@@ -194,14 +202,14 @@ class ControllerState:
 def tracking_inputs(theta: float, w: float, u1: float, b1: float, b2: float,
                     params: CarParams) -> tuple[float, float]:
     """``mu = rho^-1 (v - a)`` of eq. (27), with ``(b1, b2) = v - a`` [m/s^3]."""
-    r11, r12, r21, r22 = decoupling_matrix(theta, w, u1, params)
-    det = r11 * r22 - r12 * r21
-    return (r22 * b1 - r12 * b2) / det, (r11 * b2 - r21 * b1) / det
+    L, M = params.L, params.M
+    return tracking_inputs_cs(math.cos(theta), math.sin(theta), beta_t(w, math.tanh(w), L, M),
+                              u1, b1, b2)
 
 
 def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
     """Coasting inputs: steering frozen, jerk = demanded jerk projected on the heading."""
-    return math.cos(theta) * b1 + math.sin(theta) * b2, 0.0
+    return coast_inputs_cs(math.cos(theta), math.sin(theta), b1, b2)
 
 
 def coast_event(t: float, u1: float, start: bool) -> PolicyEvent:
@@ -378,13 +386,14 @@ class DFLController:
                  p1: float) -> tuple[float, float]:
         """``v - a(x)``: the jerk the law demands beyond the drift, eqs. (23), (26) [m/s^3]."""
         ref = self.reference.sample(t)
-        xd1, xd2, yd1, yd2 = z_coordinates(theta, w, u1, p1, self.params)
         kx2, kx1, kx0 = self.gains.x
         ky2, ky1, ky0 = self.gains.y
-        v1 = ref.jx - kx2 * (xd2 - ref.ax) - kx1 * (xd1 - ref.vx) - kx0 * (x - ref.x)
-        v2 = ref.jy - ky2 * (yd2 - ref.ay) - ky1 * (yd1 - ref.vy) - ky0 * (y - ref.y)
-        a1, a2 = drift_terms(theta, w, u1, p1, self.params)
-        return v1 - a1, v2 - a2
+        c, s = math.cos(theta), math.sin(theta)
+        e = eta1_t(math.tanh(w), self.params.L, self.params.M)
+        xd1, xd2, yd1, yd2 = z_coordinates_cs(c, s, e, u1, p1)
+        a1, a2 = drift_terms_cs(c, s, e, u1, p1)
+        return demanded_terms(xd1, xd2, yd1, yd2, a1, a2, x, y, ref.x, ref.y, ref.vx, ref.vy,
+                              ref.ax, ref.ay, ref.jx, ref.jy, kx2, kx1, kx0, ky2, ky1, ky0)
 
     def _singular(self, t: float, x: float, y: float, theta: float, w: float, u1: float,
                   p1: float, cause: str, detail: str) -> None:

@@ -1,14 +1,14 @@
 """Plain-float mathematics of the closed loop, compiled with numba and callable from Python.
 
 Every function here is an ``@njit`` function of floats (and a few arrays of constants):
-the kinematic model (11), the flatness terms of Prop. 3, the law (27), the built-in
-references' ``sample`` and the CPython-compatible :func:`hypot`. The compiled loop
-(:mod:`carsim.fast.loop`) calls them; Python can call the jitted function itself or its
-``py_func`` (the same source, run by the interpreter with :mod:`math`).
+the law's arithmetic (the functions of :mod:`carsim.law`, the Python controller's own,
+compiled), the built-in references' ``sample`` and the CPython-compatible :func:`hypot`.
+The compiled controller (:mod:`carsim.fast.control`) calls them; Python can call the
+jitted function itself or its ``py_func`` (the same source, run by the interpreter).
 
-Each formula repeats the floating-point operations of the readable Python path
-(:mod:`carsim.kinematics`, :mod:`carsim.flatness`, :mod:`carsim.controller`,
-:mod:`carsim.references`) in the same order, so the two agree bit for bit. That holds
+:func:`ref_sample` repeats the floating-point operations of each reference's scalar
+``sample`` (:mod:`carsim.references`) in the same order, so the two agree bit for bit, as
+the compiled law agrees with the interpreted one. That holds
 because numba lowers ``math.sin``, ``cos``, ``tan``, ``tanh``, ``atan``, ``atan2``,
 ``atanh``, ``exp``, ``cosh``, ``acos`` and float ``%`` to the same libm calls CPython makes
 (measured: 0 differences in 4e5 arguments each), does not contract ``a * b + c`` into an
@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from carsim import law
 from carsim.fast.jit import jit as _jit
 
 #: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).
@@ -91,94 +92,15 @@ def hypot(x: float, y: float) -> float:
     return h / scale
 
 
-# The ``*_t`` / ``*_cs`` forms take values the law needs several times (``tanh w``,
-# ``cos theta``, ``sin theta``, ``eta1``) so that the compiled law evaluates each once; the
-# plain forms have the Python functions' signatures. Same values, same operations after.
-
-
-@_jit
-def eta1_t(tw: float, L: float, M: float) -> float:
-    """:func:`eta1` from ``tw = tanh w``."""
-    return math.tan(M * tw) / L
-
-
-@_jit
-def eta1(w: float, L: float, M: float) -> float:
-    """``tan(M tanh w) / L`` [1/m] (:func:`carsim.kinematics.eta1`)."""
-    return eta1_t(math.tanh(w), L, M)
-
-
-@_jit
-def beta_t(w: float, tw: float, L: float, M: float) -> float:
-    """:func:`beta` from ``w`` and ``tw = tanh w``."""
-    c = math.cos(M * tw)
-    sech = 1.0 / math.cosh(w)
-    return M * sech * sech / (c * c * L)
-
-
-@_jit
-def beta(w: float, L: float, M: float) -> float:
-    """``M sech^2(w) / (cos^2(M tanh w) L)`` [1/m] (:func:`carsim.kinematics.beta`)."""
-    return beta_t(w, math.tanh(w), L, M)
-
-
-@_jit
-def z_coordinates_cs(c: float, s: float, e: float, u1: float,
-                     p1: float) -> tuple[float, float, float, float]:
-    """:func:`z_coordinates` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
-    u1sq = u1 * u1
-    return (c * u1, -s * e * u1sq + c * p1, s * u1, c * e * u1sq + s * p1)
-
-
-@_jit
-def z_coordinates(theta: float, w: float, u1: float, p1: float, L: float,
-                  M: float) -> tuple[float, float, float, float]:
-    """``(x', x'', y', y'')`` of coordinates (20) (:func:`carsim.flatness.z_coordinates`)."""
-    return z_coordinates_cs(math.cos(theta), math.sin(theta), eta1(w, L, M), u1, p1)
-
-
-@_jit
-def drift_terms_cs(c: float, s: float, e: float, u1: float, p1: float) -> tuple[float, float]:
-    """:func:`drift_terms` from ``cos theta``, ``sin theta`` and ``e = eta1(w)``."""
-    e2u3 = e * e * u1 * u1 * u1
-    cross = 3.0 * e * u1 * p1
-    return (-c * e2u3 - s * cross, -s * e2u3 + c * cross)
-
-
-@_jit
-def drift_terms(theta: float, w: float, u1: float, p1: float, L: float,
-                M: float) -> tuple[float, float]:
-    """``a(x)`` of eq. (23) [m/s^3] (:func:`carsim.flatness.drift_terms`)."""
-    return drift_terms_cs(math.cos(theta), math.sin(theta), eta1(w, L, M), u1, p1)
-
-
-@_jit
-def tracking_inputs_cs(c: float, s: float, bw: float, u1: float, b1: float,
-                       b2: float) -> tuple[float, float]:
-    """:func:`tracking_inputs` from ``cos theta``, ``sin theta`` and ``bw = beta(w)``."""
-    bu2 = bw * u1 * u1
-    r11, r12, r21, r22 = c, -s * bu2, s, c * bu2
-    det = r11 * r22 - r12 * r21
-    return (r22 * b1 - r12 * b2) / det, (r11 * b2 - r21 * b1) / det
-
-
-@_jit
-def tracking_inputs(theta: float, w: float, u1: float, b1: float, b2: float, L: float,
-                    M: float) -> tuple[float, float]:
-    """``rho^-1 (b1, b2)`` of eq. (27) (:func:`carsim.controller.tracking_inputs`)."""
-    return tracking_inputs_cs(math.cos(theta), math.sin(theta), beta(w, L, M), u1, b1, b2)
-
-
-@_jit
-def coast_inputs_cs(c: float, s: float, b1: float, b2: float) -> tuple[float, float]:
-    """:func:`coast_inputs` from ``cos theta`` and ``sin theta``."""
-    return c * b1 + s * b2, 0.0
-
-
-@_jit
-def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
-    """Jerk projected on the heading, steering frozen (:func:`carsim.controller.coast_inputs`)."""
-    return coast_inputs_cs(math.cos(theta), math.sin(theta), b1, b2)
+# The law's arithmetic: carsim.law's functions themselves, compiled (one source with the
+# Python controller).
+eta1_t = _jit(law.eta1_t)
+beta_t = _jit(law.beta_t)
+z_coordinates_cs = _jit(law.z_coordinates_cs)
+drift_terms_cs = _jit(law.drift_terms_cs)
+tracking_inputs_cs = _jit(law.tracking_inputs_cs)
+coast_inputs_cs = _jit(law.coast_inputs_cs)
+demanded_terms = _jit(law.demanded_terms)
 
 
 # --------------------------------------------------------------------------- references
@@ -316,17 +238,16 @@ def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                 u1: float, p1: float) -> tuple[float, float]:
     """``v - a(x)`` of eqs. (23), (26) [m/s^3] (:meth:`DFLController.demanded`).
 
-    From ``cos theta``, ``sin theta`` and ``e = eta1(w)``; ``gains`` =
-    ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
+    The built-in reference's sample at ``t`` (:func:`ref_sample`), then the law's
+    arithmetic as the Python controller composes it; ``gains`` = ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
     """
     rx, ry, vx, vy, ax, ay, jx, jy = ref_sample(kind, rp, breaks, coef, t)
     xd1, xd2, yd1, yd2 = z_coordinates_cs(c, s, e, u1, p1)
-    kx2, kx1, kx0, ky2, ky1, ky0 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
-    v1 = jx - kx2 * (xd2 - ax) - kx1 * (xd1 - vx) - kx0 * (x - rx)
-    v2 = jy - ky2 * (yd2 - ay) - ky1 * (yd1 - vy) - ky0 * (y - ry)
     a1, a2 = drift_terms_cs(c, s, e, u1, p1)
-    return v1 - a1, v2 - a2
+    return demanded_terms(xd1, xd2, yd1, yd2, a1, a2, x, y, rx, ry, vx, vy, ax, ay, jx, jy,
+                          gains[0], gains[1], gains[2], gains[3], gains[4], gains[5])
 
 
-__all__ = ["REF_KINDS", "beta", "coast_inputs", "drift_terms", "eta1", "hypot",
-           "ref_sample", "tracking_inputs", "z_coordinates"]
+__all__ = ["REF_KINDS", "beta_t", "coast_inputs_cs", "demanded_cs", "demanded_terms",
+           "drift_terms_cs", "eta1_t", "hypot", "ref_log", "ref_sample", "tracking_inputs_cs",
+           "z_coordinates_cs"]
