@@ -46,8 +46,16 @@ import numpy as np
 
 from carsim.errors import ConfigurationError, ControllerSingularityError, check_finite
 from carsim.events import PolicyEvent
-from carsim.flatness import decoupling_matrix, drift_terms, z_coordinates
 from carsim.kinematics import CarParams, beta, steering_from_w, w_from_steering
+from carsim.law import (
+    beta_t,
+    coast_inputs_cs,
+    demanded_terms,
+    drift_terms_cs,
+    eta1_t,
+    tracking_inputs_cs,
+    z_coordinates_cs,
+)
 from carsim.plant import Command, Measurement
 from carsim.references import Reference, RefSample
 
@@ -194,14 +202,34 @@ class ControllerState:
 def tracking_inputs(theta: float, w: float, u1: float, b1: float, b2: float,
                     params: CarParams) -> tuple[float, float]:
     """``mu = rho^-1 (v - a)`` of eq. (27), with ``(b1, b2) = v - a`` [m/s^3]."""
-    r11, r12, r21, r22 = decoupling_matrix(theta, w, u1, params)
-    det = r11 * r22 - r12 * r21
-    return (r22 * b1 - r12 * b2) / det, (r11 * b2 - r21 * b1) / det
+    L, M = params.L, params.M
+    return tracking_inputs_cs(math.cos(theta), math.sin(theta), beta_t(w, math.tanh(w), L, M),
+                              u1, b1, b2)
 
 
 def coast_inputs(theta: float, b1: float, b2: float) -> tuple[float, float]:
     """Coasting inputs: steering frozen, jerk = demanded jerk projected on the heading."""
-    return math.cos(theta) * b1 + math.sin(theta) * b2, 0.0
+    return coast_inputs_cs(math.cos(theta), math.sin(theta), b1, b2)
+
+
+def coast_event(t: float, u1: float, start: bool) -> PolicyEvent:
+    """The event of starting (``start``) or ending coasting at time ``t`` [s], speed ``u1``."""
+    if start:
+        return PolicyEvent(t, "coast_start", f"|u1| = {abs(u1):.3g} m/s: steering frozen")
+    return PolicyEvent(t, "coast_end", f"|u1| = {abs(u1):.3g} m/s")
+
+
+def parked_event(t: float, u1: float, dist: float, goal: tuple[float, float],
+                 min_speed: float, at_limit: bool) -> PolicyEvent:
+    """The event of parking at ``dist`` [m] from ``goal``: at the steering limit or too slow.
+
+    ``u1`` [m/s] is the speed then, ``min_speed`` [m/s] the policy's.
+    """
+    if at_limit:
+        why = f"steering at its limit (|psi| -> M) at |u1| = {abs(u1):.3g} m/s"
+    else:
+        why = f"|u1| = {abs(u1):.3g} m/s < {min_speed:g}"
+    return PolicyEvent(t, "parked", f"{why}, {dist:.3g} m from the goal {goal}")
 
 
 def check_reference(reference: object) -> Reference:
@@ -302,8 +330,7 @@ class DFLController:
         if at_limit:
             self.steering_limit(t, x, y, theta, w, u1, p1)
             return 0.0, 0.0
-        if slow and self._park_at_goal(t, x, y, f"|u1| = {abs(u1):.3g} m/s <"
-                                       f" {policy.min_speed:g}"):
+        if slow and self._park_at_goal(t, x, y, u1, at_limit=False):
             return 0.0, 0.0
         b1, b2 = self.demanded(t, x, y, theta, w, u1, p1)
 
@@ -316,12 +343,11 @@ class DFLController:
                                " SingularityPolicy(on_zero_speed='coast')")
             if not self.coasting:
                 self.coasting = True
-                self.events.append(PolicyEvent(t, "coast_start",
-                                               f"|u1| = {abs(u1):.3g} m/s: steering frozen"))
+                self.events.append(coast_event(t, u1, start=True))
             return coast_inputs(theta, b1, b2)
         if self.coasting:
             self.coasting = False
-            self.events.append(PolicyEvent(t, "coast_end", f"|u1| = {abs(u1):.3g} m/s"))
+            self.events.append(coast_event(t, u1, start=False))
         mu1, mu2 = tracking_inputs(theta, w, u1, b1, b2, self.params)
         if not (math.isfinite(mu1) and math.isfinite(mu2)):
             self._singular(t, x, y, theta, w, u1, p1, "non_finite",
@@ -339,13 +365,12 @@ class DFLController:
             With cause ``"steering_limit"``, unless the car is within ``goal_tolerance`` of
             the reference's goal (then the controller stops).
         """
-        if not self._park_at_goal(t, x, y, "steering at its limit (|psi| -> M) at"
-                                           f" |u1| = {abs(u1):.3g} m/s"):
+        if not self._park_at_goal(t, x, y, u1, at_limit=True):
             self._singular(t, x, y, theta, w, u1, p1, "steering_limit",
                            "steering pressed against its limit |psi| -> M, so beta -> 0;"
                            " the reference curves tighter than the steering allows")
 
-    def _park_at_goal(self, t: float, x: float, y: float, why: str) -> bool:
+    def _park_at_goal(self, t: float, x: float, y: float, u1: float, at_limit: bool) -> bool:
         """Stop for good if the car is within ``goal_tolerance`` of the goal; say if it did."""
         goal = self.reference.goal
         if goal is None:
@@ -354,20 +379,21 @@ class DFLController:
         if dist > self.policy.goal_tolerance:
             return False
         self.stopped = True
-        self.events.append(PolicyEvent(t, "parked", f"{why}, {dist:.3g} m from the goal {goal}"))
+        self.events.append(parked_event(t, u1, dist, goal, self.policy.min_speed, at_limit))
         return True
 
     def demanded(self, t: float, x: float, y: float, theta: float, w: float, u1: float,
                  p1: float) -> tuple[float, float]:
         """``v - a(x)``: the jerk the law demands beyond the drift, eqs. (23), (26) [m/s^3]."""
         ref = self.reference.sample(t)
-        xd1, xd2, yd1, yd2 = z_coordinates(theta, w, u1, p1, self.params)
         kx2, kx1, kx0 = self.gains.x
         ky2, ky1, ky0 = self.gains.y
-        v1 = ref.jx - kx2 * (xd2 - ref.ax) - kx1 * (xd1 - ref.vx) - kx0 * (x - ref.x)
-        v2 = ref.jy - ky2 * (yd2 - ref.ay) - ky1 * (yd1 - ref.vy) - ky0 * (y - ref.y)
-        a1, a2 = drift_terms(theta, w, u1, p1, self.params)
-        return v1 - a1, v2 - a2
+        c, s = math.cos(theta), math.sin(theta)
+        e = eta1_t(math.tanh(w), self.params.L, self.params.M)
+        xd1, xd2, yd1, yd2 = z_coordinates_cs(c, s, e, u1, p1)
+        a1, a2 = drift_terms_cs(c, s, e, u1, p1)
+        return demanded_terms(xd1, xd2, yd1, yd2, a1, a2, x, y, ref.x, ref.y, ref.vx, ref.vy,
+                              ref.ax, ref.ay, ref.jx, ref.jy, kx2, kx1, kx0, ky2, ky1, ky0)
 
     def _singular(self, t: float, x: float, y: float, theta: float, w: float, u1: float,
                   p1: float, cause: str, detail: str) -> None:

@@ -19,7 +19,6 @@ import numpy as np
 import carsim
 from carsim.errors import ControllerSingularityError, SimulationError, failure_fields
 from carsim.experiment import RunResult, run_scenario
-from carsim.fast.threads import cached_physics_plant
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
 from carsim.physics.config import SHIPPED
 from carsim.roster import (
@@ -33,6 +32,7 @@ from carsim.roster import (
 )
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
+from carsim.threads import cached_physics_plant
 
 #: Standard gravity [m/s^2], MuJoCo's default ``gravity="0 0 -9.81"`` (the scene keeps it).
 GRAVITY = 9.81
