@@ -153,7 +153,7 @@ class VehicleParams:
     source: str = field(default="", compare=False)
 
     @property
-    def L(self) -> float:
+    def L(self) -> float:  # noqa: N802 (the paper's wheelbase L)
         """Wheelbase ``l_f + l_r`` [m]."""
         return self.l_f + self.l_r
 

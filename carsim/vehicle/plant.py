@@ -107,7 +107,8 @@ class SingleTrackPlant:
             raise ConfigurationError(
                 f"wheelbase L = {self.params.L!r} m of the controller differs from the vehicle"
                 f" {p.name!r}'s l_f + l_r = {p.L!r} m; use the vehicle's")
-        if not self.params.M <= min(-p.delta_min, p.delta_max):
+        steer_limit = min(-p.delta_min, p.delta_max)
+        if steer_limit < self.params.M:
             raise ConfigurationError(
                 f"steering limit M = {self.params.M!r} rad exceeds the vehicle {p.name!r}'s"
                 f" limits [{p.delta_min!r}, {p.delta_max!r}] rad; lower M")
@@ -149,7 +150,8 @@ class SingleTrackPlant:
         from scipy.integrate import solve_ivp  # scipy dominates carsim's import time
 
         def rhs(tau: float, x: np.ndarray) -> list[float]:
-            return self._rhs(x, self._inputs(command, tau, x)[:2], self.vehicle, self.mode)
+            xs = x.tolist()  # Python floats: math on them is faster than on numpy scalars
+            return self._rhs(xs, self._inputs(command, tau, xs)[:2], self.vehicle, self.mode)
 
         sol = solve_ivp(rhs, (0.0, duration), self._x, method=self._method, rtol=RTOL,
                         atol=ATOL)

@@ -21,18 +21,23 @@ Two modes:
     The same equations wherever CommonRoad's are meant for (forward motion above the
     low-speed band: identical to the last bit), and on purpose different in four places:
 
-    1. *ST low speed.* CommonRoad switches from the dynamic to the kinematic equations at
-       ``|v| = 0.1`` m/s, a jump of the RHS that an adaptive integrator must resolve and
+    1. *Low speed.* CommonRoad's ST switches from the dynamic to the kinematic equations
+       at ``|v| = 0.1`` m/s, a jump of the RHS that an adaptive integrator must resolve and
        that the paper's creeping runs cross again and again. Here the two are blended with
        a C1 smoothstep weight of ``|v|`` over :data:`ST_BLEND` (centred on CommonRoad's
-       switch): purely kinematic below 0.05 m/s, purely dynamic above 0.15 m/s. (STD keeps
-       CommonRoad's own tanh blend, taken on ``|v|``.)
+       switch): purely kinematic below 0.05 m/s, purely dynamic above 0.15 m/s. STD keeps
+       CommonRoad's tanh blend (:func:`std_weight`), on ``|v|``, brought to exactly 0 at
+       ``v = 0`` by a smoothstep below ``v_min = 0.1`` m/s (identical above), so that the
+       tyre forces, which turn round with the direction of travel, have no weight there.
     2. *Reversing.* CommonRoad's dynamic equations assume ``v > 0``: for ``v < 0`` their ST
-       yaw damping changes sign (the car is unstable backing up) and their STD forbids
-       negative wheel spin. Here the slip angles and longitudinal slips are those of a tyre
-       rolling backwards (the lateral force opposes the contact patch's lateral velocity,
-       ``1/v -> 1/|v|`` where CommonRoad's linearisation divides by the speed), the wheels
-       may spin backwards, and the engine's power limit acts in the direction of travel.
+       yaw damping changes sign (the car is unstable backing up), their STD clamps the
+       wheel speeds and spins to >= 0, and their engine power limit acts only forwards.
+       Here a tyre rolling backwards is the same tyre turned half a turn about the vertical,
+       rolling forwards: its slip angle and longitudinal slip are CommonRoad's expressions
+       in that frame and its forces turn back with it (ST: ``1/v -> 1/|v|`` in the yaw and
+       sideslip damping and a sign on the steering and sideslip terms; STD: slips from
+       ``-u``, ``-omega``, forces negated). The wheels may spin backwards, the engine's
+       power limit and the engine/brake torque split follow the direction of travel.
     3. *Kinematic sideslip rate.* CommonRoad's kinematic branch writes
        ``d beta/dt = l_r delta_dot / (L cos^2 delta (1 + (tan^2 delta l_r / L)^2))``: the
        square of ``tan`` is squared again, so the state ``beta`` drifts from the kinematic
@@ -41,6 +46,18 @@ Two modes:
     4. *Kinematic yaw acceleration* uses the kinematic sideslip, not the state's, so that the
        states ``psi_dot`` and ``beta`` stay on the kinematic car's values while the model is
        kinematic and hand over consistent values to the dynamic equations.
+
+Forward above the low-speed bands both modes give the same numbers to the last bit: ST at
+``v >= 0.15`` m/s; STD where CommonRoad's tanh weight is 1 in floating point
+(``v > v_s + 19.1 v_b``, about 1.16 m/s) with wheel speeds ``>= 0.1`` m/s and spins ``>= 0``.
+Below that CommonRoad's STD still mixes in its kinematic terms, and there differences 3 and 4
+show.
+
+Known limitation of the ST model itself (both modes): its tyre slip angles and forces are
+linearised in the steering angle and sideslip (``alpha_f = delta - beta - l_f psi_dot / v``,
+no ``cos delta`` on the front force), so at low speed its yaw rate is ``v delta / L``, not the
+kinematic ``v cos(beta_ks) tan(delta) / L`` (on the paper car 1.8 % less at 0.3 rad, 14 % at
+0.86 rad). STD uses the exact geometry and reduces to the kinematic car.
 """
 
 from __future__ import annotations
@@ -155,7 +172,7 @@ def _st_dynamic(x: Sequence[float], u0: float, u1: float, p: VehicleParams,
                 mode: Mode) -> list[float]:
     """CommonRoad's linear-tyre ST equations (carsim: valid backing up too)."""
     mu, C_Sf, C_Sr = p.mu, p.C_Sf, p.C_Sr
-    lf, lr, h, m, I = p.l_f, p.l_r, p.h_cg, p.m, p.I_z
+    lf, lr, h, m, Iz = p.l_f, p.l_r, p.h_cg, p.m, p.I_z
     g = G
     v = x[3]
     if mode == "carsim":
@@ -168,11 +185,11 @@ def _st_dynamic(x: Sequence[float], u0: float, u1: float, p: VehicleParams,
         u0,
         u1,
         x[5],
-        -mu * m / (va * I * (lr + lf)) * (
+        -mu * m / (va * Iz * (lr + lf)) * (
             lf ** 2 * C_Sf * (g * lr - u1 * h) + lr ** 2 * C_Sr * (g * lf + u1 * h)) * x[5]
-        + sgn * (mu * m / (I * (lr + lf)) * (lr * C_Sr * (g * lf + u1 * h)
+        + sgn * (mu * m / (Iz * (lr + lf)) * (lr * C_Sr * (g * lf + u1 * h)
                                              - lf * C_Sf * (g * lr - u1 * h)) * x[6])
-        + sgn * (mu * m / (I * (lr + lf)) * lf * C_Sf * (g * lr - u1 * h) * x[2]),
+        + sgn * (mu * m / (Iz * (lr + lf)) * lf * C_Sf * (g * lr - u1 * h) * x[2]),
         (mu / (vv * (lr + lf)) * (C_Sr * (g * lf + u1 * h) * lr - C_Sf * (g * lr - u1 * h) * lf)
          - 1) * x[5]
         - mu / (va * (lr + lf)) * (C_Sr * (g * lf + u1 * h) + C_Sf * (g * lr - u1 * h)) * x[6]
@@ -220,15 +237,14 @@ def st_rhs(x: Sequence[float], u: Sequence[float], p: VehicleParams,
     return [w * a + (1.0 - w) * b for a, b in zip(dyn, f, strict=True)]
 
 
-def _wheel_slip(u_w: float, omega: float, R_w: float, mode: Mode) -> float:
-    """Longitudinal slip ``1 - R_w omega / u`` [-] (braking convention), regular at u = 0."""
+def std_weight(v: float, mode: Mode = "carsim") -> float:
+    """Weight of the dynamic STD equations at speed ``v`` [m/s]: CommonRoad's
+    ``(tanh((v - v_s) / v_b) + 1) / 2``; carsim's on ``|v|`` and brought to exactly 0 at
+    ``v = 0`` by a smoothstep over ``|v| < v_min`` (identical above ``v_min``)."""
     if mode == "commonroad":
-        return 1 - R_w * omega / max(u_w, STD_V_MIN)
-    if u_w >= STD_V_MIN:
-        return 1 - R_w * omega / u_w
-    if u_w <= -STD_V_MIN:
-        return -(1 - R_w * omega / u_w)
-    return (u_w - R_w * omega) / STD_V_MIN
+        return 0.5 * (math.tanh((v - STD_V_S) / STD_V_B) + 1)
+    speed = abs(v)
+    return 0.5 * (math.tanh((speed - STD_V_S) / STD_V_B) + 1) * smoothstep(speed / STD_V_MIN)
 
 
 def std_rhs(x: Sequence[float], u: Sequence[float], p: VehicleParams,
@@ -251,8 +267,7 @@ def std_rhs(x: Sequence[float], u: Sequence[float], p: VehicleParams,
         Time derivative of ``x``.
     """
     g = G
-    lf, lr, m, I = p.l_f, p.l_r, p.m, p.I_z
-    lwb = lf + lr
+    lf, lr, m, Iz = p.l_f, p.l_r, p.m, p.I_z
     v_min = STD_V_MIN
     u0 = steering_constraints(x[2], u[0], p)
     u1 = acceleration_constraints(x[3], u[1], p, mode)
@@ -260,12 +275,13 @@ def std_rhs(x: Sequence[float], u: Sequence[float], p: VehicleParams,
     omega_f, omega_r = x[7], x[8]
     carsim = mode == "carsim"
     speed = abs(v) if carsim else v
-    sgn = 1.0 if (v >= 0 or not carsim) else -1.0
+    # carsim backing up: each tyre is the same tyre turned half a turn about the vertical,
+    # rolling forwards; its slips are CommonRoad's in that frame, its forces turn back
+    d = 1.0 if (v >= 0 or not carsim) else -1.0
 
     if speed > v_min:
-        alpha_f = sgn * (math.atan((v * math.sin(beta) + r * lf) / (v * math.cos(beta)))
-                         - delta)
-        alpha_r = sgn * math.atan((v * math.sin(beta) - r * lr) / (v * math.cos(beta)))
+        alpha_f = math.atan((v * math.sin(beta) + r * lf) / (v * math.cos(beta))) - delta
+        alpha_r = math.atan((v * math.sin(beta) - r * lr) / (v * math.cos(beta)))
     else:
         alpha_f = alpha_r = 0.0
 
@@ -275,31 +291,29 @@ def std_rhs(x: Sequence[float], u: Sequence[float], p: VehicleParams,
     u_wf = (v * math.cos(beta) * math.cos(delta)
             + (v * math.sin(beta) + lf * r) * math.sin(delta))
     u_wr = v * math.cos(beta)
+    s_f = 1 - p.R_w * (d * omega_f) / max(max(0, d * u_wf), v_min)
+    s_r = 1 - p.R_w * (d * omega_r) / max(max(0, d * u_wr), v_min)
     if not carsim:
         u_wf, u_wr = max(0, u_wf), max(0, u_wr)
-
-    s_f = _wheel_slip(u_wf, omega_f, p.R_w, mode)
-    s_r = _wheel_slip(u_wr, omega_r, p.R_w, mode)
 
     tp = p.tyre
     F0_xf = tyres.longitudinal(s_f, 0, F_zf, tp)
     F0_xr = tyres.longitudinal(s_r, 0, F_zr, tp)
     F0_yf, mu_yf = tyres.lateral(alpha_f, 0, F_zf, tp)
     F0_yr, mu_yr = tyres.lateral(alpha_r, 0, F_zr, tp)
-    F_xf = tyres.longitudinal_combined(s_f, alpha_f, F0_xf, tp)
-    F_xr = tyres.longitudinal_combined(s_r, alpha_r, F0_xr, tp)
-    F_yf = tyres.lateral_combined(s_f, alpha_f, 0, mu_yf, F_zf, F0_yf, tp)
-    F_yr = tyres.lateral_combined(s_r, alpha_r, 0, mu_yr, F_zr, F0_yr, tp)
+    F_xf = d * tyres.longitudinal_combined(s_f, alpha_f, F0_xf, tp)
+    F_xr = d * tyres.longitudinal_combined(s_r, alpha_r, F0_xr, tp)
+    F_yf = d * tyres.lateral_combined(s_f, alpha_f, 0, mu_yf, F_zf, F0_yf, tp)
+    F_yr = d * tyres.lateral_combined(s_r, alpha_r, 0, mu_yr, F_zr, F0_yr, tp)
 
-    driving = u1 > 0 if (v >= 0 or not carsim) else u1 < 0
-    if driving:
+    if d * u1 > 0:  # engine in the direction of travel, else brake
         T_B, T_E = 0.0, m * p.R_w * u1
     else:
         T_B, T_E = m * p.R_w * u1, 0.0
 
     d_v = 1 / m * (-F_yf * math.sin(delta - beta) + F_yr * math.sin(beta)
                    + F_xr * math.cos(beta) + F_xf * math.cos(delta - beta))
-    dd_psi = 1 / I * (F_yf * math.cos(delta) * lf - F_yr * lr + F_xf * math.sin(delta) * lf)
+    dd_psi = 1 / Iz * (F_yf * math.cos(delta) * lf - F_yr * lr + F_xf * math.sin(delta) * lf)
     if speed > v_min:
         d_beta = -r + 1 / (m * v) * (F_yf * math.cos(delta - beta) + F_yr * math.cos(beta)
                                      - F_xr * math.sin(beta) + F_xf * math.sin(delta - beta))
@@ -319,7 +333,7 @@ def std_rhs(x: Sequence[float], u: Sequence[float], p: VehicleParams,
     d_omega_f_ks = (1 / STD_WHEEL_RELAX) * (u_wf / p.R_w - omega_f)
     d_omega_r_ks = (1 / STD_WHEEL_RELAX) * (u_wr / p.R_w - omega_r)
 
-    w_std = 0.5 * (math.tanh((speed - STD_V_S) / STD_V_B) + 1)
+    w_std = std_weight(v, mode)
     w_ks = 1 - w_std
     return [
         v * math.cos(beta + x[4]),

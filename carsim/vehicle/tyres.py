@@ -91,7 +91,8 @@ def longitudinal_combined(kappa: float, alpha: float, F0_x: float, p: TyreParams
     C_xalpha = p.r_cx1
     E_xalpha = p.r_ex1
     D_xalpha = F0_x / (math.cos(C_xalpha * math.atan(
-        B_xalpha * S_hxalpha - E_xalpha * (B_xalpha * S_hxalpha - math.atan(B_xalpha * S_hxalpha)))))
+        B_xalpha * S_hxalpha
+        - E_xalpha * (B_xalpha * S_hxalpha - math.atan(B_xalpha * S_hxalpha)))))
     return D_xalpha * math.cos(C_xalpha * math.atan(
         B_xalpha * alpha_s - E_xalpha * (B_xalpha * alpha_s - math.atan(B_xalpha * alpha_s))))
 
@@ -108,7 +109,8 @@ def lateral_combined(kappa: float, alpha: float, gamma: float, mu_y: float, F_z:
     C_ykappa = p.r_cy1
     E_ykappa = p.r_ey1
     D_ykappa = F0_y / (math.cos(C_ykappa * math.atan(
-        B_ykappa * S_hykappa - E_ykappa * (B_ykappa * S_hykappa - math.atan(B_ykappa * S_hykappa)))))
+        B_ykappa * S_hykappa
+        - E_ykappa * (B_ykappa * S_hykappa - math.atan(B_ykappa * S_hykappa)))))
     D_vykappa = mu_y * F_z * (p.r_vy1 + p.r_vy3 * gamma) * math.cos(math.atan(p.r_vy4 * alpha))
     S_vykappa = D_vykappa * math.sin(p.r_vy5 * math.atan(p.r_vy6 * kappa))
     return D_ykappa * math.cos(C_ykappa * math.atan(
