@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError, failure_fields
@@ -24,7 +24,7 @@ from carsim.roster import (
     resolve,
 )
 from carsim.scenario import Scenario
-from carsim.simulate import run_continuous, take_partial
+from carsim.simulate import run_continuous, run_sampled, take_partial
 from carsim.trajectory import Trajectory
 
 __all__ = ["PlantChoice", "RunResult", "RunFailedError", "Failure", "run_scenario",
@@ -39,6 +39,28 @@ CAR_MATCH_TOL = 1e-9
 def make_kinematic_plant(scenario: Scenario) -> Plant:
     """The ideal kinematic car of the scenario (model (2), ideal actuators)."""
     return KinematicPlant(scenario.params)
+
+
+def make_single_track_plant(scenario: Scenario) -> Plant:
+    """The dynamic single-track car of the scenario (CommonRoad's ST or STD model).
+
+    The vehicle is the scenario's (``[car] preset``), else the ``paper`` preset: the shipped
+    MuJoCo car's mass, inertia and centre of mass, with the scenario's wheelbase.
+    """
+    from carsim.vehicle.plant import SingleTrackPlant
+    from carsim.vehicle.presets import preset
+
+    vehicle = scenario.vehicle
+    if vehicle is None:
+        vehicle = preset("paper")
+        if vehicle.L != scenario.params.L:  # a [car] L without a preset: same CoM share
+            share = scenario.params.L / vehicle.L
+            vehicle = replace(vehicle, l_f=vehicle.l_f * share,
+                              l_r=scenario.params.L - vehicle.l_f * share)
+    cfg = scenario.single_track
+    return SingleTrackPlant(scenario.params, vehicle, model=cfg.model,  # type: ignore[arg-type]
+                            mode=cfg.mode, steer_gain=cfg.steer_gain,  # type: ignore[arg-type]
+                            speed_gain=cfg.speed_gain)
 
 
 def make_physics_plant(scenario: Scenario) -> Plant:
@@ -256,11 +278,15 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
                 timed(label, continuous)
                 continue
 
-            def sampled(label: str = label, p: Plant = built[kind.name]) -> Trajectory:
+            def sampled(label: str = label, p: Plant = built[kind.name],
+                        compiled: bool = run.compiled) -> Trajectory:
                 cb = progress(label) if progress is not None else None
-                traj, loops[label] = run_sampled_auto(
-                    sc.controller(), p, sc.initial, sc.u1, sc.p1, sc.horizon,
-                    sc.control_period, label, cb)
+                args = (sc.controller(), p, sc.initial, sc.u1, sc.p1, sc.horizon,
+                        sc.control_period, label, cb)
+                if not compiled:  # the roster says no compiled loop exists: no fallback note
+                    loops[label] = "python"
+                    return run_sampled(*args)
+                traj, loops[label] = run_sampled_auto(*args)
                 return traj
 
             timed(label, sampled)

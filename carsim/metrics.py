@@ -166,3 +166,36 @@ def check_tolerances(scenario: str, metrics: dict[str, Metric],
 def sampling_metrics_of(continuous: Trajectory, sampled: Trajectory) -> list[Metric]:
     """:func:`sampling_metrics`, with the kinematic plant's runs in their roster order."""
     return sampling_metrics(sampled, continuous)
+
+
+#: What the single-track plant's limit flags are called in its metrics, by signal.
+_LIMITS = {"steering_rate_limited": "steering-rate", "steering_angle_limited": "steering-angle",
+           "acceleration_limited": "acceleration"}
+
+
+def single_track_metrics(traj: Trajectory) -> list[Metric]:
+    """Sideslip, lateral acceleration and the limits that bound, of the single-track run.
+
+    A limit flag of the plant is 1 for a control period in which that limit held the
+    input; its metric is the time [s] over which it did (0 when it never binds).
+    """
+    s = traj.signals
+    period = float(traj.t[1] - traj.t[0]) if len(traj.t) > 1 else 0.0
+    out: list[Metric] = []
+    if "sideslip" in s:
+        out.append(Metric("single_track_sideslip_max", float(np.abs(s["sideslip"]).max()),
+                          "rad", "largest |sideslip angle beta| at the centre of mass"))
+    if "lateral_acceleration" in s:
+        out.append(Metric("single_track_lateral_acceleration_max",
+                          float(np.abs(s["lateral_acceleration"]).max()), "m/s^2",
+                          "largest |lateral acceleration| of the centre of mass"))
+    for signal, what in _LIMITS.items():
+        if signal in s:
+            out.append(Metric(f"single_track_{signal}_time",
+                              float(np.count_nonzero(s[signal]) * period), "s",
+                              f"time over which the car's {what} limit held the command"))
+    if "steering_rate_excess" in s:
+        out.append(Metric("single_track_steering_rate_excess_max",
+                          float(np.abs(s["steering_rate_excess"]).max()), "rad/s",
+                          "largest steering rate asked beyond the car's limit"))
+    return out

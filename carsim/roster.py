@@ -165,6 +165,23 @@ PHYSICS = PlantKind(
 )
 
 
+SINGLE_TRACK = PlantKind(
+    name="single_track",
+    title="single-track car",
+    runs=(RunKind("single_track", "single_track", "single_track.csv",
+                  {"color": "#ff7f0e", "lw": 1.2, "ls": "-.", "label": "single-track car"},
+                  bytes_per_sample=1_500),),
+    factory="carsim.experiment:make_single_track_plant",
+    config_table="single_track",
+    own_metrics="carsim.metrics:single_track_metrics",
+    own_metric_names=("single_track_sideslip_max", "single_track_lateral_acceleration_max",
+                      "single_track_steering_rate_limited_time",
+                      "single_track_steering_angle_limited_time",
+                      "single_track_acceleration_limited_time",
+                      "single_track_steering_rate_excess_max"),
+)
+
+
 @dataclass
 class Roster:
     """The registered plants, in their canonical order (the order they run and compare)."""
@@ -221,6 +238,7 @@ class Roster:
 ROSTER = Roster()
 ROSTER.add(KINEMATIC)
 ROSTER.add(PHYSICS)
+ROSTER.add(SINGLE_TRACK)
 
 
 def register(kind: PlantKind) -> None:

@@ -32,6 +32,8 @@ from carsim.references import (
 )
 from carsim.roster import parse_plants
 from carsim.timing import control_steps
+from carsim.vehicle.options import SingleTrackConfig
+from carsim.vehicle.params import VehicleParams
 
 #: Longest description [characters]: it is a one-line title (10 MB hung matplotlib).
 MAX_DESCRIPTION_LENGTH = 300
@@ -49,6 +51,10 @@ def fitted_steady_window(window: float | None, horizon: float) -> float | None:
         return None
     return window
 
+
+#: How far a vehicle's l_f + l_r may differ from the scenario's wheelbase [m]: rounding of
+#: the axle distances of a published preset.
+VEHICLE_L_TOL = 1e-12
 
 @dataclass(frozen=True)
 class Scenario:
@@ -87,6 +93,11 @@ class Scenario:
     plants : tuple of str or None
         The plants a run goes through when the caller names none (scenario files'
         ``plant = [...]``; :func:`carsim.roster.parse_plants`); None: ``both``.
+    vehicle : VehicleParams or None
+        The car of the dynamic plants (``[car] preset``; :mod:`carsim.vehicle.presets`);
+        None: the ``paper`` preset (the shipped MuJoCo car). Its wheelbase is ``params.L``.
+    single_track : SingleTrackConfig
+        How the single-track plant is simulated (``[single_track]``).
     """
 
     name: str
@@ -105,6 +116,8 @@ class Scenario:
     tolerances: dict[str, float] = field(default_factory=dict)
     steady_window: float | None = None
     plants: tuple[str, ...] | None = None
+    vehicle: VehicleParams | None = None
+    single_track: SingleTrackConfig = field(default_factory=SingleTrackConfig)
 
     @property
     def steady_seconds(self) -> float:
@@ -122,6 +135,11 @@ class Scenario:
         if self.plants is not None:
             object.__setattr__(self, "plants",
                                parse_plants(self.plants, f"scenario {self.name!r}: plant"))
+        if self.vehicle is not None and abs(self.vehicle.L - self.params.L) > VEHICLE_L_TOL:
+            raise ConfigurationError(
+                f"scenario {self.name!r}: the vehicle {self.vehicle.name!r} has wheelbase"
+                f" l_f + l_r = {self.vehicle.L!r} m but [car] L = {self.params.L!r} m; set l_f"
+                " and l_r (not L) to change a preset's wheelbase")
         check_reference(self.reference)
         check_finite(f"scenario {self.name!r}", u1=self.u1, p1=self.p1, horizon=self.horizon,
                      control_period=self.control_period)

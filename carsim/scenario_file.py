@@ -36,6 +36,8 @@ from carsim.scenario import (
     Scenario,
     get_scenario,
 )
+from carsim.vehicle.options import VEHICLE_KEYS, SingleTrackConfig
+from carsim.vehicle.presets import PRESETS, preset
 
 _NUM = (int, float)
 _NUM_NAME = "a number"
@@ -58,13 +60,21 @@ _TOP: dict[str, tuple[tuple[type, ...], str]] = {
     "policy": ((dict,), "a table"),
     "physics": ((dict,), "a table"),
     "tolerances": ((dict,), "a table of metric = upper bound"),
+    "single_track": ((dict,), "a table"),
     "plant": ((str, list), "a plant name or a list of them (e.g. [\"kinematic\", \"physics\"])"),
 }
 _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
     "gains": {k: ((list,), "a list of 3 numbers") for k in ("x", "y", "x_poles", "y_poles")},
     "initial": {k: (_NUM, _NUM_NAME) for k in ("x", "y", "theta", "psi")},
-    "car": {k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
-            for k, b in CAR_BOUNDS.items()},
+    "car": {**{k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
+               for k, b in CAR_BOUNDS.items()},
+            "preset": ((str,), f"a vehicle preset ({', '.join(PRESETS)})"),
+            **{k: (_NUM, f"{_NUM_NAME} (vehicle {k}, SI units; see carsim.vehicle.params)")
+               for k in VEHICLE_KEYS}},
+    "single_track": {"model": ((str,), "'st' or 'std'"),
+                     "mode": ((str,), "'carsim' or 'commonroad'"),
+                     "steer_gain": (_NUM, _NUM_NAME + " of 1/s >= 0"),
+                     "speed_gain": (_NUM, _NUM_NAME + " of 1/s >= 0")},
     "policy": {"min_speed": (_NUM, _NUM_NAME), "goal_tolerance": (_NUM, _NUM_NAME),
                "steering_margin": (_NUM, _NUM_NAME),
                "on_zero_speed": ((str,), "'raise' or 'coast'")},
@@ -139,6 +149,38 @@ MAX_FILE_BYTES = 1_000_000
 _VALUE_ERRORS = (TypeError, ValueError, ArithmeticError, LookupError, RecursionError)
 
 
+def _car(where: str, table: dict[str, Any], fields: dict[str, Any]) -> None:
+    """Apply a ``[car]`` table to the scenario's fields: ``params`` and ``vehicle``.
+
+    ``preset`` chooses a published car (:mod:`carsim.vehicle.presets`), which sets the
+    wheelbase ``L = l_f + l_r``, the controller's steering limit ``M`` (the car's smaller
+    steering limit) and the vehicle of the dynamic plants; vehicle keys (``m``, ``l_f``, …)
+    override its values, and ``M`` may lower the controller's limit. Without a preset or
+    vehicle keys only ``L`` and ``M`` are set, as before presets existed.
+    """
+    name = table.get("preset")
+    values = {k: float(v) for k, v in table.items() if k != "preset"}
+    vehicle_keys = {k: v for k, v in values.items() if k in VEHICLE_KEYS}
+    current = fields.get("params") or CarParams()
+    if name is None and not vehicle_keys:
+        fields["params"] = dataclasses.replace(current, **values)
+        return
+    if "L" in values:
+        raise ConfigurationError(
+            f"{where} [car]: L is the vehicle's l_f + l_r; with a preset or vehicle keys set"
+            " l_f and l_r instead of L")
+    base = preset(name) if name is not None else fields.get("vehicle") or preset("paper")
+    vehicle = dataclasses.replace(base, **vehicle_keys) if vehicle_keys else base
+    limit = min(-vehicle.delta_min, vehicle.delta_max)
+    M = values.get("M", limit if name is not None else min(current.M, limit))
+    if limit < M:
+        raise ConfigurationError(
+            f"{where} [car]: M = {M!r} rad exceeds the steering limit {limit!r} rad of the"
+            f" vehicle {vehicle.name!r}; lower M")
+    fields["params"] = CarParams(vehicle.L, M)
+    fields["vehicle"] = vehicle
+
+
 def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario:
     """Build a validated :class:`Scenario` from a parsed TOML document.
 
@@ -187,18 +229,21 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
         fields["reference"] = _reference(where, doc["reference"])
     if "gains" in doc:
         fields["gains"] = _gains(where, doc["gains"], base.gains if base else None)
-    for table, cls, target in (("initial", CarState, "initial"), ("car", CarParams, "params"),
+    if "car" in doc:
+        _check_keys(f"{where} [car]", doc["car"], _TABLES["car"])
+        _car(where, doc["car"], fields)
+    for table, cls, target in (("initial", CarState, "initial"),
                                ("policy", SingularityPolicy, "policy"),
-                               ("physics", PhysicsConfig, "physics")):
+                               ("physics", PhysicsConfig, "physics"),
+                               ("single_track", SingleTrackConfig, "single_track")):
         if table not in doc:
             continue
         _check_keys(f"{where} [{table}]", doc[table], _TABLES[table])
         values = dict(doc[table])
         if table == "physics" and "noise_std" in values:
             values["noise_std"] = _numbers(where, "noise_std", values["noise_std"], 4)
-        if table in ("car", "physics"):
-            values = {k: float(v) if k in PHYSICAL or k in CAR_BOUNDS else v
-                      for k, v in values.items()}
+        if table == "physics":
+            values = {k: float(v) if k in PHYSICAL else v for k, v in values.items()}
         current = fields.get(target)
         if current is not None:
             fields[target] = dataclasses.replace(current, **values)

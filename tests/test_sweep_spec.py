@@ -166,3 +166,19 @@ def test_run_keys_ignore_labels_and_follow_scenario_and_versions():
     assert run_key(scenario_json(a), "both", v) != run_key(
         scenario_json(a), "both", v | {"mujoco": "3"})
     assert math.isfinite(a.u1)
+
+
+#: Run keys of two built-in scenarios (plant choice "both", fixed versions) as the code
+#: before the plant roster computed them: stores written then must resume, not re-run.
+KEYS_BEFORE_THE_ROSTER = {"lane_change": "d0001407bd5186c8a1472a2f5bad3071",
+                          "parking": "cd78917e40b73f7f42e0462628f64504"}
+
+
+@pytest.mark.parametrize("name", sorted(KEYS_BEFORE_THE_ROSTER))
+def test_run_keys_of_existing_stores_survive_new_scenario_fields(name):
+    from carsim.scenario import get_scenario
+    from carsim.sweep import canon
+
+    text = canon.scenario_json(get_scenario(name))
+    versions = {"carsim": "0.1.0", "mujoco": "4.1.0"}
+    assert canon.run_key(text, "both", versions) == KEYS_BEFORE_THE_ROSTER[name]

@@ -18,10 +18,13 @@ from typing import Any
 import numpy as np
 
 from carsim.scenario import Scenario
+from carsim.vehicle.options import SingleTrackConfig
 
 #: Scenario fields that do not change what a run computes (``plants`` is a default of the
 #: plant choice, which the run key holds on its own).
 _LABELS = ("name", "description", "plants")
+#: Scenario fields added after sweep stores existed, with their defaults.
+_ADDED: dict[str, Any] = {"vehicle": None, "single_track": SingleTrackConfig()}
 
 
 def to_plain(obj: Any) -> Any:
@@ -51,10 +54,17 @@ def dumps(obj: Any) -> str:
 
 
 def scenario_json(sc: Scenario) -> str:
-    """Canonical JSON of everything in ``sc`` that affects its run."""
+    """Canonical JSON of everything in ``sc`` that affects its run.
+
+    Fields added to :class:`Scenario` after stores existed (:data:`_ADDED`) are left out
+    while they hold their default, so that those stores' rows keep their keys.
+    """
     plain = to_plain(sc)
     for key in _LABELS:
         plain.pop(key, None)
+    for key, default in _ADDED.items():
+        if getattr(sc, key) == default:
+            plain.pop(key, None)
     return json.dumps(plain, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
