@@ -31,6 +31,7 @@ from carsim.metric_names import every_metric_name
 from carsim.physics.config import CAR_BOUNDS, PHYSICAL, PhysicsConfig
 from carsim.references import REFERENCES, make_reference
 from carsim.roster import parse_plants
+from carsim.scaling import scale_to_car
 from carsim.scenario import (
     SCENARIOS,
     Scenario,
@@ -61,6 +62,8 @@ _TOP: dict[str, tuple[tuple[type, ...], str]] = {
     "physics": ((dict,), "a table"),
     "tolerances": ((dict,), "a table of metric = upper bound"),
     "single_track": ((dict,), "a table"),
+    "scale_to_car": ((bool, *_NUM), "true (scale the base's geometry by the [car]'s wheelbase"
+                                     " over the base's) or a length scale > 0"),
     "plant": ((str, list), "a plant name or a list of them (e.g. [\"kinematic\", \"physics\"])"),
 }
 _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
@@ -88,7 +91,7 @@ _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
 
 def _check_type(where: str, key: str, value: Any, spec: tuple[tuple[type, ...], str]) -> None:
     types, desc = spec
-    if isinstance(value, bool) or not isinstance(value, types):
+    if isinstance(value, bool) and bool not in types or not isinstance(value, types):
         raise ConfigurationError(
             f"{where}: key '{key}' must be {desc}, got {type(value).__name__} {value!r}"
         )
@@ -229,6 +232,7 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
         fields["reference"] = _reference(where, doc["reference"])
     if "gains" in doc:
         fields["gains"] = _gains(where, doc["gains"], base.gains if base else None)
+    designed_for = (fields.get("params") or CarParams(), fields.get("vehicle"))
     if "car" in doc:
         _check_keys(f"{where} [car]", doc["car"], _TABLES["car"])
         _car(where, doc["car"], fields)
@@ -276,7 +280,12 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
             f"{where}: missing {', '.join(missing)}; set them or start from a built-in"
             f" scenario with base = one of {', '.join(SCENARIOS)}"
         )
-    return Scenario(**fields)
+    scale = doc.get("scale_to_car", False)
+    if scale is False:
+        return Scenario(**fields)
+    car = (fields.get("params") or CarParams(), fields.get("vehicle"))
+    fields["params"], fields["vehicle"] = designed_for
+    return scale_to_car(Scenario(**fields), *car, length=None if scale is True else scale)
 
 
 def load_scenario_file(path: str | Path) -> Scenario:
