@@ -66,7 +66,7 @@ def metrics_document(result: RunResult) -> dict[str, object]:
     ``status`` is ``"completed"`` or ``"failed"``; a failed run has ``failure`` (the typed
     error: plant, class, message, cause, time, state) and no checks (nothing to check).
     """
-    import mujoco
+    from carsim.mujoco_gl import mujoco
 
     checks = ([] if result.failure is not None else
               check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances))

@@ -11,6 +11,7 @@ command line can say so in one line before anything runs.
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import threading
@@ -38,7 +39,9 @@ def viewer_unavailable() -> str | None:
                                                  or os.environ.get("WAYLAND_DISPLAY")):
         return "no display here (DISPLAY and WAYLAND_DISPLAY are not set)"
     try:
-        import mujoco.viewer  # noqa: F401
+        import carsim.mujoco_gl  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+
+        importlib.import_module("mujoco.viewer")
     except Exception as exc:  # an import error of the GUI toolkit, whatever its type
         return f"mujoco.viewer cannot be imported ({type(exc).__name__}: {exc})"
     return None
@@ -67,8 +70,9 @@ class ViewedPlant:
         self._wall0 = 0.0
 
     def _open(self) -> None:
-        import mujoco
-        import mujoco.viewer
+        from carsim.mujoco_gl import mujoco
+
+        importlib.import_module("mujoco.viewer")
 
         before = set(threading.enumerate())
         self._handle = mujoco.viewer.launch_passive(self._plant.model, self._plant.data)

@@ -47,10 +47,10 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from carsim.errors import ConfigurationError
+from carsim.mujoco_gl import mujoco
 
 try:
     import llvmlite.binding as _llvm  # type: ignore[import-untyped]

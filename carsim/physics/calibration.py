@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from carsim.errors import SimulationError
+from carsim.mujoco_gl import mujoco
 from carsim.physics.checks import warning_text
 from carsim.physics.config import WHEELS, PhysicsConfig
 

@@ -31,11 +31,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import mujoco
-
 from carsim import ackermann
 from carsim.errors import ConfigurationError
 from carsim.kinematics import CarParams
+from carsim.mujoco_gl import mujoco
 from carsim.physics.config import (
     CAR_BOUNDS,
     WHEELS,

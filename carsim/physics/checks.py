@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import mujoco
 import numpy as np
 
 from carsim.errors import ConfigurationError, SimulationError
+from carsim.mujoco_gl import mujoco
 from carsim.physics.config import WHEELS
 
 

@@ -361,7 +361,7 @@ def check_ackermann(L: float, M: float, track: float) -> None:
 
 def load_spec(path: Path) -> mujoco.MjSpec:
     """Parse the MJCF scene ``path``; :class:`ConfigurationError` if missing or malformed."""
-    import mujoco
+    from carsim.mujoco_gl import mujoco
 
     if not path.is_file():
         raise ConfigurationError(f"MJCF scene {str(path)!r} does not exist")

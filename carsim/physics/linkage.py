@@ -11,12 +11,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import mujoco
 import numpy as np
 
 from carsim import ackermann
 from carsim.errors import ConfigurationError
 from carsim.kinematics import CarParams
+from carsim.mujoco_gl import mujoco
 from carsim.physics.config import PhysicsConfig
 from carsim.physics.model import find
 from carsim.physics.plant import MujocoPlant

@@ -16,12 +16,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from carsim import ackermann
 from carsim.errors import ConfigurationError
 from carsim.kinematics import CarParams
+from carsim.mujoco_gl import mujoco
 from carsim.physics.car_spec import apply_car
 from carsim.physics.config import WHEELS, PhysicsConfig, load_spec
 

@@ -18,13 +18,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import mujoco
 import numpy as np
 
 from carsim import ackermann
 from carsim.ackermann import bicycle_angle
 from carsim.errors import ConfigurationError, SimulationError, check_finite
 from carsim.kinematics import CarParams, CarState
+from carsim.mujoco_gl import mujoco
 from carsim.physics.calibration import settle
 from carsim.physics.car_spec import read_back
 from carsim.physics.checks import (

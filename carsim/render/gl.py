@@ -12,8 +12,8 @@ import sys
 
 from carsim.errors import CarsimError
 
-try:  # carsim/__init__.py has set MUJOCO_GL before this import
-    import mujoco
+try:
+    from carsim.mujoco_gl import mujoco
 except Exception as _err:  # a broken GL backend can make `import mujoco` itself fail
     mujoco = None  # type: ignore[assignment]
     MUJOCO_IMPORT_ERROR: BaseException | None = _err
@@ -42,7 +42,8 @@ def unavailable_message(err: BaseException) -> str:
     note = ""
     if mujoco is not None and env.lower() != loaded.lower():
         note = (f" mujoco was imported before MUJOCO_GL={env} took effect and uses {loaded!r};"
-                " import carsim (or set MUJOCO_GL) before the first `import mujoco`.")
+                " set MUJOCO_GL before the first `import mujoco` (carsim sets egl when it is"
+                " the first to import mujoco).")
     detail = str(err).strip().splitlines()[0] if str(err).strip() else "no detail"
     return (
         f"cannot create an off-screen OpenGL context (MUJOCO_GL={env}, backend {loaded}:"
