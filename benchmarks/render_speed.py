@@ -43,7 +43,6 @@ from pathlib import Path
 
 import numpy as np
 
-import carsim  # noqa: F401  (sets MUJOCO_GL=egl before mujoco is imported)
 from carsim.kinematic_plant import KinematicPlant
 from carsim.render import (
     DEFAULT_QUALITY,
