@@ -1,4 +1,4 @@
-"""Regenerate the pictures the top-level README shows: ``python renders/samples/regenerate.py``.
+"""Regenerate the pictures the top-level README shows: ``python docs/images/regenerate.py``.
 
 Runs the paper's parking, the paper's circle and the shuttle through both plants and
 writes, beside this script, the paper's panels (``parking_panels.png``), the difference
