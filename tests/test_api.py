@@ -163,7 +163,6 @@ def test_run_sweep_stores_every_point_and_resumes(tmp_path: Path) -> None:
     assert again.rows == first.rows
 
 
-@pytest.mark.slow
 def test_run_sweep_from_a_file_draws_its_pictures(tmp_path: Path) -> None:
     path = tmp_path / "tiny.toml"
     path.write_text('name = "tiny"\nbase = "lane_change"\nplant = "kinematic"\n'
