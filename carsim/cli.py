@@ -20,7 +20,6 @@ from typing import TYPE_CHECKING, NoReturn, cast
 
 import numpy as np
 
-import carsim
 from carsim.console import Progress, ProgressFn, format_table
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.experiment import RunFailedError, RunResult, run_scenario
@@ -39,6 +38,7 @@ from carsim.preflight import (
 from carsim.roster import ALIASES, DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.scenario_file import resolve_scenario
+from carsim.version import __version__
 
 if TYPE_CHECKING:
     from carsim.render import CameraName
@@ -103,12 +103,20 @@ def _progress(enabled: bool) -> Callable[[str], ProgressFn] | None:
     return factory
 
 
+def _plant_option(text: str) -> tuple[str, ...]:
+    """``--plant``: the plant names, checked when the command line is parsed."""
+    try:
+        return parse_plants(text, "--plant")
+    except ConfigurationError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path,
                    help="report folder (default: renders/<scenario>/ in the working directory)")
     p.add_argument("--force", action="store_true",
                    help="replace --out even if it is a file or a folder carsim did not write")
-    p.add_argument("--plant", metavar="NAME[,NAME...]",
+    p.add_argument("--plant", metavar="NAME[,NAME...]", type=_plant_option,
                    help=f"which plants to run: {', '.join(ROSTER.names())}, or"
                         f" {', '.join(f'{a} (= {chr(44).join(v)})' for a, v in ALIASES.items())};"
                         " comma-separated (default: the scenario's plant, else both)")
@@ -454,7 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="carsim", description=DESCRIPTION, epilog=EXIT_HELP,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version",
-                   version=f"carsim {carsim.__version__} (mujoco {_mujoco_version()})")
+                   version=f"carsim {__version__} (mujoco {_mujoco_version()})")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in scenarios").set_defaults(fn=_cmd_list)
     r = sub.add_parser("run", help="run a scenario (built-in name or FILE.toml)",

@@ -28,9 +28,9 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import carsim
 from carsim.atomic import default_mode
 from carsim.errors import ConfigurationError
+from carsim.version import __version__
 
 #: File that marks a folder as a carsim report (JSON: writer and version).
 MARKER_NAME = ".carsim-report"
@@ -82,7 +82,7 @@ def default_destination(name: str) -> Path:
 
 def marker_text(scenario: str) -> str:
     """Content of the marker file of a report of ``scenario``."""
-    return json.dumps({"written_by": "carsim", "carsim_version": carsim.__version__,
+    return json.dumps({"written_by": "carsim", "carsim_version": __version__,
                        "scenario": scenario}) + "\n"
 
 

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-import carsim
 from carsim.console import format_table
 from carsim.experiment import RunResult
 from carsim.metrics import check_tolerances
@@ -25,6 +24,7 @@ from carsim.plots import difference_panels, mark_failure, paper_panels, save_fig
 from carsim.roster import ROSTER, pair_prefix, pairs
 from carsim.trajectory import COLUMN_UNITS, Trajectory
 from carsim.units import format_quantity
+from carsim.version import __version__
 
 
 def csv_name(label: str) -> str:
@@ -75,14 +75,14 @@ def metrics_document(result: RunResult) -> dict[str, object]:
     ``status`` is ``"completed"`` or ``"failed"``; a failed run has ``failure`` (the typed
     error: plant, class, message, cause, time, state) and no checks (nothing to check).
     """
-    import mujoco
+    from carsim.mujoco_gl import mujoco
 
     checks = ([] if result.failure is not None else
               check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances))
     skipped = [c.metric for c in checks if c.metric not in result.metrics]
     checks = [c for c in checks if c.metric in result.metrics]
     return {
-        "carsim_version": carsim.__version__, "mujoco_version": mujoco.__version__,
+        "carsim_version": __version__, "mujoco_version": mujoco.__version__,
         "status": result.status,
         "failure": _jsonable(result.failure.as_dict()) if result.failure is not None else None,
         "scenario": scenario_record(result),

@@ -36,7 +36,7 @@ def test_a_preset_sets_the_wheelbase_the_limit_and_the_vehicle() -> None:
     sc = scenario_from_dict({"base": "circle", "car": {"preset": "f1tenth"}}, "f.toml")
     car = preset("f1tenth")
     assert sc.vehicle == car
-    assert sc.params.L == car.l_f + car.l_r and sc.params.M == car.delta_max
+    assert car.l_f + car.l_r == sc.params.L and car.delta_max == sc.params.M
     lighter = scenario_from_dict({"base": "circle", "car": {"preset": "f1tenth", "m": 3.0,
                                                             "M": 0.3}}, "f.toml")
     assert lighter.vehicle is not None and lighter.vehicle.m == 3.0

@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-import carsim
 from carsim.errors import ControllerSingularityError, SimulationError, failure_fields
 from carsim.experiment import RunResult, run_scenario
 from carsim.metrics import Metric, agreement_metrics, check_tolerances
@@ -33,6 +32,7 @@ from carsim.roster import (
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
 from carsim.threads import cached_physics_plant
+from carsim.version import __version__
 
 #: Standard gravity [m/s^2], MuJoCo's default ``gravity="0 0 -9.81"`` (the scene keeps it).
 GRAVITY = 9.81
@@ -51,7 +51,7 @@ def versions() -> dict[str, str]:
         mj = version("mujoco")
     except PackageNotFoundError:
         mj = "absent"
-    return {"carsim": carsim.__version__, "mujoco": mj}
+    return {"carsim": __version__, "mujoco": mj}
 
 
 def contact_of(sc: Scenario) -> tuple[float, float]:
