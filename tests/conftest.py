@@ -8,6 +8,11 @@ Also: one run of each built-in scenario through both plants per session
 (:func:`scenario_run`), shared by the agreement tests and the command-line tests so that the
 paper's full-length runs happen once; a builder of small hand-made trajectories; the shipped
 car's model and data (:func:`shipped_car`).
+
+Every test runs in a fresh empty working directory (:func:`_own_working_directory`):
+MuJoCo's default warning handler appends to ``./MUJOCO_LOG.TXT`` (a NaN state, an unstable
+model), and carsim's default outputs go to ``./renders/``; neither may land in the checkout.
+Tests find the repository through ``__file__``, never through the working directory.
 """
 
 from __future__ import annotations
@@ -23,6 +28,13 @@ from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _own_working_directory(tmp_path_factory: pytest.TempPathFactory,
+                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """Run the test in a new empty folder (not the test's ``tmp_path``, which stays empty)."""
+    monkeypatch.chdir(tmp_path_factory.mktemp("cwd"))
 
 
 @pytest.fixture(scope="session")

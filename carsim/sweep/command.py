@@ -1,4 +1,4 @@
-"""``carsim sweep FILE``: validate, run (resumably), store, draw and summarise a sweep.
+"""``carsim sweep NAME|FILE``: validate, run (resumably), store, draw and summarise a sweep.
 
 :func:`add_sweep_command` adds the subcommand to ``carsim``'s parser;
 ``python -m carsim.sweep FILE ...`` runs the same handler on its own.
@@ -17,14 +17,17 @@ from typing import Any, TextIO
 
 from carsim.console import Progress
 from carsim.errors import CarsimError, ConfigurationError
+from carsim.outputs import RENDERS_DIRNAME, check_report_name
 from carsim.sweep import canon
+from carsim.sweep.builtin import builtin_sweeps, describe, sweep_path
 from carsim.sweep.execute import BACKENDS, LOST, run_local, run_ray
 from carsim.sweep.runrow import run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep
 from carsim.sweep.store import SweepStore
 
-#: Default folder of a sweep's database, pictures and summary: renders/sweeps/<name>/.
-RENDERS = Path(__file__).resolve().parents[2] / "renders" / "sweeps"
+#: Folder under ``renders/`` (in the working directory, as run reports) that holds one folder
+#: per sweep: renders/sweeps/<name>/, apart from the reports of runs (renders/<scenario>/).
+SWEEPS_DIRNAME = "sweeps"
 #: Longest horizon of the dry run's calibration run [s] (enough to time the steps).
 CALIBRATION_HORIZON = 2.0
 
@@ -143,15 +146,33 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
     return counts
 
 
-def _default_out(spec: SweepSpec) -> Path:
-    return RENDERS / spec.name
+def default_out(spec: SweepSpec) -> Path:
+    """``renders/sweeps/<name>`` under the current working directory."""
+    return Path.cwd() / RENDERS_DIRNAME / SWEEPS_DIRNAME / check_report_name(spec.name,
+                                                                            "sweep name")
+
+
+def list_sweeps(out: TextIO) -> int:
+    """Print the built-in sweeps, one a line with its description (``carsim sweep --list``)."""
+    known = builtin_sweeps()
+    width = max((len(n) for n in known), default=0)
+    for name, path in known.items():
+        print(f"{name:<{width}}  {describe(path)}", file=out)
+    return 0
 
 
 def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """The subcommand's handler; returns the exit status."""
     out = out if out is not None else sys.stdout
-    spec = load_sweep(args.file)
-    out_dir = Path(args.out) if args.out else _default_out(spec)
+    if args.list:
+        if args.file is not None:
+            raise ConfigurationError("--list takes no sweep; give either --list or a sweep")
+        return list_sweeps(out)
+    if args.file is None:
+        raise ConfigurationError("give a sweep: a built-in name (see 'carsim sweep --list')"
+                                 " or a sweep file (FILE.toml)")
+    spec = load_sweep(sweep_path(args.file))
+    out_dir = Path(args.out) if args.out else default_out(spec)
     if args.workers is not None and args.workers < 1:
         raise ConfigurationError(f"--workers {args.workers}: must be >= 1")
     if args.address and args.backend != "ray":
@@ -208,10 +229,13 @@ def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
     """The options of ``carsim sweep``."""
-    p.add_argument("file", type=Path, help="sweep file (TOML; see sweeps/)")
+    p.add_argument("file", nargs="?", metavar="SWEEP",
+                   help="a built-in sweep's name (see --list) or a sweep file (FILE.toml)")
+    p.add_argument("--list", action="store_true",
+                   help="list the built-in sweeps with their descriptions")
     p.add_argument("--out", type=Path,
                    help="folder of the database, pictures and summary (default:"
-                        " renders/sweeps/<name>/)")
+                        " renders/sweeps/<name>/ in the working directory)")
     p.add_argument("--dry-run", action="store_true",
                    help="validate, print the run count and a CPU-time estimate, run nothing")
     p.add_argument("--export", choices=("csv",), help="write the stored table (sweep.csv)")
@@ -227,7 +251,8 @@ def add_sweep_command(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``sweep`` to ``carsim``'s subcommands; the handler is ``args.func``."""
     p = subparsers.add_parser(
         "sweep", help="run a parameter sweep (the validity envelope)",
-        description="Run every point of a sweep file through the plants, store one row per"
+        description="Run every point of a sweep (a built-in one by name, or a sweep file)"
+                    " through the plants, store one row per"
                     " run in an SQLite database (resumable), draw the pictures and write"
                     " summary.md.")
     configure_parser(p)
