@@ -19,12 +19,14 @@ The rules (the README's "report folder rules"):
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import json
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,10 +82,10 @@ def default_destination(name: str) -> Path:
     return Path.cwd() / RENDERS_DIRNAME / check_report_name(name)
 
 
-def marker_text(scenario: str) -> str:
-    """Content of the marker file of a report of ``scenario``."""
+def marker_text(scenario: str, kind: str = "scenario") -> str:
+    """Content of the marker file of a report of ``scenario`` (``kind="sweep"``: of a sweep)."""
     return json.dumps({"written_by": "carsim", "carsim_version": carsim.__version__,
-                       "scenario": scenario}) + "\n"
+                       kind: scenario}) + "\n"
 
 
 def is_report_folder(path: Path) -> bool:
@@ -103,7 +105,7 @@ def _listing(path: Path) -> frozenset[str]:
                      if p.is_file() and p.name != MARKER_NAME)
 
 
-def _protected(path: Path) -> str | None:
+def protected_reason(path: Path) -> str | None:
     """Why ``path`` may never be replaced, or None."""
     cwd = Path.cwd().resolve()
     real = path.resolve()
@@ -240,6 +242,23 @@ def _lock(parent: Path, name: str, path: Path) -> tuple[int, Path]:
         os.close(fd)
 
 
+@contextlib.contextmanager
+def folder_lock(path: Path) -> Iterator[None]:
+    """Hold the lock of the folder ``path`` (``.NAME.lock`` beside it) for the block.
+
+    Raises
+    ------
+    DestinationBusyError
+        Another carsim holds it.
+    """
+    fd, lock_path = _lock(path.parent, path.name, path)
+    try:
+        yield
+    finally:
+        lock_path.unlink(missing_ok=True)  # still ours: we hold the lock
+        os.close(fd)
+
+
 def _remove_stale(parent: Path, name: str) -> list[Path]:
     """Remove ``.NAME.tmp-*`` / ``.NAME.old-*`` folders (call with the lock held)."""
     removed = []
@@ -282,7 +301,7 @@ def claim(path: str | os.PathLike[str], scenario: str, *, force: bool = False,
     """
     out = Path(os.path.abspath(path))
     name = out.name
-    reason = _protected(out)
+    reason = protected_reason(out)
     if reason is not None:
         raise OutputError(f"refusing to write a report into {out}: {reason}; give --out a"
                           " new folder, e.g. --out renders/my_run")

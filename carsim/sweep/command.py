@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -17,10 +18,12 @@ from typing import Any, TextIO
 
 from carsim.console import Progress
 from carsim.errors import CarsimError, ConfigurationError
-from carsim.outputs import RENDERS_DIRNAME, check_report_name
+from carsim.outputs import RENDERS_DIRNAME, check_report_name, folder_lock
 from carsim.sweep import canon
 from carsim.sweep.builtin import builtin_sweeps, describe, sweep_path
 from carsim.sweep.execute import BACKENDS, LOST, run_local, run_ray
+from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
+from carsim.sweep.resolve import check_points
 from carsim.sweep.runrow import run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep
 from carsim.sweep.store import SweepStore
@@ -67,6 +70,30 @@ def prepare(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
     return points, texts, keys
 
 
+def definition(spec: SweepSpec) -> dict[str, Any]:
+    """What makes a store one sweep's: its name and what decides the meaning of its rows.
+
+    The values of the axes are not in it: a sweep refined or extended (more values, more
+    samples) is the same sweep, and its stored points are reused.
+    """
+    return json.loads(canon.dumps({
+        "name": spec.name, "base": spec.base, "bases": sorted(spec.base_docs),
+        "plant": spec.plant, "set": spec.fixed, "axes": spec.axis_keys,
+        "scale_horizon": spec.scale_horizon, "converge_tol": spec.converge_tol}))
+
+
+def runs_physics(spec: SweepSpec) -> bool:
+    """Whether the sweep's runs include the MuJoCo car."""
+    return spec.plant in ("physics", "both")
+
+
+def validate(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
+    """:func:`prepare`, and every point checked to start (:func:`check_points`)."""
+    points, texts, keys = prepare(spec)
+    check_points(spec, points, runs_physics(spec))
+    return points, texts, keys
+
+
 def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
     """CPU seconds the runs should take, from one short timed run of the first point.
 
@@ -100,18 +127,21 @@ def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
 def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
               workers: int | None = None, address: str | None = None,
               stream: TextIO | None = None, progress_mode: str = "auto",
-              ) -> dict[str, int]:
+              append: bool = False) -> dict[str, int]:
     """Run every point of ``spec`` not yet stored in ``out_dir/sweep.sqlite``.
 
+    The store must belong to ``spec``'s definition (:func:`definition`), unless ``append``.
     Returns counts: ``total``, ``stored`` (before this call), ``ran``, ``failed`` and
     ``lost`` (runs whose worker died or was lost: not stored, so a rerun retries them).
     """
     stream = stream if stream is not None else sys.stderr
     points, texts, keys = prepare(spec)
-    with SweepStore(out_dir / "sweep.sqlite") as store:
-        if spec.path is not None:
-            store.set_meta("sweep_file", spec.path.read_text())
-        store.set_meta("name", spec.name)
+    with SweepStore(out_dir / STORE_NAME) as store:
+        store.check_owner(definition(spec), append=append)
+        if store.meta("name") is None:
+            if spec.path is not None:
+                store.set_meta("sweep_file", spec.path.read_text())
+            store.set_meta("name", spec.name)
         have = store.keys()
         todo = [i for i, k in enumerate(keys) if k not in have]
         counts = {"total": len(points), "stored": len(points) - len(todo), "ran": 0,
@@ -161,6 +191,47 @@ def list_sweeps(out: TextIO) -> int:
     return 0
 
 
+def _dry_run(spec: SweepSpec, out_dir: Path, workers: int | None, out: TextIO) -> int:
+    """Validate every point, count what is stored, estimate the CPU time; write nothing."""
+    t0 = time.perf_counter()
+    state = inspect(out_dir)
+    points, _, keys = validate(spec)
+    db = state.path / STORE_NAME
+    stored = 0
+    if state.kind == "sweep" and db.exists():
+        with SweepStore(db, readonly=True) as store:
+            store.check_owner(definition(spec))
+            stored = len(set(keys) & store.keys())
+    cpu = estimate_cpu(spec, points)
+    from carsim.batch import available_cores
+
+    cores = workers or available_cores()
+    print(f"sweep {spec.name}: {len(points)} runs ({spec.mode}, axes"
+          f" {', '.join(spec.axis_keys)}), {stored} already stored in {db}", file=out)
+    if state.kind == "foreign":
+        print(f"note: the sweep would be refused: {state.refusal()}", file=out)
+    print(f"estimated CPU time {cpu:.0f} s for all runs (~{cpu / cores:.0f} s wall on"
+          f" {cores} cores); checked in {time.perf_counter() - t0:.1f} s", file=out)
+    return 0
+
+
+def _export(spec: SweepSpec, out_dir: Path, append: bool, out: TextIO) -> int:
+    """Write ``sweep.csv`` from the stored rows of the sweep's points."""
+    state = inspect(out_dir)
+    db = state.path / STORE_NAME
+    if state.kind != "sweep" or not db.is_file():
+        raise ConfigurationError(
+            f"no sweep store in {state.path} ({state.why or 'nothing stored yet'}); run the"
+            " sweep first, or give its folder with --out")
+    _, _, keys = prepare(spec)
+    with folder_lock(state.path), SweepStore(db, readonly=True) as store:
+        store.check_owner(definition(spec), append=append)
+        path = state.path / "sweep.csv"
+        n = store.export_csv(path, keys)
+    print(f"wrote {n} rows to {path}", file=out)
+    return 0
+
+
 def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """The subcommand's handler; returns the exit status."""
     out = out if out is not None else sys.stdout
@@ -178,52 +249,37 @@ def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
     if args.address and args.backend != "ray":
         raise ConfigurationError("--address goes with --backend ray")
     if args.dry_run:
-        t0 = time.perf_counter()
-        points, _, keys = prepare(spec)
-        db = out_dir / "sweep.sqlite"
-        stored = 0
-        if db.exists():
-            with SweepStore(db) as store:
-                stored = len(set(keys) & store.keys())
-        cpu = estimate_cpu(spec, [p for p, k in zip(points, keys, strict=True)])
-        from carsim.batch import available_cores
-
-        cores = args.workers or available_cores()
-        print(f"sweep {spec.name}: {len(points)} runs ({spec.mode}, axes"
-              f" {', '.join(spec.axis_keys)}), {stored} already stored in {db}", file=out)
-        print(f"estimated CPU time {cpu:.0f} s for all runs (~{cpu / cores:.0f} s wall on"
-              f" {cores} cores); checked in {time.perf_counter() - t0:.1f} s", file=out)
-        return 0
+        return _dry_run(spec, out_dir, args.workers, out)
     if args.export:
-        points, _, keys = prepare(spec)
-        with SweepStore(out_dir / "sweep.sqlite") as store:
-            path = out_dir / "sweep.csv"
-            n = store.export_csv(path, keys)
-        print(f"wrote {n} rows to {path}", file=out)
-        return 0
+        return _export(spec, out_dir, args.append, out)
     t0 = time.perf_counter()
-    try:
-        counts = run_sweep(spec, out_dir, backend=args.backend, workers=args.workers,
-                           address=args.address)
-    except KeyboardInterrupt:
-        print(f"interrupted: the runs stored so far are kept in {out_dir / 'sweep.sqlite'};"
-              " run the same command again to resume", file=sys.stderr)
-        return 130
-    print(f"sweep {spec.name}: {counts['total']} runs, {counts['stored']} already stored,"
-          f" {counts['ran']} run now ({counts['failed']} failed"
-          + (f", {counts['lost']} lost with their worker" if counts["lost"] else "") + ") in"
-          f" {time.perf_counter() - t0:.1f} s; database {out_dir / 'sweep.sqlite'}", file=out)
-    if args.pictures:
-        from carsim.sweep.pictures import draw_all
-        from carsim.sweep.summary import write_summary
+    validate(spec)
+    with claim_sweep_folder(out_dir, spec.name, force=args.force) as (folder, replaced):
+        if replaced is not None:
+            print(f"carsim: {replaced.describe()}", file=out)
+        db = folder / STORE_NAME
+        try:
+            counts = run_sweep(spec, folder, backend=args.backend, workers=args.workers,
+                               address=args.address, append=args.append)
+        except KeyboardInterrupt:
+            print(f"interrupted: the runs stored so far are kept in {db}; run the same"
+                  " command again to resume", file=sys.stderr)
+            return 130
+        print(f"sweep {spec.name}: {counts['total']} runs, {counts['stored']} already stored,"
+              f" {counts['ran']} run now ({counts['failed']} failed"
+              + (f", {counts['lost']} lost with their worker" if counts["lost"] else "")
+              + f") in {time.perf_counter() - t0:.1f} s; database {db}", file=out)
+        if args.pictures:
+            from carsim.sweep.pictures import draw_all
+            from carsim.sweep.summary import write_summary
 
-        points, _, keys = prepare(spec)
-        with SweepStore(out_dir / "sweep.sqlite") as store:
-            rows = store.rows(keys)
-        files = draw_all(spec, rows, out_dir)
-        summary = write_summary(spec, rows, out_dir, files)
-        print(f"pictures: {', '.join(str(f.name) for f in files)}; summary: {summary}",
-              file=out)
+            _, _, keys = prepare(spec)
+            with SweepStore(db) as store:
+                rows = store.rows(keys)
+            files = draw_all(spec, rows, folder)
+            summary = write_summary(spec, rows, folder, files)
+            print(f"pictures: {', '.join(str(f.name) for f in files)}; summary: {summary}",
+                  file=out)
     return 0
 
 
@@ -243,6 +299,11 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
                    help="local process pool (default), threads over the compiled loop, or ray")
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
     p.add_argument("--workers", type=int, help="runs at a time (local; default: all cores)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even if it is not a sweep folder of carsim's (never the"
+                        " working directory, home or root)")
+    p.add_argument("--append", action="store_true",
+                   help="add the runs to a store of another sweep definition (refused without)")
     p.add_argument("--pictures", action=argparse.BooleanOptionalAction, default=True,
                    help="draw the pictures and summary.md after running (default: on)")
 

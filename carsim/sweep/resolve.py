@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,7 @@ from carsim.errors import CarsimError, ConfigurationError
 from carsim.references import REFERENCES
 from carsim.scenario import Scenario
 from carsim.scenario_file import scenario_from_dict
-from carsim.sweep.canon import scenario_json
+from carsim.sweep.canon import dumps, scenario_json
 from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set_path
 from carsim.sweep.timescale import TimeScaledReference
 from carsim.timing import time_grid
@@ -110,3 +111,38 @@ def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
         changes["steady_window"] = (None if sc.steady_window is None
                                     else min(sc.steady_window / s, changes["horizon"]))
     return sc.with_(**changes)
+
+
+def check_points(spec: SweepSpec, points: Sequence[SweepPoint], physics: bool) -> None:
+    """Refuse the sweep, before anything runs, if one of its points would fail to start.
+
+    Every point's memory estimate is checked against the limit, as a run's is
+    (:func:`carsim.preflight.check_budget`), and with ``physics`` every distinct car (its
+    physics options without the noise seed, and its parameters) is built once, so that a car
+    the MuJoCo plant refuses (an unstable servo, ...) is named here, not as a failed row.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the first point that fails and why.
+    """
+    from carsim.experiment import make_physics_plant
+    from carsim.preflight import check_budget, estimate
+
+    built: set[str] = set()
+    for p in points:
+        sc = p.scenario
+        where = f"{spec.where()} point #{p.index} ({_fmt(p.coords)})"
+        check_budget(estimate(sc.horizon, sc.control_period, spec.plant), where)
+        if not physics:
+            continue
+        car = dumps([dataclasses.replace(sc.physics, seed=0), sc.params])
+        if car in built:
+            continue
+        try:
+            make_physics_plant(sc)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{where}: {exc}") from None
+        except (CarsimError, TypeError, ValueError) as exc:
+            raise ConfigurationError(f"{where}: {type(exc).__name__}: {exc}") from None
+        built.add(car)

@@ -57,11 +57,18 @@ class SweepStore:
     Parameters
     ----------
     path : str or Path
-        Database file; created (with its folder) if missing.
+        Database file; created (with its folder) if missing, unless ``readonly``.
+    readonly : bool
+        Open an existing store for reading only (``--dry-run``, ``--export``): nothing is
+        created or written, and no write access is needed.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, readonly: bool = False) -> None:
         self.path = Path(path)
+        self.readonly = readonly
+        if readonly:
+            self._open_readonly()
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self.db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
@@ -78,6 +85,23 @@ class SweepStore:
             raise ConfigurationError(
                 f"{self.path}: not a usable sweep database ({exc}); move it away to start"
                 " afresh") from None
+        self._columns = self._read_columns()
+
+    def _open_readonly(self) -> None:
+        if not self.path.is_file():
+            raise ConfigurationError(f"{self.path}: no sweep store there; run the sweep first")
+        try:
+            self.db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True,
+                                      isolation_level=None, timeout=30.0)
+            tables = {r[0] for r in self.db.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        except sqlite3.DatabaseError as exc:
+            raise ConfigurationError(
+                f"{self.path}: not a readable sweep database ({exc})") from None
+        if not {"meta", "runs"} <= tables:
+            self.db.close()
+            raise ConfigurationError(f"{self.path}: not a sweep database (no meta and runs"
+                                     " tables); give the folder of a sweep with --out")
         self._columns = self._read_columns()
 
     def _read_columns(self) -> set[str]:
@@ -100,6 +124,34 @@ class SweepStore:
     def meta(self, key: str) -> str | None:
         r = self.db.execute("SELECT v FROM meta WHERE k = ?", (key,)).fetchone()
         return None if r is None else r[0]
+
+    def check_owner(self, definition: dict[str, Any], *, append: bool = False) -> None:
+        """Refuse a store written by another sweep definition, unless ``append``.
+
+        ``definition``: what makes two sweeps the same one (its name and what its rows mean;
+        see :func:`carsim.sweep.command.definition`). A new store takes ``definition`` as
+        its own; a store of another definition is refused (the message names the keys that
+        differ) unless ``append``, which keeps the store's own definition.
+        """
+        text = self.meta("definition")
+        if text is None:
+            if self.keys() and not append:  # rows from before definitions were recorded
+                raise ConfigurationError(
+                    f"{self.path} holds {len(self.keys())} runs of an unrecorded sweep"
+                    f" definition (name {self.meta('name')!r}); pass --append to add these"
+                    " runs to it, or choose another --out")
+            if not self.readonly:
+                self.set_meta("definition", json.dumps(definition, sort_keys=True))
+            return
+        theirs = json.loads(text)
+        differ = sorted(k for k in {*theirs, *definition}
+                        if theirs.get(k) != definition.get(k))
+        if differ and not append:
+            shown = "; ".join(f"{k}: {theirs.get(k)!r} there, {definition.get(k)!r} here"
+                              for k in differ)
+            raise ConfigurationError(
+                f"{self.path} belongs to another sweep definition ({shown}); choose another"
+                " --out, or pass --append to add these runs to that store")
 
     # -- rows
 
