@@ -75,7 +75,7 @@ def test_unknown_base_is_named():
 
 def test_duplicate_points_are_named():
     spec = parse_sweep(doc(axes={"u1": [0.5, 0.5]}))
-    with pytest.raises(ConfigurationError, match="points #0 and #1"):
+    with pytest.raises(ConfigurationError, match=r"points #0 \(u1=0.5\) and #1 \(u1=0.5\)"):
         spec.points()
 
 

@@ -23,9 +23,10 @@ def test_rows_are_keyed_and_columns_grow(tmp_path):
         assert rows[1]["noise"] == "[1.0,2.0]" and rows[1]["slip_ratio"] is None
         assert rows[1]["max_trajectory_distance"] is None
         n = st.export_csv(tmp_path / "s.csv")
+        assert st.db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"  # while it runs
     assert n == 2
     with (tmp_path / "s.csv").open() as fh:
         table = list(csv.DictReader(fh))
     assert table[0]["u1"] == "0.5" and table[1]["error_class"] == "ControllerSingularityError"
-    db = sqlite3.connect(tmp_path / "s.sqlite")
-    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    db = sqlite3.connect(tmp_path / "s.sqlite")  # closed: readable without -wal/-shm files
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "delete"

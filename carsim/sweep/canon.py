@@ -64,3 +64,24 @@ def run_key(scenario_text: str, plant: str, versions: dict[str, str]) -> str:
     for name in sorted(versions):
         h.update(f"\0{name}={versions[name]}".encode())
     return h.hexdigest()[:32]
+
+
+def _numbers_as_floats(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _numbers_as_floats(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_numbers_as_floats(v) for v in obj]
+    if isinstance(obj, bool) or not isinstance(obj, int | float):
+        return obj
+    return float(obj) + 0.0  # -0.0 + 0.0 is 0.0
+
+
+def same_run_text(scenario_text: str) -> str:
+    """A scenario's canonical text with every number as a float and -0.0 as 0.0.
+
+    Two scenarios with the same such text run the same way (``1`` and ``1.0``, ``0.0`` and
+    ``-0.0`` are one value to the plants) but may differ in :func:`scenario_json`: what
+    duplicate points are detected by.
+    """
+    return json.dumps(_numbers_as_floats(json.loads(scenario_text)), sort_keys=True,
+                      separators=(",", ":"))

@@ -20,23 +20,28 @@ from carsim.errors import CarsimError, ConfigurationError
 from carsim.references import REFERENCES
 from carsim.scenario import Scenario
 from carsim.scenario_file import scenario_from_dict
-from carsim.sweep.canon import dumps, scenario_json
+from carsim.sweep.canon import dumps, same_run_text, scenario_json
 from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set_path
 from carsim.sweep.timescale import TimeScaledReference
 from carsim.timing import time_grid
 
 
 def expand(spec: SweepSpec) -> list[SweepPoint]:
-    """Every point of ``spec`` resolved and validated; duplicates are an error."""
-    out = []
+    """Every point of ``spec`` resolved and validated; duplicates are an error.
+
+    Two points are duplicates when they run the same way (:func:`~carsim.sweep.canon.
+    same_run_text`: ``1`` and ``1.0``, ``0.0`` and ``-0.0`` are one value).
+    """
+    out: list[SweepPoint] = []
     seen: dict[str, int] = {}
     for i, coords in enumerate(spec.coordinates()):
         sc = resolve_point(spec, i, coords)
-        text = scenario_json(sc)
+        text = same_run_text(scenario_json(sc))
         if text in seen:
+            j = seen[text]
             raise ConfigurationError(
-                f"{spec.where()}: points #{seen[text]} and #{i} ({_fmt(coords)}) are the"
-                " same scenario; remove the duplicate axis values")
+                f"{spec.where()}: points #{j} ({_fmt(out[j].coords)}) and #{i}"
+                f" ({_fmt(coords)}) are the same run; remove the duplicate axis values")
         seen[text] = i
         out.append(SweepPoint(i, coords, sc))
     return out

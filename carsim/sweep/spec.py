@@ -45,6 +45,8 @@ import numpy as np
 
 from carsim.errors import ConfigurationError
 from carsim.experiment import PLANT_CHOICES, PlantChoice
+from carsim.metric_names import metric_names
+from carsim.outputs import check_report_name
 from carsim.scenario import SCENARIOS, Scenario
 from carsim.scenario_file import scenario_from_dict
 
@@ -57,6 +59,13 @@ SPEED_KEY = "speed_scale"
 DEFAULT_CONVERGE_TOL = 0.01
 #: Upper bound on the number of runs of one sweep (a typo in a count should not queue 1e9).
 MAX_RUNS = 200_000
+#: Numbers of a stored row besides the metrics, drawable as ``metrics = [...]`` too
+#: (:func:`carsim.sweep.runrow.run_row`; ``tests/test_sweep_checks.py`` holds them to a real row).
+ROW_NUMBERS = ("creep_pred_max", "creep_pred_rms", "car_lat_accel_max", "slip_ratio",
+               "ref_speed_max", "ref_lat_accel_max", "ay_over_mu_g", "mu", "tau_c",
+               "physics_steps", "wall_time", "cpu_time", "error_time")
+#: Scenario keys that label a run without changing it: the sweep names each run itself.
+_LABEL_KEYS = ("name", "description")
 
 _TOP = {
     "name": "a string", "description": "a string",
@@ -295,10 +304,22 @@ def _flatten(where: str, table: dict[str, Any], prefix: str = "") -> dict[str, A
     for k, v in table.items():
         key = f"{prefix}{k}"
         if isinstance(v, dict) and not prefix and k not in ("tolerances",):
-            out.update(_flatten(where, v, f"{key}."))
+            for sub, value in _flatten(where, v, f"{key}.").items():
+                _add_once(out, sub, value, f"{where} [set]")
         else:
-            out[key] = v
+            _add_once(out, key, v, f"{where} [set]")
     return out
+
+
+def _add_once(out: dict[str, Any], key: str, value: Any, where: str) -> None:
+    """``out[key] = value``, refusing a key given twice (dotted and as a table) or nested in
+    another one (``physics`` and ``physics.latency``)."""
+    clash = [k for k in out if k == key or k.startswith(f"{key}.") or key.startswith(f"{k}.")]
+    if clash:
+        raise ConfigurationError(
+            f"{where}: {key!r} is given twice (as {clash[0]!r} too: written once dotted and"
+            " once in a table?); keep one")
+    out[key] = value
 
 
 def _axes_table(where: str, table: dict[str, Any]) -> dict[str, Any]:
@@ -308,9 +329,9 @@ def _axes_table(where: str, table: dict[str, Any]) -> dict[str, Any]:
         is_value_table = isinstance(v, dict) and any(f in v for f in _VALUE_FORMS)
         if isinstance(v, dict) and not is_value_table and "." not in k:
             for sub, spec in v.items():
-                out[f"{k}.{sub}"] = spec
+                _add_once(out, f"{k}.{sub}", spec, f"{where} [axes]")
         else:
-            out[k] = v
+            _add_once(out, k, v, f"{where} [axes]")
     return out
 
 
@@ -346,7 +367,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
             raise ConfigurationError(f"{where}: {key} must be {_TOP[key]}, got {v!r}")
         return v
 
-    name = typed("name", (str,), path.stem if path is not None else "sweep")
+    name = check_report_name(typed("name", (str,), path.stem if path is not None else "sweep"),
+                             f"{where}: name")
     description = typed("description", (str,), "")
     raw_axes = _axes_table(where, typed("axes", (dict,), {}))
     if "base" not in doc and "base" not in raw_axes:
@@ -387,11 +409,27 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     metrics = typed("metrics", (list,), [])
     if not all(isinstance(m, str) for m in metrics):
         raise ConfigurationError(f"{where}: metrics must be a list of metric names")
+    known = metric_names("both", has_goal=True) | set(ROW_NUMBERS)
+    unknown = [m for m in metrics if m not in known]
+    if unknown:
+        raise ConfigurationError(
+            f"{where}: unknown metric(s) {', '.join(map(repr, unknown))} in metrics = [...];"
+            f" known: {', '.join(sorted(known))}")
+    dup_metrics = sorted({m for m in metrics if metrics.count(m) > 1})
+    if dup_metrics:
+        raise ConfigurationError(f"{where}: metric(s) {', '.join(dup_metrics)} listed twice")
 
     plot = typed("plot", (str,), "panels")
     if plot not in PLOTS:
         raise ConfigurationError(f"{where}: plot = {plot!r}; choose one of {', '.join(PLOTS)}")
     fixed = _flatten(where, typed("set", (dict,), {}))
+    for table, keys_given in (("[set]", fixed), ("[axes]", raw_axes)):
+        labels = [k for k in keys_given if k in _LABEL_KEYS]
+        if labels:
+            raise ConfigurationError(
+                f"{where} {table}: {labels[0]!r} labels a run, it does not change it; the"
+                f" sweep names its runs itself ('{name}#N'). Set the sweep's own name and"
+                " description at the top of the file, and sweep a parameter instead")
     axes = [parse_axis(k, v, where) for k, v in raw_axes.items()]
     here = path.parent if path is not None else None
     base_doc = load_base_doc(base, here)

@@ -11,6 +11,7 @@ Only the driver process writes.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -108,6 +109,11 @@ class SweepStore:
         return {r[1] for r in self.db.execute("PRAGMA table_info(runs)")}
 
     def close(self) -> None:
+        """Close; a writer leaves the file out of WAL mode, so that reading it (``--dry-run``,
+        ``--export``, a read-only copy) needs no ``-wal``/``-shm`` files and no write access."""
+        if not self.readonly:
+            with contextlib.suppress(sqlite3.OperationalError):  # a reader has it open
+                self.db.execute("PRAGMA journal_mode=DELETE")
         self.db.close()
 
     def __enter__(self) -> SweepStore:
