@@ -227,3 +227,67 @@ def test_a_point_over_the_memory_limit_fails_the_dry_run(tmp_path, capsys):
     assert main([str(f), "--out", str(tmp_path / "o"), "--dry-run", "--workers", "1"]) == 2
     err = capsys.readouterr().err
     assert "point #1 (horizon=1e+06)" in err and "memory" in err
+
+
+# --------------------------------------------------------------------------- sizes and counts
+
+
+@pytest.mark.parametrize("count", [10**9, 2**63 - 1])
+def test_a_huge_count_is_refused_before_any_value_is_made(count):
+    with pytest.raises(ConfigurationError, match=f"the count {count} is more than"):
+        parse_sweep({"base": "circle", "axes": {"u1": {"linspace": [0.1, 1.0, count]}}})
+    with pytest.raises(ConfigurationError, match=f"the count {count} is more than"):
+        parse_sweep({"base": "circle", "mode": "random", "samples": count,
+                     "axes": {"u1": {"range": [0.1, 1.0]}}})
+
+
+@pytest.mark.parametrize(("doc", "named"), [
+    ({"mode": "lhs", "samples": 3, "seed": -1, "axes": {"u1": {"range": [0.1, 1.0]}}},
+     "seed = -1 must be an integer >= 0"),
+    ({"set": {"base": 1.5}, "axes": {"u1": [0.5, 0.6]}}, "[set]: base is not a scenario key"),
+    ({"description": "x" * 100_000, "axes": {"u1": [0.5, 0.6]}}, "at most 2000"),
+])
+def test_values_that_used_to_crash_or_store_whole_are_named(doc, named):
+    with pytest.raises(ConfigurationError) as err:
+        parse_sweep({"base": "circle", **doc})
+    assert named in str(err.value)
+
+
+@pytest.mark.parametrize(("content", "named"), [
+    (b'name = "caf\xe9"\n', "not UTF-8 text"),
+    (b"x = " + b"[" * 200_000 + b"]" * 200_000 + b"\n", "nested too deeply"),
+    (b"# padding\n" * 200_000, "larger than"),
+    (None, "is a folder"),
+])
+def test_unreadable_sweep_files_are_one_line_errors(tmp_path, capsys, content, named):
+    f = tmp_path / "bad.toml"
+    if content is None:
+        f.mkdir()
+    else:
+        f.write_bytes(content)
+    assert main([str(f), "--out", str(tmp_path / "o"), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert named in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------------------------- backends
+
+
+@pytest.mark.parametrize(("address", "named"), [
+    ("127.0.0.1:1", "no Ray cluster answers there"),
+    ("localhost", "give HOST:PORT"),
+])
+def test_an_unreachable_ray_address_fails_fast_and_creates_nothing(tmp_path, capsys, address,
+                                                                   named):
+    out = tmp_path / "o"
+    assert main([str(tiny(tmp_path)), "--out", str(out), "--backend", "ray",
+                 "--address", address]) == 2
+    assert named in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_more_workers_than_cores_draws_a_warning(tmp_path, capsys):
+    assert main([str(tiny(tmp_path)), "--out", str(tmp_path / "o"), "--backend", "threads",
+                 "--workers", "512", "--no-pictures"]) == 0
+    assert "--workers 512 is more than the" in capsys.readouterr().err

@@ -21,7 +21,7 @@ from carsim.errors import CarsimError, ConfigurationError
 from carsim.outputs import RENDERS_DIRNAME, check_report_name, folder_lock
 from carsim.sweep import canon
 from carsim.sweep.builtin import builtin_sweeps, describe, sweep_path
-from carsim.sweep.execute import BACKENDS, LOST, run_local, run_ray
+from carsim.sweep.execute import BACKENDS, LOST, check_ray_address, run_local, run_ray
 from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
 from carsim.sweep.resolve import check_points
 from carsim.sweep.runrow import run_row, versions
@@ -232,6 +232,17 @@ def _export(spec: SweepSpec, out_dir: Path, append: bool, out: TextIO) -> int:
     return 0
 
 
+def _warn_workers(workers: int | None, backend: str) -> None:
+    """Say so when ``--workers`` asks for more runs at a time than this machine has cores."""
+    from carsim.batch import available_cores
+
+    cores = available_cores()
+    if workers is not None and backend != "ray" and workers > cores:
+        print(f"carsim: --workers {workers} is more than the {cores} cores here: the runs share"
+              " them (each worker also holds its own memory), so the sweep is no faster and"
+              " needs more memory", file=sys.stderr)
+
+
 def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """The subcommand's handler; returns the exit status."""
     out = out if out is not None else sys.stdout
@@ -254,6 +265,9 @@ def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
         return _export(spec, out_dir, args.append, out)
     t0 = time.perf_counter()
     validate(spec)
+    if args.backend == "ray" and args.address:
+        check_ray_address(args.address)  # before anything is created
+    _warn_workers(args.workers, args.backend)
     with claim_sweep_folder(out_dir, spec.name, force=args.force) as (folder, replaced):
         if replaced is not None:
             print(f"carsim: {replaced.describe()}", file=out)

@@ -8,6 +8,8 @@ imported only when the Ray backend is used.
 
 from __future__ import annotations
 
+import concurrent.futures
+import socket
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -20,6 +22,57 @@ from carsim.scenario import Scenario
 BACKENDS = ("local", "threads", "ray")
 #: ``error_cause`` of a run whose worker died or was lost: not the run's outcome.
 LOST = "worker_lost"
+#: Longest wait for a Ray cluster's address to resolve and accept a connection [s]; Ray
+#: itself retries an unreachable address for minutes.
+RAY_CONNECT_TIMEOUT = 10.0
+#: Port of a ``ray://`` (Ray Client) address without one.
+RAY_CLIENT_PORT = 10001
+
+
+def check_ray_address(address: str, timeout: float = RAY_CONNECT_TIMEOUT) -> None:
+    """Refuse a Ray address whose host does not resolve or accept a connection in ``timeout``.
+
+    ``auto`` (and ``local``) are left to Ray. Checked before the sweep creates anything.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the address and what failed.
+    """
+    if address in ("auto", "local"):
+        return
+    text = address.removeprefix("ray://")
+    host, sep, port_text = text.rpartition(":")
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        if address.startswith("ray://") and ":" not in text:
+            host, port_text = text, str(RAY_CLIENT_PORT)
+        else:
+            raise ConfigurationError(
+                f"--address {address!r}: give HOST:PORT (e.g. 10.0.0.1:6379), ray://HOST:PORT"
+                " or auto")
+    host = host.strip("[]")
+    pool = concurrent.futures.ThreadPoolExecutor(1)
+    try:  # getaddrinfo has no timeout of its own
+        infos = pool.submit(socket.getaddrinfo, host, int(port_text), type=socket.SOCK_STREAM
+                            ).result(timeout=timeout)
+    except concurrent.futures.TimeoutError:
+        raise ConfigurationError(f"--address {address}: the host {host!r} did not resolve in"
+                                 f" {timeout:g} s; check the address") from None
+    except OSError as exc:
+        raise ConfigurationError(f"--address {address}: the host {host!r} does not resolve"
+                                 f" ({exc.strerror}); check the address") from None
+    finally:
+        pool.shutdown(wait=False)
+    family, kind, proto, _, sockaddr = infos[0]
+    try:
+        with socket.socket(family, kind, proto) as sock:
+            sock.settimeout(timeout)
+            sock.connect(sockaddr)
+    except OSError as exc:
+        why = "timed out" if isinstance(exc, TimeoutError) else exc.strerror
+        raise ConfigurationError(
+            f"--address {address}: no Ray cluster answers there ({why}); start one (ray start"
+            " --head) or check the address") from None
 
 
 def failure_row(exc: BaseException) -> dict[str, Any]:

@@ -23,6 +23,7 @@ from carsim.scenario_file import scenario_from_dict
 from carsim.sweep.canon import dumps, same_run_text, scenario_json
 from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set_path
 from carsim.sweep.timescale import TimeScaledReference
+from carsim.preflight import check_budget, estimate
 from carsim.timing import time_grid
 
 
@@ -90,7 +91,9 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
         sc = scenario_from_dict(doc, where)
         if scale != 1.0:
             sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
-        time_grid(sc.horizon, sc.control_period)  # checked here, not when the run starts
+        # Checked here, not when the run starts; the memory first (time_grid allocates).
+        check_budget(estimate(sc.horizon, sc.control_period, spec.plant), "the run")
+        time_grid(sc.horizon, sc.control_period)
     except ConfigurationError as exc:
         if where in str(exc):
             raise
@@ -121,10 +124,11 @@ def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
 def check_points(spec: SweepSpec, points: Sequence[SweepPoint], physics: bool) -> None:
     """Refuse the sweep, before anything runs, if one of its points would fail to start.
 
-    Every point's memory estimate is checked against the limit, as a run's is
-    (:func:`carsim.preflight.check_budget`), and with ``physics`` every distinct car (its
-    physics options without the noise seed, and its parameters) is built once, so that a car
-    the MuJoCo plant refuses (an unstable servo, ...) is named here, not as a failed row.
+    Each point's memory estimate is checked as it is resolved (:func:`resolve_point`, as a
+    run's is: :func:`carsim.preflight.check_budget`); here, with ``physics``, every distinct
+    car (its physics options without the noise seed, and its parameters) is built once, so
+    that a car the MuJoCo plant refuses (an unstable servo, ...) is named before anything
+    runs, not as a failed row.
 
     Raises
     ------
@@ -132,15 +136,13 @@ def check_points(spec: SweepSpec, points: Sequence[SweepPoint], physics: bool) -
         Naming the first point that fails and why.
     """
     from carsim.experiment import make_physics_plant
-    from carsim.preflight import check_budget, estimate
 
+    if not physics:
+        return
     built: set[str] = set()
     for p in points:
         sc = p.scenario
         where = f"{spec.where()} point #{p.index} ({_fmt(p.coords)})"
-        check_budget(estimate(sc.horizon, sc.control_period, spec.plant), where)
-        if not physics:
-            continue
         car = dumps([dataclasses.replace(sc.physics, seed=0), sc.params])
         if car in built:
             continue

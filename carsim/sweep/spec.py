@@ -48,7 +48,7 @@ from carsim.experiment import PLANT_CHOICES, PlantChoice
 from carsim.metric_names import metric_names
 from carsim.outputs import check_report_name
 from carsim.scenario import SCENARIOS, Scenario
-from carsim.scenario_file import scenario_from_dict
+from carsim.scenario_file import MAX_FILE_BYTES, scenario_from_dict
 
 MODES = ("grid", "random", "lhs")
 PLOTS = ("panels", "overlay", "lines")
@@ -64,6 +64,8 @@ MAX_RUNS = 200_000
 ROW_NUMBERS = ("creep_pred_max", "creep_pred_rms", "car_lat_accel_max", "slip_ratio",
                "ref_speed_max", "ref_lat_accel_max", "ay_over_mu_g", "mu", "tau_c",
                "physics_steps", "wall_time", "cpu_time", "error_time")
+#: Longest sweep description [characters].
+MAX_DESCRIPTION = 2_000
 #: Scenario keys that label a run without changing it: the sweep names each run itself.
 _LABEL_KEYS = ("name", "description")
 
@@ -221,8 +223,12 @@ def is_plant(v: object) -> TypeGuard[PlantChoice]:
 
 
 def _count(where: str, v: Any) -> int:
+    """A count of values or samples: checked before anything of that size is made."""
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise ConfigurationError(f"{where}: the count {v!r} must be an integer >= 1")
+    if v > MAX_RUNS:
+        raise ConfigurationError(f"{where}: the count {v} is more than {MAX_RUNS}, the most runs"
+                                 " of a sweep; check the count")
     return v
 
 
@@ -335,6 +341,31 @@ def _axes_table(where: str, table: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """A TOML file's document (UTF-8, at most :data:`MAX_FILE_BYTES`); errors name ``what``."""
+    try:
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except FileNotFoundError:
+        raise ConfigurationError(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigurationError(f"{what} {path} is a folder; give a .toml file") from None
+    except OSError as exc:
+        raise ConfigurationError(f"{what} {path}: cannot read it: {exc.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigurationError(f"{what} {path}: larger than {MAX_FILE_BYTES} bytes; a sweep"
+                                 " or scenario file is a few kB")
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigurationError(f"{what} {path}: not UTF-8 text (byte {exc.start}); TOML"
+                                 " files are UTF-8") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{what} {path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigurationError(f"{what} {path}: arrays or tables nested too deeply") from None
+
+
 def load_base_doc(base: str, relative_to: Path | None) -> dict[str, Any]:
     """The base as a scenario document: ``{"base": name}`` or a scenario file's contents."""
     if base in SCENARIOS:
@@ -346,11 +377,7 @@ def load_base_doc(base: str, relative_to: Path | None) -> dict[str, Any]:
         raise ConfigurationError(
             f"base {base!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) nor a"
             f" scenario file ({path} does not exist)")
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"base scenario file {path}: not valid TOML: {exc}") from None
+    return read_toml(path, "base scenario file")
 
 
 def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
@@ -370,6 +397,9 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     name = check_report_name(typed("name", (str,), path.stem if path is not None else "sweep"),
                              f"{where}: name")
     description = typed("description", (str,), "")
+    if len(description) > MAX_DESCRIPTION:
+        raise ConfigurationError(f"{where}: the description is {len(description)} characters"
+                                 f" long; at most {MAX_DESCRIPTION} (it heads the summary)")
     raw_axes = _axes_table(where, typed("axes", (dict,), {}))
     if "base" not in doc and "base" not in raw_axes:
         raise ConfigurationError(
@@ -401,6 +431,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
             raise ConfigurationError(f"{where}: mode = {mode!r} needs samples = N")
         samples = _count(f"{where}: samples", raw_samples)
     seed = typed("seed", (int,), 0)
+    if seed < 0:
+        raise ConfigurationError(f"{where}: seed = {seed} must be an integer >= 0")
     scale_horizon = typed("scale_horizon", (bool,), False)
     converge_tol = _num(f"{where}: converge_tol",
                         typed("converge_tol", (int, float), DEFAULT_CONVERGE_TOL))
@@ -423,6 +455,10 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     if plot not in PLOTS:
         raise ConfigurationError(f"{where}: plot = {plot!r}; choose one of {', '.join(PLOTS)}")
     fixed = _flatten(where, typed("set", (dict,), {}))
+    if "base" in fixed:
+        raise ConfigurationError(
+            f"{where} [set]: base is not a scenario key; write base = ... at the top of the"
+            " file (or a base axis: several bases)")
     for table, keys_given in (("[set]", fixed), ("[axes]", raw_axes)):
         labels = [k for k in keys_given if k in _LABEL_KEYS]
         if labels:
@@ -494,14 +530,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file (points are resolved by :meth:`SweepSpec.points`)."""
     path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigurationError(f"sweep file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
-    return parse_sweep(doc, path)
+    return parse_sweep(read_toml(path, "sweep file"), path)
 
 
 def _set_path(doc: dict[str, Any], key: str, value: Any, where: str) -> None:
