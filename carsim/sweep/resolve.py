@@ -92,7 +92,7 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
         if scale != 1.0:
             sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
         # Checked here, not when the run starts; the memory first (time_grid allocates).
-        check_budget(estimate(sc.horizon, sc.control_period, spec.plant), "the run")
+        check_budget(estimate(sc.horizon, sc.control_period, spec.plant), where)
         time_grid(sc.horizon, sc.control_period)
     except ConfigurationError as exc:
         if where in str(exc):
