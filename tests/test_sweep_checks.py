@@ -291,3 +291,44 @@ def test_more_workers_than_cores_draws_a_warning(tmp_path, capsys):
     assert main([str(tiny(tmp_path)), "--out", str(tmp_path / "o"), "--backend", "threads",
                  "--workers", "512", "--no-pictures"]) == 0
     assert "--workers 512 is more than the" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- store faults
+
+
+def _sweep_folder(path: Path) -> Path:
+    path.mkdir()
+    (path / MARKER_NAME).write_text(json.dumps({"written_by": "carsim", "sweep": "tiny"}))
+    return path
+
+
+def test_a_damaged_store_is_a_one_line_error(tmp_path, capsys):
+    out = _sweep_folder(tmp_path / "o")
+    (out / "sweep.sqlite").write_bytes(b"SQLite format 3\0" + b"\xff" * 4000)
+    for extra in (QUICK, ["--dry-run"], ["--export", "csv"]):
+        assert main([str(tiny(tmp_path)), "--out", str(out), *extra]) == 2
+        err = capsys.readouterr().err
+        assert "sweep.sqlite" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_store_of_a_foreign_schema_is_a_one_line_error(tmp_path, capsys):
+    out = _sweep_folder(tmp_path / "o")
+    with sqlite3.connect(out / "sweep.sqlite") as con:
+        con.execute("CREATE TABLE runs (a INTEGER)")
+    assert main([str(tiny(tmp_path)), "--out", str(out), *QUICK]) == 2
+    err = capsys.readouterr().err
+    assert "the sweep store failed" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("out", ["file", "x" * 256, "deep"])
+def test_an_unusable_destination_is_a_one_line_error(tmp_path, capsys, out):
+    dest = tmp_path / out
+    if out == "file":
+        dest.write_text("mine")
+    if out == "deep":
+        dest = tmp_path.joinpath(*["d" * 250] * 20)  # longer than PATH_MAX
+    assert main([str(tiny(tmp_path)), "--out", str(dest), *QUICK]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    if out == "file":
+        assert dest.read_text() == "mine"

@@ -10,9 +10,10 @@ import argparse
 import contextlib
 import functools
 import json
+import sqlite3
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -243,9 +244,37 @@ def _warn_workers(workers: int | None, backend: str) -> None:
               " needs more memory", file=sys.stderr)
 
 
+@contextlib.contextmanager
+def _one_line_errors(out_dir: Path) -> Iterator[None]:
+    """The store's and the filesystem's errors as one-line :class:`ConfigurationError`.
+
+    Every row is committed on its own, so the rows stored before such an error are kept and
+    a rerun resumes after it.
+    """
+    try:
+        yield
+    except sqlite3.DatabaseError as exc:
+        raise ConfigurationError(
+            f"{out_dir / STORE_NAME}: the sweep store failed ({exc}); the rows stored before"
+            " are kept: free space (disk full) and rerun to resume, or, if the file is damaged"
+            " or not a sweep store, move it away or choose another --out") from None
+    except OSError as exc:
+        where = exc.filename if exc.filename is not None else out_dir
+        raise ConfigurationError(f"{where}: {exc.strerror or exc}; choose another --out or fix"
+                                 " the folder (the rows stored so far are kept)") from None
+
+
 def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """The subcommand's handler; returns the exit status."""
     out = out if out is not None else sys.stdout
+    if args.file is not None and not args.list:
+        out_dir = Path(args.out) if args.out else Path(RENDERS_DIRNAME)
+        with _one_line_errors(out_dir):
+            return _handle(args, out)
+    return _handle(args, out)
+
+
+def _handle(args: argparse.Namespace, out: TextIO) -> int:
     if args.list:
         if args.file is not None:
             raise ConfigurationError("--list takes no sweep; give either --list or a sweep")

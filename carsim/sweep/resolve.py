@@ -17,13 +17,13 @@ from typing import Any
 import numpy as np
 
 from carsim.errors import CarsimError, ConfigurationError
+from carsim.preflight import check_budget, estimate
 from carsim.references import REFERENCES
 from carsim.scenario import Scenario
 from carsim.scenario_file import scenario_from_dict
 from carsim.sweep.canon import dumps, same_run_text, scenario_json
 from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set_path
 from carsim.sweep.timescale import TimeScaledReference
-from carsim.preflight import check_budget, estimate
 from carsim.timing import time_grid
 
 
