@@ -3,9 +3,9 @@
 ``carsim sweep NAME|FILE`` (or ``python -m carsim.sweep ...``) reads a sweep file (a
 built-in one by name: :mod:`~carsim.sweep.builtin`; :mod:`~carsim.sweep.spec`; points
 resolved and checked by :mod:`~carsim.sweep.resolve`), claims its output folder
-(:mod:`~carsim.sweep.folder`), runs every point not yet stored through the local pool or Ray (:mod:`~carsim.sweep.execute`, rows
-from :mod:`~carsim.sweep.runrow`), keeps one row per run in SQLite
-(:mod:`~carsim.sweep.store`), and draws the pictures and ``summary.md``
+(:mod:`~carsim.sweep.folder`), runs every point not yet stored through the local pool or
+Ray (:mod:`~carsim.sweep.execute`, rows from :mod:`~carsim.sweep.runrow`), keeps one row per
+run in SQLite (:mod:`~carsim.sweep.store`), and draws the pictures and ``summary.md``
 (:mod:`~carsim.sweep.pictures`, :mod:`~carsim.sweep.summary`).
 """
 
