@@ -332,3 +332,15 @@ def test_an_unusable_destination_is_a_one_line_error(tmp_path, capsys, out):
     assert len(err.strip().splitlines()) == 1
     if out == "file":
         assert dest.read_text() == "mine"
+
+
+@pytest.mark.parametrize(("name", "ok"), [("tiny", True), ("other", False)])
+def test_a_store_from_before_definitions_is_adopted_by_its_own_sweep_only(tmp_path, name, ok):
+    from carsim.sweep.store import SweepStore
+
+    out = _sweep_folder(tmp_path / "o")
+    with SweepStore(out / "sweep.sqlite") as st:  # as an earlier carsim left it
+        st.set_meta("name", name)
+        st.insert({"key": "old", "idx": 0, "status": "ok"})
+    assert (main([str(tiny(tmp_path)), "--out", str(out), *QUICK]) == 0) is ok
+    assert stored(out / "sweep.sqlite") == (3 if ok else 1)

@@ -141,11 +141,14 @@ class SweepStore:
         """
         text = self.meta("definition")
         if text is None:
-            if self.keys() and not append:  # rows from before definitions were recorded
+            # Rows from before definitions were recorded: the sweep of the same name adopts
+            # them; another needs --append.
+            name = self.meta("name")
+            if self.keys() and name != definition.get("name") and not append:
                 raise ConfigurationError(
-                    f"{self.path} holds {len(self.keys())} runs of an unrecorded sweep"
-                    f" definition (name {self.meta('name')!r}); pass --append to add these"
-                    " runs to it, or choose another --out")
+                    f"{self.path} holds {len(self.keys())} runs of the sweep {name!r}, not"
+                    f" {definition.get('name')!r}; choose another --out, or pass --append to"
+                    " add these runs to it")
             if not self.readonly:
                 self.set_meta("definition", json.dumps(definition, sort_keys=True))
             return
