@@ -344,3 +344,11 @@ def test_a_store_from_before_definitions_is_adopted_by_its_own_sweep_only(tmp_pa
         st.insert({"key": "old", "idx": 0, "status": "ok"})
     assert (main([str(tiny(tmp_path)), "--out", str(out), *QUICK]) == 0) is ok
     assert stored(out / "sweep.sqlite") == (3 if ok else 1)
+
+
+@pytest.mark.parametrize("scale", [1e3, 2**63 - 1])
+def test_a_speed_scale_no_sampled_loop_can_follow_is_refused(scale):
+    spec = parse_sweep({"base": "lane_change", "set": {"horizon": 2.0},
+                        "axes": {"speed_scale": [1.0, scale]}})
+    with pytest.raises(ConfigurationError, match="point #1 .*one wheelbase per control period"):
+        spec.points()

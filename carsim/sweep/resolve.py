@@ -26,6 +26,9 @@ from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set
 from carsim.sweep.timescale import TimeScaledReference
 from carsim.timing import time_grid
 
+#: Most wheelbases the reference may travel per control period (see check_scaled_speed).
+MAX_WHEELBASES_PER_PERIOD = 1.0
+
 
 def expand(spec: SweepSpec) -> list[SweepPoint]:
     """Every point of ``spec`` resolved and validated; duplicates are an error.
@@ -93,7 +96,9 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
             sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
         # Checked here, not when the run starts; the memory first (time_grid allocates).
         check_budget(estimate(sc.horizon, sc.control_period, spec.plant), where)
-        time_grid(sc.horizon, sc.control_period)
+        t = time_grid(sc.horizon, sc.control_period)
+        if scale != 1.0:
+            check_scaled_speed(sc, t, scale)
     except ConfigurationError as exc:
         if where in str(exc):
             raise
@@ -101,6 +106,27 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
     except (CarsimError, TypeError, ValueError) as exc:
         raise ConfigurationError(f"{where}: {type(exc).__name__}: {exc}") from None
     return sc
+
+
+def check_scaled_speed(sc: Scenario, t: np.ndarray, scale: float) -> None:
+    """Refuse a speed scale whose reference a sampled loop cannot follow.
+
+    The reference may cover at most one wheelbase per control period
+    (:data:`MAX_WHEELBASES_PER_PERIOD`), i.e. its speed stays below ``L / T`` at the control
+    instants ``t`` [s], shape (N + 1,). Faster, the car moves further between two
+    measurements than the controller's model of it spans, and the integrators grind through
+    ever smaller steps instead of failing.
+    """
+    d = sc.reference.sample_array(t)
+    with np.errstate(all="ignore"):
+        speed = float(np.max(np.hypot(d[:, 1, 0], d[:, 1, 1])))
+    limit = MAX_WHEELBASES_PER_PERIOD * sc.params.L / sc.control_period
+    if not speed <= limit:
+        raise ConfigurationError(
+            f"speed_scale {scale:g} drives the reference at up to {speed:.3g} m/s, more than"
+            f" one wheelbase per control period ({limit:g} m/s = L / T = {sc.params.L:g} m /"
+            f" {sc.control_period:g} s), which no sampled loop can follow; use a smaller"
+            " speed_scale or a shorter control_period")
 
 
 def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
