@@ -60,6 +60,15 @@ def test_a_folder_of_the_users_files_is_refused_and_left_as_it_was(tmp_path, cap
     assert {p.name: p.read_text() for p in thesis.iterdir()} == mine
 
 
+def test_the_dry_run_says_that_the_sweep_would_be_refused(tmp_path, capsys):
+    (tmp_path / "thesis").mkdir()
+    (tmp_path / "thesis" / "summary.md").write_text("mine")
+    args = [str(tiny(tmp_path)), "--out", str(tmp_path / "thesis"), "--dry-run"]
+    assert main([*args, "--workers", "1"]) == 0
+    assert "note: the sweep would be refused" in capsys.readouterr().out
+    assert [p.name for p in (tmp_path / "thesis").iterdir()] == ["summary.md"]
+
+
 def test_the_working_directory_is_refused_even_with_force(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "summary.md").write_text("mine")
