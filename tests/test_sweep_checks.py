@@ -361,3 +361,35 @@ def test_a_speed_scale_no_sampled_loop_can_follow_is_refused(scale):
                         "axes": {"speed_scale": [1.0, scale]}})
     with pytest.raises(ConfigurationError, match="point #1 .*one wheelbase per control period"):
         spec.points()
+
+
+def test_a_full_disk_keeps_the_stored_rows_and_a_rerun_resumes(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from carsim.sweep.store import SweepStore
+
+    out = tmp_path / "o"
+    f = tiny(tmp_path, TINY.replace("[0.5, 0.6]", "[0.5, 0.6, 0.7]"))
+    real_insert = SweepStore.insert
+    calls = []
+
+    def insert_until_full(self, row):
+        calls.append(row["key"])
+        if len(calls) > 1:
+            raise sqlite3.OperationalError("database or disk is full")
+        return real_insert(self, row)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(SweepStore, "insert", insert_until_full)
+        assert main([str(f), "--out", str(out), *QUICK]) == 2
+    err = capsys.readouterr().err
+    assert "database or disk is full" in err and "rerun to resume" in err
+    assert len(err.strip().splitlines()) == 1
+    assert stored(out / "sweep.sqlite") == 1
+    with monkeypatch.context() as mp:
+        mp.setattr(SweepStore, "export_csv", lambda *a, **k: (_ for _ in ()).throw(
+            OSError(errno.ENOSPC, "No space left on device", str(out / "sweep.csv"))))
+        assert main([str(f), "--out", str(out), "--export", "csv"]) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    assert main([str(f), "--out", str(out), *QUICK]) == 0
+    assert "3 runs, 1 already stored, 2 run now" in capsys.readouterr().out
