@@ -141,7 +141,7 @@ def test_every_relative_link_and_anchor_resolves(page: Path) -> None:
 
 def test_links_and_anchors_are_found_where_they_are() -> None:
     assert {"quick-start", "python-api", "documentation"} <= anchors(ROOT / "README.md")
-    assert {"results-store", "built-in-sweeps-sweeps", "speed-axis"} <= anchors(
+    assert {"results-store", "built-in-sweeps", "speed-axis"} <= anchors(
         ROOT / "docs" / "sweeps.md")
     assert ("docs/api.md" in dict(links(ROOT / "README.md")).values()
             and "images/parking_panels.png" in dict(links(ROOT / "docs" / "reports.md")).values())

@@ -11,31 +11,41 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from carsim.errors import CarsimError, ConfigurationError
+from carsim.preflight import check_budget, estimate
 from carsim.references import REFERENCES
 from carsim.scenario import Scenario
 from carsim.scenario_file import scenario_from_dict
-from carsim.sweep.canon import scenario_json
+from carsim.sweep.canon import dumps, same_run_text, scenario_json
 from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set_path
 from carsim.sweep.timescale import TimeScaledReference
 from carsim.timing import time_grid
 
+#: Most wheelbases the reference may travel per control period (see check_scaled_speed).
+MAX_WHEELBASES_PER_PERIOD = 1.0
+
 
 def expand(spec: SweepSpec) -> list[SweepPoint]:
-    """Every point of ``spec`` resolved and validated; duplicates are an error."""
-    out = []
+    """Every point of ``spec`` resolved and validated; duplicates are an error.
+
+    Two points are duplicates when they run the same way (:func:`~carsim.sweep.canon.
+    same_run_text`: ``1`` and ``1.0``, ``0.0`` and ``-0.0`` are one value).
+    """
+    out: list[SweepPoint] = []
     seen: dict[str, int] = {}
     for i, coords in enumerate(spec.coordinates()):
         sc = resolve_point(spec, i, coords)
-        text = scenario_json(sc)
+        text = same_run_text(scenario_json(sc))
         if text in seen:
+            j = seen[text]
             raise ConfigurationError(
-                f"{spec.where()}: points #{seen[text]} and #{i} ({_fmt(coords)}) are the"
-                " same scenario; remove the duplicate axis values")
+                f"{spec.where()}: points #{j} ({_fmt(out[j].coords)}) and #{i}"
+                f" ({_fmt(coords)}) are the same run; remove the duplicate axis values")
         seen[text] = i
         out.append(SweepPoint(i, coords, sc))
     return out
@@ -84,7 +94,11 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
         sc = scenario_from_dict(doc, where)
         if scale != 1.0:
             sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
-        time_grid(sc.horizon, sc.control_period)  # checked here, not when the run starts
+        # Checked here, not when the run starts; the memory first (time_grid allocates).
+        check_budget(estimate(sc.horizon, sc.control_period, spec.plant), where)
+        t = time_grid(sc.horizon, sc.control_period)
+        if scale != 1.0:
+            check_scaled_speed(sc, t, scale)
     except ConfigurationError as exc:
         if where in str(exc):
             raise
@@ -92,6 +106,27 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
     except (CarsimError, TypeError, ValueError) as exc:
         raise ConfigurationError(f"{where}: {type(exc).__name__}: {exc}") from None
     return sc
+
+
+def check_scaled_speed(sc: Scenario, t: np.ndarray, scale: float) -> None:
+    """Refuse a speed scale whose reference a sampled loop cannot follow.
+
+    The reference may cover at most one wheelbase per control period
+    (:data:`MAX_WHEELBASES_PER_PERIOD`), i.e. its speed stays below ``L / T`` at the control
+    instants ``t`` [s], shape (N + 1,). Faster, the car moves further between two
+    measurements than the controller's model of it spans, and the integrators grind through
+    ever smaller steps instead of failing.
+    """
+    d = sc.reference.sample_array(t)
+    with np.errstate(all="ignore"):
+        speed = float(np.max(np.hypot(d[:, 1, 0], d[:, 1, 1])))
+    limit = MAX_WHEELBASES_PER_PERIOD * sc.params.L / sc.control_period
+    if not speed <= limit:
+        raise ConfigurationError(
+            f"speed_scale {scale:g} drives the reference at up to {speed:.3g} m/s, more than"
+            f" one wheelbase per control period ({limit:g} m/s = L / T = {sc.params.L:g} m /"
+            f" {sc.control_period:g} s), which no sampled loop can follow; use a smaller"
+            " speed_scale or a shorter control_period")
 
 
 def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
@@ -110,3 +145,37 @@ def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
         changes["steady_window"] = (None if sc.steady_window is None
                                     else min(sc.steady_window / s, changes["horizon"]))
     return sc.with_(**changes)
+
+
+def check_points(spec: SweepSpec, points: Sequence[SweepPoint], physics: bool) -> None:
+    """Refuse the sweep, before anything runs, if one of its points would fail to start.
+
+    Each point's memory estimate is checked as it is resolved (:func:`resolve_point`, as a
+    run's is: :func:`carsim.preflight.check_budget`); here, with ``physics``, every distinct
+    car (its physics options without the noise seed, and its parameters) is built once, so
+    that a car the MuJoCo plant refuses (an unstable servo, ...) is named before anything
+    runs, not as a failed row.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the first point that fails and why.
+    """
+    from carsim.experiment import make_physics_plant
+
+    if not physics:
+        return
+    built: set[str] = set()
+    for p in points:
+        sc = p.scenario
+        where = f"{spec.where()} point #{p.index} ({_fmt(p.coords)})"
+        car = dumps([dataclasses.replace(sc.physics, seed=0), sc.params])
+        if car in built:
+            continue
+        try:
+            make_physics_plant(sc)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{where}: {exc}") from None
+        except (CarsimError, TypeError, ValueError) as exc:
+            raise ConfigurationError(f"{where}: {type(exc).__name__}: {exc}") from None
+        built.add(car)

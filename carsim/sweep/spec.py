@@ -44,9 +44,11 @@ from typing import Any
 import numpy as np
 
 from carsim.errors import ConfigurationError
+from carsim.metric_names import every_metric_name
+from carsim.outputs import check_report_name
 from carsim.roster import DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario
-from carsim.scenario_file import scenario_from_dict
+from carsim.scenario_file import MAX_FILE_BYTES, scenario_from_dict
 
 MODES = ("grid", "random", "lhs")
 PLOTS = ("panels", "overlay", "lines")
@@ -57,6 +59,15 @@ SPEED_KEY = "speed_scale"
 DEFAULT_CONVERGE_TOL = 0.01
 #: Upper bound on the number of runs of one sweep (a typo in a count should not queue 1e9).
 MAX_RUNS = 200_000
+#: Numbers of a stored row besides the metrics, drawable as ``metrics = [...]`` too
+#: (:func:`carsim.sweep.runrow.run_row`; ``tests/test_sweep_checks.py`` holds them to a real row).
+ROW_NUMBERS = ("creep_pred_max", "creep_pred_rms", "car_lat_accel_max", "slip_ratio",
+               "ref_speed_max", "ref_lat_accel_max", "ay_over_mu_g", "mu", "tau_c",
+               "physics_steps", "wall_time", "cpu_time", "error_time")
+#: Longest sweep description [characters].
+MAX_DESCRIPTION = 2_000
+#: Scenario keys that label a run without changing it: the sweep names each run itself.
+_LABEL_KEYS = ("name", "description")
 
 _TOP = {
     "name": "a string", "description": "a string",
@@ -213,8 +224,12 @@ def _num(where: str, v: Any) -> float:
 
 
 def _count(where: str, v: Any) -> int:
+    """A count of values or samples: checked before anything of that size is made."""
     if isinstance(v, bool) or not isinstance(v, int) or v < 1:
         raise ConfigurationError(f"{where}: the count {v!r} must be an integer >= 1")
+    if v > MAX_RUNS:
+        raise ConfigurationError(f"{where}: the count {v} is more than {MAX_RUNS}, the most runs"
+                                 " of a sweep; check the count")
     return v
 
 
@@ -296,10 +311,22 @@ def _flatten(where: str, table: dict[str, Any], prefix: str = "") -> dict[str, A
     for k, v in table.items():
         key = f"{prefix}{k}"
         if isinstance(v, dict) and not prefix and k not in ("tolerances",):
-            out.update(_flatten(where, v, f"{key}."))
+            for sub, value in _flatten(where, v, f"{key}.").items():
+                _add_once(out, sub, value, f"{where} [set]")
         else:
-            out[key] = v
+            _add_once(out, key, v, f"{where} [set]")
     return out
+
+
+def _add_once(out: dict[str, Any], key: str, value: Any, where: str) -> None:
+    """``out[key] = value``, refusing a key given twice (dotted and as a table) or nested in
+    another one (``physics`` and ``physics.latency``)."""
+    clash = [k for k in out if k == key or k.startswith(f"{key}.") or key.startswith(f"{k}.")]
+    if clash:
+        raise ConfigurationError(
+            f"{where}: {key!r} is given twice (as {clash[0]!r} too: written once dotted and"
+            " once in a table?); keep one")
+    out[key] = value
 
 
 def _axes_table(where: str, table: dict[str, Any]) -> dict[str, Any]:
@@ -309,10 +336,35 @@ def _axes_table(where: str, table: dict[str, Any]) -> dict[str, Any]:
         is_value_table = isinstance(v, dict) and any(f in v for f in _VALUE_FORMS)
         if isinstance(v, dict) and not is_value_table and "." not in k:
             for sub, spec in v.items():
-                out[f"{k}.{sub}"] = spec
+                _add_once(out, f"{k}.{sub}", spec, f"{where} [axes]")
         else:
-            out[k] = v
+            _add_once(out, k, v, f"{where} [axes]")
     return out
+
+
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """A TOML file's document (UTF-8, at most :data:`MAX_FILE_BYTES`); errors name ``what``."""
+    try:
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except FileNotFoundError:
+        raise ConfigurationError(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigurationError(f"{what} {path} is a folder; give a .toml file") from None
+    except OSError as exc:
+        raise ConfigurationError(f"{what} {path}: cannot read it: {exc.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigurationError(f"{what} {path}: larger than {MAX_FILE_BYTES} bytes; a sweep"
+                                 " or scenario file is a few kB")
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigurationError(f"{what} {path}: not UTF-8 text (byte {exc.start}); TOML"
+                                 " files are UTF-8") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{what} {path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigurationError(f"{what} {path}: arrays or tables nested too deeply") from None
 
 
 def load_base_doc(base: str, relative_to: Path | None) -> dict[str, Any]:
@@ -326,11 +378,7 @@ def load_base_doc(base: str, relative_to: Path | None) -> dict[str, Any]:
         raise ConfigurationError(
             f"base {base!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) nor a"
             f" scenario file ({path} does not exist)")
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"base scenario file {path}: not valid TOML: {exc}") from None
+    return read_toml(path, "base scenario file")
 
 
 def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
@@ -347,8 +395,12 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
             raise ConfigurationError(f"{where}: {key} must be {_TOP[key]}, got {v!r}")
         return v
 
-    name = typed("name", (str,), path.stem if path is not None else "sweep")
+    name = check_report_name(typed("name", (str,), path.stem if path is not None else "sweep"),
+                             f"{where}: name")
     description = typed("description", (str,), "")
+    if len(description) > MAX_DESCRIPTION:
+        raise ConfigurationError(f"{where}: the description is {len(description)} characters"
+                                 f" long; at most {MAX_DESCRIPTION} (it heads the summary)")
     raw_axes = _axes_table(where, typed("axes", (dict,), {}))
     if "base" not in doc and "base" not in raw_axes:
         raise ConfigurationError(
@@ -378,6 +430,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
             raise ConfigurationError(f"{where}: mode = {mode!r} needs samples = N")
         samples = _count(f"{where}: samples", raw_samples)
     seed = typed("seed", (int,), 0)
+    if seed < 0:
+        raise ConfigurationError(f"{where}: seed = {seed} must be an integer >= 0")
     scale_horizon = typed("scale_horizon", (bool,), False)
     converge_tol = _num(f"{where}: converge_tol",
                         typed("converge_tol", (int, float), DEFAULT_CONVERGE_TOL))
@@ -386,11 +440,31 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     metrics = typed("metrics", (list,), [])
     if not all(isinstance(m, str) for m in metrics):
         raise ConfigurationError(f"{where}: metrics must be a list of metric names")
+    known = every_metric_name(has_goal=True) | set(ROW_NUMBERS)
+    unknown = [m for m in metrics if m not in known]
+    if unknown:
+        raise ConfigurationError(
+            f"{where}: unknown metric(s) {', '.join(map(repr, unknown))} in metrics = [...];"
+            f" known: {', '.join(sorted(known))}")
+    dup_metrics = sorted({m for m in metrics if metrics.count(m) > 1})
+    if dup_metrics:
+        raise ConfigurationError(f"{where}: metric(s) {', '.join(dup_metrics)} listed twice")
 
     plot = typed("plot", (str,), "panels")
     if plot not in PLOTS:
         raise ConfigurationError(f"{where}: plot = {plot!r}; choose one of {', '.join(PLOTS)}")
     fixed = _flatten(where, typed("set", (dict,), {}))
+    if "base" in fixed:
+        raise ConfigurationError(
+            f"{where} [set]: base is not a scenario key; write base = ... at the top of the"
+            " file (or a base axis: several bases)")
+    for table, keys_given in (("[set]", fixed), ("[axes]", raw_axes)):
+        labels = [k for k in keys_given if k in _LABEL_KEYS]
+        if labels:
+            raise ConfigurationError(
+                f"{where} {table}: {labels[0]!r} labels a run, it does not change it; the"
+                f" sweep names its runs itself ('{name}#N'). Set the sweep's own name and"
+                " description at the top of the file, and sweep a parameter instead")
     axes = [parse_axis(k, v, where) for k, v in raw_axes.items()]
     here = path.parent if path is not None else None
     base_doc = load_base_doc(base, here)
@@ -455,14 +529,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file (points are resolved by :meth:`SweepSpec.points`)."""
     path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigurationError(f"sweep file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
-    return parse_sweep(doc, path)
+    return parse_sweep(read_toml(path, "sweep file"), path)
 
 
 def _set_path(doc: dict[str, Any], key: str, value: Any, where: str) -> None:
