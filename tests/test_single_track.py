@@ -174,25 +174,35 @@ def rk4(rhs: Callable[[list[float], list[float]], Sequence[float]], x0: Sequence
     return np.array(out)
 
 
-def input_sequence(p: VehicleParams, n: int, seed: int) -> np.ndarray:
-    """Piecewise-constant steering rate and acceleration that drive through the limits."""
+def input_sequence(p: VehicleParams, n: int, seed: int, creep: bool = False) -> np.ndarray:
+    """Piecewise-constant steering rate and acceleration that drive through the limits;
+    ``creep``: a steady -0.12 then +0.12 m/s^2 instead (0.3 -> 0.06 -> 0.3 m/s in 4 s)."""
     rng = np.random.default_rng(seed)
     rate = min(p.delta_rate_max, 1.0)
-    return np.column_stack([rng.uniform(-1.5 * rate, 1.5 * rate, n),
-                            rng.uniform(-0.3 * p.a_max, 0.3 * p.a_max, n)])
+    acc = (np.where(np.arange(n) < n // 2, -0.12, 0.12) if creep
+           else rng.uniform(-0.3 * p.a_max, 0.3 * p.a_max, n))
+    return np.column_stack([rng.uniform(-1.5 * rate, 1.5 * rate, n), acc])
 
 
+#: (preset, model, initial speed [m/s]); 0.3 m/s starts take the "creep" inputs through
+#: CommonRoad's low-speed switch (ST: 0.1 m/s) and blend (STD).
 TRAJECTORY_CASES = [("ford_escort", "st", 8.0), ("ford_escort", "std", 8.0),
                     ("f1tenth", "std", 2.0), ("paper", "st", 1.0), ("paper", "std", 1.0),
-                    ("bmw_320i", "std", 0.15)]
+                    ("bmw_320i", "std", 0.15), ("ford_escort", "st", 0.3),
+                    ("paper", "st", 0.3), ("paper", "std", 0.3), ("f1tenth", "st", 0.3)]
+#: The creeping cases take 0.2 ms steps: several seconds each.
+TRAJECTORY_PARAMS = [pytest.param(*c, id="{}-{}-{}".format(*c),
+                                  marks=[pytest.mark.slow] if c[2] == 0.3 else [])
+                     for c in TRAJECTORY_CASES]
 
 
-@pytest.mark.parametrize(("name", "model", "v0"), TRAJECTORY_CASES,
-                         ids=[f"{n}-{m}-{v}" for n, m, v in TRAJECTORY_CASES])
+@pytest.mark.parametrize(("name", "model", "v0"), TRAJECTORY_PARAMS)
 def test_trajectories_agree_with_commonroad(name: str, model: str, v0: float) -> None:
     """4 s of random inputs (through the limits, and across the low-speed switch for the
     slow starts), the same RK4 on both right-hand sides."""
     p = preset(name)
+    if model == "st" and name == "f1tenth":
+        p = st_comparable(p, "front")
     cr = commonroad_params(p, model)
     beta0 = 0.0
     x0 = [0.0, 0.0, 0.05, v0, 0.3, 0.0, beta0]
@@ -203,9 +213,13 @@ def test_trajectories_agree_with_commonroad(name: str, model: str, v0: float) ->
         x0 += [v0 / p.R_w, v0 / p.R_w]
         ours, theirs = (lambda x, u: std_rhs(x, u, p, "commonroad"),
                         lambda x, u: vehicle_dynamics_std(x, u, cr))
-    inputs = input_sequence(p, 40, 6)
-    a = rk4(ours, x0, inputs, 0.1, 50)
-    b = rk4(theirs, x0, inputs, 0.1, 50)
+    creep = v0 == 0.3
+    inputs = input_sequence(p, 40, 6, creep=creep)
+    # creeping, the tyres' time constants shrink with v (~0.3 ms at 0.1 m/s on the paper
+    # car): RK4 needs 0.2 ms steps to stay stable there
+    substeps = 500 if creep else 50
+    a = rk4(ours, x0, inputs, 0.1, substeps)
+    b = rk4(theirs, x0, inputs, 0.1, substeps)
     assert np.all(np.isfinite(b))
     assert np.max(np.abs(a - b)) <= TRAJECTORY_ATOL
 
@@ -482,3 +496,67 @@ def test_tyre_parameters_reach_the_std() -> None:
     x = [0.0, 0.0, 0.3, 3.0, 0.0, 0.0, 0.0, 20.0, 20.0]
     assert std_rhs(x, [0.0, 0.0], p) != std_rhs(x, [0.0, 0.0], slick)
     assert isinstance(slick.tyre, TyreParams)
+
+
+# -- closed loop: the paper's controller driving the single-track car ------------------
+
+def closed_loop(name: str, plant: SingleTrackPlant | KinematicPlant, horizon: float | None = None):
+    from carsim.scenario import get_scenario
+    from carsim.simulate import run_sampled
+
+    sc = get_scenario(name)
+    return run_sampled(sc.controller(), plant, sc.initial, sc.u1, sc.p1,
+                       sc.horizon if horizon is None else horizon, sc.control_period, name)
+
+
+def max_distance(a, b) -> float:  # type: ignore[no-untyped-def]
+    return float(np.max(np.hypot(a.state[:, 0] - b.state[:, 0], a.state[:, 1] - b.state[:, 1])))
+
+
+def tracking_error(run) -> np.ndarray:  # type: ignore[no-untyped-def]
+    return np.hypot(run.state[:, 0] - run.reference[:, 0, 0],
+                    run.state[:, 1] - run.reference[:, 0, 1])
+
+
+def paper_plant(model: str = "st", mode: single_track.Mode = "carsim") -> SingleTrackPlant:
+    return SingleTrackPlant(CarParams(), preset("paper"), model=model,  # type: ignore[arg-type]
+                            mode=mode)
+
+
+#: The scenarios' own bounds for the MuJoCo car: steady tracking error on the circle and
+#: final distance to the parking goal [m] (carsim.scenario).
+CIRCLE_STEADY_ERROR = 0.01
+PARKING_GOAL_DISTANCE = 0.01
+#: Low-speed treatment vs CommonRoad's switch on the paper's parking: the creep through
+#: 0.1 m/s moves the car by ~0.5 mm (measured 4.8e-4 m); bound with margin [m].
+LOW_SPEED_EFFECT = 2e-3
+#: The shuttle (steering under 0.26 rad, reversing through zero): the ST car stays this
+#: close to the kinematic car (measured 5.1e-4 m) [m].
+SHUTTLE_DISTANCE = 2e-3
+
+
+@pytest.mark.slow
+def test_circle_tracked_at_walking_pace() -> None:
+    run = closed_loop("circle", paper_plant())
+    steady = tracking_error(run)[3 * len(run.t) // 4:]
+    assert steady.max() < CIRCLE_STEADY_ERROR
+    assert run.signals["steering_rate_limited"].max() == 0.0
+
+
+@pytest.mark.slow
+def test_parking_low_speed_treatment_does_not_disturb_the_loop() -> None:
+    ours = closed_loop("parking", paper_plant())
+    theirs = closed_loop("parking", paper_plant(mode="commonroad"))
+    assert np.abs(ours.signals["speed"]).min() < 1e-3  # it does creep through the band
+    assert max_distance(ours, theirs) < LOW_SPEED_EFFECT
+    for run in (ours, theirs):
+        assert tracking_error(run)[-1] < PARKING_GOAL_DISTANCE
+
+
+@pytest.mark.slow
+def test_shuttle_reverses_through_zero() -> None:
+    ours = closed_loop("shuttle", paper_plant())
+    kin = closed_loop("shuttle", KinematicPlant(CarParams()))
+    speed = ours.signals["speed"]
+    assert speed.min() < -0.1 and speed.max() > 0.1
+    assert max_distance(ours, kin) < SHUTTLE_DISTANCE
