@@ -27,6 +27,7 @@ steering angle ``delta``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -59,6 +60,14 @@ METHODS: dict[str, str] = {"st": "DOP853", "std": "Radau"}
 #: l_f + l_r [m] (rounding of l_f, l_r from a CoM position).
 WHEELBASE_TOLERANCE = 1e-12
 
+#: Names of :meth:`SingleTrackPlant.diagnostics`, at the end of the last period:
+#: ``speed`` the rear axle's body-longitudinal speed ``v cos(beta)`` [m/s] (the kinematic
+#: plant's ``u1``); ``sideslip`` beta [rad]; ``yaw_rate`` [rad/s]; ``lateral_acceleration``
+#: of the CoM normal to its path, ``v (psi_dot + beta_dot)`` [m/s^2]; ``steering_error`` the
+#: commanded minus the car's steering angle [rad]. Over the last period, at the integrator's
+#: accepted steps: ``steering_rate_limited``, ``steering_angle_limited``,
+#: ``acceleration_limited`` (1.0 if that limit held the input at any of them, else 0.0) and
+#: ``steering_rate_excess`` [rad/s], ``acceleration_excess`` [m/s^2] (largest amount cut).
 DIAGNOSTICS = ("speed", "sideslip", "yaw_rate", "lateral_acceleration", "steering_error",
                "steering_rate_limited", "steering_angle_limited", "acceleration_limited",
                "steering_rate_excess", "acceleration_excess")
@@ -159,7 +168,7 @@ class SingleTrackPlant:
         if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
             raise SimulationError(self._t, f"single-track integration failed: {sol.message}")
         self._x = sol.y[:, -1].tolist()
-        steps = [(float(tau), sol.y[:, i]) for i, tau in enumerate(sol.t)]
+        steps = list(zip(sol.t.tolist(), sol.y.T.tolist(), strict=True))
         self._update_diag(self._x, command, steps, duration)
         return self._measure()
 
@@ -178,7 +187,7 @@ class SingleTrackPlant:
         return list(self._x)
 
     def _inputs(self, command: Command, tau: float,
-                x: np.ndarray | list[float]) -> tuple[float, float, float, float]:
+                x: Sequence[float]) -> tuple[float, float, float, float]:
         """Applied steering rate and acceleration, then the requested ones, at ``tau``."""
         p = self.vehicle
         delta = x[2]
@@ -195,7 +204,7 @@ class SingleTrackPlant:
         return rate, acc, raw_rate, raw_acc
 
     def _update_diag(self, x: list[float], command: Command | None,
-                     steps: list[tuple[float, np.ndarray]], duration: float = 0.0) -> None:
+                     steps: list[tuple[float, list[float]]], duration: float = 0.0) -> None:
         p = self.vehicle
         d = self._diag
         if command is not None:
