@@ -471,6 +471,18 @@ def test_plant_reports_the_steering_rate_limit() -> None:
     assert d["steering_angle_limited"] == 0.0
 
 
+def test_plant_reports_the_steering_angle_limit() -> None:
+    p = preset("f1tenth")  # +-0.4189 rad
+    cp = CarParams(L=p.L, M=0.4)
+    plant = SingleTrackPlant(cp, p)
+    plant.reset(CarState(0.0, 0.0, 0.0, 0.39), 2.0)
+    plant.advance(hold(0.0, 2.0, 0.6, 1.0), 0.2)  # a command beyond the car's steering
+    d = plant.diagnostics()
+    assert d["steering_angle_limited"] == 1.0
+    assert plant.state()[2] == pytest.approx(p.delta_max, abs=1e-6)
+    assert d["steering_error"] == pytest.approx(0.6 - p.delta_max, abs=1e-6)
+
+
 def test_plant_reports_the_acceleration_limit() -> None:
     p = preset("f1tenth")
     cp = CarParams(L=p.L, M=0.4)
@@ -530,9 +542,10 @@ PARKING_GOAL_DISTANCE = 0.01
 #: Low-speed treatment vs CommonRoad's switch on the paper's parking: the creep through
 #: 0.1 m/s moves the car by ~0.5 mm (measured 4.8e-4 m); bound with margin [m].
 LOW_SPEED_EFFECT = 2e-3
-#: The shuttle (steering under 0.26 rad, reversing through zero): the ST car stays this
-#: close to the kinematic car (measured 5.1e-4 m) [m].
-SHUTTLE_DISTANCE = 2e-3
+#: The shuttle (steering under 0.26 rad, reversing through zero at 0.25 m/s): how close
+#: each model stays to the kinematic car [m]; measured 5.1e-4 (ST) and 2.3e-3 (STD: slip
+#: of the magic-formula tyre, including its slip-induced side force r_vy1).
+SHUTTLE_DISTANCE = {"st": 2e-3, "std": 5e-3}
 
 
 @pytest.mark.slow
@@ -554,9 +567,10 @@ def test_parking_low_speed_treatment_does_not_disturb_the_loop() -> None:
 
 
 @pytest.mark.slow
-def test_shuttle_reverses_through_zero() -> None:
-    ours = closed_loop("shuttle", paper_plant())
+@pytest.mark.parametrize("model", ["st", "std"])
+def test_shuttle_reverses_through_zero(model: str) -> None:
+    ours = closed_loop("shuttle", paper_plant(model))
     kin = closed_loop("shuttle", KinematicPlant(CarParams()))
     speed = ours.signals["speed"]
     assert speed.min() < -0.1 and speed.max() > 0.1
-    assert max_distance(ours, kin) < SHUTTLE_DISTANCE
+    assert max_distance(ours, kin) < SHUTTLE_DISTANCE[model]
