@@ -250,6 +250,10 @@ STD_EXACT_SPEED = single_track.STD_V_S + 19.1 * single_track.STD_V_B
 
 # -- physics checks beyond CommonRoad --------------------------------------------------
 
+#: The equilibrium is a 2x2 solve of the affine RHS: rounding only.
+UNDERSTEER_RTOL = 1e-9
+
+
 def test_st_understeer_gradient_with_unequal_axles() -> None:
     """Steady turning of the linear ST: delta - L psi_dot / v = K |v| psi_dot / g with
     K = (1 / C_Sf - 1 / C_Sr) / mu (the textbook linear bicycle), f1tenth's own axles."""
@@ -264,7 +268,8 @@ def test_st_understeer_gradient_with_unequal_axles() -> None:
         A = np.column_stack([yaw_beta_rates(1.0, 0.0) - f0, yaw_beta_rates(0.0, 1.0) - f0])
         r, _ = np.linalg.solve(A, -f0)
         # backing up, the tyres turned half a turn: the same relation in |v|
-        assert delta - p.L * r / v == pytest.approx(K * abs(v) * r / G, rel=1e-9, abs=1e-15)
+        assert delta - p.L * r / v == pytest.approx(K * abs(v) * r / G, rel=UNDERSTEER_RTOL,
+                                                         abs=1e-15)
 
 
 #: Largest change of carsim's ST right-hand side across 2e-9 m/s of speed at the band's
@@ -429,8 +434,16 @@ def test_plant_is_the_kinematic_car_at_walking_pace(model: str) -> None:
     a, b = car.true_state(), kin.true_state()
     assert math.hypot(a.x - b.x, a.y - b.y) < WALKING_OPEN_LOOP_TOLERANCE
     assert a.theta == pytest.approx(b.theta, abs=WALKING_OPEN_LOOP_TOLERANCE)
-    assert a.psi == pytest.approx(b.psi, abs=1e-9)
+    assert a.psi == pytest.approx(b.psi, abs=STEERING_ATOL)
     assert car.diagnostics()["speed"] == pytest.approx(0.8, abs=2e-3)
+
+
+#: Yaw rate per speed after 2 s at 0.3 m/s: the tyres' slip (a_y ~ 0.1 m/s^2) and the STD's
+#: 2 % kinematic share at that speed keep it within this of the limit formula [-].
+CURVATURE_RTOL = 0.01
+#: Integrator tolerance on the plant's steering angle at a limit or on the command [rad]:
+#: the adaptive steps overshoot the kink of the limit by at most this.
+STEERING_ATOL = 1e-6
 
 
 def test_st_turns_less_than_the_kinematic_car_at_large_steering() -> None:
@@ -448,9 +461,9 @@ def test_st_turns_less_than_the_kinematic_car_at_large_steering() -> None:
         x = car.state()
         if rear_axle:
             assert x[5] / (x[3] * math.cos(x[6])) == pytest.approx(math.tan(delta) / p.L,
-                                                                   rel=0.01)
+                                                                   rel=CURVATURE_RTOL)
         else:
-            assert x[5] / x[3] == pytest.approx(delta / p.L, rel=0.01)
+            assert x[5] / x[3] == pytest.approx(delta / p.L, rel=CURVATURE_RTOL)
 
 
 def test_plant_reports_the_steering_rate_limit() -> None:
@@ -479,8 +492,8 @@ def test_plant_reports_the_steering_angle_limit() -> None:
     plant.advance(hold(0.0, 2.0, 0.6, 1.0), 0.2)  # a command beyond the car's steering
     d = plant.diagnostics()
     assert d["steering_angle_limited"] == 1.0
-    assert plant.state()[2] == pytest.approx(p.delta_max, abs=1e-6)
-    assert d["steering_error"] == pytest.approx(0.6 - p.delta_max, abs=1e-6)
+    assert plant.state()[2] == pytest.approx(p.delta_max, abs=STEERING_ATOL)
+    assert d["steering_error"] == pytest.approx(0.6 - p.delta_max, abs=STEERING_ATOL)
 
 
 def test_plant_reports_the_acceleration_limit() -> None:
