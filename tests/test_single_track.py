@@ -405,6 +405,11 @@ def test_plant_measures_the_rear_axle() -> None:
     assert tuple(plant.diagnostics()) == DIAGNOSTICS
 
 
+#: Integrator tolerance on the plant's steering angle at a limit or on the command [rad]:
+#: the adaptive steps overshoot the kink of the limit by at most this.
+STEERING_ATOL = 1e-6
+
+
 #: Open loop at walking pace, steering within 0.15 rad: the single-track car is the
 #: kinematic car up to its tyre slip (a_y < 0.1 m/s^2 here) and, for ST, its linearised
 #: steering (0.7 % less turning at 0.15 rad); either moves it by under this in 3 s [m].
@@ -441,9 +446,6 @@ def test_plant_is_the_kinematic_car_at_walking_pace(model: str) -> None:
 #: Yaw rate per speed after 2 s at 0.3 m/s: the tyres' slip (a_y ~ 0.1 m/s^2) and the STD's
 #: 2 % kinematic share at that speed keep it within this of the limit formula [-].
 CURVATURE_RTOL = 0.01
-#: Integrator tolerance on the plant's steering angle at a limit or on the command [rad]:
-#: the adaptive steps overshoot the kink of the limit by at most this.
-STEERING_ATOL = 1e-6
 
 
 def test_st_turns_less_than_the_kinematic_car_at_large_steering() -> None:
