@@ -78,10 +78,12 @@ def definition(spec: SweepSpec) -> dict[str, Any]:
     The values of the axes are not in it: a sweep refined or extended (more values, more
     samples) is the same sweep, and its stored points are reused.
     """
-    return json.loads(canon.dumps({
-        "name": spec.name, "base": spec.base, "bases": sorted(spec.base_docs),
-        "plant": spec.plant, "set": spec.fixed, "axes": spec.axis_keys,
-        "scale_horizon": spec.scale_horizon, "converge_tol": spec.converge_tol}))
+    doc = {"name": spec.name, "base": spec.base, "bases": sorted(spec.base_docs),
+           "plant": spec.plant, "set": spec.fixed, "axes": spec.axis_keys,
+           "scale_horizon": spec.scale_horizon, "converge_tol": spec.converge_tol}
+    if spec.scale_gains:  # only when set: definitions stored before the key still match
+        doc["scale_gains"] = True
+    return json.loads(canon.dumps(doc))
 
 
 def runs_physics(spec: SweepSpec) -> bool:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from carsim.controller import Gains
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.preflight import check_budget, estimate
 from carsim.references import REFERENCES
@@ -93,7 +94,8 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
         doc["name"] = f"{spec.name}#{index}"
         sc = scenario_from_dict(doc, where)
         if scale != 1.0:
-            sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon)
+            sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon,
+                             spec.scale_gains)
         # Checked here, not when the run starts; the memory first (time_grid allocates).
         check_budget(estimate(sc.horizon, sc.control_period, spec.plant), where)
         t = time_grid(sc.horizon, sc.control_period)
@@ -129,16 +131,25 @@ def check_scaled_speed(sc: Scenario, t: np.ndarray, scale: float) -> None:
             " speed_scale or a shorter control_period")
 
 
-def time_scaled(sc: Scenario, s: float, scale_horizon: bool) -> Scenario:
+def time_scaled(sc: Scenario, s: float, scale_horizon: bool,
+                scale_gains: bool = False) -> Scenario:
     """``sc`` with its reference replayed ``s`` times as fast.
 
     The compensator's initial speed and acceleration scale with the reference (``u1 s``,
     ``p1 s^2``) so the start is as consistent with the reference as in the base. With
     ``scale_horizon`` the run covers the same path (horizon and steady window / ``s``, the
-    horizon rounded to a whole number of control periods).
+    horizon rounded to a whole number of control periods). With ``scale_gains`` the error
+    poles are ``s`` times the base's (coefficients ``c2 s, c1 s^2, c0 s^3``): the paper's
+    design procedure for the faster manoeuvre, under which the ideal closed loop is the base's
+    in the clock ``s t``.
     """
     changes: dict[str, Any] = {"reference": TimeScaledReference(sc.reference, s),
                                "u1": sc.u1 * s, "p1": sc.p1 * s * s}
+    if scale_gains:
+        def faster(c: tuple[float, float, float]) -> tuple[float, float, float]:
+            return (c[0] * s, c[1] * s * s, c[2] * s * s * s)
+
+        changes["gains"] = Gains(faster(sc.gains.x), faster(sc.gains.y))
     if scale_horizon:
         periods = max(1, round(sc.horizon / s / sc.control_period))
         changes["horizon"] = periods * sc.control_period

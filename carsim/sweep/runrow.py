@@ -32,6 +32,7 @@ from carsim.roster import (
 from carsim.scenario import Scenario
 from carsim.sweep.timescale import lateral_acceleration
 from carsim.threads import cached_physics_plant
+from carsim.vehicle.presets import preset
 from carsim.version import __version__
 
 #: Standard gravity [m/s^2], MuJoCo's default ``gravity="0 0 -9.81"`` (the scene keeps it).
@@ -142,6 +143,8 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
             pair_prefix(a.name, b.name))})
     metrics = {k: m.value for k, m in named.items()}
     mu, tau_c = contact_of(sc)
+    if PHYSICS.name not in plants:  # a_y / (mu g) in the friction of the cars that ran
+        mu = (sc.vehicle or preset("paper")).mu
     if PHYSICS.name in results:
         row.update(_creep(results[PHYSICS.name], tau_c))
     failed_checks = [c.metric for c in check_tolerances(

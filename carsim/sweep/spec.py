@@ -75,7 +75,9 @@ _TOP = {
     "plant": f"a plant name or a list of them ({', '.join(ROSTER.names())}; 'both')",
     "mode": f"one of {', '.join(MODES)}",
     "samples": "a positive integer (random/lhs)", "seed": "an integer",
-    "scale_horizon": "true or false", "converge_tol": "a number of metres > 0",
+    "scale_horizon": "true or false",
+    "scale_gains": "true or false (poles times speed_scale: the design for the faster run)",
+    "converge_tol": "a number of metres > 0",
     "metrics": "a list of metric names to plot",
     "plot": ("'panels' (one per metric), 'overlay' (all metrics on one axes, 1-D) or"
              " 'lines' (2-D and more: also one line per combination of the other axes)"),
@@ -153,6 +155,9 @@ class SweepSpec:
     base_doc: dict[str, Any] = field(repr=False)
     #: Scenario documents of the values of a ``base`` axis, by value.
     base_docs: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
+    #: With ``speed_scale``: the error poles times the scale too (the paper's design
+    #: procedure for the faster manoeuvre), instead of the base's gains held.
+    scale_gains: bool = False
 
     @property
     def plants(self) -> tuple[str, ...]:
@@ -433,6 +438,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     if seed < 0:
         raise ConfigurationError(f"{where}: seed = {seed} must be an integer >= 0")
     scale_horizon = typed("scale_horizon", (bool,), False)
+    scale_gains = typed("scale_gains", (bool,), False)
     converge_tol = _num(f"{where}: converge_tol",
                         typed("converge_tol", (int, float), DEFAULT_CONVERGE_TOL))
     if converge_tol <= 0:
@@ -523,7 +529,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(f"{where}: {n} runs is more than {MAX_RUNS}; check the counts")
     return SweepSpec(name, description, path, base, plant, mode, samples, seed,
                      scale_horizon, converge_tol, tuple(metrics), plot, fixed, tuple(axes),
-                     start is not None, base_doc, base_docs)
+                     start is not None, base_doc, base_docs, scale_gains=scale_gains)
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
