@@ -22,6 +22,7 @@ nav:
   - Python API: api.md
   - Scenarios: scenarios.md
   - The car: car.md
+  - Plants: plants.md
   - Results: results.md
   - Reports: reports.md
   - Refusals and exit statuses: refusals.md
