@@ -166,7 +166,7 @@ class SweepResult:
     files: list[Path]
 
 
-def run_sweep(sweep: SweepSpec | str | Path, out: str | Path, *, backend: str = "local",
+def run_sweep(sweep: SweepSpec | str | Path, out: str | Path, *, backend: str = "processes",
               workers: int | None = None, pictures: bool = True) -> SweepResult:
     """Run every point of a sweep not yet stored in ``out``, then draw and summarise it.
 
@@ -176,7 +176,7 @@ def run_sweep(sweep: SweepSpec | str | Path, out: str | Path, *, backend: str = 
         A sweep, or the path of a sweep file.
     out : str or Path
         Folder of the database, pictures and ``summary.md`` (created if missing).
-    backend : {"local", "threads", "ray"}
+    backend : {"processes", "threads", "ray"}
         As ``carsim sweep --backend``.
     workers : int, optional
         Runs at a time (local and threads; default: every core).
@@ -189,12 +189,11 @@ def run_sweep(sweep: SweepSpec | str | Path, out: str | Path, *, backend: str = 
     """
     from carsim.sweep.command import prepare
     from carsim.sweep.command import run_sweep as run_points
-    from carsim.sweep.execute import BACKENDS
+    from carsim.sweep.execute import check_backend
     from carsim.sweep.store import SweepStore
 
     spec = sweep if not isinstance(sweep, str | Path) else load_sweep(sweep)
-    if backend not in BACKENDS:
-        raise ConfigurationError(f"backend={backend!r}; choose one of {', '.join(BACKENDS)}")
+    backend = check_backend(backend)
     if workers is not None and workers < 1:
         raise ConfigurationError(f"workers={workers}: must be >= 1")
     out_dir = Path(out)

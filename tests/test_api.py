@@ -173,7 +173,8 @@ def test_run_sweep_from_a_file_draws_its_pictures(tmp_path: Path) -> None:
 
 
 def test_run_sweep_refuses_an_unknown_backend(tmp_path: Path) -> None:
-    with pytest.raises(ConfigurationError, match="backend='cluster'; choose one of local"):
+    with pytest.raises(ConfigurationError,
+                       match="backend 'cluster'; choose one of processes, threads, ray"):
         carsim.run_sweep(parse_sweep(_tiny_sweep()), tmp_path, backend="cluster")
     assert list(tmp_path.iterdir()) == []
 

@@ -23,7 +23,15 @@ from carsim.outputs import RENDERS_DIRNAME, check_report_name, folder_lock
 from carsim.roster import PHYSICS
 from carsim.sweep import canon
 from carsim.sweep.builtin import builtin_sweeps, describe, sweep_path
-from carsim.sweep.execute import BACKENDS, LOST, check_ray_address, run_local, run_ray
+from carsim.sweep.execute import (
+    BACKEND_ALIASES,
+    BACKENDS,
+    LOST,
+    check_backend,
+    check_ray_address,
+    run_local,
+    run_ray,
+)
 from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
 from carsim.sweep.resolve import check_points
 from carsim.sweep.runrow import run_row, versions
@@ -125,7 +133,7 @@ def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
                + phys_rate * p.scenario.horizon / p.scenario.physics.timestep for p in points)
 
 
-def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
+def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "processes",
               workers: int | None = None, address: str | None = None,
               stream: TextIO | None = None, progress_mode: str = "auto",
               append: bool = False) -> dict[str, int]:
@@ -136,6 +144,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "local",
     ``lost`` (runs whose worker died or was lost: not stored, so a rerun retries them).
     """
     stream = stream if stream is not None else sys.stderr
+    backend = check_backend(backend)
     points, texts, keys = prepare(spec)
     with SweepStore(out_dir / STORE_NAME) as store:
         store.check_owner(definition(spec), append=append)
@@ -338,10 +347,12 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dry-run", action="store_true",
                    help="validate, print the run count and a CPU-time estimate, run nothing")
     p.add_argument("--export", choices=("csv",), help="write the stored table (sweep.csv)")
-    p.add_argument("--backend", choices=BACKENDS, default="local",
-                   help="local process pool (default), threads over the compiled loop, or ray")
+    p.add_argument("--backend", choices=(*BACKENDS, *BACKEND_ALIASES), default="processes",
+                   help="processes: a process pool on this machine (the default; also called"
+                        " local), threads over the compiled loop, or ray")
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
-    p.add_argument("--workers", type=int, help="runs at a time (local; default: all cores)")
+    p.add_argument("--workers", type=int,
+                   help="runs at a time (processes, threads; default: all cores)")
     p.add_argument("--force", action="store_true",
                    help="replace --out even if it is not a sweep folder of carsim's (never the"
                         " working directory, home or root)")

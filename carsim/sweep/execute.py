@@ -17,10 +17,21 @@ from carsim.errors import ConfigurationError
 from carsim.roster import PlantChoice
 from carsim.scenario import Scenario
 
-#: ``local``: worker processes; ``threads``: threads over the compiled loop in this process
-#: (the compiled runs release the GIL; best for sweeps of the MuJoCo car alone); ``ray``: a
-#: cluster.
-BACKENDS = ("local", "threads", "ray")
+#: ``processes``: worker processes on this machine (``carsim.batch``'s name too); ``threads``:
+#: threads over the compiled loop in this process (the compiled runs release the GIL; best
+#: for sweeps of the MuJoCo car alone); ``ray``: a cluster.
+BACKENDS = ("processes", "threads", "ray")
+#: Other names of a backend: ``local`` is the process pool.
+BACKEND_ALIASES = {"local": "processes"}
+
+
+def check_backend(name: str) -> str:
+    """The backend ``name`` stands for (an alias resolved), or a one-line error."""
+    name = BACKEND_ALIASES.get(name, name)
+    if name not in BACKENDS:
+        raise ConfigurationError(
+            f"backend {name!r}; choose one of {', '.join(BACKENDS)} (local = processes)")
+    return name
 #: ``error_cause`` of a run whose worker died or was lost: not the run's outcome.
 LOST = "worker_lost"
 #: Longest wait for a Ray cluster's address to resolve and accept a connection [s]; Ray
