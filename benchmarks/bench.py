@@ -57,8 +57,8 @@ from carsim.kinematics import CarState  # noqa: E402
 from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Measurement  # noqa: E402
 from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
-from carsim.scenario_grid import grid  # noqa: E402
 from carsim.simulate import run_continuous, run_sampled  # noqa: E402
+from carsim.sweep.spec import parse_sweep  # noqa: E402
 
 #: Folder holding the carsim package this process imported: the ``validate`` subprocess
 #: runs the same code.
@@ -388,9 +388,12 @@ def _assert_same(a: Sequence[RunResult], b: Sequence[RunResult]) -> None:
 
 
 def batch_scenarios(horizon: float, count: int = 8) -> list[Scenario]:
-    base = get_scenario("lane_change").with_(horizon=horizon)
-    offsets = [(0.1 * (i % 4) - 0.15, 0.1 * (i // 4) - 0.05) for i in range(count)]
-    return grid(base, initial_offsets=offsets)
+    """``count`` (a multiple of 4) lane changes from start offsets 10 cm apart."""
+    doc = {"name": "batch", "base": "lane_change", "set": {"horizon": horizon},
+           "start_poses": {"x": [0.1 * i - 0.15 for i in range(4)],
+                           "y": [0.1 * j - 0.05 for j in range(max(1, count // 4))],
+                           "relative": True}}
+    return [p.scenario for p in parse_sweep(doc).points()]
 
 
 def bench_batch(horizons: Sequence[float], repeat: int, workers: int) -> list[Row]:

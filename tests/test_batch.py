@@ -32,7 +32,7 @@ from carsim.outputs import DestinationBusyError, OutputError
 from carsim.references import LaneChangeReference, ShuttleReference
 from carsim.render import RenderUnavailableError
 from carsim.scenario import Scenario, get_scenario
-from carsim.scenario_grid import grid
+from carsim.sweep.spec import parse_sweep
 
 #: Seconds each run of the early-close test takes, so that it is still going when closed.
 SLOW_RUN = 0.3
@@ -240,34 +240,42 @@ def test_bad_arguments() -> None:
     assert run_batch([]) == []
 
 
+def _points(doc: dict) -> list[Scenario]:
+    """The scenarios of a sweep document: the one grid of scenarios (carsim.sweep)."""
+    return [p.scenario for p in parse_sweep({"name": "grid", "base": "lane_change", **doc}
+                                            ).points()]
+
+
 def test_grid_product_order_names_and_values() -> None:
     base = get_scenario("lane_change").with_(horizon=5.0)
-    scs = grid(base, initial_offsets=[(0.0, 0.0), (0.1, -0.2, 0.05)], seeds=[1, 2],
-               control_period=[0.01, 0.005])
+    scs = _points({"set": {"horizon": 5.0},
+                   "axes": {"physics.seed": [1, 2], "control_period": [0.01, 0.005]},
+                   "start_poses": {"x": [0.1], "y": [-0.2], "theta": [0.0, 0.05],
+                                   "relative": True}})
     assert len(scs) == 8
     assert len({sc.name for sc in scs}) == 8
-    assert scs[0].name == "lane_change[offset=(0,0),seed=1,control_period=0.01]"
-    assert [sc.physics.seed for sc in scs[:4]] == [1, 1, 2, 2]
-    assert [sc.control_period for sc in scs[:2]] == [0.01, 0.005]
+    assert scs[0].name == "grid#0"
+    assert [sc.physics.seed for sc in scs] == [1, 1, 1, 1, 2, 2, 2, 2]
+    assert [sc.control_period for sc in scs[:4]] == [0.01, 0.01, 0.005, 0.005]
     last = scs[-1]
     assert last.initial == CarState(base.initial.x + 0.1, base.initial.y - 0.2,
                                     base.initial.theta + 0.05, base.initial.psi)
     assert last.horizon == base.horizon and last.reference == base.reference
-    # Physics options by field name.
-    (lat,) = grid(base, latency=[0.002])
-    assert lat.physics.latency == 0.002 and lat.name == "lane_change[latency=0.002]"
-    assert grid(base) == [base]
+    # Physics options by key.
+    (lat,) = _points({"axes": {"physics.latency": [0.002]}})
+    assert lat.physics.latency == 0.002 and lat.name == "grid#0"
+    (same,) = _points({"axes": {"horizon": [base.horizon]}, "set": {}})
+    assert same.with_(name=base.name) == base
 
 
 def test_grid_errors_name_the_problem() -> None:
-    base = get_scenario("lane_change")
-    with pytest.raises(ConfigurationError, match="not a Scenario or PhysicsConfig field"):
-        grid(base, wheelbase=[1.0])
+    with pytest.raises(ConfigurationError, match="unknown key 'wheelbase'"):
+        _points({"axes": {"wheelbase": [1.0]}})
     with pytest.raises(ConfigurationError, match="no values"):
-        grid(base, seeds=[])
-    point = r"grid point lane_change\[control_period=0.0015\]"
+        _points({"axes": {"physics.seed": []}})
+    point = r"point #0 \(control_period=0.0015\)"
     with pytest.raises(ConfigurationError, match=point):
-        grid(base, control_period=[0.0015])  # not a multiple of the 1 ms timestep
+        _points({"axes": {"control_period": [0.0015]}})  # not a multiple of the 1 ms step
 
 
 @pytest.mark.slow

@@ -294,6 +294,6 @@ def test_floor_friction_never_enters_a_tyre_contact() -> None:
 @pytest.mark.slow
 def test_scenarios_do_not_import_mujoco() -> None:
     # PhysicsConfig lives in every scenario; a kinematic-only run must not need mujoco.
-    code = ("import sys, carsim.scenario_file, carsim.scenario_grid;"
+    code = ("import sys, carsim.scenario_file, carsim.sweep.spec;"
             " sys.exit('mujoco' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

@@ -159,7 +159,7 @@ def test_no_plant_label_literal_outside_the_roster() -> None:
     """
     labels = {r.label for r in ROSTER.runs()} | set(ROSTER.names()) | set(roster.ALIASES)
     tables = {p.config_table for p in ROSTER if p.config_table}
-    table_readers = {"carsim/scenario_file.py", "carsim/scenario_grid.py", "carsim/report.py",
+    table_readers = {"carsim/scenario_file.py", "carsim/report.py",
                      "carsim/sweep/spec.py", "carsim/sweep/canon.py"}
     keywords = {"which"}  # matplotlib's grid(which="both") is not a plant choice
     offenders = []
