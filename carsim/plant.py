@@ -82,9 +82,13 @@ class Command:
         return self.M * math.tanh(self.w + self.mu2 * tau)
 
     def steering_rate(self, tau: float) -> float:
-        """Commanded steering rate ``u2 = M sech^2(w) mu2`` [rad/s] at ``tau`` [s]."""
-        s = 1.0 / math.cosh(self.w + self.mu2 * tau)
-        return self.M * s * s * self.mu2
+        """Commanded steering rate ``u2 = M sech^2(w) mu2`` [rad/s] at ``tau`` [s].
+
+        ``sech^2 x = 4 e^{-2|x|} / (1 + e^{-2|x|})^2`` has no overflow for any ``w``
+        (``cosh`` overflows past |x| = 710, with the steering pressed against its limit).
+        """
+        e = math.exp(-2.0 * abs(self.w + self.mu2 * tau))
+        return self.M * (4.0 * e / ((1.0 + e) * (1.0 + e))) * self.mu2
 
 
 class Plant(Protocol):

@@ -37,3 +37,10 @@ def test_the_mujoco_plant_logs_qpos_and_the_kinematic_one_does_not() -> None:
     q[:] = 1e9  # a copy: the simulator is untouched
     assert np.all(plant.qpos() != 1e9)
     assert not isinstance(KinematicPlant(CarParams()), QposPlant)
+
+
+def test_steering_rate_has_no_overflow_against_the_limit() -> None:
+    # w = 800: the steering pressed against its limit, where cosh(w) overflows a float.
+    cmd = Command(t=0.0, u1=1.0, p1=0.0, mu1=0.0, w=800.0, mu2=0.5, M=1.0)
+    assert cmd.steering_rate(0.0) == 0.0
+    assert Command(0.0, 1.0, 0.0, 0.0, -800.0, 0.5, 1.0).steering_rate(0.1) == 0.0
