@@ -75,6 +75,7 @@ def test_bad_plant_choices_are_refused_in_one_line(bad: object, says: str) -> No
     assert "\n" not in str(err.value) and "kinematic, physics" in str(err.value)
 
 
+@pytest.mark.slow
 def test_a_registered_plant_runs_with_metrics_for_every_pair(delayed) -> None:
     result = run_scenario(short(), "kinematic,delayed")
     assert list(result.runs) == ["kinematic-continuous", "kinematic-sampled", "delayed"]
@@ -96,6 +97,7 @@ def test_the_kinematic_physics_pair_keeps_its_names(delayed) -> None:
     assert not any(n.startswith("kinematic_vs_physics") for n in names)
 
 
+@pytest.mark.slow
 def test_a_registered_plant_has_its_report(delayed, tmp_path) -> None:
     result = run_scenario(short(), ["kinematic", "delayed"])
     write_report(result, tmp_path / "out")
@@ -113,6 +115,7 @@ def test_a_registered_plant_has_its_report(delayed, tmp_path) -> None:
     assert "delayed.csv" in doc["csv_columns"]
 
 
+@pytest.mark.slow
 def test_a_scenario_file_names_the_plants_and_their_tolerances(delayed) -> None:
     sc = scenario_from_dict({"base": "lane_change", "horizon": HORIZON,
                              "plant": ["kinematic", "delayed"],
@@ -125,6 +128,7 @@ def test_a_scenario_file_names_the_plants_and_their_tolerances(delayed) -> None:
         scenario_from_dict({"base": "lane_change", "plant": "rocket"}, "toy.toml")
 
 
+@pytest.mark.slow
 def test_the_cli_runs_a_registered_plant(delayed, tmp_path, capsys) -> None:
     out = tmp_path / "cli"
     rc = cli_main(["run", "lane_change", "--plant", "kinematic,delayed", "--horizon",
@@ -134,6 +138,7 @@ def test_the_cli_runs_a_registered_plant(delayed, tmp_path, capsys) -> None:
     assert "plant(s): kinematic, delayed" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_sweep_over_a_registered_plant(delayed, tmp_path) -> None:
     spec = parse_sweep({"name": "toy", "base": "lane_change", "plant": ["kinematic", "delayed"],
                         "set": {"horizon": HORIZON}, "axes": {"u1": [0.8, 1.0]},

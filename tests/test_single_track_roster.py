@@ -22,6 +22,7 @@ HORIZON = 4.0
 WALKING_PACE_AGREEMENT = 1e-3
 
 
+@pytest.mark.slow
 def test_single_track_metrics_are_what_a_run_reports() -> None:
     sc = get_scenario("lane_change").with_(horizon=HORIZON)
     result = run_scenario(sc, "kinematic,single_track")
@@ -64,6 +65,7 @@ def test_single_track_options_are_validated() -> None:
         scenario_from_dict({"base": "lane_change", "single_track": {"steer_gain": -1}}, "s")
 
 
+@pytest.mark.slow
 def test_the_single_track_run_has_its_report(tmp_path) -> None:
     sc = get_scenario("lane_change").with_(horizon=HORIZON)
     result = run_scenario(sc, ["kinematic", "single_track"])
