@@ -148,8 +148,7 @@ def replay_input(sc: Scenario, plant: MujocoPlant,
     plant.reset(sc.initial, sc.u1)
     ctrl[:] = d.ctrl
     prof = np.empty((len(cmds) * n, 3))
-    arr = loop._plant_arrays(plant)
-    servo_profile(arr.pf, arr.pi, cmds, sc.params.M, n, prof)
+    servo_profile(loop.plant_arrays(plant).pc, cmds, sc.params.M, n, prof)
     c = loop_constants(plant)
     ctrl[:, c.drive_actuator] = prof[:, 0]
     ctrl[:, c.steer_actuators[0]] = prof[:, 1]

@@ -126,8 +126,7 @@ def test_servo_profile_is_the_linkage_loop_ctrl() -> None:
     cmds = np.hstack([rec.compensator, rec.inputs])[:-1]
     n = plant.steps_per_period(sc.control_period)
     prof = np.empty((len(cmds) * n, 3))
-    fplant.servo_profile(loop._plant_arrays(plant).pf, loop._plant_arrays(plant).pi, cmds,
-                         sc.params.M, n, prof)
+    fplant.servo_profile(loop.plant_arrays(plant).pc, cmds, sc.params.M, n, prof)
     plant.reset(sc.initial, sc.u1)
     col = plant._steer_acts[0]
     for j, (u1, p1, w, mu1, mu2) in enumerate(cmds.tolist()):
@@ -170,21 +169,21 @@ def test_servo_period_equals_run_servo() -> None:
     py, cc = make_physics_plant(sc), make_physics_plant(sc)
     py.reset(sc.initial, sc.u1)
     cc.reset(sc.initial, sc.u1)
-    arr = loop._plant_arrays(cc)
+    arr = loop.plant_arrays(cc)
     b = arr.binding
-    ps, pn, ring, normals = loop._plant_state(cc, arr, len(cmds))
+    ps, ring, normals = loop.plant_state(cc, arr, len(cmds))
     n = cc.steps_per_period(sc.control_period)
     for cmd in cmds[:-1]:
         mp = py.advance(cmd, sc.control_period)
         with guard.installed():  # the compiled physics step runs only under the guard
             st = fplant.servo_period(b.model_ptr, b.data_ptr, b.ctrl, b.ncon, b.contacts,
                                      b.con_stride, b.con_geom, arr.tyres, arr.chassis,
-                                     arr.pf, arr.pi, pn, b.sensordata, ring, cmd.u1, cmd.p1,
+                                     arr.pc, ps[0], b.sensordata, ring, cmd.u1, cmd.p1,
                                      cmd.mu1, cmd.w, cmd.mu2, cmd.M, n)
         assert st == fplant.OK
-        st, x, y, th, psi = fplant.finish(b.sensordata, b.warnings, arr.pf, arr.pi, ps, pn,
-                                        ring, normals, cmd.u1, cmd.p1, cmd.mu1, cmd.w,
-                                        cmd.mu2, cmd.M, n)
+        st, x, y, th, psi = fplant.finish(b.sensordata, b.warnings, arr.pc, ps[0], ring,
+                                          normals, cmd.u1, cmd.p1, cmd.mu1, cmd.w, cmd.mu2,
+                                          cmd.M, n)
         assert st == fplant.OK
         assert np.array_equal(py.data.ctrl, cc.data.ctrl)
         assert (mp.x, mp.y, mp.theta, mp.psi) == (x, y, th, psi)

@@ -1,8 +1,9 @@
 """The compiled controller: :class:`carsim.controller.DFLController` over arrays.
 
 :func:`update` is :meth:`DFLController.update` at one measurement (law (27), compensator,
-singularity policy), operation for operation, over the controller's constants ``cf`` and
-its state ``cs`` (:func:`controller_arrays`); it writes events as rows of numbers, which
+singularity policy), operation for operation, over the controller's constants ``cc``
+(:class:`ControllerConstants`) and its state ``cs`` (a :data:`CONTROLLER_STATE` record;
+both from :func:`controller_arrays`); it writes events as rows of numbers, which
 :func:`hand_back` turns into the Python controller's :class:`PolicyEvent` objects (their
 messages built by :mod:`carsim.controller` itself). Both compiled loops
 (:mod:`carsim.fast.loop`, :mod:`carsim.fast.kinematic`) call it.
@@ -11,6 +12,7 @@ messages built by :mod:`carsim.controller` itself). Both compiled loops
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,32 +20,62 @@ from carsim.controller import DFLController, coast_event, parked_event
 from carsim.events import PolicyEvent
 from carsim.fast import kernels
 from carsim.fast.jit import jit_inline
-from carsim.fast.plant import ERR_CONTROLLER, ERR_REFERENCE, OK, tanh_reusing
+from carsim.fast.plant import (
+    ERR_CONTROLLER,
+    ERR_REFERENCE,
+    OK,
+    Record,
+    make_record,
+    tanh_reusing,
+)
 
 #: Event kinds written by the compiled controller.
 EV_COAST_START, EV_COAST_END, EV_PARKED_SLOW, EV_PARKED_LIMIT = range(4)
 
-# Controller constants CF (floats) and controller state CS (floats).
-(CF_L, CF_M, CF_MIN_SPEED, CF_GOAL_TOL, CF_MARGIN, CF_GX, CF_GY, CF_HAS_GOAL, CF_RAISE,
- CF_MEASURED_W) = range(10)
-CS_U1, CS_P1, CS_W, CS_STOPPED, CS_COASTING = range(5)
+
+
+class ControllerConstants(NamedTuple):
+    """The controller's constants as the compiled law reads them.
+
+    ``L``, ``M``: wheelbase [m] and steering limit [rad]; the policy's ``min_speed`` [m/s],
+    ``goal_tol`` [m] and ``margin`` (steering margin); ``(gx, gy)`` the reference's goal
+    [m] when ``has_goal``; ``raise_when_slow``: ``on_zero_speed == "raise"``;
+    ``measured_w``: ``w_source == "measured"``.
+    """
+
+    L: float
+    M: float
+    min_speed: float
+    goal_tol: float
+    margin: float
+    gx: float
+    gy: float
+    has_goal: bool
+    raise_when_slow: bool
+    measured_w: bool
+
+
+#: The compensator state of the compiled controller, one record (written in place):
+#: ``u1`` [m/s], ``p1`` [m/s^2], ``w``, and the policy's ``stopped`` and ``coasting``.
+CONTROLLER_STATE = np.dtype([("u1", "f8"), ("p1", "f8"), ("w", "f8"), ("stopped", "?"),
+                             ("coasting", "?")], align=True)
 
 
 @jit_inline
-def _park(cf: np.ndarray, cs: np.ndarray, x: float, y: float) -> tuple[bool, float]:
-    if cf[CF_HAS_GOAL] == 0.0:
+def _park(cc: ControllerConstants, cs: Record, x: float, y: float) -> tuple[bool, float]:
+    if not cc.has_goal:
         return False, 0.0
-    dist = kernels.hypot(x - cf[CF_GX], y - cf[CF_GY])
-    if dist > cf[CF_GOAL_TOL]:
+    dist = kernels.hypot(x - cc.gx, y - cc.gy)
+    if dist > cc.goal_tol:
         return False, dist
-    cs[CS_STOPPED] = 1.0
+    cs.stopped = True
     return True, dist
 
 
 @jit_inline
 def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
-        cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float, theta: float, w: float,
-        u1: float, p1: float, ev: np.ndarray, nev: int, tanh_arg: float,
+        cc: ControllerConstants, cs: Record, t: float, x: float, y: float, theta: float,
+        w: float, u1: float, p1: float, ev: np.ndarray, nev: int, tanh_arg: float,
         tanh_val: float) -> tuple[int, float, float, int]:
     """:meth:`DFLController.law`: ``(status, mu1, mu2, number of events)``.
 
@@ -51,39 +83,39 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
     ``tanh(tanh_arg)``, already computed: it stands for ``tanh(w)`` when ``w`` is
     ``tanh_arg``.
     """
-    if cs[CS_STOPPED] != 0.0:
+    if cs.stopped:
         return OK, 0.0, 0.0, nev
     tw = tanh_reusing(w, tanh_arg, tanh_val)
-    at_limit = abs(tw) >= 1.0 - cf[CF_MARGIN]
-    slow = abs(u1) < cf[CF_MIN_SPEED]
+    at_limit = abs(tw) >= 1.0 - cc.margin
+    slow = abs(u1) < cc.min_speed
     if at_limit:
-        parked, dist = _park(cf, cs, x, y)
+        parked, dist = _park(cc, cs, x, y)
         if not parked:
             return ERR_CONTROLLER, 0.0, 0.0, nev
         ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_LIMIT, abs(u1), dist
         return OK, 0.0, 0.0, nev + 1
     if slow:
-        parked, dist = _park(cf, cs, x, y)
+        parked, dist = _park(cc, cs, x, y)
         if parked:
             ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_PARKED_SLOW, abs(u1), dist
             return OK, 0.0, 0.0, nev + 1
     c, s = math.cos(theta), math.sin(theta)
-    L, M = cf[CF_L], cf[CF_M]
+    L, M = cc.L, cc.M
     b1, b2 = kernels.demanded_cs(kind, rp, breaks, coef, gains, t, x, y, c, s,
                                  kernels.eta1_t(tw, L, M), u1, p1)
     if math.isnan(b1) and kind == kernels.REF_WAYPOINTS:
         return ERR_REFERENCE, 0.0, 0.0, nev
     if slow:
-        if cf[CF_RAISE] != 0.0:
+        if cc.raise_when_slow:
             return ERR_CONTROLLER, 0.0, 0.0, nev
-        if cs[CS_COASTING] == 0.0:
-            cs[CS_COASTING] = 1.0
+        if not cs.coasting:
+            cs.coasting = True
             ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_START, abs(u1), 0.0
             nev += 1
         mu1, mu2 = kernels.coast_inputs_cs(c, s, b1, b2)
         return OK, mu1, mu2, nev
-    if cs[CS_COASTING] != 0.0:
-        cs[CS_COASTING] = 0.0
+    if cs.coasting:
+        cs.coasting = False
         ev[nev, 0], ev[nev, 1], ev[nev, 2], ev[nev, 3] = t, EV_COAST_END, abs(u1), 0.0
         nev += 1
     mu1, mu2 = kernels.tracking_inputs_cs(c, s, kernels.beta_t(w, tw, L, M), u1, b1, b2)
@@ -94,52 +126,57 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
 
 @jit_inline
 def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-           gains: np.ndarray, cf: np.ndarray, cs: np.ndarray, t: float, x: float, y: float,
-           theta: float, psi: float, period: float, cmds: np.ndarray, k: int, ev: np.ndarray,
-           nev: int, tanh_arg: float = math.nan,
+           gains: np.ndarray, cc: ControllerConstants, cs: Record, t: float, x: float,
+           y: float, theta: float, psi: float, period: float, cmds: np.ndarray, k: int,
+           ev: np.ndarray, nev: int, tanh_arg: float = math.nan,
            tanh_val: float = math.nan) -> tuple[int, int]:
     """:meth:`DFLController.update` at a measurement: ``(status, number of events)``.
 
     Writes the command ``(u1, p1, w, mu1, mu2)`` into row ``k`` of ``cmds`` and advances the
     compensator state ``cs`` to the end of the period.
     """
-    M = cf[CF_M]
-    if cf[CF_MEASURED_W] != 0.0:
-        limit = M * (1.0 - cf[CF_MARGIN])
+    M = cc.M
+    if cc.measured_w:
+        limit = M * (1.0 - cc.margin)
         pm = max(-limit, min(limit, psi))
         if not -M < pm < M:
             return ERR_CONTROLLER, nev
-        cs[CS_W] = math.atanh(pm / M)
-    st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cf, cs, t, x, y, theta,
-                            cs[CS_W], cs[CS_U1], cs[CS_P1], ev, nev, tanh_arg, tanh_val)
+        cs.w = math.atanh(pm / M)
+    st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cc, cs, t, x, y, theta,
+                            cs.w, cs.u1, cs.p1, ev, nev, tanh_arg, tanh_val)
     if st != OK:
         return st, nev
-    if cs[CS_STOPPED] != 0.0:
-        cs[CS_U1] = 0.0
-        cs[CS_P1] = 0.0
-    cu1, cp1, cw = cs[CS_U1], cs[CS_P1], cs[CS_W]
+    if cs.stopped:
+        cs.u1 = 0.0
+        cs.p1 = 0.0
+    cu1, cp1, cw = cs.u1, cs.p1, cs.w
     # Rows written by index, not through a view: a view costs the runtime two atomic
     # reference-count updates per period.
     cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4] = cu1, cp1, cw, mu1, mu2
     T = period
-    cs[CS_U1] = cu1 + T * (cp1 + 0.5 * mu1 * T)
-    cs[CS_P1] = cp1 + mu1 * T
-    cs[CS_W] = cw + mu2 * T
+    cs.u1 = cu1 + T * (cp1 + 0.5 * mu1 * T)
+    cs.p1 = cp1 + mu1 * T
+    cs.w = cw + mu2 * T
     return OK, nev
 
 
+def controller_arrays(c: DFLController) -> tuple[ControllerConstants, np.ndarray, np.ndarray]:
+    """``(cc, cs, gains)`` of a reset controller: constants, compensator state, gains.
 
-def controller_arrays(c: DFLController) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(cf, cs, gains)`` of a reset controller: constants, compensator state, gains."""
+    ``cs`` is a one-element :data:`CONTROLLER_STATE` array (the compiled loops write its
+    record); ``gains`` ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
+    """
     pol = c.policy
     goal = c.reference.goal
-    cf = np.array([c.params.L, c.params.M, pol.min_speed, pol.goal_tolerance,
-                   pol.steering_margin, goal[0] if goal else 0.0, goal[1] if goal else 0.0,
-                   1.0 if goal is not None else 0.0, 1.0 if pol.on_zero_speed == "raise" else 0.0,
-                   1.0 if c.w_source == "measured" else 0.0])
-    cs = np.array([c.state.u1, c.state.p1, c.state.w, 0.0, 0.0])
+    cc = make_record(
+        ControllerConstants, L=c.params.L, M=c.params.M, min_speed=pol.min_speed,
+        goal_tol=pol.goal_tolerance, margin=pol.steering_margin,
+        gx=goal[0] if goal else 0.0, gy=goal[1] if goal else 0.0, has_goal=goal is not None,
+        raise_when_slow=pol.on_zero_speed == "raise", measured_w=c.w_source == "measured")
+    cs = np.zeros(1, dtype=CONTROLLER_STATE)
+    cs[0]["u1"], cs[0]["p1"], cs[0]["w"] = c.state.u1, c.state.p1, c.state.w
     gains = np.array([*c.gains.x, *c.gains.y])
-    return cf, cs, gains
+    return cc, cs, gains
 
 
 def policy_event(c: DFLController, row: np.ndarray) -> PolicyEvent:
@@ -155,10 +192,11 @@ def policy_event(c: DFLController, row: np.ndarray) -> PolicyEvent:
 
 def hand_back(c: DFLController, cs: np.ndarray, ev: np.ndarray, nev: int) -> None:
     """Write the compiled controller's final state and its ``nev`` events back into ``c``."""
-    c.state.u1, c.state.p1, c.state.w = float(cs[CS_U1]), float(cs[CS_P1]), float(cs[CS_W])
-    c.stopped, c.coasting = bool(cs[CS_STOPPED]), bool(cs[CS_COASTING])
+    r = cs[0]
+    c.state.u1, c.state.p1, c.state.w = float(r["u1"]), float(r["p1"]), float(r["w"])
+    c.stopped, c.coasting = bool(r["stopped"]), bool(r["coasting"])
     c.events = [policy_event(c, ev[i]) for i in range(nev)]
 
 
-__all__ = ["CF_M", "CF_MEASURED_W", "CS_COASTING", "CS_P1", "CS_STOPPED", "CS_U1", "CS_W",
-           "controller_arrays", "hand_back", "law", "policy_event", "update"]
+__all__ = ["CONTROLLER_STATE", "ControllerConstants", "controller_arrays", "hand_back", "law",
+           "policy_event", "update"]

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from carsim.controller import DFLController
-from carsim.fast.control import CF_MEASURED_W, CS_W, controller_arrays, hand_back, update
+from carsim.fast.control import ControllerConstants, controller_arrays, hand_back, update
 from carsim.fast.jit import jit_loop
 from carsim.fast.plant import ERR_STATE, OK, STATUS_TEXT, tanh_reusing
 from carsim.fast.reference import reference_arrays, reference_log
@@ -31,7 +31,8 @@ from carsim.trajectory import Trajectory
 @jit_loop
 def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
                    h: float, kind: int, rp: np.ndarray, breaks: np.ndarray,
-                   coef: np.ndarray, gains: np.ndarray, cf: np.ndarray, cs: np.ndarray,
+                   coef: np.ndarray, gains: np.ndarray, cc: ControllerConstants,
+                   controller_state: np.ndarray,
                    times: np.ndarray, period: float, state: np.ndarray, speeds: np.ndarray,
                    cmds: np.ndarray, ev: np.ndarray) -> tuple[int, int, int]:
     """The whole run: ``(status, instant reached, events)``.
@@ -49,13 +50,14 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
     # final steering angle's tanh(w + mu2 * T) are usually of the same argument, bit for
     # bit (same_bits decides): one evaluation stands for all of them.
     targ, tval = math.nan, math.nan
-    compute_w = cf[CF_MEASURED_W] == 0.0  # else the law takes w from the measurement
+    cs = controller_state[0]  # the record, written in place
+    compute_w = not cc.measured_w  # else the law takes w from the measurement
     for k in range(n):
         state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
         speeds[k] = speed
         if compute_w:
-            targ, tval = cs[CS_W], tanh_reusing(cs[CS_W], targ, tval)
-        st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], x, y, th, psi,
+            targ, tval = cs.w, tanh_reusing(cs.w, targ, tval)
+        st, nev = update(kind, rp, breaks, coef, gains, cc, cs, times[k], x, y, th, psi,
                          period, cmds, k, ev, nev, targ, tval)
         if st != OK:
             return st, k, nev
@@ -121,7 +123,7 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     arrays = reference_arrays(controller.reference)
     assert arrays is not None  # unsupported_reason said so
     kind, rp, breaks, coef = arrays
-    cf, cs, gains = controller_arrays(controller)
+    cc, cs, gains = controller_arrays(controller)
     nsub = max(1, math.ceil(period / MAX_SUBSTEP - 1e-9))
     st = plant.true_state()
     q = np.array([st.x, st.y, st.theta, st.psi])
@@ -129,7 +131,7 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     cmds, ev = np.empty((n, 5)), np.empty((n, 4))
     M = controller.params.M
     status, k, nev = kinematic_loop(q, float(u1), plant.params.L, M, nsub,
-                                    period / nsub, kind, rp, breaks, coef, gains, cf, cs, t,
+                                    period / nsub, kind, rp, breaks, coef, gains, cc, cs, t,
                                     float(period), state, speeds, cmds, ev)
     if status != OK:
         run_sampled(controller, plant, initial, u1, p1, horizon, period, label)

@@ -33,37 +33,19 @@ import numpy as np
 from carsim.console import ProgressFn
 from carsim.controller import DFLController
 from carsim.fast import guard
-from carsim.fast.control import CF_M, controller_arrays, hand_back, update
+from carsim.fast.control import ControllerConstants, controller_arrays, hand_back, update
 from carsim.fast.jit import jit_loop
 from carsim.fast.mjbind import Binding, bind, timers_paused
 from carsim.fast.plant import (
     DIAG_NAMES,
     ERR_STATE,
     OK,
-    PI_NLOADS,
-    PI_SIZE,
-    PN_AIR0,
-    PN_AIRBORNE,
-    PN_HAS_LAST,
-    PN_LAST_N,
-    PN_NSTEP,
-    PN_SIZE,
-    PS_CMD_PSI,
-    PS_CMD_SPEED,
-    PS_HEADING,
-    PS_LM,
-    PS_LMU1,
-    PS_LMU2,
-    PS_LP1,
-    PS_LU1,
-    PS_LW,
-    PS_MEAS_THETA,
-    PS_SIZE,
-    PS_TANH_ARG,
-    PS_TANH_VAL,
+    PLANT_STATE,
     STATUS_TEXT,
+    PlantConstants,
     diagnostics,
     finish,
+    make_record,
     servo_period,
     true_state,
 )
@@ -92,11 +74,12 @@ if TYPE_CHECKING:
 @jit_loop
 def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndarray,
                 warnings: np.ndarray, ncon: np.ndarray, contacts: np.ndarray, cst: int,
-                cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
-                pi: np.ndarray, ps: np.ndarray, pn: np.ndarray, ring: np.ndarray,
+                cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pc: PlantConstants,
+                plant_state: np.ndarray, ring: np.ndarray,
                 normals: np.ndarray, kind: int, rp: np.ndarray,
-                breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray, cf: np.ndarray,
-                cs: np.ndarray, times: np.ndarray, period: float, nsteps: int,
+                breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
+                cc: ControllerConstants, controller_state: np.ndarray, times: np.ndarray,
+                period: float, nsteps: int,
                 meas0: np.ndarray, state: np.ndarray, measured: np.ndarray,
                 cmds: np.ndarray, diag: np.ndarray, qlog: np.ndarray,
                 ev: np.ndarray, k0: int, k1: int, nev: int) -> tuple[int, int, int]:
@@ -111,29 +94,30 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
     """
     n = times.shape[0]
     mx, my, mth, mpsi = meas0[0], meas0[1], meas0[2], meas0[3]
-    M = cf[CF_M]
+    M = cc.M
+    ps, cs = plant_state[0], controller_state[0]  # the records, written in place
     nq = qpos.shape[0]
     for k in range(k0, k1):
-        x, y, th, psi = true_state(qpos, sd, pf, pi, ps, pn)
+        x, y, th, psi = true_state(qpos, sd, pc, ps)
         if not math.isfinite(x + y + th + psi):
             return ERR_STATE, k, nev
         state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
         measured[k, 0], measured[k, 1], measured[k, 2], measured[k, 3] = mx, my, mth, mpsi
         for i in range(nq):
             qlog[k, i] = qpos[i]
-        diagnostics(sd, pf, pi, ps, pn, diag, k)
-        st, nev = update(kind, rp, breaks, coef, gains, cf, cs, times[k], mx, my, mth, mpsi,
-                         period, cmds, k, ev, nev, ps[PS_TANH_ARG], ps[PS_TANH_VAL])
+        diagnostics(sd, pc, ps, diag, k)
+        st, nev = update(kind, rp, breaks, coef, gains, cc, cs, times[k], mx, my, mth, mpsi,
+                         period, cmds, k, ev, nev, ps.tanh_arg, ps.tanh_val)
         if st != OK:
             return st, k, nev
         if k + 1 < n:
             cu1, cp1, cw, mu1, mu2 = cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4]
-            st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pf,
-                              pi, pn, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps)
+            st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pc,
+                              ps, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps)
             if st != OK:
                 return st, k, nev
-            st, mx, my, mth, mpsi = finish(sd, warnings, pf, pi, ps, pn, ring, normals, cu1,
-                                           cp1, mu1, cw, mu2, M, nsteps)
+            st, mx, my, mth, mpsi = finish(sd, warnings, pc, ps, ring, normals, cu1, cp1, mu1,
+                                           cw, mu2, M, nsteps)
             if st != OK:
                 return st, k, nev
     meas0[0], meas0[1], meas0[2], meas0[3] = mx, my, mth, mpsi
@@ -183,16 +167,21 @@ def _structure_reason(plant: MujocoPlant) -> str | None:
 
 
 @dataclass
-class _PlantArrays:
+class PlantArrays:
+    """What the compiled loop needs of a plant, fixed once it is built.
+
+    ``constants`` as read from it, ``binding`` its raw MuJoCo views, ``tyres`` the tyre
+    geoms (4,), ``chassis`` a flag per geom (ngeom,), ``pc`` the compiled constants.
+    """
+
     constants: LoopConstants
     binding: Binding
     tyres: np.ndarray
     chassis: np.ndarray
-    pf: np.ndarray
-    pi: np.ndarray
+    pc: PlantConstants
 
 
-def _plant_arrays(plant: MujocoPlant) -> _PlantArrays:
+def plant_arrays(plant: MujocoPlant) -> PlantArrays:
     """Constants of a :class:`MujocoPlant` for the compiled functions (cached on it)."""
     cached = getattr(plant, "_fast_arrays", None)
     if cached is not None:
@@ -202,43 +191,49 @@ def _plant_arrays(plant: MujocoPlant) -> _PlantArrays:
     chassis = np.zeros(m.ngeom, dtype=np.bool_)
     chassis[list(c.chassis_geoms)] = True
     loads = list(c.wheel_loads) + [0] * (4 - len(c.wheel_loads))
-    pf = np.array([c.timestep, c.inv_drive_radius, c.half_track_ratio, c.steer_feedforward,
-                   c.drive_feedforward, c.drive_lead, c.steer_limit, c.cos_tilt_limit,
-                   c.drive_radius, *c.noise_std, 1.0 if c.noisy else 0.0])
+    if len(loads) != 4 or len(c.noise_std) != 4:
+        raise ValueError(f"carsim.fast: {len(c.wheel_loads)} wheel load sensors and"
+                         f" {len(c.noise_std)} noise values; the compiled plant reads 0 or 4"
+                         " and 4")
+    sx, sy, st, sp = c.noise_std
     # Linkage variant: the column's sensor is entry 6 of the block, its qpos the true psi.
-    s6 = c.column_sensor if c.linkage else c.block + 6
-    qsteer = c.column_qpos if c.linkage else 0
-    pi = np.array([c.drive_actuator, c.steer_actuators[0], c.steer_actuators[-1],
-                   len(c.tyres), c.root_qpos, c.knuckle_qpos[0], c.knuckle_qpos[1], c.block,
-                   c.rear_velocity, c.front_velocity, c.gyro, c.differential_rate,
-                   c.drive_force, c.airborne_steps, len(c.wheel_loads), *loads,
-                   c.latency_steps, int(c.linkage), s6, qsteer], dtype=np.int64)
-    assert pi.shape[0] == PI_SIZE
-    arrays = _PlantArrays(c, bind(m, plant.data), np.array(c.tyres, dtype=np.int64), chassis,
-                          pf, pi)
+    pc = make_record(
+        PlantConstants, dt=c.timestep, inv_r=c.inv_drive_radius, c=c.half_track_ratio,
+        ff=c.steer_feedforward, tff=c.drive_feedforward, lead=c.drive_lead, pmax=c.steer_limit,
+        cos_tilt=c.cos_tilt_limit, drive_r=c.drive_radius, sx=sx, sy=sy, st=st, sp=sp,
+        noisy=bool(c.noisy), ia=c.drive_actuator, il=c.steer_actuators[0],
+        ir=c.steer_actuators[-1], nw=len(c.tyres), qr=c.root_qpos, qk0=c.knuckle_qpos[0],
+        qk1=c.knuckle_qpos[1], blk=c.block, iv=c.rear_velocity, ifv=c.front_velocity,
+        ig=c.gyro, idiff=c.differential_rate, idrive=c.drive_force,
+        air_steps=c.airborne_steps, nloads=len(c.wheel_loads),
+        loads=(loads[0], loads[1], loads[2], loads[3]), lat=c.latency_steps,
+        linkage=bool(c.linkage), s6=c.column_sensor if c.linkage else c.block + 6,
+        qsteer=c.column_qpos if c.linkage else 0)
+    arrays = PlantArrays(c, bind(m, plant.data), np.array(c.tyres, dtype=np.int64), chassis,
+                          pc)
     plant._fast_arrays = arrays  # type: ignore[attr-defined]
     return arrays
 
 
-def _plant_state(plant: MujocoPlant, arr: _PlantArrays,
-                 n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Mutable plant state right after :meth:`MujocoPlant.reset`: ``ps, pn, ring, normals``.
+def plant_state(plant: MujocoPlant, arr: PlantArrays,
+                n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mutable plant state right after :meth:`MujocoPlant.reset`: ``state, ring, normals``.
 
-    ``normals`` are the ``n - 1`` noise draws of a run of ``n`` instants, taken from the
-    plant's generator now (it ends where the Python loop would leave it).
+    ``state`` is a one-element :data:`PLANT_STATE` array (the compiled loop writes its
+    record), ``ring`` the latency ring; ``normals`` are the ``n - 1`` noise draws of a run of
+    ``n`` instants, taken from the plant's generator now (it ends where the Python loop
+    would leave it).
     """
     st = loop_state(plant)
-    ps = np.zeros(PS_SIZE)
-    ps[PS_HEADING], ps[PS_MEAS_THETA] = st.heading, st.measured_heading
-    ps[PS_CMD_SPEED], ps[PS_CMD_PSI] = st.commanded_speed, st.commanded_steering
+    ps = np.zeros(1, dtype=PLANT_STATE)
+    r = ps[0]
+    r["heading"], r["meas_theta"] = st.heading, st.measured_heading
+    r["cmd_speed"], r["cmd_psi"] = st.commanded_speed, st.commanded_steering
+    r["nstep"], r["airborne"], r["air"] = st.step, int(st.airborne), st.air_steps
     ring = st.latency_ring if st.latency_ring is not None else np.zeros((1, 11))
     noisy = arr.constants.noisy
     normals = draw_noise(plant, n - 1) if noisy and n > 1 else np.zeros((1, 4))
-    pn = np.zeros(PN_SIZE, dtype=np.int64)
-    pn[PN_NSTEP] = st.step
-    pn[PN_AIRBORNE] = int(st.airborne)
-    pn[PN_AIR0:PN_AIR0 + 4] = st.air_steps
-    return ps, pn, ring, normals
+    return ps, ring, normals
 
 
 def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState, u1: float,
@@ -261,11 +256,11 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     n = len(t)
     meas = plant.reset(initial, u1)
     controller.reset(meas, u1, p1)
-    arr = _plant_arrays(mp)
+    arr = plant_arrays(mp)
     b = arr.binding
-    ps, pn, ring, normals = _plant_state(mp, arr, n)
+    ps, ring, normals = plant_state(mp, arr, n)
     kind, rp, breaks, coef = reference_arrays(controller.reference)  # type: ignore[misc]
-    cf, cs, gains = controller_arrays(controller)
+    cc, cs, gains = controller_arrays(controller)
     nq = b.qpos.shape[0]
     state, measured = np.empty((n, 4)), np.empty((n, 4))
     cmds, diag = np.empty((n, 5)), np.empty((len(DIAG_NAMES), n))
@@ -281,8 +276,8 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
         with timers_paused(), guard.installed():
             status, k, nev = closed_loop(
                 b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
-                b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pf, arr.pi,
-                ps, pn, ring, normals, kind, rp, breaks, coef, gains, cf, cs, t,
+                b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pc, ps,
+                ring, normals, kind, rp, breaks, coef, gains, cc, cs, t,
                 float(period), nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1,
                 nev)
         if progress is not None and status == OK:
@@ -295,7 +290,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
             " but the Python loop completed; please report this as a bug")
     # Hand the final state back, as after the Python loop.
     hand_back(controller, cs, ev, nev)
-    _sync_plant(mp, arr, ps, pn, ring)
+    _sync_plant(mp, arr, ps, ring)
     names = DIAG_NAMES[:_n_diag(arr)]
     signals = {name: diag[i] for i, name in enumerate(names)}
     ref = reference_log(controller.reference, t)
@@ -303,25 +298,26 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
                       controller.params.M, period, signals, tuple(controller.events), qlog)
 
 
-def _n_diag(arr: _PlantArrays) -> int:
-    return 13 if arr.pi[PI_NLOADS] == 4 else 12
+def _n_diag(arr: PlantArrays) -> int:
+    return 13 if arr.pc.nloads == 4 else 12
 
 
-def _sync_plant(plant: MujocoPlant, arr: _PlantArrays, ps: np.ndarray, pn: np.ndarray,
+def _sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
                 ring: np.ndarray) -> None:
     """Write the compiled plant state back into the Python plant object."""
+    r = ps[0]
     last = None
-    if pn[PN_HAS_LAST]:
-        last = Command(0.0, float(ps[PS_LU1]), float(ps[PS_LP1]), float(ps[PS_LMU1]),
-                       float(ps[PS_LW]), float(ps[PS_LMU2]), float(ps[PS_LM]))
+    if r["has_last"]:
+        last = Command(0.0, float(r["lu1"]), float(r["lp1"]), float(r["lmu1"]),
+                       float(r["lw"]), float(r["lmu2"]), float(r["lm"]))
     restore_loop_state(plant, LoopState(
-        step=int(pn[PN_NSTEP]), heading=float(ps[PS_HEADING]),
-        measured_heading=float(ps[PS_MEAS_THETA]), commanded_speed=float(ps[PS_CMD_SPEED]),
-        commanded_steering=float(ps[PS_CMD_PSI]), airborne=bool(pn[PN_AIRBORNE]),
-        air_steps=[int(v) for v in pn[PN_AIR0:PN_AIR0 + 4]],
+        step=int(r["nstep"]), heading=float(r["heading"]),
+        measured_heading=float(r["meas_theta"]), commanded_speed=float(r["cmd_speed"]),
+        commanded_steering=float(r["cmd_psi"]), airborne=bool(r["airborne"]),
+        air_steps=[int(v) for v in r["air"]],
         latency_ring=ring if arr.constants.latency_steps else None,
-        last_command=last, last_steps=int(pn[PN_LAST_N]) if last is not None else 0))
+        last_command=last, last_steps=int(r["last_n"]) if last is not None else 0))
 
 
-__all__ = ["DIAG_NAMES", "closed_loop", "reference_log", "run_sampled_fast",
-           "unsupported_reason"]
+__all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "plant_arrays", "plant_state",
+           "reference_log", "run_sampled_fast", "unsupported_reason"]

@@ -2,23 +2,25 @@
 
 Transcriptions of :class:`carsim.physics.MujocoPlant`'s ``_run``, ``_check_contacts``,
 ``_finish``, ``_measure``, ``true_state`` and ``diagnostics``, operation for operation, over
-arrays: the plant's constants (``pf`` floats, ``pi`` ints), its mutable state (``ps``, ``pn``)
-and the raw MuJoCo views of :mod:`carsim.fast.mjbind`. Each function returns a status code
-instead of raising; :mod:`carsim.fast.loop` hands any failure to the Python loop.
+named records: the plant's constants (:class:`PlantConstants`), its mutable state (a
+:data:`PLANT_STATE` record) and the raw MuJoCo views of :mod:`carsim.fast.mjbind`. Each
+function returns a status code instead of raising; :mod:`carsim.fast.loop` hands any
+failure to the Python loop.
 
 The ``"linkage"`` variant (:class:`carsim.physics.linkage.LinkagePlant`: the steering hooks
-``_read_block``, ``_psi_of``, ``_sensor_psi``, ``_true_psi``) is the flag ``pi[PI_LINKAGE]``:
+``_read_block``, ``_psi_of``, ``_sensor_psi``, ``_true_psi``) is the flag ``pc.linkage``:
 the functions branch on it (once per step in the per-step loop, once per period elsewhere).
 The per-step targets and the inverse Ackermann map are the Python plant's own functions
 (:mod:`carsim.physics.steps`, :func:`carsim.ackermann.bicycle_angle`), compiled. The
-linkage variant's steering measurement is the column sensor ``sd[pi[PI_S6]]``, which stands
-for entry 6 of every measurement block (for the servo variant ``pi[PI_S6]`` is that entry
-itself, the left knuckle sensor), and its true steering angle ``qpos[pi[PI_QSTEER]]``.
+linkage variant's steering measurement is the column sensor ``sd[pc.s6]``, which stands
+for entry 6 of every measurement block (for the servo variant ``pc.s6`` is that entry
+itself, the left knuckle sensor), and its true steering angle ``qpos[pc.qsteer]``.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple, TypeVar, get_type_hints
 
 import numpy as np
 
@@ -42,27 +44,105 @@ DIAG_NAMES = ("speed", "lateral_slip", "front_slip", "yaw_rate", "psi", "psi_cmd
               "steer_error", "speed_cmd", "wheel_speed", "drive_slip", "drive_torque", "tilt",
               "min_wheel_load")
 
-# Plant constants: float array PF and int array PI (indices).
-(PF_DT, PF_INV_R, PF_C, PF_FF, PF_TFF, PF_LEAD, PF_PMAX, PF_COS_TILT, PF_DRIVE_R, PF_SX, PF_SY,
- PF_ST, PF_SP, PF_NOISY) = range(14)
-# PI_IL, PI_IR: the knuckle servos (both the column servo in the linkage variant); PI_LINKAGE:
-# 1 for the linkage variant, else 0; PI_S6: sensordata index of measurement block entry 6;
-# PI_QSTEER: qpos index of the steering column (linkage variant; 0 otherwise).
-(PI_IA, PI_IL, PI_IR, PI_NW, PI_QR, PI_QK0, PI_QK1, PI_BLK, PI_IV, PI_IFV, PI_IG, PI_IDIFF,
- PI_IDRIVE, PI_AIR_STEPS, PI_NLOADS, PI_LOAD0, PI_LOAD1, PI_LOAD2, PI_LOAD3, PI_LAT,
- PI_LINKAGE, PI_S6, PI_QSTEER) = range(23)
-PI_SIZE = PI_QSTEER + 1
-# Plant state: float array PS, int array PN.
-# PS_TANH_ARG / PS_TANH_VAL: the last tanh the diagnostics evaluated (argument, value), which
-# the law needs again at the same instant when the compensator's w is that argument. Any
-# pair written together is valid at any later instant (the zeros of a fresh array too).
-(PS_HEADING, PS_CMD_SPEED, PS_CMD_PSI, PS_LU1, PS_LP1, PS_LMU1, PS_LW, PS_LMU2,
- PS_LM, PS_MEAS_THETA, PS_PSI_BLK, PS_TANH_ARG, PS_TANH_VAL) = range(13)
-PS_SIZE = PS_TANH_VAL + 1
-PN_NSTEP, PN_AIRBORNE, PN_HAS_LAST, PN_LAST_N, PN_AIR0 = range(5)
-PN_NOISE_I = PN_AIR0 + 4
-PN_PSI_OK = PN_NOISE_I + 1  # PS_PSI_BLK holds the steering angle of the sensors now
-PN_SIZE = PN_PSI_OK + 1
+class PlantConstants(NamedTuple):
+    """The plant's constants as the compiled functions read them (from :class:`LoopConstants`).
+
+    Floats: ``dt`` timestep [s], ``inv_r`` 1 / drive radius [1/m], ``c`` half-track ratio,
+    ``ff`` servo feed-forward [s], ``tff``, ``lead`` drive feed-forward and lead [s],
+    ``pmax`` the car's steering limit [rad], ``cos_tilt`` cosine of the tilt limit,
+    ``drive_r`` drive radius [m], ``sx, sy, st, sp`` noise of x, y [m], theta, psi [rad];
+    ``noisy`` any noise. Ints (MuJoCo addresses and ids): ``ia`` drive, ``il, ir`` knuckle
+    servos (both the column servo in the linkage variant), ``nw`` tyres, ``qr`` chassis free
+    joint, ``qk0, qk1`` knuckle joints, ``blk`` measurement block, ``iv, ifv, ig, idiff,
+    idrive`` diagnostic sensors, ``air_steps`` airborne limit [steps], ``nloads`` wheel load
+    sensors (0 or 4), ``loads`` their addresses, ``lat`` latency [steps]; ``linkage`` the
+    steering-column variant, ``s6`` the sensordata address of measurement block entry 6
+    (the column's sensor in the linkage variant), ``qsteer`` the column's qpos (linkage; 0
+    otherwise).
+
+    numba passes it as a struct of constants: a named field costs what a constant index
+    into an array costs.
+    """
+
+    dt: float
+    inv_r: float
+    c: float
+    ff: float
+    tff: float
+    lead: float
+    pmax: float
+    cos_tilt: float
+    drive_r: float
+    sx: float
+    sy: float
+    st: float
+    sp: float
+    noisy: bool
+    ia: int
+    il: int
+    ir: int
+    nw: int
+    qr: int
+    qk0: int
+    qk1: int
+    blk: int
+    iv: int
+    ifv: int
+    ig: int
+    idiff: int
+    idrive: int
+    air_steps: int
+    nloads: int
+    loads: tuple[int, int, int, int]
+    lat: int
+    linkage: bool
+    s6: int
+    qsteer: int
+
+
+#: A numpy structured scalar (numba's ``Record``), fields read and written by name: the
+#: element of a one-element :data:`PLANT_STATE` or ``CONTROLLER_STATE`` array.
+Record = Any
+
+R = TypeVar("R", bound=tuple[Any, ...])
+
+
+def make_record(cls: type[R], **values: Any) -> R:
+    """``cls(**values)``, each value converted to its field's annotated type.
+
+    A field of :class:`PlantConstants` or :class:`~carsim.fast.control.ControllerConstants`
+    has one numba type whatever Python number it is given (an ``int`` for a ``float``
+    field would compile another specialisation); a missing or unknown field raises.
+    """
+    out = {}
+    for name, kind in get_type_hints(cls).items():
+        if name not in values:
+            raise TypeError(f"{cls.__name__}: no value for field {name!r}")
+        v = values.pop(name)
+        out[name] = kind(v) if kind in (float, int, bool) else tuple(int(x) for x in v)
+    if values:
+        raise TypeError(f"{cls.__name__}: unknown fields {sorted(values)}")
+    return cls(**out)
+
+
+#: The plant's run state the compiled functions advance: one record (``np.zeros(1, dtype=
+#: PLANT_STATE)[0]`` in numba; its fields are written in place). ``heading``,
+#: ``meas_theta``: unwrapped headings of the sensors and of the sensor model [rad];
+#: ``cmd_speed``, ``cmd_psi``: the diagnostics' commanded speed and steering; ``lu1`` ...
+#: ``lm``: the last command ``(u1, p1, mu1, w, mu2, M)``, ``has_last`` set with it and
+#: ``last_n`` its length [steps]; ``nstep`` physics steps since the reset, ``airborne`` and
+#: ``air`` the contact watch, ``noise_i`` the next row of the noise draws; ``psi_blk`` the
+#: steering angle of the sensors now when ``psi_ok`` is set; ``tanh_arg``/``tanh_val``: the
+#: last tanh the diagnostics evaluated (argument, value), which the law needs again at the
+#: same instant when the compensator's w is that argument (any pair written together is
+#: valid at any later instant, the zeros of a fresh record too).
+PLANT_STATE = np.dtype([
+    ("heading", "f8"), ("cmd_speed", "f8"), ("cmd_psi", "f8"), ("lu1", "f8"), ("lp1", "f8"),
+    ("lmu1", "f8"), ("lw", "f8"), ("lmu2", "f8"), ("lm", "f8"), ("meas_theta", "f8"),
+    ("psi_blk", "f8"), ("tanh_arg", "f8"), ("tanh_val", "f8"), ("nstep", "i8"),
+    ("airborne", "i8"), ("has_last", "i8"), ("last_n", "i8"), ("air", "i8", (4,)),
+    ("noise_i", "i8"), ("psi_ok", "i8"),
+], align=True)
 
 
 @_jit_inline
@@ -102,23 +182,23 @@ bicycle_angle = _jit(ackermann.bicycle_angle)
 
 @_jit_inline
 def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
-                 cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pf: np.ndarray,
-                 pi: np.ndarray, pn: np.ndarray, sd: np.ndarray, ring: np.ndarray, u1: float,
+                 cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray,
+                 pc: PlantConstants, ps: Record, sd: np.ndarray, ring: np.ndarray, u1: float,
                  p1: float, mu1: float, w: float, mu2: float, M: float, n: int) -> int:
     """:meth:`MujocoPlant._run` for one command over ``n`` physics steps; a status.
 
-    The linkage variant's when ``pi[PI_LINKAGE]`` is set. With latency, the
-    measurement block of every step goes into the ring buffer ``ring`` (entry 6 the
-    steering column's sensor in the linkage variant).
+    The linkage variant's when ``pc.linkage`` is set. With latency, the measurement block
+    of every step goes into the ring buffer ``ring`` (entry 6 the steering column's sensor
+    in the linkage variant).
     """
-    dt, inv_r, c, ff = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF]
-    pmax = pf[PF_PMAX]
-    ia, il, ir, nw = pi[PI_IA], pi[PI_IL], pi[PI_IR], pi[PI_NW]
-    d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
-    air = pn[PN_AIRBORNE] != 0
-    lat, blk, nring = pi[PI_LAT], pi[PI_BLK], ring.shape[0]
-    lk, s6 = pi[PI_LINKAGE] != 0, pi[PI_S6]
-    pn[PN_PSI_OK] = 0
+    dt, inv_r, c, ff = pc.dt, pc.inv_r, pc.c, pc.ff
+    pmax = pc.pmax
+    ia, il, ir, nw = pc.ia, pc.il, pc.ir, pc.nw
+    d0, d1, d2 = drive_target(u1, p1, mu1, pc.lead, pc.tff)
+    air = ps.airborne != 0
+    lat, blk, nring = pc.lat, pc.blk, ring.shape[0]
+    lk, s6 = pc.linkage, pc.s6
+    ps.psi_ok = 0
     for k in range(n):
         tau = (k + 0.5) * dt
         if lk:
@@ -130,38 +210,37 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
             return ERR_MUJOCO
         nc = ncon[0]
         if nc != nw or air:
-            st, air = check_contacts(nc, contacts, cst, cgeom, tyres, chassis,
-                                     pn[PN_AIR0:PN_AIR0 + 4],
-                                     pi[PI_AIR_STEPS])
+            st, air = check_contacts(nc, contacts, cst, cgeom, tyres, chassis, ps.air,
+                                     pc.air_steps)
             if st != OK:
-                pn[PN_AIRBORNE] = 1 if air else 0
+                ps.airborne = 1 if air else 0
                 return st
         if lat:
-            row = (pn[PN_NSTEP] + k + 1) % nring
+            row = (ps.nstep + k + 1) % nring
             for i in range(11):
                 ring[row, i] = sd[blk + i]
             if lk:
                 ring[row, 6] = sd[s6]
-    pn[PN_AIRBORNE] = 1 if air else 0
+    ps.airborne = 1 if air else 0
     return OK
 
 
 @_jit
-def servo_profile(pf: np.ndarray, pi: np.ndarray, cmds: np.ndarray, M: float, n: int,
+def servo_profile(pc: PlantConstants, cmds: np.ndarray, M: float, n: int,
                   out: np.ndarray) -> None:
     """The actuator controls the per-step loop applies for logged commands, without stepping.
 
     ``cmds`` (P, 5) rows ``(u1, p1, w, mu1, mu2)`` as in :func:`closed_loop`'s log, ``M``
     the controller's steering limit [rad]; ``out`` (P * n, 3) gets ``(drive, left, right)``
     of every physics step (for a ``rollout`` replay): the targets of actuators
-    ``pi[PI_IA]``, ``pi[PI_IL]``, ``pi[PI_IR]`` (in the linkage variant ``left`` and
+    ``pc.ia``, ``pc.il``, ``pc.ir`` (in the linkage variant ``left`` and
     ``right`` are both the column target).
     """
-    dt, inv_r, c, ff, pmax = pf[PF_DT], pf[PF_INV_R], pf[PF_C], pf[PF_FF], pf[PF_PMAX]
-    lk = pi[PI_LINKAGE] != 0
+    dt, inv_r, c, ff, pmax = pc.dt, pc.inv_r, pc.c, pc.ff, pc.pmax
+    lk = pc.linkage
     for j in range(cmds.shape[0]):
         u1, p1, w, mu1, mu2 = cmds[j, 0], cmds[j, 1], cmds[j, 2], cmds[j, 3], cmds[j, 4]
-        d0, d1, d2 = drive_target(u1, p1, mu1, pf[PF_LEAD], pf[PF_TFF])
+        d0, d1, d2 = drive_target(u1, p1, mu1, pc.lead, pc.tff)
         for k in range(n):
             tau = (k + 0.5) * dt
             r = j * n + k
@@ -191,9 +270,8 @@ def tanh_reusing(x: float, arg: float, val: float) -> float:
 
 
 @_jit_inline
-def measure(x: float, y: float, ax: float, ay: float, psi: float, pf: np.ndarray,
-            ps: np.ndarray, pn: np.ndarray,
-            normals: np.ndarray) -> tuple[float, float, float, float]:
+def measure(x: float, y: float, ax: float, ay: float, psi: float, pc: PlantConstants,
+            ps: Record, normals: np.ndarray) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant._measure` of a sensor block: ``(x, y, theta, psi)``.
 
     The block's entries 0, 1 (``x``, ``y`` [m]) and 3, 4 (``ax``, ``ay``: the heading axis),
@@ -202,71 +280,71 @@ def measure(x: float, y: float, ax: float, ay: float, psi: float, pf: np.ndarray
     noise is the next row of ``normals``, drawn beforehand from the plant's generator
     (``standard_normal((N, 4))`` gives the same stream as N draws of 4).
     """
-    mt = ps[PS_MEAS_THETA]
+    mt = ps.meas_theta
     mt += (math.atan2(ay, ax) - mt + math.pi) % (2.0 * math.pi) - math.pi
-    ps[PS_MEAS_THETA] = mt
+    ps.meas_theta = mt
     theta = mt
-    if pf[PF_NOISY] != 0.0:
-        j = pn[PN_NOISE_I]
-        pn[PN_NOISE_I] = j + 1
-        x += pf[PF_SX] * normals[j, 0]
-        y += pf[PF_SY] * normals[j, 1]
-        theta += pf[PF_ST] * normals[j, 2]
-        psi += pf[PF_SP] * normals[j, 3]
+    if pc.noisy:
+        j = ps.noise_i
+        ps.noise_i = j + 1
+        x += pc.sx * normals[j, 0]
+        y += pc.sy * normals[j, 1]
+        theta += pc.st * normals[j, 2]
+        psi += pc.sp * normals[j, 3]
     return x, y, theta, psi
 
 
 @_jit_inline
-def finish(sd: np.ndarray, warnings: np.ndarray, pf: np.ndarray, pi: np.ndarray,
-           ps: np.ndarray, pn: np.ndarray, ring: np.ndarray, normals: np.ndarray, u1: float,
+def finish(sd: np.ndarray, warnings: np.ndarray, pc: PlantConstants,
+           ps: Record, ring: np.ndarray, normals: np.ndarray, u1: float,
            p1: float, mu1: float, w: float, mu2: float, M: float,
            n: int) -> tuple[int, float, float, float, float]:
     """:meth:`MujocoPlant._finish`: checks and the measurement ``(status, x, y, theta, psi)``."""
-    pn[PN_NSTEP] += n
-    pn[PN_HAS_LAST] = 1
-    pn[PN_LAST_N] = n
-    ps[PS_LU1], ps[PS_LP1], ps[PS_LMU1] = u1, p1, mu1
-    ps[PS_LW], ps[PS_LMU2], ps[PS_LM] = w, mu2, M
+    ps.nstep += n
+    ps.has_last = 1
+    ps.last_n = n
+    ps.lu1, ps.lp1, ps.lmu1 = u1, p1, mu1
+    ps.lw, ps.lmu2, ps.lm = w, mu2, M
     for i in range(warnings.shape[0]):
         if warnings[i] != 0:
             return ERR_WARNING, 0.0, 0.0, 0.0, 0.0
-    a, s6 = pi[PI_BLK], pi[PI_S6]
-    lk = pi[PI_LINKAGE] != 0
+    a, s6 = pc.blk, pc.s6
+    lk = pc.linkage
     # The block as the plant reads it: entry 6 is sd[s6] (sd[a + 6] in the servo variant).
     tot = 0.0
     for i in range(11):
         tot += sd[s6 if i == 6 else a + i]
-    if not math.isfinite(tot) or sd[a + 10] < pf[PF_COS_TILT]:
+    if not math.isfinite(tot) or sd[a + 10] < pc.cos_tilt:
         for i in range(11):
             if not math.isfinite(sd[s6 if i == 6 else a + i]):
                 return ERR_POSE, 0.0, 0.0, 0.0, 0.0
-        if sd[a + 10] < pf[PF_COS_TILT]:
+        if sd[a + 10] < pc.cos_tilt:
             return ERR_POSE, 0.0, 0.0, 0.0, 0.0
-    h = ps[PS_HEADING]
+    h = ps.heading
     h = h + ((math.atan2(sd[a + 4], sd[a + 3]) - h + math.pi) % _TWO_PI - math.pi)
-    ps[PS_HEADING] = h
-    lat = pi[PI_LAT]
+    ps.heading = h
+    lat = pc.lat
     if lat:
-        s = pn[PN_NSTEP] - lat
+        s = ps.nstep - lat
         r = 0 if s <= 0 else s % (lat + 1)  # entry 6 of a row: already the column (linkage)
-        psi = ring[r, 6] if lk else bicycle_angle(ring[r, 6], ring[r, 7], pf[PF_C])
-        x, y, th, psi = measure(ring[r, 0], ring[r, 1], ring[r, 3], ring[r, 4], psi, pf, ps,
-                                pn, normals)
-        return OK, x, y, th, psi
-    psi = sd[s6] if lk else bicycle_angle(sd[a + 6], sd[a + 7], pf[PF_C])
-    if pf[PF_NOISY] != 0.0:
-        x, y, th, psi = measure(sd[a], sd[a + 1], sd[a + 3], sd[a + 4], psi, pf, ps, pn,
+        psi = ring[r, 6] if lk else bicycle_angle(ring[r, 6], ring[r, 7], pc.c)
+        x, y, th, psi = measure(ring[r, 0], ring[r, 1], ring[r, 3], ring[r, 4], psi, pc, ps,
                                 normals)
         return OK, x, y, th, psi
-    ps[PS_MEAS_THETA] = h
-    ps[PS_PSI_BLK] = psi
-    pn[PN_PSI_OK] = 1
+    psi = sd[s6] if lk else bicycle_angle(sd[a + 6], sd[a + 7], pc.c)
+    if pc.noisy:
+        x, y, th, psi = measure(sd[a], sd[a + 1], sd[a + 3], sd[a + 4], psi, pc, ps,
+                                normals)
+        return OK, x, y, th, psi
+    ps.meas_theta = h
+    ps.psi_blk = psi
+    ps.psi_ok = 1
     return OK, sd[a], sd[a + 1], h, psi
 
 
 @_jit_inline
-def true_state(qpos: np.ndarray, sd: np.ndarray, pf: np.ndarray, pi: np.ndarray,
-               ps: np.ndarray, pn: np.ndarray) -> tuple[float, float, float, float]:
+def true_state(qpos: np.ndarray, sd: np.ndarray, pc: PlantConstants,
+               ps: Record) -> tuple[float, float, float, float]:
     """:meth:`MujocoPlant.true_state`.
 
     Servo variant: the steering angle is that of the knuckle sensors, computed by
@@ -274,43 +352,43 @@ def true_state(qpos: np.ndarray, sd: np.ndarray, pf: np.ndarray, pi: np.ndarray,
     latency): same inputs, same result, one evaluation. Linkage variant: the column's
     ``qpos``.
     """
-    qr = pi[PI_QR]
+    qr = pc.qr
     x, y = qpos[qr], qpos[qr + 1]
     qw, qx, qy, qz = qpos[qr + 3], qpos[qr + 4], qpos[qr + 5], qpos[qr + 6]
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    h = ps[PS_HEADING]
+    h = ps.heading
     theta = h + ((yaw - h + math.pi) % _TWO_PI - math.pi)
-    if pi[PI_LINKAGE]:
-        return x, y, theta, qpos[pi[PI_QSTEER]]
-    dl, dr, a = qpos[pi[PI_QK0]], qpos[pi[PI_QK1]], pi[PI_BLK]
-    if pn[PN_PSI_OK] and same_bits(dl, sd[a + 6]) and same_bits(dr, sd[a + 7]):
-        return x, y, theta, ps[PS_PSI_BLK]
-    return x, y, theta, bicycle_angle(dl, dr, pf[PF_C])
+    if pc.linkage:
+        return x, y, theta, qpos[pc.qsteer]
+    dl, dr, a = qpos[pc.qk0], qpos[pc.qk1], pc.blk
+    if ps.psi_ok and same_bits(dl, sd[a + 6]) and same_bits(dr, sd[a + 7]):
+        return x, y, theta, ps.psi_blk
+    return x, y, theta, bicycle_angle(dl, dr, pc.c)
 
 
 @_jit_inline
-def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
-                pn: np.ndarray, out: np.ndarray, k: int) -> None:
+def diagnostics(sd: np.ndarray, pc: PlantConstants, ps: Record, out: np.ndarray,
+                k: int) -> None:
     """:meth:`MujocoPlant.diagnostics` into column ``k`` of ``out`` (rows :data:`DIAG_NAMES`)."""
-    iv, ifv, ig, a = pi[PI_IV], pi[PI_IFV], pi[PI_IG], pi[PI_BLK]
+    iv, ifv, ig, a = pc.iv, pc.ifv, pc.ig, pc.blk
     vx, vy = sd[iv], sd[iv + 1]
     fvx, fvy = sd[ifv], sd[ifv + 1]
-    if pi[PI_LINKAGE]:
-        psi = sd[pi[PI_S6]]
+    if pc.linkage:
+        psi = sd[pc.s6]
     else:
-        psi = ps[PS_PSI_BLK] if pn[PN_PSI_OK] else bicycle_angle(sd[a + 6], sd[a + 7], pf[PF_C])
-    wheel = sd[pi[PI_IDIFF]] * pf[PF_DRIVE_R]
+        psi = ps.psi_blk if ps.psi_ok else bicycle_angle(sd[a + 6], sd[a + 7], pc.c)
+    wheel = sd[pc.idiff] * pc.drive_r
     zz = sd[a + 10]
-    if pn[PN_HAS_LAST]:
-        tau = pn[PN_LAST_N] * pf[PF_DT]
-        ps[PS_CMD_SPEED] = ps[PS_LU1] + tau * (ps[PS_LP1] + 0.5 * ps[PS_LMU1] * tau)
-        arg = ps[PS_LW] + ps[PS_LMU2] * tau
-        ps[PS_TANH_ARG], ps[PS_TANH_VAL] = arg, math.tanh(arg)
-        pc = ps[PS_LM] * ps[PS_TANH_VAL]
-        pm = pf[PF_PMAX]
-        ps[PS_CMD_PSI] = pm if pc > pm else (-pm if pc < -pm else pc)
-        pn[PN_HAS_LAST] = 0
-    psi_cmd = ps[PS_CMD_PSI]
+    if ps.has_last:
+        tau = ps.last_n * pc.dt
+        ps.cmd_speed = ps.lu1 + tau * (ps.lp1 + 0.5 * ps.lmu1 * tau)
+        arg = ps.lw + ps.lmu2 * tau
+        ps.tanh_arg, ps.tanh_val = arg, math.tanh(arg)
+        pcmd = ps.lm * ps.tanh_val
+        pm = pc.pmax
+        ps.cmd_psi = pm if pcmd > pm else (-pm if pcmd < -pm else pcmd)
+        ps.has_last = 0
+    psi_cmd = ps.cmd_psi
     out[0, k] = vx
     out[1, k] = vy
     out[2, k] = fvy * math.cos(psi) - fvx * math.sin(psi)
@@ -318,21 +396,21 @@ def diagnostics(sd: np.ndarray, pf: np.ndarray, pi: np.ndarray, ps: np.ndarray,
     out[4, k] = psi
     out[5, k] = psi_cmd
     out[6, k] = psi - psi_cmd
-    out[7, k] = ps[PS_CMD_SPEED]
+    out[7, k] = ps.cmd_speed
     out[8, k] = wheel
     out[9, k] = wheel - vx
-    out[10, k] = sd[pi[PI_IDRIVE]]
+    out[10, k] = sd[pc.idrive]
     out[11, k] = math.acos(zz if -1.0 <= zz <= 1.0 else math.copysign(1.0, zz))
-    if pi[PI_NLOADS] == 4:
-        m = sd[pi[PI_LOAD0]]
+    if pc.nloads == 4:
+        m = sd[pc.loads[0]]
         for i in range(1, 4):
-            v = sd[pi[PI_LOAD0 + i]]
+            v = sd[pc.loads[i]]
             if v < m:
                 m = v
         out[12, k] = m
 
 
-__all__ = ["DIAG_NAMES", "OK", "STATUS_TEXT", "bicycle_angle", "check_contacts", "diagnostics",
-           "drive_target",
-           "finish", "linkage_targets", "measure", "same_bits", "servo_period", "servo_profile",
-           "servo_targets", "tanh_reusing", "true_state"]
+__all__ = ["DIAG_NAMES", "OK", "PLANT_STATE", "STATUS_TEXT", "PlantConstants", "Record",
+           "bicycle_angle", "check_contacts", "diagnostics", "drive_target", "finish",
+           "linkage_targets", "make_record", "measure", "same_bits", "servo_period",
+           "servo_profile", "servo_targets", "tanh_reusing", "true_state"]
