@@ -74,3 +74,19 @@ def test_compiled_targets_equal_the_interpreted_ones_bit_for_bit() -> None:
                 == fplant.drive_target.py_func(u1, p1, mu1, lead, tff))
         dl, dr = rng.uniform(-0.8, 0.8, 2)
         assert fplant.bicycle_angle(dl, dr, c) == fplant.bicycle_angle.py_func(dl, dr, c)
+
+
+def test_a_constants_record_gets_every_field_with_its_type() -> None:
+    """make_record: the one place the records' fields are filled (no index table to drift)."""
+    from carsim.fast.control import ControllerConstants
+
+    values = dict(L=1, M=1.0, min_speed=1e-6, goal_tol=1e-3, margin=1e-6, gx=0, gy=0.0,
+                  has_goal=0, raise_when_slow=1, measured_w=False)
+    cc = fplant.make_record(ControllerConstants, **values)
+    assert type(cc.L) is float and type(cc.gx) is float and cc.has_goal is False
+    assert cc.raise_when_slow is True
+    with pytest.raises(TypeError, match="no value for field 'measured_w'"):
+        fplant.make_record(ControllerConstants, **{k: v for k, v in values.items()
+                                                   if k != "measured_w"})
+    with pytest.raises(TypeError, match="unknown fields"):
+        fplant.make_record(ControllerConstants, **values, extra=1.0)
