@@ -6,7 +6,8 @@
 sensor model (latency ring, noise, heading unwrap). The ``"linkage"`` steering variant is
 the subclass :class:`~carsim.physics.linkage.LinkagePlant`; it overrides the steering hooks
 (``_bind_steering``, ``_place_steering``, ``_read_block``, ``_psi_of``, ``_sensor_psi``,
-``_true_psi``) and sets :attr:`StepViews.linkage`, which the per-step loop branches on.
+``_true_psi``) and sets ``_linkage`` (:attr:`StepViews.linkage`), which the per-step loop
+branches on; it registers itself in :data:`STEERING_VARIANTS`.
 The per-step loop is the plain Python reference of the compiled loop
 (:mod:`carsim.fast.plant`, tested bit for bit against it); both take the actuator targets
 from :mod:`carsim.physics.steps`.
