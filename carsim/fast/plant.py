@@ -19,6 +19,7 @@ itself, the left knuckle sensor), and its true steering angle ``qpos[pc.qsteer]`
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple, TypeVar, get_type_hints
 
@@ -107,6 +108,11 @@ Record = Any
 R = TypeVar("R", bound=tuple[Any, ...])
 
 
+@functools.cache
+def _field_types(cls: type) -> dict[str, Any]:
+    return get_type_hints(cls)
+
+
 def make_record(cls: type[R], **values: Any) -> R:
     """``cls(**values)``, each value converted to its field's annotated type.
 
@@ -115,7 +121,7 @@ def make_record(cls: type[R], **values: Any) -> R:
     field would compile another specialisation); a missing or unknown field raises.
     """
     out = {}
-    for name, kind in get_type_hints(cls).items():
+    for name, kind in _field_types(cls).items():
         if name not in values:
             raise TypeError(f"{cls.__name__}: no value for field {name!r}")
         v = values.pop(name)
