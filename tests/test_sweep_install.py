@@ -20,7 +20,7 @@ from carsim.sweep.resolve import check_points
 from carsim.sweep.spec import load_sweep, parse_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
-BUILTIN = ("actuators", "control_rate", "latency_noise", "parking_roa", "speed",
+BUILTIN = ("actuators", "control_rate", "departure", "latency_noise", "parking_roa", "speed",
            "speed_friction")
 
 
