@@ -245,3 +245,12 @@ def test_runs_whose_worker_dies_come_back_lost_and_the_rest_still_run():
     lost = [i for i, r in out.items() if r.get("error_cause") == LOST]
     assert lost and all(out[i]["status"] == "failed" for i in lost)
     assert all(out[i]["u1"] == scs[i].u1 for i in out if i not in lost)
+
+
+def test_a_check_on_a_metric_the_plants_do_not_report_is_skipped_not_failed():
+    sc = get_scenario("lane_change").with_(horizon=2.0)
+    assert any(name.startswith("physics_") for name in sc.tolerances)
+    row = run_row(sc, "kinematic")
+    failed = (row["failed_checks"] or "").split(",")
+    assert not any(name.startswith("physics_") or name == "max_trajectory_distance"
+                   for name in failed)

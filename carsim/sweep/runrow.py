@@ -147,8 +147,9 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
         mu = (sc.vehicle or preset("paper")).mu
     if PHYSICS.name in results:
         row.update(_creep(results[PHYSICS.name], tau_c))
-    failed_checks = [c.metric for c in check_tolerances(
-        sc.name, named, sc.tolerances) if not c.passed]
+    # A tolerance on a metric the chosen plants do not report is skipped, as by carsim run.
+    failed_checks = [c.metric for c in check_tolerances(sc.name, named, sc.tolerances)
+                     if c.metric in named and not c.passed]
     row["failed_checks"] = ",".join(failed_checks) or None
     if errors:
         row["status"] = "failed"
