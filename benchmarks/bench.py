@@ -58,6 +58,7 @@ from carsim.physics import MujocoPlant, PhysicsConfig  # noqa: E402
 from carsim.plant import Measurement  # noqa: E402
 from carsim.scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
 from carsim.simulate import run_continuous, run_sampled  # noqa: E402
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.spec import parse_sweep  # noqa: E402
 
 #: Folder holding the carsim package this process imported: the ``validate`` subprocess
@@ -393,7 +394,7 @@ def batch_scenarios(horizon: float, count: int = 8) -> list[Scenario]:
            "start_poses": {"x": [0.1 * i - 0.15 for i in range(4)],
                            "y": [0.1 * j - 0.05 for j in range(max(1, count // 4))],
                            "relative": True}}
-    return [p.scenario for p in parse_sweep(doc).points()]
+    return [p.scenario for p in sweep_points(parse_sweep(doc))]
 
 
 def bench_batch(horizons: Sequence[float], repeat: int, workers: int) -> list[Row]:

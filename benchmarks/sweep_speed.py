@@ -29,6 +29,7 @@ from pathlib import Path
 from carsim.sweep import canon
 from carsim.sweep.command import flatten_row, run_sweep
 from carsim.sweep.execute import run_local
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.runrow import run_row
 from carsim.sweep.spec import parse_sweep
 from carsim.sweep.store import SweepStore
@@ -51,7 +52,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     spec = parse_sweep(sweep_doc(args.runs, args.horizon, "serial"))
-    points = spec.points()
+    points = sweep_points(spec)
     steps = sum(round(p.scenario.horizon / p.scenario.physics.timestep) for p in points)
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores;"
           f" {len(points)} runs of lane_change, {args.horizon:g} s, both plants")

@@ -131,10 +131,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
     ConfigurationError
         Unknown keys, empty axes, a point that is not a valid scenario, ...
     """
+    from carsim.sweep.resolve import points as sweep_points
     from carsim.sweep.spec import load_sweep as load
 
     spec = load(path)
-    spec.points()
+    sweep_points(spec)
     return spec
 
 

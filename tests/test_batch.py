@@ -32,6 +32,7 @@ from carsim.outputs import DestinationBusyError, OutputError
 from carsim.references import LaneChangeReference, ShuttleReference
 from carsim.render import RenderUnavailableError
 from carsim.scenario import Scenario, get_scenario
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.spec import parse_sweep
 
 #: Seconds each run of the early-close test takes, so that it is still going when closed.
@@ -242,8 +243,8 @@ def test_bad_arguments() -> None:
 
 def _points(doc: dict) -> list[Scenario]:
     """The scenarios of a sweep document: the one grid of scenarios (carsim.sweep)."""
-    return [p.scenario for p in parse_sweep({"name": "grid", "base": "lane_change", **doc}
-                                            ).points()]
+    spec = parse_sweep({"name": "grid", "base": "lane_change", **doc})
+    return [p.scenario for p in sweep_points(spec)]
 
 
 def test_grid_product_order_names_and_values() -> None:

@@ -22,6 +22,7 @@ from carsim.errors import CarsimError
 from carsim.scenario import SCENARIOS
 from carsim.scenario_file import scenario_from_toml
 from carsim.sweep.command import configure_parser
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.spec import parse_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -285,7 +286,7 @@ def test_every_toml_example_loads(block: Block) -> None:
     doc = tomllib.loads(block.text)
     if "axes" in doc or "start_poses" in doc:
         if block.page.name == "README.md":  # a whole sweep file; sweeps.md lists every form
-            parse_sweep(doc).points()
+            sweep_points(parse_sweep(doc))
     else:
         scenario_from_toml(block.text, f"{block.page.name}:{block.line}")
 

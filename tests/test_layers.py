@@ -22,19 +22,7 @@ PACKAGE = ROOT / "carsim"
 
 #: Private names imported across modules today, each with the reason it is still allowed;
 #: the list only shrinks. (importer, imported module, name)
-ALLOWED: dict[tuple[str, str, str], str] = {
-    ("carsim.sweep.resolve", "carsim.sweep.spec", name): (
-        "carsim/sweep is being reworked separately (issue 17, 'fast/ untangled':"
-        " sweep/resolve <- spec._num, _set_path, _fmt)")
-    for name in ("_fmt", "_num", "_set_path")
-} | {
-    (importer, "carsim.theory.fields", name): (
-        "carsim/theory is outside the change that wrote this list: the state-symbol indices"
-        " of theory.fields are shared by its siblings and are to become public names")
-    for importer, names in (("carsim.theory.relative_degree", ("_P1", "_W")),
-                            ("carsim.theory.trajectories", ("_P1", "_TH", "_U1", "_W")))
-    for name in names
-}
+ALLOWED: dict[tuple[str, str, str], str] = {}
 
 
 def _module_name(path: Path) -> str:

@@ -14,6 +14,7 @@ from carsim.metric_names import metric_names
 from carsim.outputs import MARKER_NAME, folder_lock
 from carsim.scenario import get_scenario
 from carsim.sweep.command import main
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.runrow import run_row
 from carsim.sweep.spec import ROW_NUMBERS, parse_sweep
 
@@ -216,7 +217,7 @@ def test_a_name_or_description_key_says_that_it_labels_runs(table, key):
     ("initial.theta", [0.0, -0.0], "initial.theta=0")])
 def test_duplicate_points_are_detected(key, values, shown):
     with pytest.raises(ConfigurationError, match=f"points #0 \\({shown}\\) and #1 .* same run"):
-        parse_sweep({"base": "circle", "axes": {key: values}}).points()
+        sweep_points(parse_sweep({"base": "circle", "axes": {key: values}}))
 
 
 def test_a_point_the_physics_plant_refuses_fails_the_dry_run_before_anything_runs(tmp_path,
@@ -360,7 +361,7 @@ def test_a_speed_scale_no_sampled_loop_can_follow_is_refused(scale):
     spec = parse_sweep({"base": "lane_change", "set": {"horizon": 2.0},
                         "axes": {"speed_scale": [1.0, scale]}})
     with pytest.raises(ConfigurationError, match="point #1 .*one wheelbase per control period"):
-        spec.points()
+        sweep_points(spec)
 
 
 def test_a_full_disk_keeps_the_stored_rows_and_a_rerun_resumes(tmp_path, capsys, monkeypatch):

@@ -17,6 +17,7 @@ from carsim.kinematics import CarState
 from carsim.sweep.builtin import SWEEPS_DIR, builtin_sweeps, sweep_path
 from carsim.sweep.command import default_out, main, runs_physics
 from carsim.sweep.resolve import check_points
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.spec import load_sweep, parse_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -78,7 +79,7 @@ def test_every_sweep_file_is_package_data():
 @pytest.mark.parametrize("name", BUILTIN)
 def test_every_builtin_sweep_is_valid_to_its_last_point(name):
     spec = load_sweep(sweep_path(name))
-    points = spec.points()
+    points = sweep_points(spec)
     check_points(spec, points, runs_physics(spec))
     assert len(points) == math.prod(len(a.values or ()) for a in spec.axes)
 

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from carsim.errors import CarsimError
 from carsim.sweep.command import runs_physics
 from carsim.sweep.resolve import check_points
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.spec import MODES, PLOTS, ROW_NUMBERS, parse_sweep
 
 #: Documents tried (derandomized).
@@ -93,7 +94,7 @@ def test_any_sweep_document_is_checked_or_refused_in_one_line(doc):
     t0 = time.perf_counter()
     try:
         spec = parse_sweep(doc)
-        points = spec.points()
+        points = sweep_points(spec)
         check_points(spec, points, runs_physics(spec))
     except CarsimError as exc:
         text = str(exc)

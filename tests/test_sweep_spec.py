@@ -12,6 +12,7 @@ from carsim.controller import check_reference
 from carsim.errors import ConfigurationError
 from carsim.references import CircleReference, ParkingReference
 from carsim.sweep.canon import run_key, scenario_json
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.spec import parse_sweep
 from carsim.sweep.timescale import TimeScaledReference, lateral_acceleration
 
@@ -54,18 +55,18 @@ def test_invalid_sweep_files_are_named(bad, named):
 def test_a_point_that_is_no_valid_scenario_is_named_before_running():
     spec = parse_sweep(doc(axes={"control_period": [0.01, 0.0105]}))
     with pytest.raises(ConfigurationError) as err:
-        spec.points()
+        sweep_points(spec)
     assert "point #1 (control_period=0.0105)" in str(err.value)
     spec = parse_sweep(doc(axes={"horizon": [2.0, 2.005]}, set={}))
     with pytest.raises(ConfigurationError, match=r"point #1 \(horizon=2.005\).*integer multiple"):
-        spec.points()
+        sweep_points(spec)
     spec = parse_sweep(doc(axes={"physics.colour": [1, 2]}))
     with pytest.raises(ConfigurationError, match="unknown key 'colour'"):
-        spec.points()
+        sweep_points(spec)
     # a horizon shorter than the circle's 100 s steady window needs its own window
     spec = parse_sweep({"base": "circle", "axes": {"horizon": [10.0, 20.0]}})
     with pytest.raises(ConfigurationError, match=r"point #0 \(horizon=10\).*set steady_window"):
-        spec.points()
+        sweep_points(spec)
 
 
 def test_unknown_base_is_named():
@@ -76,7 +77,7 @@ def test_unknown_base_is_named():
 def test_duplicate_points_are_named():
     spec = parse_sweep(doc(axes={"u1": [0.5, 0.5]}))
     with pytest.raises(ConfigurationError, match=r"points #0 \(u1=0.5\) and #1 \(u1=0.5\)"):
-        spec.points()
+        sweep_points(spec)
 
 
 def test_grid_expansion_resolves_every_key_through_the_loader():
@@ -85,7 +86,7 @@ def test_grid_expansion_resolves_every_key_through_the_loader():
         "reference.offset": [1.0, 2.0],
         "physics.noise_std": {"values": [0.0, 0.01], "vector": [1, 1, 0.5, 0]},
     }))
-    pts = spec.points()
+    pts = sweep_points(spec)
     assert len(pts) == 3 * 2 * 2
     last = pts[-1].scenario
     assert last.physics.latency == 0.02
@@ -115,7 +116,7 @@ def test_start_poses_relative_to_the_base_pose():
     spec = parse_sweep({"base": "parking", "set": {"horizon": 1.0},
                         "start_poses": {"x": [-1.0, 1.0], "theta": [0.0, 0.1],
                                         "relative": True}})
-    pts = spec.points()
+    pts = sweep_points(spec)
     assert spec.start_pose and len(pts) == 4
     assert {(p.scenario.initial.x, p.scenario.initial.theta) for p in pts} == {
         (0.0, 0.0), (0.0, 0.1), (2.0, 0.0), (2.0, 0.1)}
@@ -125,7 +126,7 @@ def test_speed_scale_replays_the_reference_faster():
     spec = parse_sweep({"base": "circle", "set": {"horizon": 10.0, "steady_window": 2.5},
                         "scale_horizon": True,
                         "axes": {"speed_scale": [1.0, 2.0, 3.0]}})
-    one, two, three = (p.scenario for p in spec.points())
+    one, two, three = (p.scenario for p in sweep_points(spec))
     assert three.horizon == 3.33  # 10 s / 3, in whole control periods
     assert one.reference == CircleReference()  # s = 1 keeps the base exactly
     assert isinstance(two.reference, TimeScaledReference)
@@ -157,7 +158,7 @@ def test_time_scaled_reference_is_the_base_at_scaled_time():
 
 def test_run_keys_ignore_labels_and_follow_scenario_and_versions():
     spec = parse_sweep(doc(axes={"u1": [0.5, 0.6]}))
-    a, b = (p.scenario for p in spec.points())
+    a, b = (p.scenario for p in sweep_points(spec))
     v = {"carsim": "1", "mujoco": "2"}
     assert run_key(scenario_json(a), "both", v) == run_key(
         scenario_json(a.with_(name="other")), "both", v)

@@ -34,6 +34,7 @@ from carsim.sweep.execute import (
 )
 from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
 from carsim.sweep.resolve import check_points
+from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.runrow import run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep
 from carsim.sweep.store import SweepStore
@@ -74,7 +75,7 @@ def flatten_row(spec: SweepSpec, point: SweepPoint, row: dict[str, Any],
 
 def prepare(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
     """Points, their canonical scenario texts and their keys (this process's versions)."""
-    points = spec.points()
+    points = sweep_points(spec)
     texts = [canon.scenario_json(p.scenario) for p in points]
     keys = [canon.run_key(t, spec.plant, _versions()) for t in texts]
     return points, texts, keys

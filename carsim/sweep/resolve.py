@@ -23,7 +23,14 @@ from carsim.references import REFERENCES
 from carsim.scenario import Scenario
 from carsim.scenario_file import scenario_from_dict
 from carsim.sweep.canon import dumps, same_run_text, scenario_json
-from carsim.sweep.spec import SPEED_KEY, SweepPoint, SweepSpec, _fmt, _num, _set_path
+from carsim.sweep.spec import (
+    SPEED_KEY,
+    SweepPoint,
+    SweepSpec,
+    finite_number,
+    format_coords,
+    set_path,
+)
 from carsim.sweep.timescale import TimeScaledReference
 from carsim.timing import time_grid
 
@@ -31,7 +38,7 @@ from carsim.timing import time_grid
 MAX_WHEELBASES_PER_PERIOD = 1.0
 
 
-def expand(spec: SweepSpec) -> list[SweepPoint]:
+def points(spec: SweepSpec) -> list[SweepPoint]:
     """Every point of ``spec`` resolved and validated; duplicates are an error.
 
     Two points are duplicates when they run the same way (:func:`~carsim.sweep.canon.
@@ -45,8 +52,8 @@ def expand(spec: SweepSpec) -> list[SweepPoint]:
         if text in seen:
             j = seen[text]
             raise ConfigurationError(
-                f"{spec.where()}: points #{j} ({_fmt(out[j].coords)}) and #{i}"
-                f" ({_fmt(coords)}) are the same run; remove the duplicate axis values")
+                f"{spec.where()}: points #{j} ({format_coords(out[j].coords)}) and #{i}"
+                f" ({format_coords(coords)}) are the same run; remove the duplicate axis values")
         seen[text] = i
         out.append(SweepPoint(i, coords, sc))
     return out
@@ -73,7 +80,7 @@ def _plain(v: Any) -> Any:
 
 def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenario:
     """The scenario of one point: base document + [set] + axis values, then the speed scale."""
-    where = f"{spec.where()} point #{index} ({_fmt(coords)})"
+    where = f"{spec.where()} point #{index} ({format_coords(coords)})"
     values = dict(spec.fixed)
     for axis in spec.axes:
         values[axis.key] = axis.resolve(coords[axis.key])
@@ -90,11 +97,11 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
                 doc["reference"] = _reference_table(
                     scenario_from_dict(copy.deepcopy(base_doc), f"{where} base"))
         for key, v in values.items():
-            _set_path(doc, key, copy.deepcopy(v), where)
+            set_path(doc, key, copy.deepcopy(v), where)
         doc["name"] = f"{spec.name}#{index}"
         sc = scenario_from_dict(doc, where)
         if scale != 1.0:
-            sc = time_scaled(sc, _num(f"{where} speed_scale", scale), spec.scale_horizon,
+            sc = time_scaled(sc, finite_number(f"{where} speed_scale", scale), spec.scale_horizon,
                              spec.scale_gains)
         # Checked here, not when the run starts; the memory first (time_grid allocates).
         check_budget(estimate(sc.horizon, sc.control_period, spec.plant), where)
@@ -179,7 +186,7 @@ def check_points(spec: SweepSpec, points: Sequence[SweepPoint], physics: bool) -
     built: set[str] = set()
     for p in points:
         sc = p.scenario
-        where = f"{spec.where()} point #{p.index} ({_fmt(p.coords)})"
+        where = f"{spec.where()} point #{p.index} ({format_coords(p.coords)})"
         car = dumps([dataclasses.replace(sc.physics, seed=0), sc.params])
         if car in built:
             continue

@@ -1,4 +1,4 @@
-"""Sweep files (TOML): parsing, validation and expansion into resolved scenarios.
+"""Sweep files (TOML): parsing and validation (the points are resolved by carsim.sweep.resolve).
 
 A sweep names a base scenario and axes over any scenario key; every point becomes a
 scenario document ``{"base": ..., <overrides>}`` read by the one scenario loader
@@ -192,12 +192,6 @@ class SweepSpec:
             cols[axis.key] = [_pick(axis, float(v)) for v in u]
         return [{k: cols[k][i] for k in self.axis_keys} for i in range(n)]
 
-    def points(self) -> list[SweepPoint]:
-        """Every point resolved into a validated scenario (errors name the point)."""
-        from carsim.sweep.resolve import expand  # resolve imports this module
-
-        return expand(self)
-
     def where(self) -> str:
         """How messages name this sweep: its file, or its name."""
         return str(self.path) if self.path is not None else f"sweep {self.name!r}"
@@ -214,7 +208,7 @@ def _pick(axis: Axis, u: float) -> Any:
     return float(a + u * (b - a))
 
 
-def _fmt(coords: dict[str, Any]) -> str:
+def format_coords(coords: dict[str, Any]) -> str:
     return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
                      for k, v in coords.items())
 
@@ -222,7 +216,7 @@ def _fmt(coords: dict[str, Any]) -> str:
 # --------------------------------------------------------------------------- parsing
 
 
-def _num(where: str, v: Any) -> float:
+def finite_number(where: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise ConfigurationError(f"{where}: {v!r} must be a finite number")
     return float(v)
@@ -241,7 +235,7 @@ def _count(where: str, v: Any) -> int:
 def _triple(where: str, form: str, v: Any) -> tuple[float, float, int]:
     if not isinstance(v, list) or len(v) != 3:
         raise ConfigurationError(f"{where}: {form} needs [start, stop, count], got {v!r}")
-    return _num(where, v[0]), _num(where, v[1]), _count(f"{where} {form}", v[2])
+    return finite_number(where, v[0]), finite_number(where, v[1]), _count(f"{where} {form}", v[2])
 
 
 def parse_axis(key: str, spec: Any, where: str, offset: float | None = None) -> Axis:
@@ -286,7 +280,7 @@ def parse_axis(key: str, spec: Any, where: str, offset: float | None = None) -> 
         else:
             if not isinstance(raw, list) or len(raw) != 2:
                 raise ConfigurationError(f"{w}: range needs [low, high], got {raw!r}")
-            bounds = (_num(w, raw[0]), _num(w, raw[1]))
+            bounds = (finite_number(w, raw[0]), finite_number(w, raw[1]))
             log = bool(spec.get("log", False))
             if not isinstance(spec.get("log", False), bool):
                 raise ConfigurationError(f"{w}: log must be true or false")
@@ -297,7 +291,7 @@ def parse_axis(key: str, spec: Any, where: str, offset: float | None = None) -> 
             vec = spec["vector"]
             if not isinstance(vec, list) or not vec:
                 raise ConfigurationError(f"{w}: vector must be a non-empty list of numbers")
-            vector = tuple(_num(w, c) for c in vec)
+            vector = tuple(finite_number(w, c) for c in vec)
     else:
         raise ConfigurationError(
             f"{w}: {spec!r} is a single value; an axis needs a list or a table (values,"
@@ -306,7 +300,7 @@ def parse_axis(key: str, spec: Any, where: str, offset: float | None = None) -> 
         raise ConfigurationError(f"{w}: has no values")
     if (vector is not None or offset is not None) and values is not None:
         for v in values:
-            _num(f"{w} (a scalar per value with vector/relative)", v)
+            finite_number(f"{w} (a scalar per value with vector/relative)", v)
     return Axis(key, values, bounds, log, vector, offset)
 
 
@@ -439,7 +433,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(f"{where}: seed = {seed} must be an integer >= 0")
     scale_horizon = typed("scale_horizon", (bool,), False)
     scale_gains = typed("scale_gains", (bool,), False)
-    converge_tol = _num(f"{where}: converge_tol",
+    converge_tol = finite_number(f"{where}: converge_tol",
                         typed("converge_tol", (int, float), DEFAULT_CONVERGE_TOL))
     if converge_tol <= 0:
         raise ConfigurationError(f"{where}: converge_tol = {converge_tol} must be > 0")
@@ -493,7 +487,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
             start_doc = copy.deepcopy(base_doc)
             for key, v in fixed.items():
                 if key != SPEED_KEY:
-                    _set_path(start_doc, key, copy.deepcopy(v), where)
+                    set_path(start_doc, key, copy.deepcopy(v), where)
             initial = scenario_from_dict(start_doc, f"{where} base").initial
         for short, key in _START_KEYS.items():
             if short in start:
@@ -520,9 +514,9 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
                 " (use linspace/logspace, or mode = 'random'/'lhs')")
         if a.key == SPEED_KEY:
             for v in a.values or a.bounds or ():
-                if _num(f"{where} axis speed_scale", v) <= 0:
+                if finite_number(f"{where} axis speed_scale", v) <= 0:
                     raise ConfigurationError(f"{where}: speed_scale {v!r} must be > 0")
-    if SPEED_KEY in fixed and _num(f"{where} [set] speed_scale", fixed[SPEED_KEY]) <= 0:
+    if SPEED_KEY in fixed and finite_number(f"{where} [set] speed_scale", fixed[SPEED_KEY]) <= 0:
         raise ConfigurationError(f"{where}: speed_scale must be > 0")
     n = (math.prod(len(a.values or ()) for a in axes) if samples is None else samples)
     if n > MAX_RUNS:
@@ -533,12 +527,12 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep file (points are resolved by :meth:`SweepSpec.points`)."""
+    """Read and validate a sweep file (its points: :func:`carsim.sweep.resolve.points`)."""
     path = Path(path)
     return parse_sweep(read_toml(path, "sweep file"), path)
 
 
-def _set_path(doc: dict[str, Any], key: str, value: Any, where: str) -> None:
+def set_path(doc: dict[str, Any], key: str, value: Any, where: str) -> None:
     parts = key.split(".")
     if len(parts) > 2 or not all(parts):
         raise ConfigurationError(

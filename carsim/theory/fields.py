@@ -12,4 +12,4 @@ VectorField = Callable[[FloatArray], FloatArray]
 ScalarField = Callable[[FloatArray], float]
 
 # Indices in the extended state (x, y, theta, w, u1, p1).
-_X, _Y, _TH, _W, _U1, _P1 = range(6)
+I_X, I_Y, I_TH, I_W, I_U1, I_P1 = range(6)

@@ -12,7 +12,7 @@ import numpy as np
 
 from carsim.kinematics import CarParams, beta
 from carsim.theory.brackets import jacobian_fd
-from carsim.theory.fields import _P1, _W, FloatArray, ScalarField, VectorField
+from carsim.theory.fields import I_P1, I_W, FloatArray, ScalarField, VectorField
 
 # --------------------------------------------------------------------------------------------
 # Prop. 2: static decoupling matrix (16)
@@ -83,9 +83,9 @@ def extended_input_fields() -> tuple[FloatArray, FloatArray]:
     (ndarray shape (6,), ndarray shape (6,))
     """
     b1 = np.zeros(6)
-    b1[_P1] = 1.0
+    b1[I_P1] = 1.0
     b2 = np.zeros(6)
-    b2[_W] = 1.0
+    b2[I_W] = 1.0
     return b1, b2
 
 

@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 from carsim.errors import ConfigurationError, SimulationError
 from carsim.flatness import extended_rhs, third_derivatives, z_coordinates
 from carsim.kinematics import CarParams
-from carsim.theory.fields import _P1, _TH, _U1, _W, FloatArray
+from carsim.theory.fields import I_P1, I_TH, I_U1, I_W, FloatArray
 
 #: Relative tolerance of the reference integration of the extended system: far below the
 #: finite-difference errors it is compared with (about 1e-7).
@@ -176,7 +176,7 @@ def flatness_fd_residuals(traj: ExtendedTrajectory, times: FloatArray, h_pos: fl
         d1 = central_diff(pos, t, h_pos, 1)
         d2 = central_diff(pos, t, h_pos2, 2)
         dz = central_diff(z, t, h_acc, 1)
-        x3, y3 = third_derivatives(s[_TH], s[_W], s[_U1], s[_P1], traj.mu1(t), traj.mu2(t), p)
+        x3, y3 = third_derivatives(s[I_TH], s[I_W], s[I_U1], s[I_P1], traj.mu1(t), traj.mu2(t), p)
         out["z2"].append(zt[0] - d1[0])
         out["z5"].append(zt[2] - d1[1])
         out["z3"].append(zt[1] - d2[0])
