@@ -13,6 +13,7 @@ import os
 from collections.abc import Callable
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -126,32 +127,53 @@ def _failure_mark(result: RunResult) -> tuple[float, str, tuple[float, float] | 
     return t, failure.plant, xy
 
 
+#: What matplotlib (and numpy under it) raises on data it cannot draw: a state of 1e300 m,
+#: a singular transform. A figure that cannot be drawn is left out of the report, said so in
+#: metrics.json, and the rest of the report is written.
+_PLOT_ERRORS = (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError)
+
+
 def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object] | None) -> None:
-    doc = metrics_document(result)
-    (folder / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
     for label, traj in result.runs.items():
         traj.write_csv(folder / csv_name(label))
     mark = _failure_mark(result)
     title = f"{result.scenario.name}: {result.scenario.description}"
+    not_drawn: dict[str, str] = {}
+
+    def draw(name: str, make: Callable[[], Any], marks: tuple[Any, ...] | None) -> None:
+        try:
+            fig = make()
+            if marks is not None:
+                mark_failure(fig, *marks)
+            save_figure(fig, folder / name)
+        except _PLOT_ERRORS as exc:
+            import matplotlib.pyplot as plt  # carsim.plots chose the Agg backend
+
+            plt.close("all")
+            not_drawn[name] = f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
+
     order = [r.label for r in ROSTER.runs() if r.label in result.runs]
     if order:
         ref = result.scenario.reference
         waypoints = np.array(ref.waypoints) if ref.waypoints is not None else None
-        fig = paper_panels([result.runs[lbl] for lbl in order], title, goal=ref.goal,
-                           waypoints=waypoints)
-        if mark is not None:
-            mark_failure(fig, *mark)
-        save_figure(fig, folder / "paper_panels.png")
+        draw("paper_panels.png",
+             lambda: paper_panels([result.runs[lbl] for lbl in order], title, goal=ref.goal,
+                                  waypoints=waypoints), mark)
     present = [p.name for p in ROSTER if p.compared.label in result.runs]
     for a, b in pairs(present):
         first, second = result.runs[a.compared.label], result.runs[b.compared.label]
         m = min(len(first.t), len(second.t))
-        fig = difference_panels(_head(second, m), _head(first, m),
-                                f"{result.scenario.name}: {b.title} minus {a.title}"
-                                " (same sampled-data loop)")
-        if mark is not None:
-            mark_failure(fig, mark[0], mark[1], None)
-        save_figure(fig, folder / difference_file(a.name, b.name))
+        diff_title = f"{result.scenario.name}: {b.title} minus {a.title} (same sampled-data loop)"
+
+        def difference(first: Trajectory = first, second: Trajectory = second, m: int = m,
+                       diff_title: str = diff_title) -> Any:
+            return difference_panels(_head(second, m), _head(first, m), diff_title)
+
+        draw(difference_file(a.name, b.name), difference,
+             (mark[0], mark[1], None) if mark is not None else None)
+    doc = metrics_document(result)
+    doc["plots_not_drawn"] = not_drawn
+    (folder / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
     if video is not None and result.failure is None:
         video(folder / "video.mp4")
 
