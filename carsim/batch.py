@@ -37,6 +37,7 @@ import multiprocessing
 import os
 import pickle
 import threading
+import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Generator, Iterable, Sequence
@@ -64,6 +65,29 @@ BatchProgress = Callable[[int, int, Scenario], None]
 #: skipped by the fork server if numba is missing).
 _PRELOAD = ["carsim.experiment", "carsim.physics.plant", "carsim.physics.linkage",
             "carsim.batch", "scipy.integrate", "carsim.fast.loop", "carsim.fast.kinematic"]
+
+
+#: How often a worker checks that the driver that started it is still alive [s].
+DRIVER_POLL = 1.0
+
+
+def _watch_driver(driver: int) -> None:
+    """Worker initializer: exit the worker once the driver process ``driver`` is gone.
+
+    A driver killed outright (SIGKILL) cannot shut its pool down; its workers would stay,
+    each holding a MuJoCo model and numba's compiled loop. A daemon thread polls the driver.
+    """
+    def watch() -> None:
+        while True:
+            time.sleep(DRIVER_POLL)
+            try:
+                os.kill(driver, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # alive, owned by another user: not our driver's case
+                continue
+
+    threading.Thread(target=watch, name="carsim-driver-watch", daemon=True).start()
 
 
 def available_cores() -> int:
@@ -179,7 +203,9 @@ class BatchPool:
     def executor(self) -> ProcessPoolExecutor:
         """The process pool, started on first use (and again after it was closed)."""
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(self.workers, mp_context=_context())
+            self._executor = ProcessPoolExecutor(self.workers, mp_context=_context(),
+                                                 initializer=_watch_driver,
+                                                 initargs=(os.getpid(),))
         return self._executor
 
     def close(self, wait: bool = True) -> None:
