@@ -288,29 +288,35 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
     return scale_to_car(Scenario(**fields), *car, length=None if scale is True else scale)
 
 
-def load_scenario_file(path: str | Path) -> Scenario:
-    """Read and validate a TOML scenario file (UTF-8, at most :data:`MAX_FILE_BYTES`)."""
-    path = Path(path)
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """A TOML file's document (UTF-8, at most :data:`MAX_FILE_BYTES`); errors name ``what``."""
     try:
         with path.open("rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
-        raise ConfigurationError(f"scenario file {path} does not exist") from None
+        raise ConfigurationError(f"{what} {path} does not exist") from None
     except IsADirectoryError:
-        raise ConfigurationError(f"scenario file {path} is a folder; give a .toml file"
-                                 ) from None
+        raise ConfigurationError(f"{what} {path} is a folder; give a .toml file") from None
     except OSError as exc:
-        raise ConfigurationError(f"cannot read the scenario file {path}: {exc.strerror}"
-                                 ) from None
+        raise ConfigurationError(f"{what} {path}: cannot read it: {exc.strerror}") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise ConfigurationError(f"{path}: larger than {MAX_FILE_BYTES} bytes; a scenario file"
-                                 " is a few hundred bytes")
+        raise ConfigurationError(f"{what} {path}: larger than {MAX_FILE_BYTES} bytes; a sweep"
+                                 " or scenario file is a few kB")
     try:
-        text = raw.decode("utf-8")
+        return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:
-        raise ConfigurationError(f"{path}: not UTF-8 text (byte {exc.start}); TOML files are"
-                                 " UTF-8") from None
-    return scenario_from_toml(text, str(path))
+        raise ConfigurationError(f"{what} {path}: not UTF-8 text (byte {exc.start}); TOML"
+                                 " files are UTF-8") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{what} {path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigurationError(f"{what} {path}: arrays or tables nested too deeply") from None
+
+
+def load_scenario_file(path: str | Path) -> Scenario:
+    """Read and validate a TOML scenario file (UTF-8, at most :data:`MAX_FILE_BYTES`)."""
+    path = Path(path)
+    return scenario_from_dict(read_toml(path, "scenario file"), str(path))
 
 
 def scenario_from_toml(text: str, where: str = "scenario") -> Scenario:

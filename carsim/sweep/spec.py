@@ -36,7 +36,6 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,7 +47,7 @@ from carsim.metric_names import every_metric_name
 from carsim.outputs import check_report_name
 from carsim.roster import DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario
-from carsim.scenario_file import MAX_FILE_BYTES, scenario_from_dict
+from carsim.scenario_file import read_toml, scenario_from_dict
 
 MODES = ("grid", "random", "lhs")
 PLOTS = ("panels", "overlay", "lines")
@@ -339,31 +338,6 @@ def _axes_table(where: str, table: dict[str, Any]) -> dict[str, Any]:
         else:
             _add_once(out, k, v, f"{where} [axes]")
     return out
-
-
-def read_toml(path: Path, what: str) -> dict[str, Any]:
-    """A TOML file's document (UTF-8, at most :data:`MAX_FILE_BYTES`); errors name ``what``."""
-    try:
-        with path.open("rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except FileNotFoundError:
-        raise ConfigurationError(f"{what} {path} does not exist") from None
-    except IsADirectoryError:
-        raise ConfigurationError(f"{what} {path} is a folder; give a .toml file") from None
-    except OSError as exc:
-        raise ConfigurationError(f"{what} {path}: cannot read it: {exc.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ConfigurationError(f"{what} {path}: larger than {MAX_FILE_BYTES} bytes; a sweep"
-                                 " or scenario file is a few kB")
-    try:
-        return tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ConfigurationError(f"{what} {path}: not UTF-8 text (byte {exc.start}); TOML"
-                                 " files are UTF-8") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigurationError(f"{what} {path}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigurationError(f"{what} {path}: arrays or tables nested too deeply") from None
 
 
 def load_base_doc(base: str, relative_to: Path | None) -> dict[str, Any]:
