@@ -39,6 +39,7 @@ from carsim.preflight import (
 from carsim.roster import ALIASES, DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.scenario_file import resolve_scenario
+from carsim.units import format_against, format_bound
 
 if TYPE_CHECKING:
     from carsim.render import CameraName
@@ -388,10 +389,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _format_checks(checks: Sequence[Check]) -> str:
-    rows = [("scenario", "metric", "value", "tolerance", "unit", "result")]
-    rows += [(c.scenario, c.metric, f"{c.value:.4g}", f"{c.tolerance:g}", c.unit,
-              "pass" if c.passed else "FAIL") for c in checks]
-    return format_table(rows)
+    """The checks as a table, each value and tolerance in the unit that fits it (as ``run``
+    prints them); a check a failed run could not make shows ``-``."""
+    rows = [("scenario", "metric", "value", "tolerance", "result")]
+    rows += [(c.scenario, c.metric,
+              format_against(c.value, c.tolerance, c.unit) if math.isfinite(c.value) else "-",
+              format_bound(c.tolerance, c.metric, c.unit),
+              "PASS" if c.passed else "FAIL") for c in checks]
+    return format_table(rows, right=(2, 3))
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:

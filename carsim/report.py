@@ -24,7 +24,7 @@ from carsim.outputs import Destination, Replacement, claim
 from carsim.plots import difference_panels, mark_failure, paper_panels, save_figure
 from carsim.roster import ROSTER, pair_prefix, pairs
 from carsim.trajectory import COLUMN_UNITS, Trajectory
-from carsim.units import format_quantity
+from carsim.units import format_against, format_bound, format_quantity
 
 
 def csv_name(label: str) -> str:
@@ -194,7 +194,8 @@ def write_report(result: RunResult, out_dir: str | os.PathLike[str] | Destinatio
 def summary_table(result: RunResult) -> str:
     """A short plain-text table of the headline metrics, checks and events.
 
-    Lengths and speeds are shown in the unit that fits them (mm below 1 cm).
+    Lengths and speeds are shown in the unit that fits them (mm below 1 cm); a checked value
+    has the digits that show on which side of its tolerance it lies.
     """
     rows = [("metric", "value", "")]
     for m in result.metrics.values():
@@ -209,11 +210,12 @@ def summary_table(result: RunResult) -> str:
         return format_table(rows, right=()) + _event_lines(result)
     checks = check_tolerances(result.scenario.name, result.metrics, result.scenario.tolerances)
     for c in checks:
-        name = f"check {c.metric} <= {format_quantity(c.tolerance, c.unit)}"
+        name = f"check {c.metric} <= {format_bound(c.tolerance, c.metric, c.unit)}"
         if c.metric not in result.metrics:
             rows.append((name, "-", "skipped (needs other plants: --plant)"))
             continue
-        rows.append((name, format_quantity(c.value, c.unit), "PASS" if c.passed else "FAIL"))
+        rows.append((name, format_against(c.value, c.tolerance, c.unit),
+                     "PASS" if c.passed else "FAIL"))
     return format_table(rows, right=(1,)) + _event_lines(result)
 
 

@@ -15,6 +15,24 @@ _LENGTH_UNITS = ((1e-2, 1e3, "mm"), (1.0, 1e2, "cm"), (math.inf, 1.0, "m"))
 _SPEED_UNITS = ((0.1, 1e3, "mm/s"), (math.inf, 1.0, "m/s"))
 
 
+#: Most significant digits :func:`format_against` shows (beyond them a float has no more).
+_MAX_DIGITS = 15
+#: Units of the metrics by name ending, longest first (:func:`metric_unit`).
+_METRIC_UNITS = (("heading_difference", "rad"), ("steering_error_rms", "rad"),
+                 ("steering_error_max", "rad"), ("steering_max_abs", "rad"),
+                 ("lateral_slip_rms", "m/s"), ("lateral_slip_max", "m/s"),
+                 ("speed_error_rms", "m/s"), ("speed_error_max", "m/s"),
+                 ("_error_difference", "m"), ("_distance", "m"), ("_error", "m"))
+
+
+def _unit_of(value: float, table: tuple[tuple[float, float, str], ...]) -> tuple[float, str]:
+    """(factor, suffix) of the first unit of ``table`` whose upper bound exceeds ``value``."""
+    for bound, factor, suffix in table:
+        if abs(value) < bound:
+            return factor, suffix
+    raise AssertionError("unreachable: the last bound is infinite")
+
+
 def _scaled(value: float, table: tuple[tuple[float, float, str], ...], si: str, zero: str,
             digits: int) -> str:
     """``value`` [``si``] in the first unit of ``table`` whose upper bound exceeds it."""
@@ -22,10 +40,8 @@ def _scaled(value: float, table: tuple[tuple[float, float, str], ...], si: str, 
         return f"{value} {si}"  # shown as it is: nothing hidden
     if value == 0.0:
         return zero
-    for bound, factor, suffix in table:
-        if abs(value) < bound:
-            return f"{value * factor:.{digits}g} {suffix}"
-    raise AssertionError("unreachable: the last bound is infinite")
+    factor, suffix = _unit_of(value, table)
+    return f"{value * factor:.{digits}g} {suffix}"
 
 
 def format_length(metres: float, digits: int = 3) -> str:
@@ -47,3 +63,40 @@ def format_quantity(value: float, unit: str, digits: int = 3) -> str:
     if not math.isfinite(value):
         return f"{value} {unit}"
     return f"{value:.{digits}g} {unit}".rstrip()
+
+
+def _table(unit: str) -> tuple[tuple[float, float, str], ...] | None:
+    return {"m": _LENGTH_UNITS, "m/s": _SPEED_UNITS}.get(unit)
+
+
+def format_against(value: float, bound: float, unit: str, digits: int = 3) -> str:
+    """``value`` [``unit``] with enough digits to show on which side of ``bound`` it lies.
+
+    ``0.020030`` m against a 2 cm bound is ``2.003 cm``, never ``2 cm``; a value far from its
+    bound keeps ``digits`` significant digits, in the unit that fits it.
+    """
+    if not (math.isfinite(value) and math.isfinite(bound)) or value in (bound, 0.0):
+        return format_quantity(value, unit, digits)
+    table = _table(unit)
+    factor, suffix = _unit_of(value, table) if table is not None else (1.0, unit)
+    for d in range(digits, _MAX_DIGITS + 1):
+        shown = float(f"{value * factor:.{d}g}") / factor
+        if (shown > bound) == (value > bound) and shown != bound:
+            break
+    return f"{value * factor:.{d}g} {suffix}".rstrip()
+
+
+def metric_unit(name: str) -> str | None:
+    """The SI unit of metric ``name`` before any run has made it, or None if unknown.
+
+    For a check that could not be made (a skipped check, a failed run), whose tolerance is
+    still shown in its unit.
+    """
+    return next((unit for end, unit in _METRIC_UNITS if name.endswith(end)), None)
+
+
+def format_bound(bound: float, name: str, unit: str | None = None) -> str:
+    """Tolerance ``bound`` of metric ``name`` as text, in ``unit`` or the metric's own unit;
+    a bare SI number, said to be SI, where neither is known."""
+    unit = unit if unit not in (None, "?") else metric_unit(name)
+    return format_quantity(bound, unit) if unit is not None else f"{bound:g} (SI)"

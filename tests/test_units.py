@@ -4,7 +4,14 @@ import math
 
 import pytest
 
-from carsim.units import format_length, format_quantity, format_speed
+from carsim.units import (
+    format_against,
+    format_bound,
+    format_length,
+    format_quantity,
+    format_speed,
+    metric_unit,
+)
 
 
 @pytest.mark.parametrize(("metres", "text"), [
@@ -37,3 +44,23 @@ def test_other_units_are_left_in_si() -> None:
     assert format_quantity(1.0472, "rad") == "1.05 rad"
     assert format_quantity(0.002, "m") == "2 mm"
     assert format_quantity(0.05, "m/s") == "50 mm/s"
+
+
+@pytest.mark.parametrize(("value", "bound", "text"), [
+    (0.020030, 0.02, "2.003 cm"),     # FAILs: never printed as "2 cm" beside "<= 2 cm"
+    (0.019996, 0.02, "1.9996 cm"),    # passes, by a hair
+    (0.000568, 0.01, "0.568 mm"),    # far from the bound: three digits, its own unit
+    (0.02, 0.02, "2 cm"),             # on the bound: passes (<=), shown as it is
+    (1.0001, 1.0, "1.0001 rad"),
+])
+def test_a_checked_value_shows_its_side_of_the_tolerance(value: float, bound: float,
+                                                         text: str) -> None:
+    assert format_against(value, bound, "rad" if text.endswith("rad") else "m") == text
+
+
+def test_a_bound_without_a_metric_keeps_its_unit() -> None:
+    assert format_bound(0.01, "physics_steady_error") == "1 cm"
+    assert format_bound(0.05, "lateral_slip_max") == "50 mm/s"
+    assert format_bound(0.1, "max_heading_difference") == "0.1 rad"
+    assert format_bound(3.0, "some_new_metric") == "3 (SI)"
+    assert metric_unit("sampling_max_distance") == "m"
