@@ -7,6 +7,8 @@ itself always stays in SI units everywhere else.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from dataclasses import dataclass
 
 #: (upper bound [SI], factor, suffix): lengths below 1 cm in mm (the scale at which
 #: physics and kinematics differ), below 1 m in cm, else m.
@@ -100,3 +102,144 @@ def format_bound(bound: float, name: str, unit: str | None = None) -> str:
     a bare SI number, said to be SI, where neither is known."""
     unit = unit if unit not in (None, "?") else metric_unit(name)
     return format_quantity(bound, unit) if unit is not None else f"{bound:g} (SI)"
+
+
+# --------------------------------------------------------------------------- names
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """What a sweep axis, a row column or a metric measures, for people.
+
+    Attributes
+    ----------
+    name : str
+        Human name, Greek letters as such (``"tyre friction μ"``).
+    unit : str
+        SI unit of the stored value (``"s"``, ``"m"``, ``"-"`` for a pure number, ``""``
+        for text or a mixed vector).
+    """
+
+    name: str
+    unit: str
+
+
+#: Sweep axes and row columns by key; metrics are named from the roster (:func:`quantity`).
+QUANTITIES: dict[str, Quantity] = {
+    "control_period": Quantity("control period T", "s"),
+    "horizon": Quantity("horizon", "s"),
+    "u1": Quantity("start speed u₁(0)", "m/s"),
+    "p1": Quantity("start acceleration p₁(0)", "m/s²"),
+    "speed_scale": Quantity("speed scale of the reference", "-"),
+    "base": Quantity("scenario", ""),
+    "initial.x": Quantity("start x₀", "m"),
+    "initial.y": Quantity("start y₀", "m"),
+    "initial.theta": Quantity("start heading θ₀", "rad"),
+    "initial.psi": Quantity("start steering ψ₀", "rad"),
+    "car.L": Quantity("wheelbase L", "m"),
+    "car.M": Quantity("steering limit M", "rad"),
+    "physics.latency": Quantity("measurement latency", "s"),
+    "physics.noise_std": Quantity("measurement noise σ (x, y in m; θ in rad)", ""),
+    "physics.seed": Quantity("noise seed", ""),
+    "physics.timestep": Quantity("physics time step", "s"),
+    "physics.friction": Quantity("tyre friction μ", "-"),
+    "physics.contact_timeconst": Quantity("tyre contact time constant τ_c", "s"),
+    "physics.steer_kp": Quantity("steering servo stiffness k_p", "N m/rad"),
+    "physics.steer_kv": Quantity("steering servo damping k_v", "N m s/rad"),
+    "physics.drive_kv": Quantity("drive servo gain k_v", "N m s/rad"),
+    "physics.drive_torque_limit": Quantity("drive torque limit", "N m"),
+    "ay_over_mu_g": Quantity("peak lateral acceleration a_y / (μ g)", "-"),
+    "ref_lat_accel_max": Quantity("peak lateral acceleration a_y", "m/s²"),
+    "slip_ratio": Quantity("measured / predicted lateral slip (RMS)", "-"),
+    "creep_pred_rms": Quantity("predicted creep a_c τ_c / 2 (RMS)", "m/s"),
+    "wall_time": Quantity("wall time", "s"),
+}
+#: Metric name endings, longest match first: (ending, what it measures, unit).
+_METRIC_WORDS = (
+    ("max_error_difference", "max tracking-error difference", "m"),
+    ("max_trajectory_distance", "max distance", "m"),
+    ("final_trajectory_distance", "final distance", "m"),
+    ("max_heading_difference", "max heading difference", "rad"),
+    ("final_goal_distance", "final distance to goal", "m"),
+    ("steady_error", "steady-state error", "m"),
+    ("final_error", "final tracking error", "m"),
+    ("rms_error", "RMS tracking error", "m"),
+    ("max_error", "max tracking error", "m"),
+)
+#: The physics plant's own metrics and the sampling metrics, by name.
+_OWN_METRICS = {
+    "lateral_slip_rms": Quantity("RMS lateral slip v_y", "m/s"),
+    "lateral_slip_max": Quantity("max lateral slip |v_y|", "m/s"),
+    "steering_error_rms": Quantity("RMS steering error ψ − ψ_cmd", "rad"),
+    "steering_error_max": Quantity("max steering error |ψ − ψ_cmd|", "rad"),
+    "steering_max_abs": Quantity("max steering |ψ|", "rad"),
+    "speed_error_rms": Quantity("RMS speed error", "m/s"),
+    "speed_error_max": Quantity("max speed error", "m/s"),
+}
+
+
+def quantity(key: str) -> Quantity:
+    """The human name and SI unit of sweep axis, row column or metric ``key``.
+
+    Metrics are named after the runs and plants of :data:`carsim.roster.ROSTER`
+    (``physics_steady_error`` is "MuJoCo car: steady-state error"); an unknown key is
+    returned as it is, without a unit.
+    """
+    from carsim.roster import ROSTER, pair_prefix, pairs
+
+    if key in QUANTITIES:
+        return QUANTITIES[key]
+    if key in _OWN_METRICS:
+        return _OWN_METRICS[key]
+    for kind in ROSTER:
+        if key in kind.internal_metric_names:
+            loops = " vs ".join("sampled" if r.sampled else "continuous"
+                                for r in reversed(kind.runs))
+            return Quantity(f"{key.split('_')[1]} distance, {kind.title}: {loops}", "m")
+    for a, b in pairs(ROSTER.names()):
+        prefix = pair_prefix(a.name, b.name)
+        for end, words, unit in _METRIC_WORDS[:4]:
+            if key == prefix + end:
+                return Quantity(f"{words}, {b.title} vs {a.title}", unit)
+    for run in ROSTER.runs():
+        for end, words, unit in _METRIC_WORDS[4:]:
+            if key == f"{run.prefix}_{end}":
+                return Quantity(f"{run_title(run.label)}: {words}", unit)
+    return Quantity(key, metric_unit(key) or "")
+
+
+def run_title(label: str) -> str:
+    """Human name of run ``label``: its plant's title, with its loop where the plant has
+    several runs (``"ideal model (continuous)"``)."""
+    from carsim.roster import ROSTER
+
+    kind, run = ROSTER.plant_of(label), ROSTER.run(label)
+    if len(kind.runs) == 1:
+        return kind.title
+    return f"{kind.title} ({'sampled' if run.sampled else 'continuous'})"
+
+
+#: Display units of SI units other than lengths and speeds: (upper bound [SI], factor,
+#: suffix); times below 1 s in ms.
+_TIME_UNITS = ((1.0, 1e3, "ms"), (math.inf, 1.0, "s"))
+
+
+def display_unit(unit: str, values: Iterable[float]) -> tuple[float, str]:
+    """(factor, unit text) to show ``values`` [``unit``] on one axis: lengths, speeds and
+    times in the unit that fits the largest finite magnitude (``cm``, ``mm/s``, ``ms``)."""
+    table = {"m": _LENGTH_UNITS, "m/s": _SPEED_UNITS, "s": _TIME_UNITS}.get(unit)
+    if table is None:
+        return 1.0, unit
+    finite = [abs(v) for v in values if math.isfinite(v) and v != 0.0]
+    return _unit_of(max(finite), table) if finite else (1.0, unit)
+
+
+def axis_label(key: str, values: Iterable[float] = ()) -> tuple[str, float]:
+    """(label, factor) of an axis showing ``key``: ``"control period T [ms]"``, 1e3.
+
+    Multiply the stored values by ``factor`` to draw them in the label's unit; a pure
+    number carries ``[-]``, text and mixed vectors no unit.
+    """
+    q = quantity(key)
+    factor, unit = display_unit(q.unit, values)
+    return (f"{q.name} [{unit}]" if unit else q.name), factor

@@ -18,20 +18,25 @@ import numpy as np
 
 import carsim
 from carsim.errors import ControllerSingularityError, SimulationError, failure_fields
-from carsim.experiment import RunResult, run_scenario
+from carsim.experiment import RunFailedError, RunResult, run_scenario
+from carsim.fast.dispatch import run_sampled_auto
 from carsim.fast.threads import cached_physics_plant
-from carsim.metrics import Metric, agreement_metrics, check_tolerances
+from carsim.metrics import Metric, agreement_metrics, check_tolerances, tracking_metrics
 from carsim.physics.config import SHIPPED
 from carsim.roster import (
     DEFAULT_PLANTS,
     PHYSICS,
     ROSTER,
     PlantChoice,
+    PlantKind,
+    RunKind,
     pair_prefix,
     pairs,
     parse_plants,
+    resolve,
 )
 from carsim.scenario import Scenario
+from carsim.simulate import run_continuous
 from carsim.sweep.timescale import lateral_acceleration
 
 #: Standard gravity [m/s^2], MuJoCo's default ``gravity="0 0 -9.81"`` (the scene keeps it).
@@ -69,7 +74,14 @@ def _error_fields(plant: str, exc: BaseException) -> dict[str, Any]:
             "error_plant": plant, "error_message": str(exc).splitlines()[0][:500]}
 
 
-def _outcome(exc: BaseException | None, result: RunResult | None, prefix: str,
+def outcome_column(kind: PlantKind, run: RunKind) -> str:
+    """The row column of ``run``'s outcome: ``outcome_{plant}`` for the plant's compared run
+    (the sampled loop every plant shares), ``outcome_{prefix}`` for its other runs
+    (``outcome_continuous``, the ideal model in continuous time)."""
+    return f"outcome_{kind.name}" if run == kind.compared else f"outcome_{run.prefix}"
+
+
+def _outcome(exc: BaseException | None, metrics: dict[str, Metric] | None, prefix: str,
              tol: float) -> str:
     if exc is not None:
         if isinstance(exc, ControllerSingularityError):
@@ -77,11 +89,48 @@ def _outcome(exc: BaseException | None, result: RunResult | None, prefix: str,
         if isinstance(exc, SimulationError):
             return "sim_failure"
         return "error"
-    if result is None:
+    if metrics is None:
         return "not_run"
-    m = result.metrics
-    final = m.get(f"{prefix}_final_goal_distance") or m.get(f"{prefix}_final_error")
+    final = metrics.get(f"{prefix}_final_goal_distance") or metrics.get(f"{prefix}_final_error")
     return "converged" if final is not None and final.value <= tol else "not_converged"
+
+
+def _run_alone(sc: Scenario, kind: PlantKind, run: RunKind) -> dict[str, Metric]:
+    """The tracking metrics of one run of ``kind`` on its own (it raises as the run does)."""
+    if run.sampled:
+        traj, _ = run_sampled_auto(sc.controller(), resolve(kind.factory)(sc), sc.initial,
+                                   sc.u1, sc.p1, sc.horizon, sc.control_period, run.label)
+    else:
+        traj = run_continuous(sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon,
+                              sc.control_period, run.label)
+    metrics = tracking_metrics(traj, run.prefix, sc.steady_seconds, sc.reference.goal)
+    return {m.name: m for m in metrics}
+
+
+def _run_outcomes(sc: Scenario, kind: PlantKind, failed_label: str, exc: BaseException,
+                  done: dict[str, Metric], tol: float) -> tuple[dict[str, str],
+                                                              dict[str, Metric]]:
+    """Outcome of every run of a plant one of whose runs raised, and the metrics of the
+    runs that completed: the runs after the failed one are run each on their own, so that
+    the sampled ideal run has its own outcome when the continuous one is singular."""
+    outcomes: dict[str, str] = {}
+    metrics = dict(done)
+    after = False
+    for run in kind.runs:
+        column = outcome_column(kind, run)
+        if run.label == failed_label:
+            outcomes[column], after = _outcome(exc, None, run.prefix, tol), True
+        elif not after:
+            outcomes[column] = _outcome(None, done, run.prefix, tol)
+        else:
+            try:
+                own = _run_alone(sc, kind, run)
+            except Exception as later:  # its own failure, its own outcome
+                outcomes[column] = _outcome(later, None, run.prefix, tol)
+                continue
+            metrics.update(own)
+            outcomes[column] = _outcome(None, own, run.prefix, tol)
+    return outcomes, metrics
 
 
 def _creep(result: RunResult, tau_c: float) -> dict[str, float]:
@@ -107,7 +156,9 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
 
     Each plant runs on its own (``run_scenario(sc, name)``), so a singular ideal run still
     leaves the other plants' outcomes, and the agreement metrics of every pair are computed
-    from the compared runs exactly as ``run_scenario(sc, plants)`` does.
+    from the compared runs exactly as ``run_scenario(sc, plants)`` does. Each run of a plant
+    has its own outcome (:func:`outcome_column`): where one run of a plant raises, its later
+    runs are run on their own, and the metrics of its completed runs are kept.
     """
     sc = scenario
     plants = parse_plants(plant, "plant")
@@ -118,6 +169,7 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
     named: dict[str, Metric] = {}
     results: dict[str, RunResult] = {}
     errors: dict[str, BaseException] = {}
+    outcomes: dict[str, str] = {}
     for name in plants:
         kind = ROSTER[name]
         label = [kind.runs[0].label]
@@ -129,11 +181,23 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
         # logs as a fresh plant: tests/test_fast_threads.py); saves its build.
         factories = {PHYSICS.name: cached_physics_plant}
         try:
-            results[name] = run_scenario(sc, (name,), progress=note, factories=factories)
-        except Exception as exc:
+            results[name] = run_scenario(sc, (name,), progress=note, factories=factories,
+                                         keep_partial=True)
+        except Exception as raised:
+            exc = (raised.__cause__ if isinstance(raised, RunFailedError)
+                   and raised.__cause__ is not None else raised)
             errors[name] = exc
             if row["error_class"] is None:
                 row.update(_error_fields(label[0], exc))
+            if isinstance(raised, RunFailedError) and raised.result.failure is not None:
+                run_outcomes, kept = _run_outcomes(sc, kind, raised.result.failure.plant, exc,
+                                                   raised.result.metrics, converge_tol)
+                named.update(kept)
+            else:  # raised before any run (building the plant): every run has its outcome
+                run_outcomes = {outcome_column(kind, r): _outcome(exc, None, r.prefix,
+                                                                  converge_tol)
+                                for r in kind.runs}
+            outcomes.update(run_outcomes)
     for res in results.values():
         named.update(res.metrics)
     for a, b in pairs(list(results)):
@@ -152,8 +216,12 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
     elif failed_checks:
         row["status"] = "check_failed"
     for name in plants:
-        row[f"outcome_{name}"] = _outcome(errors.get(name), results.get(name),
-                                          ROSTER[name].compared.prefix, converge_tol)
+        kind = ROSTER[name]
+        res = results.get(name)
+        for run in kind.runs:
+            column = outcome_column(kind, run)
+            row[column] = outcomes.get(column) or _outcome(
+                None, res.metrics if res is not None else None, run.prefix, converge_tol)
     t = np.linspace(0.0, sc.horizon, max(2, round(sc.horizon / sc.control_period) + 1))
     a_y = float(lateral_acceleration(sc.reference, t).max())
     d = sc.reference.sample_array(t)
