@@ -243,3 +243,21 @@ def axis_label(key: str, values: Iterable[float] = ()) -> tuple[str, float]:
     q = quantity(key)
     factor, unit = display_unit(q.unit, values)
     return (f"{q.name} [{unit}]" if unit else q.name), factor
+
+
+def format_value(key: str, value: object) -> str:
+    """A value of sweep key or metric ``key`` as text with its unit (``5 ms``, ``μ = 0.5``
+    reads ``0.5``, a base scenario file by its name)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        text = str(value)
+        return text.rsplit("/", 1)[-1].removesuffix(".toml") if text.endswith(".toml") else text
+    q = quantity(key)
+    v = float(value)
+    if q.unit == "s":
+        factor, suffix = _unit_of(v, _TIME_UNITS) if v else (1.0, "s")
+        return f"{v * factor:.3g} {suffix}"
+    if q.unit in ("-", ""):
+        return f"{v:.3g}"
+    if key.startswith("initial."):  # a start pose: coordinates side by side in one unit
+        return f"{v:.3g} {q.unit}"
+    return format_quantity(v, q.unit)

@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 
 import matplotlib.image as mpimg
+import numpy as np
 import pytest
 
 from carsim.errors import ConfigurationError
 from carsim.scenario import get_scenario
 from carsim.sweep.canon import scenario_json
 from carsim.sweep.execute import run_local
-from carsim.sweep.pictures import draw_all
+from carsim.sweep.pictures import boundary_edges, draw_all
 from carsim.sweep.spec import parse_sweep
 from carsim.sweep.summary import write_summary
 
@@ -37,11 +38,67 @@ def rows():
 
 def test_summary_states_the_envelope_failures_and_creep_in_numbers(tmp_path):
     text = write_summary(SPEC, rows(), tmp_path).read_text()
-    assert "Max distance physics–kinematic ≤ 2 cm in 2 of 4 runs" in text
-    assert "while a_y ≤ 0.3 μg; the first run beyond it has a_y = 0.6 μg" in text
+    assert "Max distance, MuJoCo car vs ideal model ≤ 2 cm in 2 of 4 runs (1 run failed" in text
+    assert "while a_y ≤ 0.3 μ·g; the first run beyond it has a_y = 0.6 μ·g" in text
     assert "1 × SimulationError (diverged) in the physics run, at t = 1.5–1.5 s" in text
     assert "median 1.1000, range 1.0000–3.0000 over 3 runs; 2 of them within a factor 2" in text
-    assert "stops following it in 1 runs" in text
+    assert "stops following it in 1 run (" in text
+
+
+def test_the_summary_opens_with_the_finding_in_units(tmp_path):
+    text = write_summary(SPEC, rows(), tmp_path).read_text()
+    head = text.splitlines()[2]
+    assert head.startswith("**1 of 4 runs failed (1 × SimulationError (diverged)), caused by"
+                           " speed scale of the reference: failed in every run with speed"
+                           " scale of the reference ≥ 4 and in none with speed scale of the"
+                           " reference ≤ 3.")
+    assert ("Lateral acceleration a_y / (μ g) sets the envelope: the MuJoCo car leaves the ideal"
+            " model by more than 2 cm between a_y = 0.3 μ·g (last run within) and 0.6 μ·g"
+            " (first run beyond).**") in head
+
+
+def test_the_slowest_run_beyond_tolerance_is_not_an_envelope_of_zero(tmp_path):
+    out = [dict(r, max_trajectory_distance=0.5, status="check_failed") for r in rows()[:3]]
+    text = write_summary(SPEC, out, tmp_path).read_text()
+    assert "beyond 2 cm already at the lowest lateral acceleration tried, a_y = 0.1 μ·g" in text
+    assert "a_y ≤ 0" not in text and "a_y = 0 μ·g" not in text
+
+
+def _grid_rows():
+    """latency x noise: latency >= 0.2 s fails every run, noise changes nothing."""
+    spec = parse_sweep({"base": "lane_change", "axes": {
+        "physics.latency": [0.0, 0.1, 0.2, 0.4], "physics.noise_std": [0.0, 0.01]}})
+    out = []
+    for i, (lat, noise) in enumerate((a, b) for a in (0.0, 0.1, 0.2, 0.4) for b in (0.0, 0.01)):
+        failed = lat >= 0.2
+        out.append({"key": str(i), "idx": i, "name": f"g#{i}", "scenario_json": TOL,
+                    "params_json": json.dumps({"physics.latency": lat,
+                                               "physics.noise_std": noise}),
+                    "physics.latency": lat, "physics.noise_std": noise,
+                    "status": "failed" if failed else "ok",
+                    "max_trajectory_distance": None if failed else 0.001 + 0.1 * lat,
+                    "error_class": "ControllerSingularityError" if failed else None,
+                    "error_cause": "steering_limit" if failed else None,
+                    "error_plant": "physics" if failed else None, "error_time": 3.0})
+    return spec, out
+
+
+def test_failures_are_put_on_the_axis_that_causes_them(tmp_path):
+    spec, out = _grid_rows()
+    head = write_summary(spec, out, tmp_path).read_text().splitlines()[2]
+    assert ("4 of 8 runs failed (4 × ControllerSingularityError (steering_limit)), caused by"
+            " measurement latency: failed in every run with measurement latency ≥ 200 ms and in"
+            " none with measurement latency ≤ 100 ms (the other axes change the share of"
+            " failures by at most 0 %).") in head
+    assert "no value keeps every run within tolerance" not in head
+
+
+def test_the_heat_map_draws_its_tolerance_along_cell_edges(tmp_path):
+    spec, out = _grid_rows()
+    (path,) = draw_all(spec, out, tmp_path)
+    assert path.name == "sweep_2d.png"
+    assert boundary_edges(np.array([[0.001, 0.011], [0.03, np.nan]]), 0.02) == [
+        ((-0.5, 0.5), (0.5, 0.5)), ((0.5, 0.5), (1.5, 0.5))]
 
 
 def test_one_axis_picture_is_written(tmp_path):
@@ -61,9 +118,9 @@ def test_speed_with_other_axes_lines_picture_and_envelope_per_combination(tmp_pa
             r["physics.friction"] = mu
             two.append(r)
     text = write_summary(spec, two, tmp_path).read_text()
-    assert ("  - physics.friction = 0.5: max distance ≤ 2 cm while a_y ≤ 0.6 μg; the first run"
-            " beyond it has a_y = 1.2 μg.\n  - physics.friction = 1: max distance ≤ 2 cm"
-            " while a_y ≤ 0.3 μg; the first run beyond it has a_y = 0.6 μg.") in text
+    assert ("  - tyre friction μ = 0.5: max distance ≤ 2 cm while a_y ≤ 0.6 μ·g; the first run"
+            " beyond it has a_y = 1.2 μ·g.\n  - tyre friction μ = 1: max distance ≤ 2 cm"
+            " while a_y ≤ 0.3 μ·g; the first run beyond it has a_y = 0.6 μ·g.") in text
     paths = draw_all(spec, two, tmp_path)
     assert [p.name for p in paths] == ["sweep_2d.png", "sweep_lines.png"]
     img = mpimg.imread(paths[1])

@@ -1,24 +1,32 @@
 """``summary.md`` of a sweep: the envelope in words and numbers, from the stored rows.
 
-It states how many runs passed, failed and why; where along each axis the physics car
-stays within the distance tolerance of the ideal one (in units of ``a_y / (mu g)`` for a
-speed axis); the region of attraction of a start-pose sweep; and the error-budget test:
-whether the measured lateral slip follows the soft-contact creep ``a_c tau_c / 2``.
+It opens with the finding (:func:`headline`: which axis sets the envelope and where its
+boundary lies, in units; failed runs attributed to the axis whose values change their share
+most, its marginal effect), then states how many runs were within or outside tolerance or
+failed and why; where along each axis the physics car stays within the distance tolerance of
+the ideal one (in units of ``a_y / (μ g)`` for a speed axis); the region of attraction of a
+start-pose sweep, the sampled ideal run against the MuJoCo car (the same loop) and the
+continuous against the sampled ideal run; and the error-budget test: whether the measured
+lateral slip follows the soft-contact creep ``a_c tau_c / 2``. Statuses and outcomes are said
+in the words of :mod:`carsim.sweep.vocabulary`.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import statistics
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from carsim.atomic import atomic_path
 from carsim.roster import DEFAULT_PLANTS, PHYSICS, ROSTER
 from carsim.sweep.spec import SPEED_KEY, SweepSpec
+from carsim.sweep.vocabulary import outcome_words, status_words
+from carsim.units import format_length, format_value, quantity, run_title
 
 #: The agreement metric of the envelope and its tolerance when the scenario sets none [m]:
 #: the 2 cm that every built-in scenario checks.
@@ -51,12 +59,16 @@ def _v(v: Any) -> str:
     return _g(v) if isinstance(v, float) else str(v)
 
 
+def _runs(n: int) -> str:
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
 def _coord(r: dict[str, Any]) -> str:
     try:
         coords = json.loads(r["params_json"])
     except (KeyError, ValueError, TypeError):
         return r.get("name", "?")
-    return ", ".join(f"{k} = {_g(v) if isinstance(v, float) else v}" for k, v in coords.items())
+    return ", ".join(f"{quantity(k).name} = {format_value(k, v)}" for k, v in coords.items())
 
 
 def _steer_limit(r: dict[str, Any]) -> float:
@@ -81,15 +93,225 @@ def _within(r: dict[str, Any], tol: float) -> bool:
     return r["status"] != "failed" and d is not None and d <= tol
 
 
+def _ay(v: float | None) -> str:
+    """A lateral acceleration in units of μ g: ``a_y = 0.3 μ·g``."""
+    return f"a_y = {_g(v)} μ·g"
+
+
 def _ay_envelope(ay: Sequence[tuple[float, dict[str, Any]]], tol: float) -> str:
     """Up to which a_y/(mu g) the runs ``ay`` (sorted by it) stay within ``tol``."""
     first_out = next((a for a, r in ay if not _within(r, tol)), None)
     if first_out is None:
-        return (f"within {tol * 100:g} cm over the whole range tried, a_y up to"
-                f" {_g(ay[-1][0])} μg.")
-    last_in = max((a for a, _ in ay if a < first_out), default=0.0)
-    return (f"max distance ≤ {tol * 100:g} cm while a_y ≤ {_g(last_in)} μg; the first run"
-            f" beyond it has a_y = {_g(first_out)} μg.")
+        return (f"within {format_length(tol)} over the whole range tried, up to"
+                f" {_ay(ay[-1][0])}.")
+    last_in = max((a for a, _ in ay if a < first_out), default=None)
+    if last_in is None:
+        return (f"beyond {format_length(tol)} already at the lowest lateral acceleration"
+                f" tried, {_ay(first_out)}.")
+    return (f"max distance ≤ {format_length(tol)} while a_y ≤ {_g(last_in)} μ·g; the first run"
+            f" beyond it has {_ay(first_out)}.")
+
+
+def _envelope_name() -> str:
+    return quantity(ENVELOPE_METRIC).name
+
+
+def _marginal(rows: Sequence[dict[str, Any]], key: str,
+              hit: Callable[[dict[str, Any]], bool]) -> list[tuple[Any, float, int]]:
+    """(value, fraction of its runs where ``hit``, run count) per value of axis ``key``."""
+    by: dict[Any, list[bool]] = {}
+    for r in rows:
+        by.setdefault(_hashable(r.get(key)), []).append(hit(r))
+    order = sorted(by, key=lambda v: (isinstance(v, str), v))
+    return [(v, sum(by[v]) / len(by[v]), len(by[v])) for v in order]
+
+
+def _hashable(v: Any) -> Any:
+    return tuple(v) if isinstance(v, list) else v
+
+
+def _effect(marg: Sequence[tuple[Any, float, int]]) -> float:
+    """The marginal effect of an axis: the range of its values' fractions."""
+    fr = [f for _, f, _ in marg]
+    return max(fr) - min(fr) if fr else 0.0
+
+
+def _driver(spec: SweepSpec, rows: Sequence[dict[str, Any]],
+            hit: Callable[[dict[str, Any]], bool]) -> tuple[str, list[tuple[Any, float, int]],
+                                                          float] | None:
+    """The axis whose values change the fraction of ``hit`` runs most, its marginal, and the
+    largest effect of any other axis; None without axes that vary."""
+    effects = [(a.key, m) for a in spec.axes if len(m := _marginal(rows, a.key, hit)) > 1]
+    if not effects:
+        return None
+    effects.sort(key=lambda km: -_effect(km[1]))
+    others = max((_effect(m) for _, m in effects[1:]), default=0.0)
+    return effects[0][0], effects[0][1], others
+
+
+def _side(key: str, marg: Sequence[tuple[Any, float, int]], what: str) -> str:
+    """Where along axis ``key`` the runs with ``what`` lie, in words, from its marginal."""
+    name = quantity(key).name
+    every = [v for v, f, _ in marg if f == 1.0]
+    none = [v for v, f, _ in marg if f == 0.0]
+    vals = [v for v, _, _ in marg]
+    if every and none and all(isinstance(v, int | float) for v in vals):
+        ordered = [f for _, f, _ in marg]
+        if ordered == sorted(ordered):  # more of them at larger values
+            lo = max(none)
+            hi = min(every)
+            return (f"{what} in every run with {name} ≥ {format_value(key, hi)} and in none"
+                    f" with {name} ≤ {format_value(key, lo)}")
+        if ordered == sorted(ordered, reverse=True):
+            lo, hi = max(every), min(none)
+            return (f"{what} in every run with {name} ≤ {format_value(key, lo)} and in none"
+                    f" with {name} ≥ {format_value(key, hi)}")
+    parts = ", ".join(f"{format_value(key, v)}: {round(100 * f)} %" for v, f, _ in marg)
+    return f"{what} in this share of the runs by {name}: {parts}"
+
+
+def _crossings(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float) -> list[str]:
+    """Along a single numeric axis: where the sampling error overtakes the physics error,
+    and where each distance metric first exceeds ``tol``."""
+    if len(spec.axes) != 1:
+        return []
+    key = spec.axes[0].key
+    ran = sorted((r for r in rows if r["status"] != "failed" and _num(r.get(key)) is not None),
+                 key=lambda r: float(r[key]))
+    out = []
+    sampling = [n for kind in ROSTER for n in kind.internal_metric_names
+                if n.endswith("max_distance")]
+    for name in sampling:
+        pairs_ = [(r[key], a, b) for r in ran if (a := _num(r.get(name))) is not None
+                  and (b := _num(r.get(ENVELOPE_METRIC))) is not None]
+        over = next((p for p in pairs_ if p[1] > p[2]), None)
+        if over is not None and pairs_[0][1] <= pairs_[0][2]:
+            out.append(f"sampling (the ideal model's sampled vs continuous loop,"
+                       f" {format_length(over[1])}) overtakes physics (MuJoCo car vs sampled"
+                       f" ideal model, {format_length(over[2])}) from {quantity(key).name} ="
+                       f" {format_value(key, over[0])} on")
+    for name in [*sampling, ENVELOPE_METRIC]:
+        vals = [(r[key], v) for r in ran if (v := _num(r.get(name))) is not None]
+        first = next(((x, v) for x, v in vals if v > tol), None)
+        if first is not None and vals[0][1] <= tol:
+            out.append(f"the {quantity(name).name} passes {format_length(tol)} at"
+                       f" {quantity(key).name} = {format_value(key, first[0])}"
+                       f" ({format_length(first[1])})")
+    return out
+
+
+def headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
+    """The finding in one or two sentences: which factor sets the envelope, where its
+    boundary lies (with units), and what causes the failed runs."""
+    if not rows:
+        return "No run stored yet."
+    if spec.start_pose:
+        return _roa_headline(spec, rows)
+    tol = _tolerance(rows)
+    out: list[str] = []
+    failed = [r for r in rows if r["status"] == "failed"]
+    if failed:
+        out.append(_failure_cause(spec, rows))
+    ay = [(a, r) for r in rows if (a := _num(r.get("ay_over_mu_g"))) is not None]
+    metric_known = any(_num(r.get(ENVELOPE_METRIC)) is not None for r in rows)
+    if SPEED_KEY in spec.axis_keys and any(a > 0 for a, _ in ay) and metric_known:
+        out.append(_speed_headline(spec, rows, tol))
+    elif metric_known:
+        inside = [r for r in rows if _within(r, tol)]
+        worst = max((r for r in rows if r["status"] != "failed"
+                     and _num(r.get(ENVELOPE_METRIC)) is not None),
+                    key=lambda r: float(r[ENVELOPE_METRIC]), default=None)
+        if len(inside) == len(rows) and worst is not None:
+            out.append(f"The MuJoCo car stays within {format_length(tol)} of the ideal model in"
+                       f" every run (largest {format_length(float(worst[ENVELOPE_METRIC]))},"
+                       f" at {_coord(worst)}).")
+        else:
+            drive = _driver(spec, rows, lambda r: not _within(r, tol))
+            if drive is not None:
+                key, marg, others = drive
+                rest = (f" (the other axes change that share by at most {round(100 * others)}"
+                        " %)" if len(spec.axes) > 1 else "")
+                out.append(f"{quantity(key).name[0].upper()}{quantity(key).name[1:]} sets the"
+                           f" envelope: {_side(key, marg, f'distance > {format_length(tol)}')}"
+                           f"{rest}.")
+        cross = _crossings(spec, rows, tol)
+        if cross:
+            out.append("Along the axis, " + "; ".join(cross) + ".")
+    return " ".join(out) or "No run reports the agreement metric; see the sections below."
+
+
+def _speed_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float) -> str:
+    """Where, in a_y/(μ g), the MuJoCo car leaves the ideal model, over all other axes."""
+    others = [a.key for a in spec.axes if a.key != SPEED_KEY]
+    groups: dict[str, list[tuple[float, dict[str, Any]]]] = {}
+    for r in rows:
+        a = _num(r.get("ay_over_mu_g"))
+        if a is not None:
+            groups.setdefault(json.dumps([_hashable(r.get(k)) for k in others]),
+                              []).append((a, r))
+    bounds: list[tuple[str, float | None, float | None]] = []
+    for label, sub in groups.items():
+        sub.sort(key=lambda p: p[0])
+        first_out = next((a for a, r in sub if not _within(r, tol)), None)
+        last_in = max((a for a, r in sub if first_out is None or a < first_out), default=None)
+        bounds.append((label, last_in, first_out))
+    outs = [b for _, _, b in bounds if b is not None]
+    ins = [a for _, a, _ in bounds if a is not None]
+    names = ", ".join(quantity(k).name for k in others)
+    where = f" over all {len(groups)} combinations of {names}" if len(groups) > 1 else ""
+    if not outs:
+        return (f"Lateral acceleration sets the envelope, and the MuJoCo car stays within"
+                f" {format_length(tol)} of the ideal model up to the largest tried,"
+                f" {_ay(max(ins) if ins else None)}{where}.")
+    if not ins:
+        return (f"Lateral acceleration a_y / (μ g) sets no envelope here: the MuJoCo car is"
+                f" beyond {format_length(tol)} of the ideal model already at the lowest lateral"
+                f" acceleration tried, {_ay(min(outs))}{where}.")
+    if len(groups) == 1:
+        text = (f"Lateral acceleration a_y / (μ g) sets the envelope: the MuJoCo car leaves the"
+                f" ideal model by more than {format_length(tol)} between"
+                f" {_ay(ins[0] if ins else 0.0)} (last run within) and {_g(outs[0])} μ·g"
+                " (first run beyond).")
+    else:
+        text = (f"Lateral acceleration a_y / (μ g) sets the envelope: the MuJoCo car leaves the"
+                f" ideal model by more than {format_length(tol)} between a_y ="
+                f" {_g(min(ins) if ins else 0.0)} and {_g(max(outs))} μ·g{where}"
+                f" (last run within: {_g(min(ins) if ins else None)}–"
+                f"{_g(max(ins) if ins else None)} μ·g; first beyond: {_g(min(outs))}–"
+                f"{_g(max(outs))} μ·g).")
+    if len(groups) > 1 and others:
+        spread = []
+        for k in others:
+            by: dict[Any, list[float]] = {}
+            for label, _, b in bounds:
+                if b is not None:
+                    v = json.loads(label)[others.index(k)]
+                    by.setdefault(_hashable(v), []).append(b)
+            if len(by) > 1:
+                med = {v: statistics.median(bs) for v, bs in by.items()}
+                lo, hi = min(med, key=med.__getitem__), max(med, key=med.__getitem__)
+                spread.append((med[hi] - med[lo], k, lo, hi, med))
+        if spread:
+            d, k, lo, hi, med = max(spread, key=lambda p: p[0])
+            text += (f" Of the other axes, {quantity(k).name} moves it most: first run beyond at"
+                     f" {_g(med[lo])} μ·g ({format_value(k, lo)}) to {_g(med[hi])} μ·g"
+                     f" ({format_value(k, hi)}), median over the rest.")
+    return text
+
+
+def _failure_cause(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
+    """The failed runs attributed to the axis whose values change their share most."""
+    failed = [r for r in rows if r["status"] == "failed"]
+    classes = Counter(f"{r.get('error_class')} ({r.get('error_cause')})" for r in failed)
+    kinds = ", ".join(f"{n} × {c}" for c, n in classes.most_common())
+    drive = _driver(spec, rows, lambda r: r["status"] == "failed")
+    if drive is None or spec.start_pose:
+        return f"{len(failed)} of {len(rows)} runs failed ({kinds})."
+    key, marg, others = drive
+    rest = (f" (the other axes change the share of failures by at most {round(100 * others)} %)"
+            if len(spec.axes) > 1 else "")
+    return (f"{len(failed)} of {len(rows)} runs failed ({kinds}), caused by"
+            f" {quantity(key).name}: {_side(key, marg, 'failed')}{rest}.")
 
 
 def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
@@ -102,9 +324,11 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
     n_in = sum(_within(r, tol) for r in have)
     ran = [r for r in have if r["status"] != "failed"]
     largest = max(((_num(r.get(ENVELOPE_METRIC)) or 0.0) for r in ran), default=None)
-    out = [f"- Max distance physics–kinematic ≤ {tol * 100:g} cm in {n_in} of {len(have)} runs"
-           f" ({len(have) - len(ran)} failed, see Failures); largest over the runs that ended"
-           f" {_g(largest)} m."]
+    name = _envelope_name()
+    out = [f"- {name[0].upper()}{name[1:]} ≤ {format_length(tol)} in {n_in} of {len(have)} runs"
+           f" ({_runs(len(have) - len(ran))} failed, see Failures); largest over"
+           " the runs that ended "
+           + (format_length(largest) if largest is not None else "n/a") + "."]
     ay = [(a, r) for r in have if (a := _num(r.get("ay_over_mu_g"))) is not None]
     use_ay = SPEED_KEY in spec.axis_keys and any(a > 0 for a, _ in ay)
     if use_ay:
@@ -117,30 +341,31 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
             for a, r in ay:
                 groups.setdefault(json.dumps([r.get(k) for k in others]), []).append((a, r))
             if len(groups) > 1:
-                out.append(f"- The same for each combination of {', '.join(others)}:")
+                out.append("- The same for each combination of "
+                           f"{', '.join(quantity(k).name for k in others)}:")
                 try:
                     ordered = sorted(groups.items(), key=lambda kv: json.loads(kv[0]))
                 except TypeError:  # values of different types: keep the order of a_y
                     ordered = list(groups.items())
                 for label, sub in ordered[:MAX_GROUPS]:
-                    tag = ", ".join(f"{k} = {_v(v)}"
+                    tag = ", ".join(f"{quantity(k).name} = {format_value(k, v)}"
                                     for k, v in zip(others, json.loads(label), strict=True))
                     out.append(f"  - {tag}: {_ay_envelope(sub, tol)}")
     for axis in spec.axes:
         if (axis.key == SPEED_KEY and use_ay or axis.values is None or spec.mode != "grid"
                 or spec.start_pose):
             continue
-        ok_vals = [v for v in axis.values
-                   if all(_within(r, tol) for r in have if r.get(axis.key) == v)]
-        if len(ok_vals) == len(axis.values):
-            out.append(f"- `{axis.key}`: within tolerance at every value tried"
-                       f" ({_v(axis.values[0])} … {_v(axis.values[-1])}).")
-        elif ok_vals:
-            out.append(f"- `{axis.key}`: every run ended within tolerance only at "
-                       + ", ".join(_v(v) for v in ok_vals)
-                       + ".")
+        name = quantity(axis.key).name
+        marg = _marginal(have, axis.key, lambda r: _within(r, tol))
+        ok_vals = [v for v, f, _ in marg if f == 1.0]
+        if len(ok_vals) == len(marg):
+            out.append(f"- {name}: within tolerance at every value tried"
+                       f" ({format_value(axis.key, marg[0][0])} …"
+                       f" {format_value(axis.key, marg[-1][0])}).")
         else:
-            out.append(f"- `{axis.key}`: no value keeps every run within tolerance.")
+            out.append(f"- {name}: share of its runs within tolerance: " + ", ".join(
+                f"{format_value(axis.key, v)} {round(100 * f)} %" for v, f, _ in marg)
+                + f" (marginal effect {round(100 * _effect(marg))} %).")
     return out
 
 
@@ -148,7 +373,7 @@ def failure_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
     """Failed runs by class and cause, with the first one's coordinates."""
     failed = [r for r in rows if r["status"] == "failed"]
     if not failed:
-        return ["- No run failed."]
+        return [f"- No {status_words('failed')}."]
     out = []
     groups = Counter((r.get("error_class"), r.get("error_cause"), r.get("error_plant"))
                      for r in failed)
@@ -164,18 +389,56 @@ def failure_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
+def _run_columns() -> list[tuple[str, str]]:
+    """(row column, human name) of every run's outcome, compared runs first."""
+    from carsim.sweep.runrow import outcome_column
+
+    cols = [(outcome_column(k, k.compared), run_title(k.compared.label)) for k in ROSTER]
+    cols += [(outcome_column(k, r), run_title(r.label)) for k in ROSTER for r in k.runs
+             if r != k.compared]
+    return cols
+
+
+def _roa_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
+    cols = [(c, t) for c, t in _run_columns() if any(r.get(c) for r in rows)]
+    parts = [f"{t} from {sum(r.get(c) == 'converged' for r in rows)}" for c, t in cols]
+    text = (f"Of {len(rows)} start poses, the car converges (within"
+            f" {format_length(spec.converge_tol)} of the goal) for the " + ", ".join(parts)
+            + ".")
+    compared = [c for c, _ in cols[:len([k for k in ROSTER if any(
+        r.get(f'outcome_{k.name}') for r in rows)])]]
+    if compared:
+        first = compared[0]
+        drive = _driver(spec, rows, lambda r: r.get(first) == "converged")
+        if drive is not None and _effect(drive[1]) > 0:
+            key, marg, _ = drive
+            text += (f" {quantity(key).name[0].upper()}{quantity(key).name[1:]} bounds it most:"
+                     f" {_side(key, marg, 'converged')}.")
+    if len(compared) >= 2:
+        a, b = compared[:2]
+        same = sum(r.get(a) == r.get(b) for r in rows)
+        text += (f" In the same sampled loop, the plants agree on the outcome from {same} of"
+                 f" {len(rows)} starts")
+        extra = [(c, t) for c, t in cols if c not in compared]
+        if extra:
+            c, t = extra[0]
+            base = next(cc for cc, _ in cols if cc in compared)
+            diff = sum(r.get(c) != r.get(base) for r in rows if r.get(c))
+            text += f"; sampling alone (continuous vs sampled loop) changes it at {diff}"
+        text += "."
+    return text
+
+
 def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
-    """Region of attraction: converged fraction per plant and per start heading."""
+    """Region of attraction: converged fraction per run and per start heading."""
     if not spec.start_pose:
         return []
     out = []
-    for kind in ROSTER:
-        p, label = kind.name, kind.title
-        oc = [r.get(f"outcome_{p}") for r in rows if r.get(f"outcome_{p}")]
-        if not oc:
-            continue
+    cols = [(c, t) for c, t in _run_columns() if any(r.get(c) for r in rows)]
+    for column, label in cols:
+        oc = [r.get(column) for r in rows if r.get(column)]
         c = Counter(oc)
-        parts = ", ".join(f"{k} {v}" for k, v in c.most_common())
+        parts = ", ".join(f"{outcome_words(k)} {v}" for k, v in c.most_common())
         out.append(f"- {label}: converges (final goal distance < {spec.converge_tol:g} m) from"
                    f" {c.get('converged', 0)} of {len(oc)} start poses"
                    f" ({100 * c.get('converged', 0) / len(oc):.1f} %); {parts}.")
@@ -184,15 +447,16 @@ def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
         cells = []
         for h in heads:
             sub = [r for r in rows if r["initial.theta"] == h]
-            k = sum(r.get("outcome_kinematic") == "converged" for r in sub)
-            ph = sum(r.get("outcome_physics") == "converged" for r in sub)
-            cells.append(f"θ0 = {h:.3g}: {k}/{len(sub)} ideal, {ph}/{len(sub)} physics")
+            counts = ", ".join(f"{sum(r.get(c) == 'converged' for r in sub)}/{len(sub)} {t}"
+                               for c, t in cols)
+            cells.append(f"θ₀ = {h:.3g} rad: {counts}")
         out.append("- By start heading: " + "; ".join(cells) + ".")
-    both = [r for r in rows if r.get("outcome_kinematic") and r.get("outcome_physics")]
-    if both:
-        same = sum(r["outcome_kinematic"] == r["outcome_physics"] for r in both)
-        out.append(f"- Ideal and physics reach the same outcome from {same} of {len(both)}"
-                   " start poses.")
+    for (a, ta), (b, tb) in itertools.combinations(cols, 2):
+        both = [r for r in rows if r.get(a) and r.get(b)]
+        if both:
+            same = sum(r[a] == r[b] for r in both)
+            out.append(f"- {ta} and {tb} reach the same outcome from {same} of {len(both)}"
+                       " start poses.")
     return out
 
 
@@ -220,16 +484,17 @@ def creep_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
                   for r, _ in outside)
         slide = sum((_num(r.get("ay_over_mu_g")) or 0) > 0.5 for r, _ in outside)
         first = min(outside, key=lambda p: p[0]["idx"])[0]
-        out.append(f"- It stops following it in {len(outside)} runs (e.g. {_coord(first)},"
+        out.append(f"- It stops following it in {_runs(len(outside))} (e.g. {_coord(first)},"
                    f" ratio {_g(_num(first.get('slip_ratio')))}); of these {sat} have the"
-                   f" steering at its limit and {slide} exceed a_y = 0.5 μg (sliding).")
+                   f" steering at its limit and {slide} exceed a_y = 0.5 μ·g (sliding).")
     dist = [(_num(r.get(ENVELOPE_METRIC)), _num(r.get("creep_pred_rms"))) for r, _ in judged]
     k = [d / c for d, c in dist if d is not None and c]
     if len(k) >= 2 and min(k) > 0:
         spread = max(k) / min(k)
         verdict = ("scales with the predicted creep" if spread <= 3.0
                    else "does not scale with the creep alone")
-        out.append(f"- Car-to-car distance / predicted creep: {_g(min(k))}–{_g(max(k))} s"
+        out.append(f"- Car-to-car distance ÷ predicted creep speed: {_g(min(k))}–{_g(max(k))} s,"
+                   " i.e. the distance is what the creep would accumulate in that time"
                    f" (spread ×{spread:.3g}): the distance {verdict}"
                    " (a spread within ×3 counts as scaling).")
     return out
@@ -241,14 +506,17 @@ def write_summary(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path
     status = Counter(r["status"] for r in rows)
     wall = sum(_num(r.get("wall_time")) or 0.0 for r in rows)
     axes = "; ".join(
-        f"`{a.key}` " + (f"{len(a.values)} values {a.values[0]!r} … {a.values[-1]!r}"
-                         if a.values is not None else f"range {a.bounds}")
+        f"{quantity(a.key).name} (`{a.key}`) "
+        + (f"{len(a.values)} values {format_value(a.key, a.values[0])} …"
+           f" {format_value(a.key, a.values[-1])}"
+           if a.values is not None else f"range {a.bounds}")
         for a in spec.axes)
-    lines = [f"# Sweep `{spec.name}`", ""]
+    lines = [f"# Sweep `{spec.name}`", "", f"**{headline(spec, rows)}**", ""]
     if spec.description:
         lines += [spec.description, ""]
     lines += [f"Base `{spec.base}`, plants `{spec.plant}`, mode `{spec.mode}`; axes: {axes}.",
-              f"{len(rows)} runs: " + ", ".join(f"{k} {v}" for k, v in status.most_common())
+              f"{len(rows)} runs: " + ", ".join(f"{status_words(k)} {v}"
+                                                for k, v in status.most_common())
               + f"; {wall:.0f} s of run time in total.", ""]
     for title, body in (("Envelope", envelope_lines(spec, rows)),
                         ("Region of attraction", roa_lines(spec, rows)),
