@@ -60,7 +60,8 @@ def test_the_summary_opens_with_the_finding_in_units(tmp_path):
 def test_the_slowest_run_beyond_tolerance_is_not_an_envelope_of_zero(tmp_path):
     out = [dict(r, max_trajectory_distance=0.5, status="check_failed") for r in rows()[:3]]
     text = write_summary(SPEC, out, tmp_path).read_text()
-    assert "beyond 2 cm already at the lowest lateral acceleration tried, a_y = 0.1 μ·g" in text
+    assert "Beyond 2 cm already at the lowest lateral acceleration tried, a_y = 0.1 μ·g" in text
+    assert "sets no envelope here" in text.splitlines()[2]
     assert "a_y ≤ 0" not in text and "a_y = 0 μ·g" not in text
 
 
