@@ -102,6 +102,23 @@ def _active_window(t: np.ndarray, *signals: np.ndarray) -> tuple[float, float]:
     return float(t[0]), min(float(t[-1]), end + 0.05 * float(t[-1] - t[0]))
 
 
+#: Style of the steering limit ±M.
+LIMIT_STYLE: dict[str, Any] = {"color": "#7f7f7f", "lw": 1.0, "ls": "--"}
+
+
+def steering_limit(ax: Any, M: float) -> None:
+    """Draw the steering limit ±``M`` [rad] on a steering-angle axis in degrees, labelled."""
+    for sign in (1.0, -1.0):
+        ax.axhline(sign * np.degrees(M), **LIMIT_STYLE)
+    ax.text(0.995, float(np.degrees(M)), f" +M = {np.degrees(M):.3g}°",
+            transform=ax.get_yaxis_transform(),
+            ha="right", va="bottom", fontsize=7, color=LIMIT_STYLE["color"])
+    ax.text(0.995, -float(np.degrees(M)), f" −M = {-np.degrees(M):.3g}°",
+            transform=ax.get_yaxis_transform(), ha="right", va="top", fontsize=7,
+            color=LIMIT_STYLE["color"])
+    ax.set_ylim(-1.12 * np.degrees(M), 1.12 * np.degrees(M))
+
+
 def paper_panels(runs: Sequence[Trajectory], title: str, *,
                  goal: tuple[float, float] | None = None,
                  waypoints: np.ndarray | None = None) -> Figure:
@@ -109,8 +126,8 @@ def paper_panels(runs: Sequence[Trajectory], title: str, *,
 
     Panels: x with x_d, y with y_d, the tracking errors x - x_d and y - y_d (one per axis),
     the x-y path (equal scales, fitted to the data, with the start, the goal and the
-    waypoints marked), the drive speed u1 and the steering rate u2. The reference is taken
-    from the first run.
+    waypoints marked), the steering angle psi with its limit ±M (of the first run), the
+    drive speed u1 and the steering rate u2. The reference is taken from the first run.
 
     Parameters
     ----------
@@ -126,13 +143,14 @@ def paper_panels(runs: Sequence[Trajectory], title: str, *,
     if not runs:
         raise ValueError("paper_panels needs at least one run")
     ref = runs[0]
-    fig = plt.figure(figsize=(11, 12), layout="constrained")
+    fig = plt.figure(figsize=(11, 14), layout="constrained")
     fig.suptitle(title)
-    grid = fig.add_gridspec(4, 2)
+    grid = fig.add_gridspec(5, 2)
     ax_x, ax_y = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
     ax_ex, ax_ey = fig.add_subplot(grid[2, 0]), fig.add_subplot(grid[3, 0])
     ax_path = fig.add_subplot(grid[0:2, 1])
-    ax_u1, ax_u2 = fig.add_subplot(grid[2, 1]), fig.add_subplot(grid[3, 1])
+    ax_psi = fig.add_subplot(grid[2, 1])
+    ax_u1, ax_u2 = fig.add_subplot(grid[4, 0]), fig.add_subplot(grid[3:5, 1])
 
     ax_x.plot(ref.t, ref.reference[:, 0, 0], **REFERENCE_STYLE)
     ax_y.plot(ref.t, ref.reference[:, 0, 1], **REFERENCE_STYLE)
@@ -146,6 +164,8 @@ def paper_panels(runs: Sequence[Trajectory], title: str, *,
         ax_path.plot(run.x, run.y, **st)
         ax_u1.plot(run.t, run.u1, **st)
         ax_u2.plot(run.t, run.u2, **st)
+        ax_psi.plot(run.t, np.degrees(run.psi), **st)
+    steering_limit(ax_psi, ref.M)
     ax_path.plot(ref.x[0], ref.y[0], "o", color="k", ms=6, label="start")
     if goal is not None:
         ax_path.plot(*goal, marker="*", color="#ff7f0e", mec="k", ms=13, ls="none",
@@ -163,9 +183,11 @@ def paper_panels(runs: Sequence[Trajectory], title: str, *,
     ax_path.set(xlabel="x [m]", ylabel="y [m]", title="path in the plane")
     ax_u1.set(xlabel="t [s]", ylabel="$u_1$ [m/s]", title="drive speed $u_1$")
     ax_u2.set(xlabel="t [s]", ylabel="$u_2$ [rad/s]", title="steering rate $u_2$")
+    ax_psi.set(xlabel="t [s]", ylabel="steering angle $\\psi$ [deg]",
+               title=f"steering angle $\\psi$ (dashed: its limit ±M = ±{np.degrees(ref.M):.3g}°)")
     for ax in (ax_ex, ax_ey):
         ax.axhline(0.0, color="0.6", lw=0.6)
-    for ax in (ax_x, ax_y, ax_ex, ax_ey, ax_u1, ax_u2):
+    for ax in (ax_x, ax_y, ax_ex, ax_ey, ax_u1, ax_u2, ax_psi):
         ax.set_xlim(float(ref.t[0]), float(ref.t[-1]))
     for ax in fig.axes:
         ax.grid(True, alpha=0.3)
@@ -208,8 +230,10 @@ def difference_panels(physics: Trajectory, kinematic: Trajectory, title: str) ->
     lo, hi = _active_window(t, physics.psi, kinematic.psi)
     ax_psi.plot(t, np.degrees(kinematic.psi), **_style(kinematic))
     ax_psi.plot(t, np.degrees(physics.psi), **_style(physics))
+    steering_limit(ax_psi, physics.M)
     ax_psi.set(xlabel="t [s]", ylabel="steering angle $\\psi$ [deg]",
-               title=f"steering angle, t = {lo:.3g} to {hi:.3g} s (where it moves)")
+               title=f"steering angle, t = {lo:.3g} to {hi:.3g} s (where it moves);"
+                     " dashed: limit ±M")
     ax_psi.legend(fontsize=8)
     ax_dpsi.plot(t, 1000.0 * (physics.psi_command - physics.psi), color="#ff7f0e")
     ax_dpsi.set(xlabel="t [s]", ylabel="$\\psi_{cmd} - \\psi$ [mrad]",

@@ -41,7 +41,7 @@ def test_paper_panels_label_every_axis_and_name_every_run(runs) -> None:
     fig = paper_panels(runs, "circle: test")
     try:
         assert fig.get_suptitle() == "circle: test"
-        assert len(fig.axes) == 7  # x, y, e_x, e_y, path, u1, u2: one quantity per axis
+        assert len(fig.axes) == 8  # x, y, e_x, e_y, path, psi, u1, u2: one quantity per axis
         for ax in fig.axes:
             assert ax.get_xlabel() and ax.get_ylabel() and ax.get_title(), ax
             assert "[" in ax.get_ylabel() and "[" in ax.get_xlabel(), f"{ax.get_title()}: unit"
@@ -107,6 +107,24 @@ def test_difference_panels_are_labelled(runs) -> None:
         assert np.array_equal(psi_lines[1].get_ydata(), np.degrees(phys.psi))
     finally:
         plt.close(fig)
+
+
+def _limit_lines(ax) -> list[float]:
+    return sorted(float(line.get_ydata()[0]) for line in ax.get_lines()
+                  if line.get_linestyle() == "--" and len(set(line.get_ydata())) == 1)
+
+
+def test_both_figures_draw_the_steering_limit(runs) -> None:
+    M = runs[0].M
+    for fig in (paper_panels(runs, "t"), difference_panels(runs[2], runs[1], "d")):
+        try:
+            steering = [ax for ax in fig.axes if ax.get_ylabel().startswith("steering angle")]
+            assert len(steering) == 1
+            assert _limit_lines(steering[0]) == pytest.approx([-np.degrees(M), np.degrees(M)])
+            lo, hi = steering[0].get_ylim()
+            assert lo < -np.degrees(M) and hi > np.degrees(M)  # the limit is in view
+        finally:
+            plt.close(fig)
 
 
 def test_steering_panels_zoom_on_where_the_steering_moves(make_trajectory) -> None:

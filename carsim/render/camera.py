@@ -4,7 +4,9 @@
 heading are Gaussian-smoothed over the whole run (non-causal, hence without lag) so the
 picture does not jitter when the car turns on the spot. ``"overview"`` is an orthographic
 top-down map that fits the whole reference path, the trace, the ghost and the scenario's
-marks into the frame less a column at the right (kept for the inset and the strip chart).
+marks into the part of the frame that no panel of the 2-D layer covers (the text panel and
+events at the top, the legend and scale bar at the bottom, the inset and the strip chart
+in a column at the right), so the panels never hide what the map shows.
 """
 
 from __future__ import annotations
@@ -54,32 +56,40 @@ class CameraRig:
         The car (its reach around the rear axle, its wheelbase).
     reserve_right : int
         Width [px] of a column at the right edge that the overview's map leaves free (for
-        the inset and the strip chart).
+        the inset and the strip chart); ignored when ``free`` is given.
+    free : (left, top, right, bottom), optional
+        The part of the frame [px] the overview fits its map into, away from every panel
+        of the 2-D layer (:meth:`carsim.render.overlay.Overlay.free_rect`).
     """
 
     def __init__(self, name: str, width: int, height: int, speedup: float, t: np.ndarray,
                  xy: np.ndarray, yaw: np.ndarray, extra: Sequence[np.ndarray],
-                 shape: CarShape, reserve_right: int = 0) -> None:
+                 shape: CarShape, reserve_right: int = 0,
+                 free: tuple[int, int, int, int] | None = None) -> None:
         self.name = name
-        self.height = height
+        self.width, self.height = width, height
         #: Metres per pixel of the overview (0 for the chase camera, whose scale varies).
         self.m_per_px = 0.0
         #: Height of the overview's orthographic view [m].
         self.ortho_extent = 0.0
         self.ortho_center = np.zeros(2)
         if name == "overview":
-            map_w = max(width - reserve_right, width // 2)
-            aspect = map_w / height
+            if free is None:
+                free = (0, 0, max(width - reserve_right, width // 2), height)
+            left, top, right, bottom = free
+            map_w, map_h = max(right - left, width // 4), max(bottom - top, height // 4)
             allp = np.concatenate([*extra, xy])
             reach = float(np.max(np.abs(shape.body_pos[:2])) + np.max(shape.body_half))
             lo, hi = allp.min(axis=0) - reach, allp.max(axis=0) + reach
             size = hi - lo
-            extent = max(size[1], size[0] / aspect) * (1.0 + 2.0 * OVERVIEW_MARGIN)
-            self.ortho_extent = float(max(extent, 2.0))
+            m_per_px = max(size[0] / map_w, size[1] / map_h) * (1.0 + 2.0 * OVERVIEW_MARGIN)
+            self.ortho_extent = float(max(m_per_px * height, 2.0))
             self.m_per_px = self.ortho_extent / height
-            # The map's centre at the centre of the free part (image right = world +x).
-            self.ortho_center = 0.5 * (lo + hi) + np.array(
-                [0.5 * (width - map_w) * self.m_per_px, 0.0])
+            # The map's centre at the centre of the free part (image right = world +x,
+            # image down = world -y).
+            fx, fy = 0.5 * (left + right), 0.5 * (top + bottom)
+            self.ortho_center = 0.5 * (lo + hi) + self.m_per_px * np.array(
+                [0.5 * width - fx, fy - 0.5 * height])
             return
         # Chase: smooth the car's centre and heading on a uniform grid of simulation time.
         span = float(t[-1] - t[0])
@@ -104,6 +114,14 @@ class CameraRig:
         # + ambient 0.3), which washes colours out from above; tone the headlight down.
         vis.headlight.diffuse[:] = np.minimum(vis.headlight.diffuse, HEADLIGHT_DIFFUSE[
             self.name])
+
+    def project(self, xy: np.ndarray) -> np.ndarray:
+        """Pixel coordinates (column, row) of world points ``xy`` (M, 2) [m] in the overview
+        (orthographic, straight down: image right = +x, image up = +y)."""
+        xy = np.asarray(xy, dtype=float)
+        col = 0.5 * self.width + (xy[:, 0] - self.ortho_center[0]) / self.m_per_px
+        row = 0.5 * self.height - (xy[:, 1] - self.ortho_center[1]) / self.m_per_px
+        return np.column_stack([col, row])
 
     def pixel_sizes(self, fovy_deg: float) -> tuple[float, float]:
         """(metres per pixel at the car, pixels per radian of camera rotation).

@@ -2,7 +2,7 @@
 
 Layout at any frame size (margins and text scale with the height): the text panel (time,
 tracking error, distance to the ideal car, speed) top left with the list of past events
-under it; a banner for a few seconds of video after each event, top centre; the deviation
+under it (beside it in the overview, which keeps its map clear of every panel); a banner for a few seconds of video after each event, top centre; the deviation
 inset (:mod:`carsim.render.inset`) top right; the strip chart (:mod:`carsim.render.chart`)
 bottom right; the legend along the bottom; in the top-down view a scale bar above the
 legend. Lengths and speeds are printed in the unit that fits them
@@ -41,6 +41,8 @@ SCALE_BAR_FRACTION = 0.18
 FLOOR_SQUARE = 1.0
 #: Events of the two cars of one kind at most this far apart [s] are shown as one.
 SAME_EVENT_SECONDS = 0.5
+#: The MuJoCo car's body colour (0..255) when the model does not give one (car.xml's).
+CAR_RGB = (51, 89, 178)
 #: Words for the event kinds of :class:`carsim.events.PolicyEvent` (others: the kind).
 EVENT_WORDS = {"parked": "parked", "coast_start": "coasting starts",
                "coast_end": "coasting ends", "singular": "singular"}
@@ -103,8 +105,10 @@ def load_font(size: int) -> Font:
 
 
 def panel_rows(t: float, error: float | None, gap: float | None, speed: float,
-               speedup: float) -> list[tuple[str, str]]:
-    """The text panel's (label, value) rows; ``gap`` None without an ideal car."""
+               speedup: float, video_end: tuple[float, float] | None = None,
+               ) -> list[tuple[str, str]]:
+    """The text panel's (label, value) rows; ``gap`` None without an ideal car;
+    ``video_end`` (end of the video, end of the run) [s] when the video stops early."""
     rows = [("t", f"{t:.1f} s"),
             ("error", "n/a" if error is None else overlay_length(error))]
     if gap is not None:
@@ -112,6 +116,8 @@ def panel_rows(t: float, error: float | None, gap: float | None, speed: float,
     rows.append(("speed", format_speed(speed)))
     if speedup != 1.0:
         rows.append(("playback", f"{speedup:g}x"))
+    if video_end is not None:
+        rows.append(("video ends", f"{video_end[0]:.0f} of {video_end[1]:.0f} s"))
     return rows
 
 
@@ -145,6 +151,17 @@ class Overlay:
         Whether the legend names them.
     events : sequence of FrameEvent
         Shown as banners when they happen and listed afterwards.
+    car_rgb : (int, int, int)
+        Colour of the MuJoCo car's body (0..255), its swatch in the legend.
+    events_beside : bool
+        List the past events beside the text panel (where the banner shows) rather than
+        under it: the overview keeps the whole top band for panels and fits its map below
+        (:meth:`free_rect`).
+    video_end : (float, float), optional
+        (time the video ends, end of the run) [s] when the video stops before the run
+        does: stated in the panel.
+    right_edge : int, optional
+        The event list and banner end left of this column [px] (the inset's column).
 
     Raises
     ------
@@ -154,7 +171,10 @@ class Overlay:
 
     def __init__(self, width: int, height: int, speedup: float, ghost: bool,
                  title: str | None, *, m_per_px: float = 0.0, goal: bool = False,
-                 waypoints: bool = False, events: Sequence[FrameEvent] = ()) -> None:
+                 waypoints: bool = False, events: Sequence[FrameEvent] = (),
+                 car_rgb: tuple[int, int, int] = CAR_RGB, events_beside: bool = False,
+                 video_end: tuple[float, float] | None = None,
+                 right_edge: int | None = None) -> None:
         from PIL import Image, ImageDraw
 
         self._Image, self._ImageDraw = Image, ImageDraw
@@ -168,16 +188,21 @@ class Overlay:
         self.speedup = speedup
         self.title = title
         self.ghost = ghost
+        self.car_rgb = car_rgb
+        self.events_beside = events_beside
+        self.video_end = video_end
         self.pad = round(8 * scale)
         self.line = round(size * 1.35)
         self.small_line = round(small * 1.3)
         probe = ImageDraw.Draw(Image.new("RGB", (8, 8)))
         self.labels = [lab for lab, _ in panel_rows(0.0, 0.0, 0.0 if ghost else None, 0.0,
-                                                    speedup)]
+                                                    speedup, video_end)]
         label_w = max(probe.textlength(lab, font=self.font) for lab in self.labels)
         value_w = max(probe.textlength(v, font=self.font)  # type: ignore[arg-type]
                       for v in ("8888.8 s", "0.00888 mm", "-888 mm/s", "888 \u00b5m",
-                                f"{speedup:g}x"))
+                                f"{speedup:g}x", *(v for lab, v in panel_rows(
+                                    0.0, 0.0, None, 0.0, speedup, video_end)
+                                    if lab == "video ends")))
         self.value_right = self.pad + round(label_w + value_w) + round(12 * scale)
         text_w = self.value_right - self.pad
         if title:
@@ -193,9 +218,62 @@ class Overlay:
         #: Width of the event list [px]: its longest line, within 45 % of the frame.
         self.events_w = min(round(0.45 * width), round(probe_w) + 2 * self.pad)
         self.events_w = max(self.events_w, self.panel[2] - self.panel[0])
+        self.right_edge = width if right_edge is None else right_edge
+        if events_beside:
+            self.events_w = min(self.events_w, self.right_edge - self.panel[2] - 2 * self.pad)
         self.legend, self.legend_alpha, self.legend_at = self._legend(
             width, height, ghost, goal, waypoints, m_per_px == 0.0)
         self.bar = scale_bar(m_per_px, width) if m_per_px > 0 else None
+
+    def set_scale(self, m_per_px: float) -> None:
+        """The top-down view's scale [m/px], known once its map is fitted (the scale bar)."""
+        self.bar = scale_bar(m_per_px, self.width) if m_per_px > 0 else None
+
+    @property
+    def events_box(self) -> tuple[int, int, int, int]:
+        """Where the list of past events goes (x0, y0, x1, y1) [px] (its largest extent)."""
+        h = (min(len(self.events), MAX_LISTED_EVENTS) + 1) * self.small_line + self.pad
+        if self.events_beside:
+            x0 = self.panel[2] + self.pad
+            return (x0, self.pad, x0 + self.events_w, self.pad + h)
+        x0, _, _, y1 = self.panel
+        top = y1 + round(0.5 * self.pad)
+        return (x0, top, x0 + self.events_w, top + h)
+
+    @property
+    def banner_box(self) -> tuple[int, int, int, int]:
+        """Where an event's banner goes (x0, y0, x1, y1) [px]."""
+        bx = self.panel[2] + self.pad
+        return (bx, self.pad, min(bx + round(0.40 * self.width), self.right_edge - self.pad),
+                self.pad + self.line + self.small_line + self.pad)
+
+    @property
+    def scale_bar_box(self) -> tuple[int, int, int, int]:
+        """Where the scale bar goes (x0, y0, x1, y1) [px] (its longest possible extent)."""
+        h = self.small_line + round(1.2 * self.pad)
+        y1 = self.legend_top - round(0.5 * self.pad)
+        return (self.pad, y1 - h, self.pad + round(SCALE_BAR_FRACTION * self.width)
+                + 2 * self.pad, y1)
+
+    def boxes(self) -> list[tuple[int, int, int, int]]:
+        """Every rectangle (x0, y0, x1, y1) [px] this layer may cover in some frame."""
+        lh, lw = self.legend.shape[:2]
+        lx, ly = self.legend_at
+        out = [self.panel, (lx, ly, lx + lw, ly + lh)]
+        if self.events:
+            out += [self.events_box, self.banner_box]
+        if self.bar is not None:
+            out.append(self.scale_bar_box)
+        return out
+
+    def free_rect(self, right: int) -> tuple[int, int, int, int]:
+        """The part of the frame (left, top, right, bottom) [px] left of column ``right``
+        that no panel of this layer covers in any frame: below the top band (text panel,
+        events, banner), above the bottom band (scale bar, legend)."""
+        top = max([self.panel[3]] + ([self.events_box[3], self.banner_box[3]]
+                                     if self.events else []))
+        bottom = self.scale_bar_box[1]
+        return (self.pad, top + self.pad, right, bottom - self.pad)
 
     def _rounded_mask(self, w: int, h: int, alpha: float) -> np.ndarray:
         img = self._Image.new("L", (w, h), 0)
@@ -212,7 +290,8 @@ class Overlay:
                 squares: bool) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
         """Pre-rendered legend strip (RGB and alpha) for the bottom-left corner."""
         Image, ImageDraw, scale = self._Image, self._ImageDraw, self.scale
-        items: list[tuple[str, str]] = [("dash", "reference"), ("line", "MuJoCo car, trace")]
+        items: list[tuple[str, str]] = [("dash", "reference"), ("car", "MuJoCo car"),
+                                        ("line", "its trace")]
         if ghost:
             items.append(("wire", "ideal car"))
         if goal:
@@ -248,6 +327,10 @@ class Overlay:
             elif kind == "line":
                 draw.rectangle(box, fill=_col(TRACE_RGBA))
                 adraw.rectangle(box, fill=255)
+            elif kind == "car":
+                body = (x + sw // 6, cy - r, x + sw - sw // 6, cy + r)
+                draw.rectangle(body, fill=self.car_rgb)
+                adraw.rectangle(body, fill=255)
             elif kind == "wire":
                 box = (x, cy - r, x + sw, cy + r)
                 draw.rectangle(box, outline=_col(GHOST_RGBA), width=max(1, lw - 1))
@@ -280,7 +363,7 @@ class Overlay:
             draw.text((self.pad, self.pad), self.title, font=self.font, fill=(255, 255, 255))
             row = 1
         for label, value in panel_rows(t, error, gap if self.ghost else None, speed,
-                                       self.speedup):
+                                       self.speedup, self.video_end):
             y = self.pad + row * self.line
             draw.text((self.pad, y), label, font=self.font, fill=(190, 190, 190))
             draw.text((self.value_right, y), value, font=self.font, fill=(250, 250, 250),
@@ -335,24 +418,23 @@ class Overlay:
             return
         # The list under the panel.
         shown = past[-MAX_LISTED_EVENTS:]
-        x0, _, _, y1 = self.panel
-        x1 = x0 + self.events_w
+        last = past[-1]
+        banner = t - last.t <= BANNER_SECONDS * self.speedup
+        x0, top, x1, _ = self.events_box
         lines = [("events", (190, 190, 190), self.small)]
         lines += [(self._fit(self._event_line(e), self.small, x1 - x0 - self.pad),
                    (250, 250, 250), self.small) for e in shown]
-        top = y1 + round(0.5 * self.pad)
-        self._text_box(frame, (x0, top, x1, top + len(lines) * self.small_line + self.pad),
-                       lines)
+        if not (banner and self.events_beside):  # beside the panel, the banner shows first
+            self._text_box(frame, (x0, top, x1, top + len(lines) * self.small_line
+                                   + self.pad), lines)
         # The banner of the latest event, for BANNER_SECONDS of video.
-        last = past[-1]
-        if t - last.t > BANNER_SECONDS * self.speedup:
+        if not banner:
             return
-        bw = round(0.40 * self.width)
-        bx = self.panel[2] + self.pad
+        bx, by0, bx1, by1 = self.banner_box
+        bw = bx1 - bx
         head = self._fit(f"{last.t:.1f} s: {last.words}", self.font, bw - 2 * self.pad)
         detail = self._fit(f"{last.car}: {last.detail}", self.small, bw - 2 * self.pad)
-        self._text_box(frame, (bx, self.pad, bx + bw,
-                               self.pad + self.line + self.small_line + self.pad),
+        self._text_box(frame, (bx, by0, bx1, by1),
                        [(head, _col(MARK_RGBA), self.font), (detail, (240, 240, 240),
                                                              self.small)], alpha=0.7)
 

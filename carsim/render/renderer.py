@@ -92,6 +92,9 @@ class TrajectoryRenderer:
         Where the reference comes to rest [m] (``reference.goal``), drawn as a gold ring.
     waypoints : array_like, shape (M, 2), optional
         Waypoints of the reference [m] (``WaypointReference.points``), gold rings.
+    video_end : float, optional
+        Simulation time [s] at which the video stops, when before the run's end: stated in
+        the overlay's panel.
 
     Raises
     ------
@@ -106,7 +109,8 @@ class TrajectoryRenderer:
                  height: int = 480, camera: CameraName = "chase", overlay: bool = True,
                  speedup: float = 1.0, quality: RenderQuality = DEFAULT_QUALITY,
                  title: str | None = None, spec: mujoco.MjSpec | None = None,
-                 reuse: bool = True, goal: object = None, waypoints: object = None) -> None:
+                 reuse: bool = True, goal: object = None, waypoints: object = None,
+                 video_end: float | None = None) -> None:
         self._renderer: mujoco.Renderer | None = None
         self.reuse = reuse
         require_mujoco()
@@ -154,9 +158,22 @@ class TrajectoryRenderer:
                   if p is not None]
         self.inset_size = round(INSET_FRACTION * self.height) if overlay else 0
         reserve = self.inset_size + round(0.04 * self.height) if overlay else 0
+        self.overlay: Overlay | None = None
+        if overlay:
+            try:
+                self.overlay = self._make_layer(base, title, goal_xy is not None,
+                                                points is not None, reserve, video_end)
+            except ImportError:
+                print("carsim.render: Pillow is not importable; frames have no overlay",
+                      file=sys.stderr)
+        top_down = self.camera_name == "overview"
+        free = (self.overlay.free_rect(self.width - reserve)
+                if self.overlay is not None and top_down else None)
         self.rig = CameraRig(self.camera_name, self.width, self.height, self.speedup, self.t,
                              xy, np.asarray(physics.state[:, 2], dtype=float), extra,
-                             self.shape, reserve_right=reserve)
+                             self.shape, reserve_right=reserve, free=free)
+        if self.overlay is not None:
+            self.overlay.set_scale(self.rig.m_per_px)
         self.markings = Markings(spec, self.t, ref, xy, self.rig.m_per_px)
         add_marks(spec, goal_xy, points, self.rig.m_per_px)
         coarsen_planes(spec)
@@ -179,16 +196,10 @@ class TrajectoryRenderer:
             model.light_castshadow[:] = 1
         self.rig.configure(model)
         vis.global_.linewidth = GHOST_LINE_WIDTH * max(1.0, self.height / 480.0)
-        self.overlay: Overlay | None = None
         self.inset: DeviationInset | None = None
         self.chart: StripChart | None = None
-        if overlay:
-            try:
-                self._make_overlay(base, title, goal_xy is not None, points is not None)
-            except ImportError:
-                self.overlay = self.inset = self.chart = None
-                print("carsim.render: Pillow is not importable; frames have no overlay",
-                      file=sys.stderr)
+        if self.overlay is not None:
+            self._make_overlay(base)
         self._renderer = open_renderer(model, self.width, self.height)
         self._option = mujoco.MjvOption()
         self._option.sitegroup[:] = 0  # the axle sites sit inside the chassis: draw calls only
@@ -202,23 +213,38 @@ class TrajectoryRenderer:
 
     # -- set-up --------------------------------------------------------------------
 
-    def _make_overlay(self, base: mujoco.MjModel, title: str | None, goal: bool,
-                      waypoints: bool) -> None:
-        """The 2-D layer: text, legend and events; the inset and the strip chart."""
+    @staticmethod
+    def _car_rgb(base: mujoco.MjModel) -> tuple[int, int, int]:
+        """The MuJoCo car's body colour (0..255)."""
+        gid = mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_GEOM, "chassis_body")
+        rgba = base.geom_rgba[gid] if gid >= 0 else (0.2, 0.35, 0.7, 1.0)
+        return (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
+
+    def _make_layer(self, base: mujoco.MjModel, title: str | None, goal: bool,
+                    waypoints: bool, reserve: int, video_end: float | None) -> Overlay:
+        """The 2-D layer's text, legend and events (made before the camera, which fits the
+        overview's map into what the layer leaves free)."""
         events = [FrameEvent(float(e.t), "MuJoCo", str(e.kind), str(e.detail))
                   for e in self.physics.events]
         if self.ghost is not None:
             events += [FrameEvent(float(e.t), "ideal", str(e.kind), str(e.detail))
                        for e in self.ghost.events]
-        self.overlay = ov = Overlay(self.width, self.height, self.speedup,
-                                    self.ghost is not None, title,
-                                    m_per_px=self.rig.m_per_px, goal=goal,
-                                    waypoints=waypoints, events=events)
+        top_down = self.camera_name == "overview"
+        end = float(self.t[-1])
+        return Overlay(self.width, self.height, self.speedup, self.ghost is not None, title,
+                       m_per_px=1.0 if top_down else 0.0, goal=goal, waypoints=waypoints,
+                       events=events, car_rgb=self._car_rgb(base), events_beside=top_down,
+                       video_end=(video_end, end) if video_end is not None
+                       and video_end < end else None,
+                       right_edge=self.width - reserve)
+
+    def _make_overlay(self, base: mujoco.MjModel) -> None:
+        """The inset and the strip chart of the 2-D layer."""
+        ov = self.overlay
+        assert ov is not None
         size = self.inset_size
         if self._ghost_at_t is not None and size >= 48:
-            gid = mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_GEOM, "chassis_body")
-            rgba = base.geom_rgba[gid] if gid >= 0 else (0.2, 0.35, 0.7, 1.0)
-            car_rgb = (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
+            car_rgb = self._car_rgb(base)
             self.inset = DeviationInset(size, self.shape, car_rgb, self.t,
                                         np.asarray(self.physics.state, dtype=float),
                                         self._ghost_at_t, ov.small)
@@ -231,6 +257,28 @@ class TrajectoryRenderer:
                                     np.asarray(self.ghost.error_norm, dtype=float))
                 series += [("ideal error", kin_err, c_kin), ("cars apart", self._gap, c_gap)]
             self.chart = StripChart(size, chart_h, self.t, series, ov.small)
+
+    def _column(self) -> list[tuple[int, int, int, int]]:
+        """Rectangles (x0, y0, x1, y1) [px] of the inset and the strip chart."""
+        assert self.overlay is not None
+        pad = self.overlay.pad
+        x = self.width - pad - self.inset_size
+        y = pad
+        out = []
+        if self.inset is not None:
+            out.append((x, y, x + self.inset_size, y + self.inset_size))
+            y += self.inset_size + pad
+        if self.chart is not None:
+            y = max(0, min(y, self.overlay.legend_top - pad - self.chart.height))
+            out.append((x, y, x + self.chart.width, y + self.chart.height))
+        return out
+
+    def panel_boxes(self) -> list[tuple[int, int, int, int]]:
+        """Every rectangle (x0, y0, x1, y1) [px] a panel of the 2-D layer may cover in some
+        frame (text, events, banner, legend, scale bar, inset, strip chart)."""
+        if self.overlay is None:
+            return []
+        return self.overlay.boxes() + self._column()
 
     def _draw_2d(self, img: np.ndarray, tq: float) -> None:
         """The 2-D layer at simulation time ``tq`` onto ``img``, in place."""

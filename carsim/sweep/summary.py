@@ -166,6 +166,15 @@ def _side(key: str, marg: Sequence[tuple[Any, float, int]], what: str) -> str:
             lo, hi = max(every), min(none)
             return (f"{what} in every run with {name} ≤ {format_value(key, lo)} and in none"
                     f" with {name} ≥ {format_value(key, hi)}")
+    zeros = next((k for k, (_, f, _) in enumerate(marg) if f > 0), len(marg))
+    if len(marg) > 5 and 0 < zeros < len(marg):
+        tail = ", ".join(f"{format_value(key, v)}: {round(100 * f)} %" for v, f, _ in marg[zeros:])
+        if len(marg) - zeros > 4:
+            tail = (f"{round(100 * marg[zeros][1])} % at {format_value(key, marg[zeros][0])}"
+                    f" rising to {round(100 * marg[-1][1])} % at"
+                    f" {format_value(key, marg[-1][0])}")
+        return (f"{what} in no run with {name} ≤ {format_value(key, marg[zeros - 1][0])};"
+                f" above, by {name}: {tail}")
     parts = ", ".join(f"{format_value(key, v)}: {round(100 * f)} %" for v, f, _ in marg)
     return f"{what} in this share of the runs by {name}: {parts}"
 
@@ -302,8 +311,15 @@ def _speed_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float)
 def _failure_cause(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
     """The failed runs attributed to the axis whose values change their share most."""
     failed = [r for r in rows if r["status"] == "failed"]
-    classes = Counter(f"{r.get('error_class')} ({r.get('error_cause')})" for r in failed)
+    classes = Counter(str(r.get("error_class")) for r in failed)
     kinds = ", ".join(f"{n} × {c}" for c, n in classes.most_common())
+    ay = [(a, r) for r in rows if (a := _num(r.get("ay_over_mu_g"))) is not None]
+    if SPEED_KEY in spec.axis_keys and len(ay) == len(rows) and not spec.start_pose:
+        lowest = min(a for a, r in ay if r["status"] == "failed")
+        above = [r for a, r in ay if a >= lowest]
+        return (f"{len(failed)} of {len(rows)} runs failed ({kinds}), all at high lateral"
+                f" acceleration: none below {_ay(lowest)}, {len(failed)} of the {len(above)}"
+                " runs at or above it.")
     drive = _driver(spec, rows, lambda r: r["status"] == "failed")
     if drive is None or spec.start_pose:
         return f"{len(failed)} of {len(rows)} runs failed ({kinds})."
