@@ -3,7 +3,8 @@
 Layout at any frame size (margins and text scale with the height): the text panel (time,
 tracking error, distance to the ideal car, speed) top left with the list of past events
 under it (beside it in the overview, which keeps its map clear of every panel); a banner
-for a few seconds of video after each event, top centre; the deviation inset (:mod:`carsim.render.inset`) top right; the strip chart (:mod:`carsim.render.chart`)
+for a few seconds of video after each event, top centre; the deviation inset
+(:mod:`carsim.render.inset`) top right; the strip chart (:mod:`carsim.render.chart`)
 bottom right; the legend along the bottom; in the top-down view a scale bar above the
 legend. Lengths and speeds are printed in the unit that fits them
 (:func:`carsim.units.format_length`, :func:`~carsim.units.format_speed`): a final error of
