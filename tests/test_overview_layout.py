@@ -112,3 +112,24 @@ def test_the_projection_puts_world_x_right_and_y_up() -> None:
     assert p[1, 0] > p[0, 0] and p[1, 1] < p[0, 1]
     assert math.isclose(0.5 * (p[0, 0] + p[1, 0]), 300.0, abs_tol=1e-9)  # centred in free
     assert math.isclose(0.5 * (p[0, 1] + p[1, 1]), 225.0, abs_tol=1e-9)
+
+
+def test_a_parked_run_ends_its_video_a_few_seconds_later() -> None:
+    from carsim.render.video import PARKED_TAIL_SECONDS, video_end
+
+    run, _ = follower("parking")  # parked at 60 % of the horizon, its last event
+    parked = run.events[-1].t
+    assert video_end(run, 4.0) == pytest.approx(parked + 4.0 * PARKED_TAIL_SECONDS)
+    assert video_end(run, 4.0, math.inf) is None  # the whole run, on request
+    assert video_end(run, 1.0, 2.0) == pytest.approx(parked + 2.0)
+    coasting = dataclasses.replace(run, events=run.events[:1])  # last event not "parked"
+    assert video_end(coasting, 4.0) is None
+    assert video_end(coasting, 4.0, 1.0) == pytest.approx(coasting.events[0].t + 4.0)
+
+
+def test_a_shortened_video_says_so_on_the_frame() -> None:
+    from carsim.render.overlay import panel_rows
+
+    rows = dict(panel_rows(10.0, 0.01, 0.001, 0.2, 4.0, (43.0, 100.0)))
+    assert rows["video ends"] == "43 of 100 s"
+    assert "video ends" not in dict(panel_rows(10.0, 0.01, 0.001, 0.2, 4.0))

@@ -3,7 +3,9 @@
 A log-scale length axis (the errors fall from metres to below a millimetre, the distance
 between the cars is micrometres to millimetres), time on the other axis over the whole
 run, the curves drawn up to the frame's time. Each series is reduced once to one value per
-pixel column (its largest in the column, so that no peak is lost). The chart is opaque, so
+pixel column (its largest in the column, so that no peak is lost). Curves that coincide
+(the two cars' errors agree to the millimetre) stay readable: the first is drawn wide and a
+dashed one on top lets it show between its dashes. The chart is opaque, so
 its picture depends only on how many columns are drawn and is reused between frames.
 """
 
@@ -51,17 +53,22 @@ class StripChart:
     t : ndarray, shape (N,)
         Times [s].
     series : sequence of (label, values (N,) [m], rgb 0..255)
-        The curves, drawn in this order (the last on top).
+        The curves, drawn in this order (the last on top); the first one wide.
     font : PIL font
+    dashed : sequence of int
+        Indices of the series drawn dashed: on top of a curve they coincide with, the one
+        below shows between the dashes.
     """
 
     def __init__(self, width: int, height: int, t: np.ndarray,
                  series: Sequence[tuple[str, np.ndarray, tuple[int, int, int]]],
-                 font: Font) -> None:
+                 font: Font, dashed: Sequence[int] = ()) -> None:
         from PIL import Image, ImageDraw
 
         self._Image, self._ImageDraw = Image, ImageDraw
         self.width, self.height = width, height
+        self.dashed = frozenset(dashed)
+        self.dash = max(4, round(height / 25))  # dash and gap length [px]
         self.t0, self.t1 = float(t[0]), float(t[-1])
         self.lo, self.hi = decade_range([v for _, v, _ in series])
         probe = ImageDraw.Draw(Image.new("RGB", (8, 8)))
@@ -122,8 +129,13 @@ class StripChart:
                   anchor="la")
         draw.text((px1, py1 + 2), f"{self.t1:g} s", font=font, fill=(200, 200, 200),
                   anchor="ra")
-        for (label, _, col), (x, y) in zip(series, self.legend_at, strict=True):
-            draw.line([(x, y), (x + 12, y)], fill=col, width=3)
+        for i, ((label, _, col), (x, y)) in enumerate(zip(series, self.legend_at,
+                                                           strict=True)):
+            if i in self.dashed:
+                for x0 in (x, x + 8):
+                    draw.line([(x0, y), (x0 + 4, y)], fill=col, width=3)
+            else:
+                draw.line([(x, y), (x + 12, y)], fill=col, width=3)
             draw.text((x + 15, y), label, font=font, fill=(230, 230, 230), anchor="lm")
         return np.asarray(rgb, dtype=np.uint8)
 
@@ -145,8 +157,13 @@ class StripChart:
             y = ys[:n]
             ok = np.isfinite(y)
             pts = list(zip(xs[:n][ok].tolist(), y[ok].tolist(), strict=True))
-            width = (3 if i == 0 else 1 if i == 1 else 2) * max(1, round(h / 200))
-            if len(pts) >= 2:
+            width = (3 if i == 0 else 2) * max(1, round(h / 200))
+            if len(pts) >= 2 and i in self.dashed:
+                for k in range(0, len(pts) - 1, 2 * self.dash):
+                    piece = pts[k:k + self.dash + 1]
+                    if len(piece) >= 2:
+                        draw.line(piece, fill=rgb, width=width)
+            elif len(pts) >= 2:
                 draw.line(pts, fill=rgb, width=width)
             if pts:
                 cx, cy = pts[-1]

@@ -255,8 +255,10 @@ class TrajectoryRenderer:
             if self.ghost is not None and self._gap is not None:
                 kin_err = np.interp(self.t, np.asarray(self.ghost.t, dtype=float),
                                     np.asarray(self.ghost.error_norm, dtype=float))
-                series += [("ideal error", kin_err, c_kin), ("cars apart", self._gap, c_gap)]
-            self.chart = StripChart(size, chart_h, self.t, series, ov.small)
+                # the ideal error dashed on top of the MuJoCo error it nearly equals
+                series += [("cars apart", self._gap, c_gap), ("ideal error", kin_err, c_kin)]
+            self.chart = StripChart(size, chart_h, self.t, series, ov.small,
+                                    dashed=(2,) if len(series) == 3 else ())
 
     def _column(self) -> list[tuple[int, int, int, int]]:
         """Rectangles (x0, y0, x1, y1) [px] of the inset and the strip chart."""

@@ -111,6 +111,34 @@ def _progress_mode(progress: ProgressArg) -> str:
     return "auto" if progress is None else ("bar" if progress else "off")
 
 
+#: Seconds of video a parking video goes on after the car has parked (it stands still).
+PARKED_TAIL_SECONDS = 3.0
+
+
+def video_end(physics: Trajectory, speedup: float,
+              after_last_event: float | None = None) -> float | None:
+    """Simulation time [s] at which the video of ``physics`` ends, None for the run's end.
+
+    ``after_last_event`` seconds of video after the run's last event (``math.inf``: the
+    whole run); when None, :data:`PARKED_TAIL_SECONDS` after a last event ``parked``, else
+    the whole run.
+    """
+    if after_last_event is not None and after_last_event != math.inf:
+        check_positive("end_after_last_event", after_last_event, "s of video")
+    events = sorted(physics.events, key=lambda e: e.t)
+    if not events:
+        return None
+    last = events[-1]
+    if after_last_event is None:
+        if last.kind != "parked":
+            return None
+        after_last_event = PARKED_TAIL_SECONDS
+    if not math.isfinite(after_last_event):
+        return None
+    end = float(last.t) + after_last_event * speedup
+    return end if end < float(physics.t[-1]) else None
+
+
 def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                  ghost: Trajectory | None = None,
                  model_path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, fps: float = 30.0,
@@ -118,7 +146,8 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                  camera: CameraName = "chase", overlay: bool = True,
                  progress: ProgressArg = None, quality: RenderQuality = DEFAULT_QUALITY,
                  title: str | None = None, spec: mujoco.MjSpec | None = None,
-                 goal: object = None, waypoints: object = None) -> VideoInfo:
+                 goal: object = None, waypoints: object = None,
+                 end_after_last_event: float | None = None) -> VideoInfo:
     """Render a MuJoCo run to an MP4 video (H.264, yuv420p), written atomically.
 
     Parameters
@@ -158,6 +187,11 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     waypoints : array_like, shape (M, 2), optional
         The reference's waypoints [m] (``WaypointReference.points``).
         :func:`carsim.render.reference_marks` gives both from a reference.
+    end_after_last_event : float, optional
+        End the video this many seconds of video after the MuJoCo car's last event
+        (stated on the frame); ``math.inf`` renders the whole run. Default: the whole run,
+        except a run whose last event is ``parked`` (the car stands still from then on),
+        which ends :data:`PARKED_TAIL_SECONDS` after it.
 
     Returns
     -------
@@ -179,11 +213,13 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     import imageio_ffmpeg
 
     callback = progress if callable(progress) else None
+    end = video_end(physics, speedup, end_after_last_event)
     with TrajectoryRenderer(physics, ghost=ghost, model_path=model_path, width=width,
                             height=height, camera=camera, overlay=overlay, speedup=speedup,
                             quality=quality, title=title, spec=spec, goal=goal,
-                            waypoints=waypoints) as renderer:
-        times = frame_times(*renderer.t_span, fps, speedup)
+                            waypoints=waypoints, video_end=end) as renderer:
+        t0, t1 = renderer.t_span
+        times = frame_times(t0, t1 if end is None else min(t1, end), fps, speedup)
         n = len(times)
         bar = Progress(f"video {path.name}", n, "frames", mode=_progress_mode(progress))
         render_s = encode_s = 0.0
