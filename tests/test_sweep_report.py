@@ -48,10 +48,8 @@ def test_summary_states_the_envelope_failures_and_creep_in_numbers(tmp_path):
 def test_the_summary_opens_with_the_finding_in_units(tmp_path):
     text = write_summary(SPEC, rows(), tmp_path).read_text()
     head = text.splitlines()[2]
-    assert head.startswith("**1 of 4 runs failed (1 × SimulationError (diverged)), caused by"
-                           " speed scale of the reference: failed in every run with speed"
-                           " scale of the reference ≥ 4 and in none with speed scale of the"
-                           " reference ≤ 3.")
+    assert head.startswith("**1 of 4 runs failed (1 × SimulationError), all at high lateral"
+                           " acceleration: every run from a_y = 0.9 μ·g on, none below.")
     assert ("Lateral acceleration a_y / (μ g) sets the envelope: the MuJoCo car leaves the ideal"
             " model by more than 2 cm between a_y = 0.3 μ·g (last run within) and 0.6 μ·g"
             " (first run beyond).**") in head
@@ -87,10 +85,11 @@ def _grid_rows():
 def test_failures_are_put_on_the_axis_that_causes_them(tmp_path):
     spec, out = _grid_rows()
     head = write_summary(spec, out, tmp_path).read_text().splitlines()[2]
-    assert ("4 of 8 runs failed (4 × ControllerSingularityError (steering_limit)), caused by"
-            " measurement latency: failed in every run with measurement latency ≥ 200 ms and in"
-            " none with measurement latency ≤ 100 ms (the other axes change the share of"
-            " failures by at most 0 %).") in head
+    assert ("4 of 8 runs failed (4 × ControllerSingularityError), caused by measurement"
+            " latency: failed in every run with measurement latency ≥ 200 ms and in none with"
+            " measurement latency ≤ 100 ms (the other axes change the share of failures by at"
+            " most 0 %). Every run that ended stays within 2 cm of the ideal model (largest"
+            " 1.1 cm).**") in head
     assert "no value keeps every run within tolerance" not in head
 
 

@@ -41,6 +41,10 @@ CREEP_FLOOR = 1e-7
 STEER_SATURATION = 0.99
 #: The steering limit of a row whose scenario JSON does not name one: the paper's pi/3 [rad].
 _DEFAULT_M = math.pi / 3
+#: Neighbouring axis values whose shares differ by at most this are said as one range.
+SAME_SHARE = 0.05
+#: A start-pose axis whose marginal effect on convergence reaches this share is named too.
+SECOND_AXIS_EFFECT = 0.5
 #: Combinations of the other axes listed one by one under a speed axis's envelope.
 MAX_GROUPS = 32
 
@@ -175,8 +179,20 @@ def _side(key: str, marg: Sequence[tuple[Any, float, int]], what: str) -> str:
                     f" {format_value(key, marg[-1][0])}")
         return (f"{what} in no run with {name} ≤ {format_value(key, marg[zeros - 1][0])};"
                 f" above, by {name}: {tail}")
-    parts = ", ".join(f"{format_value(key, v)}: {round(100 * f)} %" for v, f, _ in marg)
-    return f"{what} in this share of the runs by {name}: {parts}"
+    groups: list[list[tuple[Any, float, int]]] = []
+    for m in marg:  # neighbouring values of about the same share said once
+        if groups and abs(m[1] - groups[-1][0][1]) <= SAME_SHARE:
+            groups[-1].append(m)
+        else:
+            groups.append([m])
+    parts = []
+    for g in groups:
+        lo, hi = round(100 * min(f for _, f, _ in g)), round(100 * max(f for _, f, _ in g))
+        share = f"{lo} %" if lo == hi else f"{lo}–{hi} %"
+        at = (f"at {format_value(key, g[0][0])}" if len(g) == 1 else
+              f"from {format_value(key, g[0][0])} to {format_value(key, g[-1][0])}")
+        parts.append(f"{share} {at}")
+    return f"the share {what} by {name} is {', '.join(parts)}"
 
 
 def _crossings(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float) -> list[str]:
@@ -230,7 +246,11 @@ def headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
         worst = max((r for r in rows if r["status"] != "failed"
                      and _num(r.get(ENVELOPE_METRIC)) is not None),
                     key=lambda r: float(r[ENVELOPE_METRIC]), default=None)
-        if len(inside) == len(rows) and worst is not None:
+        outside = [r for r in rows if not _within(r, tol) and r["status"] != "failed"]
+        if not outside and failed and worst is not None:
+            out.append(f"Every run that ended stays within {format_length(tol)} of the ideal"
+                       f" model (largest {format_length(float(worst[ENVELOPE_METRIC]))}).")
+        elif len(inside) == len(rows) and worst is not None:
             out.append(f"The MuJoCo car stays within {format_length(tol)} of the ideal model in"
                        f" every run (largest {format_length(float(worst[ENVELOPE_METRIC]))},"
                        f" at {_coord(worst)}).")
@@ -240,9 +260,10 @@ def headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
                 key, marg, others = drive
                 rest = (f" (the other axes change that share by at most {round(100 * others)}"
                         " %)" if len(spec.axes) > 1 else "")
+                what = (f"outside {format_length(tol)} or failed" if failed
+                        else f"distance > {format_length(tol)}")
                 out.append(f"{quantity(key).name[0].upper()}{quantity(key).name[1:]} sets the"
-                           f" envelope: {_side(key, marg, f'distance > {format_length(tol)}')}"
-                           f"{rest}.")
+                           f" envelope: {_side(key, marg, what)}{rest}.")
         cross = _crossings(spec, rows, tol)
         if cross:
             out.append("Along the axis, " + "; ".join(cross) + ".")
@@ -317,9 +338,11 @@ def _failure_cause(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
     if SPEED_KEY in spec.axis_keys and len(ay) == len(rows) and not spec.start_pose:
         lowest = min(a for a, r in ay if r["status"] == "failed")
         above = [r for a, r in ay if a >= lowest]
+        where = (f"every run from {_ay(lowest)} on, none below" if len(above) == len(failed)
+                 else f"none below {_ay(lowest)}, {len(failed)} of the {len(above)} runs from"
+                 " there on")
         return (f"{len(failed)} of {len(rows)} runs failed ({kinds}), all at high lateral"
-                f" acceleration: none below {_ay(lowest)}, {len(failed)} of the {len(above)}"
-                " runs at or above it.")
+                f" acceleration: {where}.")
     drive = _driver(spec, rows, lambda r: r["status"] == "failed")
     if drive is None or spec.start_pose:
         return f"{len(failed)} of {len(rows)} runs failed ({kinds})."
@@ -430,6 +453,13 @@ def _roa_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
             key, marg, _ = drive
             text += (f" {quantity(key).name[0].upper()}{quantity(key).name[1:]} bounds it most:"
                      f" {_side(key, marg, 'converged')}.")
+            hit = (lambda r: r.get(first) == "converged")  # noqa: E731
+            runner = max(((a.key, m) for a in spec.axes if a.key != key
+                          and len(m := _marginal(rows, a.key, hit)) > 1),
+                         key=lambda km: _effect(km[1]), default=None)
+            if runner is not None and _effect(runner[1]) >= SECOND_AXIS_EFFECT:
+                k2, m2 = runner
+                text += f" Next, {_side(k2, m2, 'converged')}."
     if len(compared) >= 2:
         a, b = compared[:2]
         same = sum(r.get(a) == r.get(b) for r in rows)
