@@ -114,17 +114,26 @@ def test_the_projection_puts_world_x_right_and_y_up() -> None:
     assert math.isclose(0.5 * (p[0, 1] + p[1, 1]), 225.0, abs_tol=1e-9)
 
 
-def test_a_parked_run_ends_its_video_a_few_seconds_later() -> None:
-    from carsim.render.video import PARKED_TAIL_SECONDS, video_end
+def test_a_video_ends_a_few_seconds_after_the_car_comes_to_rest() -> None:
+    from carsim.render.video import TAIL_SECONDS, video_end
 
-    run, _ = follower("parking")  # parked at 60 % of the horizon, its last event
-    parked = run.events[-1].t
-    assert video_end(run, 4.0) == pytest.approx(parked + 4.0 * PARKED_TAIL_SECONDS)
-    assert video_end(run, 4.0, math.inf) is None  # the whole run, on request
-    assert video_end(run, 1.0, 2.0) == pytest.approx(parked + 2.0)
-    coasting = dataclasses.replace(run, events=run.events[:1])  # last event not "parked"
-    assert video_end(coasting, 4.0) is None
-    assert video_end(coasting, 4.0, 1.0) == pytest.approx(coasting.events[0].t + 4.0)
+    run, _ = follower("parking")
+    t = run.t
+    # the car stops at 40 s and stands still to the end (100 s): 3 s of video later, at 4x
+    stop = np.minimum(t, 40.0)
+    xy = np.column_stack([stop, 0.0 * t])
+    parked = dataclasses.replace(run, state=np.column_stack([xy, run.state[:, 2:]]),
+                                 events=())
+    end = video_end(parked, 4.0)
+    assert end is not None and abs(end - (40.0 + 4.0 * TAIL_SECONDS)) <= t[1] - t[0]
+    assert video_end(parked, 4.0, math.inf) is None  # the whole run, on request
+    assert video_end(parked, 1.0, 2.0) == pytest.approx(end - 4.0 * TAIL_SECONDS + 2.0)
+    # a car moving to the end: the whole run, unless asked to end after its last event
+    moving = dataclasses.replace(parked, state=np.column_stack([t, 0.0 * t,
+                                                                 run.state[:, 2:]]))
+    assert video_end(moving, 4.0) is None
+    with_event = dataclasses.replace(moving, events=run.events[:1])
+    assert video_end(with_event, 4.0, 1.0) == pytest.approx(run.events[0].t + 4.0)
 
 
 def test_a_shortened_video_says_so_on_the_frame() -> None:

@@ -10,6 +10,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from carsim.atomic import atomic_path
 from carsim.console import Progress
 from carsim.errors import ConfigurationError
@@ -111,31 +113,46 @@ def _progress_mode(progress: ProgressArg) -> str:
     return "auto" if progress is None else ("bar" if progress else "off")
 
 
-#: Seconds of video a parking video goes on after the car has parked (it stands still).
-PARKED_TAIL_SECONDS = 3.0
+#: Seconds of video a video goes on after the run's last event, or after the car has come
+#: to rest (the end of the parking run, where the car then stands still).
+TAIL_SECONDS = 3.0
+#: The car is at rest once it stays this close to its final position [m]: the parking car
+#: closes its last 5 cm over 45 s at under 5 mm/s, a creep no one sees at video speed.
+REST_DISTANCE = 0.05
+
+
+def rest_time(physics: Trajectory) -> float | None:
+    """Time [s] from which the car stays within :data:`REST_DISTANCE` of where it ends,
+    None if it is still moving at the end of the run."""
+    xy = np.asarray(physics.state[:, :2], dtype=float)
+    t = np.asarray(physics.t, dtype=float)
+    moving = np.flatnonzero(np.hypot(*(xy - xy[-1]).T) > REST_DISTANCE)
+    k = int(moving[-1]) + 1 if moving.size else 0
+    return float(t[k]) if k < len(t) - 1 else None
 
 
 def video_end(physics: Trajectory, speedup: float,
-              after_last_event: float | None = None) -> float | None:
+              after: float | None = None) -> float | None:
     """Simulation time [s] at which the video of ``physics`` ends, None for the run's end.
 
-    ``after_last_event`` seconds of video after the run's last event (``math.inf``: the
-    whole run); when None, :data:`PARKED_TAIL_SECONDS` after a last event ``parked``, else
-    the whole run.
+    ``after`` seconds of video after the later of the run's last event and the car coming
+    to rest (:func:`rest_time`); ``math.inf`` renders the whole run. When None:
+    :data:`TAIL_SECONDS` after that for a run that ends at rest (the parking), else the
+    whole run.
     """
-    if after_last_event is not None and after_last_event != math.inf:
-        check_positive("end_after_last_event", after_last_event, "s of video")
-    events = sorted(physics.events, key=lambda e: e.t)
-    if not events:
-        return None
-    last = events[-1]
-    if after_last_event is None:
-        if last.kind != "parked":
+    if after is not None and after != math.inf:
+        check_positive("end_after", after, "s of video")
+    rest = rest_time(physics)
+    if after is None:
+        if rest is None:
             return None
-        after_last_event = PARKED_TAIL_SECONDS
-    if not math.isfinite(after_last_event):
+        after = TAIL_SECONDS
+    if not math.isfinite(after):
         return None
-    end = float(last.t) + after_last_event * speedup
+    marks = [float(e.t) for e in physics.events] + ([rest] if rest is not None else [])
+    if not marks:
+        return None
+    end = max(marks) + after * speedup
     return end if end < float(physics.t[-1]) else None
 
 
@@ -147,7 +164,7 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                  progress: ProgressArg = None, quality: RenderQuality = DEFAULT_QUALITY,
                  title: str | None = None, spec: mujoco.MjSpec | None = None,
                  goal: object = None, waypoints: object = None,
-                 end_after_last_event: float | None = None) -> VideoInfo:
+                 end_after: float | None = None) -> VideoInfo:
     """Render a MuJoCo run to an MP4 video (H.264, yuv420p), written atomically.
 
     Parameters
@@ -187,11 +204,11 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     waypoints : array_like, shape (M, 2), optional
         The reference's waypoints [m] (``WaypointReference.points``).
         :func:`carsim.render.reference_marks` gives both from a reference.
-    end_after_last_event : float, optional
-        End the video this many seconds of video after the MuJoCo car's last event
-        (stated on the frame); ``math.inf`` renders the whole run. Default: the whole run,
-        except a run whose last event is ``parked`` (the car stands still from then on),
-        which ends :data:`PARKED_TAIL_SECONDS` after it.
+    end_after : float, optional
+        End the video this many seconds of video after the run's last event or the car
+        coming to rest, whichever is later (:func:`video_end`; the panel says so);
+        ``math.inf`` renders the whole run. Default: the whole run, unless the car comes to
+        rest before its end (the parking), which ends :data:`TAIL_SECONDS` after that.
 
     Returns
     -------
@@ -213,7 +230,7 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     import imageio_ffmpeg
 
     callback = progress if callable(progress) else None
-    end = video_end(physics, speedup, end_after_last_event)
+    end = video_end(physics, speedup, end_after)
     with TrajectoryRenderer(physics, ghost=ghost, model_path=model_path, width=width,
                             height=height, camera=camera, overlay=overlay, speedup=speedup,
                             quality=quality, title=title, spec=spec, goal=goal,
