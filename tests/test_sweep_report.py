@@ -143,3 +143,11 @@ def test_local_backend_runs_in_this_process_with_one_worker():
 
 def _echo(sc):
     return {"text": scenario_json(sc)}
+
+
+def test_a_heat_map_cell_near_its_tolerance_shows_its_side():
+    from carsim.sweep.pictures import _cell_text
+
+    assert _cell_text(0.998, 1.0) == "0.998"  # inside, never printed as "1"
+    assert _cell_text(1.003, 1.0) == "1.003"
+    assert _cell_text(0.0095, 1.0) == "0.0095" and _cell_text(160.0) == "160"

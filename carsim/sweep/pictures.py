@@ -69,6 +69,8 @@ AGREEMENT_STYLE = {
     (True, False): ("#9467bd", "only the continuous loop converges"),
     (False, True): ("#17becf", "only the sampled loop converges"),
 }
+#: Most significant digits of a heat-map cell's value (one near its tolerance).
+CELL_MAX_DIGITS = 6
 #: Colour of the tolerance boundary drawn on the heat maps (along cell edges).
 BOUNDARY_COLOUR = "#ff00ff"
 _START = ("initial.x", "initial.y", "initial.theta")
@@ -109,9 +111,17 @@ def _metric_label(name: str, rows: Sequence[dict[str, Any]],
     return q.name, unit, factor
 
 
-def _cell_text(v: float) -> str:
-    """A heat-map cell's value in at most four characters or so: ``160``, ``0.41``, ``4e-05``."""
-    return f"{v:.0f}" if abs(v) >= 100 else f"{v:.2g}"
+def _cell_text(v: float, tol: float | None = None) -> str:
+    """A heat-map cell's value in four characters or so (``160``, ``0.41``, ``4e-05``); near
+    the tolerance ``tol`` (same unit) with the digits that show on which side it lies."""
+    text = f"{v:.0f}" if abs(v) >= 100 else f"{v:.2g}"
+    if tol is None or v == tol:
+        return text
+    digits = 2
+    while ((float(text) > tol) != (v > tol) or float(text) == tol) and digits < CELL_MAX_DIGITS:
+        digits += 1
+        text = f"{v:.{digits}g}"
+    return text
 
 
 def _plain_ticks(ax: Any) -> None:
@@ -328,7 +338,8 @@ def draw_2d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
                 if z.size <= MAX_ANNOTATED:
                     for (j, i), v in np.ndenumerate(z):
                         if np.isfinite(v):
-                            ax.text(i, j, _cell_text(v * factor), ha="center", va="center",
+                            bound = tol[name] * factor if name in tol else None
+                            ax.text(i, j, _cell_text(v * factor, bound), ha="center", va="center",
                                     fontsize=6, color="w" if norm(v * factor) < 0.6 else "k")
                 if failed:
                     fi, fj = zip(*failed, strict=True)
