@@ -110,12 +110,11 @@ def steering_limit(ax: Any, M: float) -> None:
     """Draw the steering limit ±``M`` [rad] on a steering-angle axis in degrees, labelled."""
     for sign in (1.0, -1.0):
         ax.axhline(sign * np.degrees(M), **LIMIT_STYLE)
-    ax.text(0.995, float(np.degrees(M)), f" +M = {np.degrees(M):.3g}°",
-            transform=ax.get_yaxis_transform(),
-            ha="right", va="bottom", fontsize=7, color=LIMIT_STYLE["color"])
-    ax.text(0.995, -float(np.degrees(M)), f" −M = {-np.degrees(M):.3g}°",
-            transform=ax.get_yaxis_transform(), ha="right", va="top", fontsize=7,
-            color=LIMIT_STYLE["color"])
+    deg = float(np.degrees(M))
+    for sign, va in ((1.0, "top"), (-1.0, "bottom")):  # just inside the band, on the right
+        ax.text(0.995, sign * deg, f"{'+' if sign > 0 else '−'}M = {sign * deg:.3g}°"
+                .replace("-", "−"), transform=ax.get_yaxis_transform(), ha="right", va=va,
+                fontsize=7, color=LIMIT_STYLE["color"])
     ax.set_ylim(-1.12 * np.degrees(M), 1.12 * np.degrees(M))
 
 
@@ -148,9 +147,9 @@ def paper_panels(runs: Sequence[Trajectory], title: str, *,
     grid = fig.add_gridspec(5, 2)
     ax_x, ax_y = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
     ax_ex, ax_ey = fig.add_subplot(grid[2, 0]), fig.add_subplot(grid[3, 0])
-    ax_path = fig.add_subplot(grid[0:2, 1])
-    ax_psi = fig.add_subplot(grid[2, 1])
-    ax_u1, ax_u2 = fig.add_subplot(grid[4, 0]), fig.add_subplot(grid[3:5, 1])
+    ax_path = fig.add_subplot(grid[0:3, 1])
+    ax_psi = fig.add_subplot(grid[3, 1])
+    ax_u1, ax_u2 = fig.add_subplot(grid[4, 0]), fig.add_subplot(grid[4, 1])
 
     ax_x.plot(ref.t, ref.reference[:, 0, 0], **REFERENCE_STYLE)
     ax_y.plot(ref.t, ref.reference[:, 0, 1], **REFERENCE_STYLE)

@@ -7,7 +7,9 @@ panels (``parking_difference.png``) and video frames
 
 * ``parking_chase.png`` (t = 8 s) and ``parking_overview.png`` (t = 100 s, the end);
 * ``circle_overview.png`` and ``circle_chase.png`` (t = 150 s);
-* ``shuttle_chase.png`` (t = 30.5 s, just after the car starts to coast: the banner).
+* ``shuttle_chase.png`` (t = 30.5 s, just after the car starts to coast: the banner);
+* ``waypoints_overview.png`` (t = 52 s, the end: the path through every waypoint, no panel
+  over it).
 """
 
 from pathlib import Path
@@ -26,6 +28,7 @@ FRAMES = (
     ("circle", [("circle_overview.png", "overview", 150.0),
                 ("circle_chase.png", "chase", 150.0)]),
     ("shuttle", [("shuttle_chase.png", "chase", 30.5)]),
+    ("waypoints", [("waypoints_overview.png", "overview", 52.0)]),
 )
 
 
