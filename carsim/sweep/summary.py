@@ -41,6 +41,9 @@ CREEP_FLOOR = 1e-7
 STEER_SATURATION = 0.99
 #: The steering limit of a row whose scenario JSON does not name one: the paper's pi/3 [rad].
 _DEFAULT_M = math.pi / 3
+#: Another axis of a speed sweep "sets the envelope" when it moves the a_y/(μ g) at which
+#: the cars part by this factor or more (else lateral acceleration alone does).
+AXIS_SETS_ENVELOPE = 2.0
 #: Neighbouring axis values whose shares differ by at most this are said as one range.
 SAME_SHARE = 0.05
 #: A start-pose axis whose marginal effect on convergence reaches this share is named too.
@@ -323,9 +326,19 @@ def _speed_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float)
                 spread.append((med[hi] - med[lo], k, lo, hi, med))
         if spread:
             d, k, lo, hi, med = max(spread, key=lambda p: p[0])
+            rest = [quantity(o).name for o in others if o != k]
+            over = f"median over {', '.join(rest)}" if rest else "one run each"
+            if med[lo] > 0 and med[hi] / med[lo] >= AXIS_SETS_ENVELOPE:
+                name = quantity(k).name
+                return (f"{name[0].upper()}{name[1:]} sets where the MuJoCo car leaves the"
+                        f" ideal model by more than {format_length(tol)}: from a_y ="
+                        f" {_g(med[hi])} μ·g at {format_value(k, hi)} down to {_g(med[lo])} μ·g"
+                        f" at {format_value(k, lo)} (first run beyond, {over}); over all"
+                        f" {len(groups)} combinations the first run beyond lies at"
+                        f" {_g(min(outs))}–{_g(max(outs))} μ·g.")
             text += (f" Of the other axes, {quantity(k).name} moves it most: first run beyond at"
                      f" {_g(med[lo])} μ·g ({format_value(k, lo)}) to {_g(med[hi])} μ·g"
-                     f" ({format_value(k, hi)}), median over the rest.")
+                     f" ({format_value(k, hi)}), {over}.")
     return text
 
 
