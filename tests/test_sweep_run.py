@@ -91,7 +91,7 @@ horizon = 2.0
     assert main([str(two), "--out", str(tmp_path / "o2"), "--workers", "1"]) == 0
     assert (tmp_path / "o1" / "sweep_1d.png").stat().st_size > 10_000
     assert (tmp_path / "o2" / "sweep_2d.png").stat().st_size > 10_000
-    assert "Max distance physics–kinematic" in (tmp_path / "o2" / "summary.md").read_text()
+    assert "Max distance, MuJoCo car vs ideal model" in (tmp_path / "o2" / "summary.md").read_text()
     assert main([str(two), "--out", str(tmp_path / "o2"), "--export", "csv"]) == 0
     assert len((tmp_path / "o2" / "sweep.csv").read_text().splitlines()) == 1 + 4
 

@@ -217,11 +217,12 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
         row["status"] = "check_failed"
     for name in plants:
         kind = ROSTER[name]
-        res = results.get(name)
+        completed = results.get(name)
         for run in kind.runs:
             column = outcome_column(kind, run)
             row[column] = outcomes.get(column) or _outcome(
-                None, res.metrics if res is not None else None, run.prefix, converge_tol)
+                None, completed.metrics if completed is not None else None, run.prefix,
+                converge_tol)
     t = np.linspace(0.0, sc.horizon, max(2, round(sc.horizon / sc.control_period) + 1))
     a_y = float(lateral_acceleration(sc.reference, t).max())
     d = sc.reference.sample_array(t)

@@ -495,7 +495,7 @@ def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     out = []
     cols = [(c, t) for c, t in _run_columns() if any(r.get(c) for r in rows)]
     for column, label in cols:
-        oc = [r.get(column) for r in rows if r.get(column)]
+        oc = [str(r[column]) for r in rows if r.get(column)]
         c = Counter(oc)
         parts = ", ".join(f"{outcome_words(k)} {v}" for k, v in c.most_common())
         out.append(f"- {label}: converges (final goal distance < {spec.converge_tol:g} m) from"
