@@ -228,7 +228,7 @@ def draw_1d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
             if bad and len(names) == 1:
                 xs, ys = zip(*bad, strict=True)
                 ax.plot(xs, ys, "o", ms=6, mfc="none", color="#ff7f0e",
-                        label=status_words("check_failed") + " (a check of the run)")
+                        label=f"run {status_words('check_failed')}")
             if name in tol:
                 ax.axhline(tol[name] * yfac, color=colour if len(names) > 1 else "k", ls="--",
                            lw=0.8, label=f"tolerance {_tol_text(name, tol[name])}"

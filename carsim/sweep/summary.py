@@ -416,7 +416,7 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
                        f" {format_value(axis.key, marg[-1][0])}).")
         else:
             out.append(f"- {name}: share of its runs within tolerance: " + ", ".join(
-                f"{format_value(axis.key, v)} {round(100 * f)} %" for v, f, _ in marg)
+                f"{format_value(axis.key, v)}: {round(100 * f)} %" for v, f, _ in marg)
                 + f" (marginal effect {round(100 * _effect(marg))} %).")
     return out
 

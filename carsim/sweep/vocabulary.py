@@ -9,8 +9,8 @@ from __future__ import annotations
 
 #: A run's ``status`` -> words: every check held / some check broke / the run stopped.
 STATUS_WORDS: dict[str, str] = {
-    "ok": "within tolerance",
-    "check_failed": "outside tolerance",
+    "ok": "within every tolerance",
+    "check_failed": "outside a tolerance",
     "failed": "run failed",
 }
 #: A plant's ``outcome_{plant}`` -> words, in the order the maps list them.
