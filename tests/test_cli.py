@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from carsim import cli
@@ -187,7 +188,16 @@ def test_main_job_parking_with_video(tmp_path: Path) -> None:
     assert doc["scenario"]["horizon"] == 100.0
     assert doc["checks"] and all(c["passed"] for c in doc["checks"]), doc["checks"]
     frames = iio.imread(out / "video.mp4", index=None)
-    assert frames.shape == (3001, 480, 640, 3)
+    # The video ends TAIL_SECONDS (at 1x) after the car comes to rest within REST_DISTANCE
+    # of where it ends, at 30 frame/s; the run goes on to 100 s.
+    from carsim.render.video import REST_DISTANCE, TAIL_SECONDS
+
+    t, x, y = (np.array(c) for c in zip(*((float(r["t"]), float(r["x"]), float(r["y"]))
+                                           for r in csv.DictReader(
+                                               (out / "physics.csv").open())), strict=True))
+    rest = t[np.flatnonzero(np.hypot(x - x[-1], y - y[-1]) > REST_DISTANCE)[-1] + 1]
+    assert rest < 90.0  # the parked car: most of the run's end is cut
+    assert frames.shape == (math.floor((rest + TAIL_SECONDS) * 30 + 1e-9) + 1, 480, 640, 3)
     assert frames[-1].std() > 10.0  # a picture, not a blank frame
 
 

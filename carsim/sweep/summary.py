@@ -261,8 +261,9 @@ def headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
             drive = _driver(spec, rows, lambda r: not _within(r, tol))
             if drive is not None:
                 key, marg, others = drive
-                rest = (f" (the other axes change that share by at most {round(100 * others)}"
-                        " %)" if len(spec.axes) > 1 else "")
+                rest = ("" if len(spec.axes) == 1 else " (no other axis changes it)"
+                        if others == 0 else f" (the other axes change that share by at most"
+                        f" {round(100 * others)} %)")
                 what = (f"outside {format_length(tol)} or failed" if failed
                         else f"distance > {format_length(tol)}")
                 out.append(f"{quantity(key).name[0].upper()}{quantity(key).name[1:]} sets the"
