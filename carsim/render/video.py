@@ -10,6 +10,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from carsim.atomic import atomic_path
 from carsim.console import Progress
 from carsim.errors import ConfigurationError
@@ -111,6 +113,49 @@ def _progress_mode(progress: ProgressArg) -> str:
     return "auto" if progress is None else ("bar" if progress else "off")
 
 
+#: Seconds of video a video goes on after the run's last event, or after the car has come
+#: to rest (the end of the parking run, where the car then stands still).
+TAIL_SECONDS = 3.0
+#: The car is at rest once it stays this close to its final position [m]: the parking car
+#: closes its last 5 cm over 45 s at under 5 mm/s, a creep no one sees at video speed.
+REST_DISTANCE = 0.05
+
+
+def rest_time(physics: Trajectory) -> float | None:
+    """Time [s] from which the car stays within :data:`REST_DISTANCE` of where it ends,
+    None if it is still moving at the end of the run."""
+    xy = np.asarray(physics.state[:, :2], dtype=float)
+    t = np.asarray(physics.t, dtype=float)
+    moving = np.flatnonzero(np.hypot(*(xy - xy[-1]).T) > REST_DISTANCE)
+    k = int(moving[-1]) + 1 if moving.size else 0
+    return float(t[k]) if k < len(t) - 1 else None
+
+
+def video_end(physics: Trajectory, speedup: float,
+              after: float | None = None) -> float | None:
+    """Simulation time [s] at which the video of ``physics`` ends, None for the run's end.
+
+    ``after`` seconds of video after the later of the run's last event and the car coming
+    to rest (:func:`rest_time`); ``math.inf`` renders the whole run. When None:
+    :data:`TAIL_SECONDS` after that for a run that ends at rest (the parking), else the
+    whole run.
+    """
+    if after is not None and after != math.inf:
+        check_positive("end_after", after, "s of video")
+    rest = rest_time(physics)
+    if after is None:
+        if rest is None:
+            return None
+        after = TAIL_SECONDS
+    if not math.isfinite(after):
+        return None
+    marks = [float(e.t) for e in physics.events] + ([rest] if rest is not None else [])
+    if not marks:
+        return None
+    end = max(marks) + after * speedup
+    return end if end < float(physics.t[-1]) else None
+
+
 def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                  ghost: Trajectory | None = None,
                  model_path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, fps: float = 30.0,
@@ -118,7 +163,8 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
                  camera: CameraName = "chase", overlay: bool = True,
                  progress: ProgressArg = None, quality: RenderQuality = DEFAULT_QUALITY,
                  title: str | None = None, spec: mujoco.MjSpec | None = None,
-                 goal: object = None, waypoints: object = None) -> VideoInfo:
+                 goal: object = None, waypoints: object = None,
+                 end_after: float | None = None) -> VideoInfo:
     """Render a MuJoCo run to an MP4 video (H.264, yuv420p), written atomically.
 
     Parameters
@@ -158,6 +204,11 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     waypoints : array_like, shape (M, 2), optional
         The reference's waypoints [m] (``WaypointReference.points``).
         :func:`carsim.render.reference_marks` gives both from a reference.
+    end_after : float, optional
+        End the video this many seconds of video after the run's last event or the car
+        coming to rest, whichever is later (:func:`video_end`; the panel says so);
+        ``math.inf`` renders the whole run. Default: the whole run, unless the car comes to
+        rest before its end (the parking), which ends :data:`TAIL_SECONDS` after that.
 
     Returns
     -------
@@ -179,11 +230,13 @@ def render_video(physics: Trajectory, out_path: str | os.PathLike[str], *,
     import imageio_ffmpeg
 
     callback = progress if callable(progress) else None
+    end = video_end(physics, speedup, end_after)
     with TrajectoryRenderer(physics, ghost=ghost, model_path=model_path, width=width,
                             height=height, camera=camera, overlay=overlay, speedup=speedup,
                             quality=quality, title=title, spec=spec, goal=goal,
-                            waypoints=waypoints) as renderer:
-        times = frame_times(*renderer.t_span, fps, speedup)
+                            waypoints=waypoints, video_end=end) as renderer:
+        t0, t1 = renderer.t_span
+        times = frame_times(t0, t1 if end is None else min(t1, end), fps, speedup)
         n = len(times)
         bar = Progress(f"video {path.name}", n, "frames", mode=_progress_mode(progress))
         render_s = encode_s = 0.0
