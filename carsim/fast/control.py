@@ -73,7 +73,8 @@ def _park(cc: ControllerConstants, cs: Record, x: float, y: float) -> tuple[bool
 
 
 @jit_inline
-def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
+def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, wrap: np.ndarray,
+        gains: np.ndarray,
         cc: ControllerConstants, cs: Record, t: float, x: float, y: float, theta: float,
         w: float, u1: float, p1: float, ev: np.ndarray, nev: int, tanh_arg: float,
         tanh_val: float) -> tuple[int, float, float, int]:
@@ -101,7 +102,7 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
             return OK, 0.0, 0.0, nev + 1
     c, s = math.cos(theta), math.sin(theta)
     L, M = cc.L, cc.M
-    b1, b2 = kernels.demanded_cs(kind, rp, breaks, coef, gains, t, x, y, c, s,
+    b1, b2 = kernels.demanded_cs(kind, rp, breaks, coef, wrap, gains, t, x, y, c, s,
                                  kernels.eta1_t(tw, L, M), u1, p1)
     if math.isnan(b1) and kind == kernels.REF_WAYPOINTS:
         return ERR_REFERENCE, 0.0, 0.0, nev
@@ -126,7 +127,7 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, gains: 
 
 @jit_inline
 def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-           gains: np.ndarray, cc: ControllerConstants, cs: Record, t: float, x: float,
+           wrap: np.ndarray, gains: np.ndarray, cc: ControllerConstants, cs: Record, t: float, x: float,
            y: float, theta: float, psi: float, period: float, cmds: np.ndarray, k: int,
            ev: np.ndarray, nev: int, tanh_arg: float = math.nan,
            tanh_val: float = math.nan) -> tuple[int, int]:
@@ -142,7 +143,7 @@ def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
         if not -M < pm < M:
             return ERR_CONTROLLER, nev
         cs.w = math.atanh(pm / M)
-    st, mu1, mu2, nev = law(kind, rp, breaks, coef, gains, cc, cs, t, x, y, theta,
+    st, mu1, mu2, nev = law(kind, rp, breaks, coef, wrap, gains, cc, cs, t, x, y, theta,
                             cs.w, cs.u1, cs.p1, ev, nev, tanh_arg, tanh_val)
     if st != OK:
         return st, nev

@@ -133,9 +133,9 @@ def _bisect_right(a: np.ndarray, x: float) -> int:
 
 
 @_jit
-def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-               t: float) -> tuple[float, float, float, float, float, float, float, float]:
-    """``(x, y, vx, vy, ax, ay, jx, jy)`` of a built-in reference at ``t`` [s].
+def _base_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+                 t: float) -> tuple[float, float, float, float, float, float, float, float]:
+    """``(x, y, vx, vy, ax, ay, jx, jy)`` of an unwrapped built-in reference at ``t`` [s].
 
     ``p`` holds the reference's parameters in the order of
     :func:`carsim.fast.reference.reference_arrays`; ``breaks``/``coef`` are the waypoint
@@ -215,15 +215,38 @@ def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
 
 
 @_jit
-def ref_log(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray, t: np.ndarray,
-            out: np.ndarray) -> bool:
+def ref_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+               wrap: np.ndarray,
+               t: float) -> tuple[float, float, float, float, float, float, float, float]:
+    """``(x, y, vx, vy, ax, ay, jx, jy)`` of a built-in reference at ``t`` [s], rescaled.
+
+    ``kind``, ``p``, ``breaks``, ``coef`` as for the unwrapped reference (see
+    :func:`carsim.fast.reference.reference_arrays`); ``wrap`` (n, 5) the rescaling layers
+    around it, outermost first: row ``(clock, f0, f1, f2, f3)``. As the layers' ``sample``
+    nest: the clock is multiplied outermost layer first, the sample's position and
+    derivatives by ``f0``..``f3`` innermost layer first.
+    """
+    n = wrap.shape[0]
+    for i in range(n):
+        t = wrap[i, 0] * t
+    x, y, vx, vy, ax, ay, jx, jy = _base_sample(kind, p, breaks, coef, t)
+    for i in range(n - 1, -1, -1):
+        f0, f1, f2, f3 = wrap[i, 1], wrap[i, 2], wrap[i, 3], wrap[i, 4]
+        x, y, vx, vy = f0 * x, f0 * y, f1 * vx, f1 * vy
+        ax, ay, jx, jy = f2 * ax, f2 * ay, f3 * jx, f3 * jy
+    return x, y, vx, vy, ax, ay, jx, jy
+
+
+@_jit
+def ref_log(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
+            wrap: np.ndarray, t: np.ndarray, out: np.ndarray) -> bool:
     """:func:`ref_sample` at every time of ``t`` (N,) into ``out`` (N, 4, 2).
 
     The layout of ``Reference.sample_array``. ``False`` if a time is outside a waypoint
     spline (``out`` is then incomplete; the caller lets ``sample_array`` raise).
     """
     for i in range(t.shape[0]):
-        x, y, vx, vy, ax, ay, jx, jy = ref_sample(kind, p, breaks, coef, t[i])
+        x, y, vx, vy, ax, ay, jx, jy = ref_sample(kind, p, breaks, coef, wrap, t[i])
         if math.isnan(x) and kind == REF_WAYPOINTS:
             return False
         o = out[i]
@@ -234,14 +257,14 @@ def ref_log(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray, t: n
 
 @_jit
 def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-                gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
+                wrap: np.ndarray, gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
                 u1: float, p1: float) -> tuple[float, float]:
     """``v - a(x)`` of eqs. (23), (26) [m/s^3] (:meth:`DFLController.demanded`).
 
     The built-in reference's sample at ``t`` (:func:`ref_sample`), then the law's
     arithmetic as the Python controller composes it; ``gains`` = ``(kx2, kx1, kx0, ky2, ky1, ky0)``.
     """
-    rx, ry, vx, vy, ax, ay, jx, jy = ref_sample(kind, rp, breaks, coef, t)
+    rx, ry, vx, vy, ax, ay, jx, jy = ref_sample(kind, rp, breaks, coef, wrap, t)
     xd1, xd2, yd1, yd2 = z_coordinates_cs(c, s, e, u1, p1)
     a1, a2 = drift_terms_cs(c, s, e, u1, p1)
     return demanded_terms(xd1, xd2, yd1, yd2, a1, a2, x, y, rx, ry, vx, vy, ax, ay, jx, jy,

@@ -31,7 +31,8 @@ from carsim.trajectory import Trajectory
 @jit_loop
 def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
                    h: float, kind: int, rp: np.ndarray, breaks: np.ndarray,
-                   coef: np.ndarray, gains: np.ndarray, cc: ControllerConstants,
+                   coef: np.ndarray, wrap: np.ndarray, gains: np.ndarray,
+                   cc: ControllerConstants,
                    controller_state: np.ndarray,
                    times: np.ndarray, period: float, state: np.ndarray, speeds: np.ndarray,
                    cmds: np.ndarray, ev: np.ndarray) -> tuple[int, int, int]:
@@ -57,7 +58,7 @@ def kinematic_loop(q: np.ndarray, speed: float, L: float, M: float, nsub: int,
         speeds[k] = speed
         if compute_w:
             targ, tval = cs.w, tanh_reusing(cs.w, targ, tval)
-        st, nev = update(kind, rp, breaks, coef, gains, cc, cs, times[k], x, y, th, psi,
+        st, nev = update(kind, rp, breaks, coef, wrap, gains, cc, cs, times[k], x, y, th, psi,
                          period, cmds, k, ev, nev, targ, tval)
         if st != OK:
             return st, k, nev
@@ -103,7 +104,8 @@ def unsupported_reason(controller: object, plant: object) -> str | None:
     if type(controller) is not DFLController:
         return f"controller {type(controller).__name__} is not DFLController"
     if reference_arrays(controller.reference) is None:
-        return f"reference {type(controller.reference).__name__} is not a built-in kind"
+        return (f"reference {type(controller.reference).__name__} is not a built-in kind"
+                " (nor one rescaled)")
     return None
 
 
@@ -122,7 +124,7 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     controller.reset(meas, u1, p1)
     arrays = reference_arrays(controller.reference)
     assert arrays is not None  # unsupported_reason said so
-    kind, rp, breaks, coef = arrays
+    kind, rp, breaks, coef, wrap = arrays
     cc, cs, gains = controller_arrays(controller)
     nsub = max(1, math.ceil(period / MAX_SUBSTEP - 1e-9))
     st = plant.true_state()
@@ -131,8 +133,8 @@ def run_kinematic_fast(controller: DFLController, plant: KinematicPlant, initial
     cmds, ev = np.empty((n, 5)), np.empty((n, 4))
     M = controller.params.M
     status, k, nev = kinematic_loop(q, float(u1), plant.params.L, M, nsub,
-                                    period / nsub, kind, rp, breaks, coef, gains, cc, cs, t,
-                                    float(period), state, speeds, cmds, ev)
+                                    period / nsub, kind, rp, breaks, coef, wrap, gains, cc, cs,
+                                    t, float(period), state, speeds, cmds, ev)
     if status != OK:
         run_sampled(controller, plant, initial, u1, p1, horizon, period, label)
         raise RuntimeError(

@@ -82,8 +82,8 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
                 cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pc: PlantConstants,
                 plant_state: np.ndarray, ring: np.ndarray,
                 normals: np.ndarray, kind: int, rp: np.ndarray,
-                breaks: np.ndarray, coef: np.ndarray, gains: np.ndarray,
-                cc: ControllerConstants, controller_state: np.ndarray, times: np.ndarray,
+                breaks: np.ndarray, coef: np.ndarray, wrap: np.ndarray,
+                gains: np.ndarray, cc: ControllerConstants, controller_state: np.ndarray, times: np.ndarray,
                 period: float, nsteps: int,
                 meas0: np.ndarray, state: np.ndarray, measured: np.ndarray,
                 cmds: np.ndarray, diag: np.ndarray, qlog: np.ndarray,
@@ -111,8 +111,8 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
         for i in range(nq):
             qlog[k, i] = qpos[i]
         diagnostics(sd, pc, ps, diag, k)
-        st, nev = update(kind, rp, breaks, coef, gains, cc, cs, times[k], mx, my, mth, mpsi,
-                         period, cmds, k, ev, nev, ps.tanh_arg, ps.tanh_val)
+        st, nev = update(kind, rp, breaks, coef, wrap, gains, cc, cs, times[k], mx, my, mth,
+                         mpsi, period, cmds, k, ev, nev, ps.tanh_arg, ps.tanh_val)
         if st != OK:
             return st, k, nev
         if k + 1 < n:
@@ -143,7 +143,8 @@ def unsupported_reason(controller: object, plant: object,
     if type(controller) is not DFLController:
         return f"controller {type(controller).__name__} is not DFLController"
     if reference_arrays(controller.reference) is None:
-        return f"reference {type(controller.reference).__name__} is not a built-in kind"
+        return (f"reference {type(controller.reference).__name__} is not a built-in kind"
+                " (nor one rescaled)")
     # The plant's structure is fixed at construction: checked once per plant object.
     if "_fast_structure" not in plant.__dict__:
         plant._fast_structure = _structure_reason(plant)  # type: ignore[attr-defined]
@@ -264,7 +265,8 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     arr = plant_arrays(mp)
     b = arr.binding
     ps, ring, normals = plant_state(mp, arr, n)
-    kind, rp, breaks, coef = reference_arrays(controller.reference)  # type: ignore[misc]
+    kind, rp, breaks, coef, wrap = reference_arrays(  # type: ignore[misc]
+        controller.reference)
     cc, cs, gains = controller_arrays(controller)
     nq = b.qpos.shape[0]
     state, measured = np.empty((n, 4)), np.empty((n, 4))
@@ -282,7 +284,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
             status, k, nev = closed_loop(
                 b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
                 b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pc, ps,
-                ring, normals, kind, rp, breaks, coef, gains, cc, cs, t,
+                ring, normals, kind, rp, breaks, coef, wrap, gains, cc, cs, t,
                 float(period), nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1,
                 nev)
         if progress is not None and status == OK:

@@ -50,10 +50,19 @@ class ScaledReference(Reference):
         object.__setattr__(self, "length", _positive("length", self.length))
         object.__setattr__(self, "time", _positive("time", self.time))
 
-    def sample(self, t: float) -> RefSample:
+    def rescaling(self) -> tuple[Reference, float, tuple[float, float, float, float]]:
+        """``(base, clock factor, factors)``: :meth:`sample` is ``base`` at ``clock * t``
+        with position, velocity, acceleration and jerk multiplied by ``factors``.
+
+        The one source of these numbers for :meth:`sample` and the compiled loops
+        (:mod:`carsim.fast.reference`), which repeat its operations bit for bit.
+        """
         lam, s = self.length, self.time
-        b = self.base.sample(s * t)
-        v, a, j = lam * s, lam * s * s, lam * s * s * s
+        return self.base, s, (lam, lam * s, lam * s * s, lam * s * s * s)
+
+    def sample(self, t: float) -> RefSample:
+        base, s, (lam, v, a, j) = self.rescaling()
+        b = base.sample(s * t)
         return RefSample(t, lam * b.x, lam * b.y, v * b.vx, v * b.vy, a * b.ax, a * b.ay,
                          j * b.jx, j * b.jy)
 

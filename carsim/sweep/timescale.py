@@ -46,12 +46,21 @@ class TimeScaledReference(Reference):
                 f"speed_scale = {s!r}: must be a finite number > 0 (1 = the base speed)")
         object.__setattr__(self, "scale", float(s))
 
-    def sample(self, t: float) -> RefSample:
+    def rescaling(self) -> tuple[Reference, float, tuple[float, float, float, float]]:
+        """``(base, clock factor, factors)``: :meth:`sample` is ``base`` at ``clock * t``
+        with position, velocity, acceleration and jerk multiplied by ``factors``.
+
+        The one source of these numbers for :meth:`sample` and the compiled loops
+        (:mod:`carsim.fast.reference`), which repeat its operations bit for bit.
+        """
         s = self.scale
-        b = self.base.sample(s * t)
         s2 = s * s
-        s3 = s2 * s
-        return RefSample(t, b.x, b.y, s * b.vx, s * b.vy, s2 * b.ax, s2 * b.ay,
+        return self.base, s, (1.0, s, s2, s2 * s)
+
+    def sample(self, t: float) -> RefSample:
+        base, s, (_, s1, s2, s3) = self.rescaling()
+        b = base.sample(s * t)
+        return RefSample(t, b.x, b.y, s1 * b.vx, s1 * b.vy, s2 * b.ax, s2 * b.ay,
                          s3 * b.jx, s3 * b.jy)
 
     def _sample_array(self, t: np.ndarray) -> np.ndarray:
