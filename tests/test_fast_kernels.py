@@ -79,14 +79,14 @@ def test_demanded_equals_the_python_controllers() -> None:
     rng = np.random.default_rng(3)
     for name in SCENARIOS:
         ctrl = get_scenario(name).controller()
-        kind, rp, breaks, coef = reference_arrays(ctrl.reference)
+        kind, rp, breaks, coef, wrap = reference_arrays(ctrl.reference)
         gains = np.array([*ctrl.gains.x, *ctrl.gains.y])
         L, M = ctrl.params.L, ctrl.params.M
         t0, t1 = ctrl.reference.t_range
         for t, x, y, th, w, u1, p1 in rng.normal(size=(50, 7)).tolist():
             t = abs(t) if math.isinf(t0) else t0 + (t1 - t0) * abs(t) / 4.0 % (t1 - t0)
             want = ctrl.demanded(t, x, y, th, w, u1, p1)
-            got = kernels.demanded_cs(kind, rp, breaks, coef, gains, t, x, y, math.cos(th),
+            got = kernels.demanded_cs(kind, rp, breaks, coef, wrap, gains, t, x, y, math.cos(th),
                                       math.sin(th), kernels.eta1_t(math.tanh(w), L, M), u1,
                                       p1)
             assert got == want, (name, t)
@@ -96,14 +96,14 @@ def test_demanded_equals_the_python_controllers() -> None:
 @pytest.mark.parametrize("ref", [cls.example() for cls in REFERENCES.values()]
                          + [get_scenario(n).reference for n in SCENARIOS], ids=repr)
 def test_reference_sample_equals_python(ref: object) -> None:
-    kind, p, breaks, coef = reference_arrays(ref)
+    kind, p, breaks, coef, wrap = reference_arrays(ref)
     t0, t1 = ref.t_range
     lo, hi = (0.0, 200.0) if math.isinf(t0) else (t0, t1)
     ts = np.concatenate([np.linspace(lo, hi, 3001), [lo, hi]]).tolist()
     for t in ts:
         s = ref.sample(t)
         want = (s.x, s.y, s.vx, s.vy, s.ax, s.ay, s.jx, s.jy)
-        assert kernels.ref_sample(kind, p, breaks, coef, t) == want, t
+        assert kernels.ref_sample(kind, p, breaks, coef, wrap, t) == want, t
 
 
 def test_cache_stamp_covers_every_compiled_source() -> None:
