@@ -21,11 +21,11 @@ from carsim.experiment import make_physics_plant
 from carsim.fast import dispatch, kernels
 from carsim.fast.reference import reference_arrays, reference_log
 from carsim.kinematic_plant import KinematicPlant
+from carsim.plant import Plant
 from carsim.references import REFERENCES, Reference
 from carsim.references.scaled import ScaledReference
 from carsim.scaling import scale_geometry
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
-from carsim.plant import Plant
 from carsim.simulate import run_sampled as python_loop
 from carsim.simulate import take_partial
 from carsim.sweep.resolve import time_scaled

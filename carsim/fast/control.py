@@ -127,9 +127,9 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, wrap: n
 
 @jit_inline
 def update(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-           wrap: np.ndarray, gains: np.ndarray, cc: ControllerConstants, cs: Record, t: float, x: float,
-           y: float, theta: float, psi: float, period: float, cmds: np.ndarray, k: int,
-           ev: np.ndarray, nev: int, tanh_arg: float = math.nan,
+           wrap: np.ndarray, gains: np.ndarray, cc: ControllerConstants, cs: Record,
+           t: float, x: float, y: float, theta: float, psi: float, period: float,
+           cmds: np.ndarray, k: int, ev: np.ndarray, nev: int, tanh_arg: float = math.nan,
            tanh_val: float = math.nan) -> tuple[int, int]:
     """:meth:`DFLController.update` at a measurement: ``(status, number of events)``.
 

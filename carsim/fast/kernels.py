@@ -257,8 +257,8 @@ def ref_log(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
 
 @_jit
 def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
-                wrap: np.ndarray, gains: np.ndarray, t: float, x: float, y: float, c: float, s: float, e: float,
-                u1: float, p1: float) -> tuple[float, float]:
+                wrap: np.ndarray, gains: np.ndarray, t: float, x: float, y: float, c: float,
+                s: float, e: float, u1: float, p1: float) -> tuple[float, float]:
     """``v - a(x)`` of eqs. (23), (26) [m/s^3] (:meth:`DFLController.demanded`).
 
     The built-in reference's sample at ``t`` (:func:`ref_sample`), then the law's

@@ -83,8 +83,8 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
                 plant_state: np.ndarray, ring: np.ndarray,
                 normals: np.ndarray, kind: int, rp: np.ndarray,
                 breaks: np.ndarray, coef: np.ndarray, wrap: np.ndarray,
-                gains: np.ndarray, cc: ControllerConstants, controller_state: np.ndarray, times: np.ndarray,
-                period: float, nsteps: int,
+                gains: np.ndarray, cc: ControllerConstants, controller_state: np.ndarray,
+                times: np.ndarray, period: float, nsteps: int,
                 meas0: np.ndarray, state: np.ndarray, measured: np.ndarray,
                 cmds: np.ndarray, diag: np.ndarray, qlog: np.ndarray,
                 ev: np.ndarray, k0: int, k1: int, nev: int) -> tuple[int, int, int]:
