@@ -25,6 +25,13 @@ and control rate (100 Hz, 1 kHz), runs of ``--horizon`` seconds:
 * ``kin/phys`` the compiled kinematic sampled run (:mod:`carsim.fast.kinematic`) over the
   compiled physics run, in time.
 
+Then (section ``speed``) a point of the built-in ``speed`` sweep (``--speed-scale``,
+default circle_tight at 10x: a :class:`~carsim.sweep.timescale.TimeScaledReference`) on
+the Python and the compiled loops, run by run and as the sweep runs the point
+(``run_scenario``, both plants, CPU clock); and the whole ``carsim sweep speed --dry-run``
+CPU estimate against the CPU time of the sweep's runs, under ``CARSIM_LOOP=python`` and
+with the compiled loops.
+
 Then the numba compile cost (subprocesses: an empty numba cache, then a second process
 reading it), and a sweep of ``--runs`` physics runs through ``run_batch(..., "physics")``:
 threads backend on 1 and 2 threads and the process backend on 2 workers, wall clock,
@@ -35,12 +42,14 @@ Usage (carsim as installed, or ``PYTHONPATH=<repo>``)::
     python benchmarks/fast_loop.py                         # everything: a few minutes
     python benchmarks/fast_loop.py --horizon 10 --repeat 5 --only loop
     python benchmarks/fast_loop.py --only sweep --runs 64 --sweep-horizon 5
+    python benchmarks/fast_loop.py --only speed --speed-scale 10 --repeat 5
     python benchmarks/fast_loop.py --check-baseline /path/baseline_logs.json
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import os
@@ -71,7 +80,7 @@ from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.simulate import run_sampled
 from carsim.trajectory import Trajectory
 
-SECTIONS = ("loop", "compile", "sweep")
+SECTIONS = ("loop", "compile", "sweep", "speed")
 #: The straight-ahead start of the floor measurement (driving at 1 m/s).
 STRAIGHT = CarState(0.0, 0.0, 0.0, 0.0)
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
@@ -353,6 +362,105 @@ def bench_sweep(horizon: float, runs: int, repeat: int) -> None:
     print(f"Every sweep's logs bit-identical to serial runs; {available()} cores available.")
 
 
+# --------------------------------------------------------------------------- speed sweep
+
+
+def _cpu_of(fn: Callable[[], object]) -> float:
+    """CPU seconds of ``fn()`` in this process, all its threads (run_scenario's plants); a
+    run that fails (the sweep's fast points leave the road) counts as far as it ran."""
+    from carsim.errors import CarsimError
+
+    t0 = time.process_time()
+    with contextlib.suppress(CarsimError):
+        fn()
+    return time.process_time() - t0
+
+
+def _dry_run_estimate(loop_env: str) -> str:
+    """The estimate line of ``carsim sweep speed --dry-run`` under ``CARSIM_LOOP``."""
+    env = dict(os.environ, CARSIM_LOOP=loop_env)
+    with tempfile.TemporaryDirectory() as tmp:
+        code = "import sys; from carsim.cli import main; sys.exit(main(sys.argv[1:]))"
+        p = subprocess.run([sys.executable, "-c", code, "sweep", "speed", "--dry-run",
+                            "--out", str(Path(tmp) / "speed")], capture_output=True,
+                           text=True, env=env, check=True)
+    return next(line for line in p.stdout.splitlines() if "estimated CPU time" in line)
+
+
+def bench_speed(scale: float, repeat: int) -> None:
+    from carsim.experiment import run_scenario
+    from carsim.fast import dispatch
+    from carsim.sweep.builtin import builtin_sweeps
+    from carsim.sweep.command import estimate_cpu
+    from carsim.sweep.resolve import resolve_point
+    from carsim.sweep.spec import load_sweep
+
+    spec = load_sweep(builtin_sweeps()["speed"])
+    sc = resolve_point(spec, 0, {"speed_scale": scale})
+    print(f"\n## a speed sweep point: {spec.name}, speed_scale {scale:g} ({sc.horizon:g} s,"
+          f" {sc.control_period * 1000:g} ms control, {sc.physics.timestep * 1000:g} ms"
+          f" physics; reference {type(sc.reference).__name__}; best of {repeat}, CPU clock;"
+          f" {load()})\n")
+    args = run_args(sc)
+    phys, kin = make_physics_plant(sc), KinematicPlant(sc.params)
+    fns: dict[str, Callable[[], object]] = {
+        "physics, python": lambda: run_sampled(sc.controller(), phys, *args),
+        "physics, compiled": lambda: loop.run_sampled_fast(sc.controller(), phys, *args),
+        "kinematic sampled, python": lambda: run_sampled(sc.controller(), kin, *args),
+        "kinematic sampled, compiled": lambda: run_kinematic_fast(sc.controller(), kin, *args),
+    }
+    same = {"physics": identical(fns["physics, python"](), fns["physics, compiled"]()),
+            "kinematic sampled": identical(fns["kinematic sampled, python"](),
+                                           fns["kinematic sampled, compiled"]())}
+
+    def point(loop_env: str) -> Callable[[], object]:
+        def run() -> object:
+            os.environ[dispatch.LOOP_ENV] = loop_env
+            try:
+                return run_scenario(sc, spec.plant)
+            finally:
+                os.environ.pop(dispatch.LOOP_ENV, None)
+        return run
+
+    fns["point (run_scenario, both), python"] = point("python")
+    fns["point (run_scenario, both), compiled"] = point("auto")
+    best = interleaved(fns, repeat)
+    print("| run | python [s] | compiled [s] | speed-up | worst median/best | logs |")
+    print("|---|---:|---:|---:|---:|---|")
+    for what in ("physics", "kinematic sampled", "point (run_scenario, both)"):
+        (bp, mp), (bc, mc) = best[f"{what}, python"], best[f"{what}, compiled"]
+        print(f"| {what} | {bp:.4f} | {bc:.4f} | {bp / bc:.1f}x |"
+              f" {max(mp / bp, mc / bc):.2f} |"
+              f" {'-' if what not in same else 'bit-identical' if same[what] else 'DIFFER'} |")
+    res = point("auto")()
+    print(f"\nThe point's runs as run_scenario times them (wall, compiled loops):"
+          f" {', '.join(f'{k} {v:.3f} s' for k, v in res.wall_time.items())}"  # type: ignore[attr-defined]
+          f" ({res.loops}).")  # type: ignore[attr-defined]
+
+    points = spec.points()
+    print(f"\n## the whole {spec.name} sweep: --dry-run estimate vs the CPU time of its"
+          f" {len(points)} runs (run_scenario, both plants, no metrics; {load()})\n")
+    print("| loops | dry-run estimate [CPU s] | estimate in-process [CPU s] | actual [CPU s] |"
+          " actual/estimate |")
+    print("|---|---:|---:|---:|---:|")
+    actual: dict[str, float] = {}
+    for loop_env in ("python", "auto"):
+        line = _dry_run_estimate(loop_env)
+        cli = float(line.split("estimated CPU time ")[1].split()[0])
+        os.environ[dispatch.LOOP_ENV] = loop_env
+        try:
+            est = estimate_cpu(spec, points)
+            actual[loop_env] = sum(_cpu_of(lambda p=p: run_scenario(p.scenario, spec.plant))
+                                   for p in points)
+        finally:
+            os.environ.pop(dispatch.LOOP_ENV, None)
+        name = "python" if loop_env == "python" else "compiled"
+        print(f"| {name} | {cli:.0f} | {est:.1f} | {actual[loop_env]:.1f} |"
+              f" {actual[loop_env] / est:.2f} |")
+    print(f"\nThe sweep's runs: {actual['python'] / actual['auto']:.2f}x faster on the"
+          " compiled loops (the kinematic-continuous run, scipy, is the same in both).")
+
+
 def available() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
@@ -392,6 +500,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rates", default="100,1000", help="control rates [Hz], comma-separated")
     p.add_argument("--runs", type=int, default=64, help="runs in the sweep")
     p.add_argument("--sweep-horizon", type=float, default=5.0, help="sweep run length [s]")
+    p.add_argument("--speed-scale", type=float, default=10.0,
+                   help="speed_scale of the speed sweep point (section speed)")
     p.add_argument("--only", default=",".join(SECTIONS))
     p.add_argument("--check-baseline", type=Path, metavar="JSON",
                    help="only compare the compiled physics runs of every built-in scenario"
@@ -409,6 +519,8 @@ def main(argv: list[str] | None = None) -> int:
         bench_compile()
     if "sweep" in only:
         bench_sweep(args.sweep_horizon, args.runs, args.repeat)
+    if "speed" in only:
+        bench_speed(args.speed_scale, args.repeat)
     return 0
 
 
