@@ -71,6 +71,9 @@ _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
     "physics": {"timestep": (_NUM, _NUM_NAME), "latency": (_NUM, _NUM_NAME),
                 "seed": ((int,), "an integer"),
                 "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)"),
+                "tyre": ((str,), "'contact' or 'magic_formula'"),
+                "tyre_preset": ((str,), "a vehicle preset name (e.g. 'paper', 'f1tenth')"),
+                "tyre_relaxation": (_NUM, _NUM_NAME + " (tyre relaxation length, m, > 0)"),
                 **{k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
                    for k, b in PHYSICAL.items()}},
 }

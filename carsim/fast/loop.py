@@ -176,6 +176,8 @@ def _structure_reason(plant: MujocoPlant) -> str | None:
         return f"carsim.physics.loop_view cannot read the plant ({exc})"
     if len(c.tyres) != 4:
         return "the car does not have 4 tyres"
+    if plant.config.tyre != "contact":
+        return f"tyre = {plant.config.tyre!r} (the tyre step is not compiled)"
     names = tuple(plant.diagnostics())
     if names != DIAG_NAMES[:len(names)] or len(names) < 12:
         return f"plant diagnostics {names} differ from the compiled set"

@@ -39,6 +39,12 @@ WHEEL_SHAPES = ("sphere", "ellipsoid", "cylinder")
 RADIUS_MODES = ("contact", "geometric")
 INTEGRATOR_NAMES = ("Euler", "implicit", "implicitfast")
 CONE_NAMES = ("pyramidal", "elliptic")
+#: Tyre force models: MuJoCo's friction contact (the shipped car), or the magic formula of
+#: :mod:`carsim.vehicle.tyres` applied per step by :mod:`carsim.physics.tyres`.
+TYRE_MODELS = ("contact", "magic_formula")
+#: Relaxation length of the magic-formula tyres when unset, as a fraction of the wheel
+#: radius (:attr:`PhysicsConfig.tyre_relaxation`).
+RELAXATION_PER_RADIUS = 0.1
 
 #: Physics timestep of the shipped model [s] (``<option timestep>`` of car.xml).
 SHIPPED_TIMESTEP = 1e-3
@@ -200,6 +206,18 @@ class PhysicsConfig:
         Tyre sliding friction coefficient override [-]. The tyres have contact priority
         over the floor, so this is the coefficient of every tyre-floor contact (the floor's
         own friction never enters one).
+    tyre : "contact" or "magic_formula"
+        ``"contact"`` (the shipped car): the tyres' tangential forces are MuJoCo's friction
+        constraint. ``"magic_formula"``: the tyre contacts keep only their normal force
+        (condim 1) and every physics step applies the combined-slip magic formula of
+        :mod:`carsim.vehicle.tyres` at each contact patch (:mod:`carsim.physics.tyres`).
+    tyre_preset : str
+        Vehicle preset (:data:`carsim.vehicle.presets.PRESETS`) whose tyre coefficients the
+        magic-formula tyres use, default ``"paper"``; ``friction``, when set, replaces its
+        friction ``p_dy1`` (and scales ``p_dx1`` alike).
+    tyre_relaxation : float, optional
+        Relaxation length of the magic-formula tyres' slips [m]; default
+        :data:`RELAXATION_PER_RADIUS` times the wheel radius.
     contact_timeconst : float, optional
         Tyre contact time constant override (``solref[0]``, damping ratio kept) [s]; at
         least twice the timestep (MuJoCo would clamp it silently). Not together with
@@ -239,6 +257,9 @@ class PhysicsConfig:
     noslip_iterations: int | None = None
     friction: float | None = None
     contact_timeconst: float | None = None
+    tyre: str = "contact"
+    tyre_preset: str = "paper"
+    tyre_relaxation: float | None = None
     settle_time: float = 0.3
     airborne_limit: float = 0.1
     tilt_limit: float = math.pi / 4
@@ -281,6 +302,7 @@ class PhysicsConfig:
             raise ConfigurationError(
                 "physics.contact_timeconst and contact_solref both set the tyre contact time"
                 " constant; give one of them")
+        self._check_tyre()
         if self.steering not in STEERING_MODES:
             raise ConfigurationError(
                 f"steering {self.steering!r} is not one of {STEERING_MODES}")
@@ -308,6 +330,20 @@ class PhysicsConfig:
             raise ConfigurationError(f"tilt_limit {self.tilt_limit!r} rad must be in (0, pi)")
         if self.airborne_limit <= 0.0 or self.settle_time < 0.0:
             raise ConfigurationError("airborne_limit must be > 0 and settle_time >= 0")
+
+    def _check_tyre(self) -> None:
+        from carsim.vehicle.presets import PRESETS
+
+        if self.tyre not in TYRE_MODELS:
+            raise ConfigurationError(
+                f"physics.tyre = {self.tyre!r} is not one of {', '.join(TYRE_MODELS)}")
+        if self.tyre_preset not in PRESETS:
+            raise ConfigurationError(
+                f"physics.tyre_preset = {self.tyre_preset!r} is not a vehicle preset; known:"
+                f" {', '.join(PRESETS)}")
+        if self.tyre_relaxation is not None:
+            check_bound("physics.tyre_relaxation", self.tyre_relaxation, Bound(
+                "m", 0.0, 10.0, True, "relaxation length of the magic-formula tyres"))
 
     def resolved_model_path(self) -> Path:
         """The scene file this configuration loads."""

@@ -142,6 +142,8 @@ def build_spec(config: PhysicsConfig, params: CarParams | None = None) -> mujoco
         if config.friction is not None:
             f = list(geom.friction)
             geom.friction = [config.friction, f[1], f[2]]
+        if config.tyre != "contact":  # normal force only: carsim.physics.tyres applies the rest
+            geom.condim = 1
     for side in ("left", "right"):
         act = _require(spec.actuator(f"steer_{side}"), "actuator", f"steer_{side}", spec)
         _set_position_gains(act, config.steer_kp, config.steer_kv)

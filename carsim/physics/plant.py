@@ -40,6 +40,7 @@ from carsim.physics.checks import (
 from carsim.physics.config import WHEELS, PhysicsConfig
 from carsim.physics.model import build_model, find
 from carsim.physics.steps import drive_target, linkage_targets, servo_targets
+from carsim.physics.tyres import make_tyres
 from carsim.plant import Command, Measurement
 from carsim.timing import control_steps
 
@@ -257,6 +258,9 @@ class MujocoPlant:
         self.drive_radius = cal.drive_radius
         self.drive_inertia = cal.drive_inertia
         self._inv_r = 1.0 / self.drive_radius
+        # Magic-formula tyres (None: MuJoCo's contact tyres), applied in _run before mj_step2.
+        self.tyres = make_tyres(m, d, cfg, self._wheel_bodies, self._vspin, self._s_loads,
+                                cal.contact_radii)
         self._tff, self._lead = cal.drive_ff, cal.drive_lead
         self._fast = StepViews(m, d, self._ctrl, self._inv_r, self._c, self._ff, self._tff,
                                self._lead, self._drive, self._steer_acts[0],
@@ -351,6 +355,8 @@ class MujocoPlant:
         d.time = 0.0
         mujoco.mj_forward(m, d)
 
+        if self.tyres is not None:
+            self.tyres.reset()
         self._nstep = 0
         self._contacts.reset()
         self._airborne = False
@@ -472,6 +478,7 @@ class MujocoPlant:
         w, mu2, M = command.w, command.mu2, command.M
         ring = self._ring if self._latency_steps else None
         air = self._airborne
+        tyres = self.tyres
         for k, tau in enumerate(self._taus(n)):
             if linkage:
                 ctrl[ia], ctrl[il] = linkage_targets(tau, d0, d1, d2, inv_r, M, w, mu2, ff,
@@ -479,6 +486,8 @@ class MujocoPlant:
             else:
                 ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w,
                                                              mu2, ff, pmax, c)
+            if tyres is not None:
+                tyres.apply()
             step2(m, d)
             step1(m, d)
             if d.ncon != nw or air:

@@ -1,0 +1,203 @@
+"""Magic-formula tyres for the MuJoCo car (``PhysicsConfig.tyre = "magic_formula"``).
+
+MuJoCo has no tyre model: the shipped car's tangential tyre forces are its soft friction
+constraint, which follows the kinematic car until Coulomb's cone. With this model the tyre
+contacts keep only their normal force (``condim = 1``, set by :mod:`carsim.physics.model`)
+and :meth:`MagicFormulaTyres.apply` puts the longitudinal and lateral forces of CommonRoad's
+combined-slip magic formula (:func:`carsim.vehicle.tyres.forces`, the coefficients of the
+single-track STD plant) on each wheel, once per physics step, between ``mj_step1`` and
+``mj_step2``.
+
+Per wheel and step (``n`` the floor normal, taken as world ``z``: a flat floor):
+
+* **Normal load** ``F_z``: the wheel's ``touch`` sensor, i.e. the contact solver's normal
+  force of the *previous* step (acceleration-stage sensors keep their value through
+  ``mj_step1``). One step of delay, against a contact time constant of at least two steps.
+* **Wheel frame**: heading ``e_x = a x n / |a x n|`` (``a`` the spin axis of the wheel body),
+  ``e_y = n x e_x``; the contact patch ``p = hub - r_c n`` with ``r_c`` the settled hub
+  height above the contact point (``MujocoPlant.contact_radii``).
+* **Patch velocity** of the wheel carrier (the wheel without its spin):
+  ``v_p = v_hub + (omega_wheel - omega_spin a) x (p - hub)``, components ``u`` (along
+  ``e_x``) and ``v`` (along ``e_y``). Slip velocity ``s = u - r_c omega_spin``.
+* **Slips with a relaxation length** ``sigma`` (Pacejka's first-order transient tyre, the
+  low-speed treatment): ``sigma dk/dt + |u| k = s`` and ``sigma dt_a/dt + |u| t_a = v``,
+  integrated exactly over the step for the step's ``u``, ``s``, ``v``. In steady rolling
+  ``k = s / |u|`` (CommonRoad's ``1 - R omega / u``) and ``t_a = v / |u| = tan(alpha)``;
+  at standstill ``k`` and ``t_a`` are the patch's deflection over ``sigma``, so the forces
+  are springs, not the singular ``s / u``, and the car can stop and reverse. Dividing by
+  ``|u|`` (not ``u``) keeps each force against its slip when rolling backwards.
+* **Forces** ``(F_x, F_y) = forces(k, atan(t_a), F_z)`` applied at ``p`` as
+  ``xfrc_applied`` of the wheel body (the force at its centre of mass, the hub, plus the
+  moment ``(p - hub) x F``, which carries the spin torque ``-r_c F_x``).
+
+Why ``xfrc_applied`` and a relaxation length: the force is then exactly the formula's at
+the measured slip, with nothing of MuJoCo's constraint mixed in (Gazebo's per-step
+``solreffriction`` rescaling reproduces a slope, not a curve). The step is explicit, so the
+tyre's stiffness must fit the timestep: the slips' gain to the slip velocity is at most
+``h / sigma``, and the wheel-spin mode stays stable while
+``h^2 r_c^2 K_x / (sigma I_spin) < 2`` (``K_x = p_kx1 F_z``); :meth:`stability_margin`
+reports it and the constructor refuses a relaxation length below :data:`MIN_MARGIN` of it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from carsim.errors import ConfigurationError
+from carsim.physics.config import RELAXATION_PER_RADIUS, WHEELS, PhysicsConfig
+from carsim.vehicle.params import TyreParams
+from carsim.vehicle.presets import preset
+from carsim.vehicle.tyres import forces
+
+#: Smallest accepted stability margin of the explicit tyre step (limit / actual of
+#: ``h^2 r^2 K_x / (sigma I)``, at the static load of half the car): 2 keeps the wheel-spin
+#: mode's discrete frequency below the half of the explicit limit.
+MIN_MARGIN = 2.0
+#: Below this ``|u| h / sigma`` the exact step's gain ``(1 - exp(-a)) / a`` uses its
+#: two-term series (relative error below 1e-16 there).
+_SERIES_BELOW = 1e-8
+
+
+def tyre_params(config: PhysicsConfig) -> TyreParams:
+    """The magic-formula coefficients of ``config``: its preset's, friction replaced if set."""
+    p = preset(config.tyre_preset).tyre
+    if config.friction is not None:
+        k = float(config.friction) / p.p_dy1
+        p = dataclasses.replace(p, p_dy1=p.p_dy1 * k, p_dx1=p.p_dx1 * k)
+    return p
+
+
+class MagicFormulaTyres:
+    """The four magic-formula tyres of one car; :meth:`apply` once per physics step.
+
+    Parameters
+    ----------
+    model, data : mujoco.MjModel, mujoco.MjData
+    config : PhysicsConfig
+        ``tyre_preset``, ``friction``, ``tyre_relaxation``.
+    wheel_bodies, vspin : tuple of 4 int
+        Wheel body ids and spin-joint dof addresses, order :data:`WHEELS`.
+    loads : tuple of 4 int
+        ``sensordata`` addresses of the wheels' ``touch`` sensors.
+    radii : sequence of 4 float
+        Hub height above each contact point [m].
+
+    Attributes
+    ----------
+    params : TyreParams
+    relaxation : float
+        Relaxation length ``sigma`` [m].
+    state : ndarray, shape (4, 2)
+        Per wheel: relaxed longitudinal slip ``k`` [-] and tangent of the slip angle [-].
+    last : ndarray, shape (4, 5)
+        Per wheel, of the last :meth:`apply`: ``F_z`` [N], ``kappa`` [-], ``alpha`` [rad],
+        ``F_x``, ``F_y`` [N] (wheel frame).
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig,
+                 wheel_bodies: tuple[int, ...], vspin: tuple[int, ...],
+                 loads: tuple[int, ...], radii: Sequence[float]) -> None:
+        if len(loads) != len(WHEELS):
+            raise ConfigurationError(
+                "tyre = 'magic_formula' needs a touch sensor '<wheel>_load' on each of the"
+                f" wheels {', '.join(WHEELS)} (the normal loads); the model has {len(loads)}")
+        self.model, self.data = model, data
+        self.params = tyre_params(config)
+        self._bodies = tuple(int(b) for b in wheel_bodies)
+        self._vspin = tuple(int(v) for v in vspin)
+        self._joints = tuple(int(model.dof_jntid[v]) for v in self._vspin)
+        self._loads = tuple(int(a) for a in loads)
+        self._radii = tuple(float(r) for r in radii)
+        r_mean = sum(self._radii) / len(self._radii)
+        self.relaxation = (float(config.tyre_relaxation) if config.tyre_relaxation is not None
+                           else RELAXATION_PER_RADIUS * r_mean)
+        self._h = float(model.opt.timestep)
+        self.state = np.zeros((len(WHEELS), 2))
+        self.last = np.zeros((len(WHEELS), 5))
+        self._vel = np.zeros(6)
+        self._xfrc = data.xfrc_applied
+        margin = self.stability_margin()
+        if margin < MIN_MARGIN:
+            raise ConfigurationError(
+                f"physics.tyre_relaxation = {self.relaxation:.3g} m is too short for the"
+                f" explicit tyre step at timestep {self._h:g} s (stability margin"
+                f" {margin:.3g} < {MIN_MARGIN:g}); use at least"
+                f" {self.relaxation * MIN_MARGIN / margin:.3g} m or a smaller timestep")
+
+    def stability_margin(self) -> float:
+        """``2 / max_i(h^2 r_i^2 K_x / (sigma I_i))`` at half the car's weight on one wheel [-]."""
+        m = self.model
+        weight = float(np.sum(m.body_mass)) * float(np.linalg.norm(m.opt.gravity))
+        k_x = self.params.p_kx1 * 0.5 * weight
+        worst = 0.0
+        for b, v, r in zip(self._bodies, self._vspin, self._radii, strict=True):
+            axis = int(np.argmax(np.abs(m.jnt_axis[m.dof_jntid[v]])))
+            inertia = float(m.body_inertia[b][axis]) + float(m.dof_armature[v])
+            worst = max(worst, self._h ** 2 * r * r * k_x / (self.relaxation * inertia))
+        return 2.0 / worst if worst > 0.0 else math.inf
+
+    def reset(self) -> None:
+        """Relaxed slips to zero (a car placed rolling without slip), forces cleared."""
+        self.state[:] = 0.0
+        self.last[:] = 0.0
+        for b in self._bodies:
+            self._xfrc[b] = 0.0
+
+    def apply(self) -> None:
+        """Set each wheel's ``xfrc_applied`` for the coming ``mj_step2`` (state after step1)."""
+        m, d = self.model, self.data
+        h, sigma, p = self._h, self.relaxation, self.params
+        sd, qvel, xaxis, vel = d.sensordata, d.qvel, d.xaxis, self._vel
+        xpos, xipos = d.xpos, d.xipos
+        st, last, xfrc = self.state, self.last, self._xfrc
+        for i, b in enumerate(self._bodies):
+            r = self._radii[i]
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
+            wx, wy, wz, vx, vy, _ = vel.tolist()
+            spin = float(qvel[self._vspin[i]])
+            ax, ay, _ = xaxis[self._joints[i]].tolist()  # spin axis, world
+            norm = math.hypot(ax, ay)
+            ex, ey = ay / norm, -ax / norm  # a x z, normalised; e_y = (-ey, ex)
+            # carrier angular velocity x (-r z): (-r w_y, r w_x, 0)
+            cwx, cwy = wx - spin * ax, wy - spin * ay
+            pvx, pvy = vx - r * cwy, vy + r * cwx
+            u = pvx * ex + pvy * ey
+            v = -pvx * ey + pvy * ex
+            s = u - r * spin
+            a = abs(u) * h / sigma
+            decay = math.exp(-a)
+            gain = (h / sigma) * ((-math.expm1(-a) / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
+            kappa = st[i, 0] = st[i, 0] * decay + s * gain
+            tan_alpha = st[i, 1] = st[i, 1] * decay + v * gain
+            alpha = math.atan(tan_alpha)
+            fz = float(sd[self._loads[i]])
+            if fz > 0.0:
+                fx, fy = forces(kappa, alpha, fz, p)
+            else:
+                fx = fy = 0.0
+            wfx, wfy = fx * ex - fy * ey, fx * ey + fy * ex
+            row = xfrc[b]
+            row[0], row[1], row[2] = wfx, wfy, 0.0
+            # moment of the force at the patch about the body's centre of mass
+            ox, oy, oz = (xpos[b] - xipos[b]).tolist()
+            oz -= r
+            row[3], row[4], row[5] = -oz * wfy, oz * wfx, ox * wfy - oy * wfx
+            rec = last[i]
+            rec[0], rec[1], rec[2], rec[3], rec[4] = fz, kappa, alpha, fx, fy
+
+
+def make_tyres(model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig,
+               wheel_bodies: tuple[int, ...], vspin: tuple[int, ...], loads: tuple[int, ...],
+               radii: Sequence[float]) -> MagicFormulaTyres | None:
+    """The tyre model of ``config``: None for MuJoCo's contact tyres (nothing to apply)."""
+    if config.tyre == "contact":
+        return None
+    return MagicFormulaTyres(model, data, config, wheel_bodies, vspin, loads, radii)
+
+
+__all__ = ["MIN_MARGIN", "MagicFormulaTyres", "make_tyres", "tyre_params"]
