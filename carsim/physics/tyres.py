@@ -26,6 +26,12 @@ Per wheel and step (``n`` the floor normal, taken as world ``z``: a flat floor):
   at standstill ``k`` and ``t_a`` are the patch's deflection over ``sigma``, so the forces
   are springs, not the singular ``s / u``, and the car can stop and reverse. Dividing by
   ``|u|`` (not ``u``) keeps each force against its slip when rolling backwards.
+* **Carcass damping** (a Kelvin-Voigt carcass): the formula is evaluated at
+  ``k + tau_c dk/dt`` and ``t_a + tau_c dt_a/dt`` (the rates from the relaxation equations),
+  which damps the wheel-spin and lateral tyre modes at every speed, standstill included,
+  and leaves every steady state, hence the steady tyre curve, untouched. ``tau_c`` gives the
+  wheel-spin mode (the tyre's spring ``p_kx1 F_z / sigma`` against the wheel's spin inertia)
+  the damping ratio :data:`DAMPING_RATIO` at the static load.
 * **Forces** ``(F_x, F_y) = forces(k, atan(t_a), F_z)`` applied at ``p`` as
   ``xfrc_applied`` of the wheel body (the force at its centre of mass, the hub, plus the
   moment ``(p - hub) x F``, which carries the spin torque ``-r_c F_x``).
@@ -35,7 +41,7 @@ the measured slip, with nothing of MuJoCo's constraint mixed in (Gazebo's per-st
 ``solreffriction`` rescaling reproduces a slope, not a curve). The step is explicit, so the
 tyre's stiffness must fit the timestep: the slips' gain to the slip velocity is at most
 ``h / sigma``, and the wheel-spin mode stays stable while
-``h^2 r_c^2 K_x / (sigma I_spin) < 2`` (``K_x = p_kx1 F_z``); :meth:`stability_margin`
+``h (h + tau_c) r_c^2 K_x / (sigma I_spin) < 2`` (``K_x = p_kx1 F_z``); :meth:`stability_margin`
 reports it and the constructor refuses a relaxation length below :data:`MIN_MARGIN` of it.
 """
 
@@ -54,10 +60,13 @@ from carsim.vehicle.params import TyreParams
 from carsim.vehicle.presets import preset
 from carsim.vehicle.tyres import forces
 
-#: Smallest accepted stability margin of the explicit tyre step (limit / actual of
-#: ``h^2 r^2 K_x / (sigma I)``, at the static load of half the car): 2 keeps the wheel-spin
-#: mode's discrete frequency below the half of the explicit limit.
-MIN_MARGIN = 2.0
+#: Smallest accepted stability margin of the explicit tyre step (:meth:`stability_margin`,
+#: evaluated with half the car's weight on one wheel): 1 keeps the step stable up to twice
+#: the static load of a wheel.
+MIN_MARGIN = 1.0
+#: Damping ratio of each wheel's spin mode on its tyre at the static load (sets ``tau_c``):
+#: without it the mode rings undamped at standstill (the relaxed slip is a pure spring).
+DAMPING_RATIO = 0.5
 #: Below this ``|u| h / sigma`` the exact step's gain ``(1 - exp(-a)) / a`` uses its
 #: two-term series (relative error below 1e-16 there).
 _SERIES_BELOW = 1e-8
@@ -117,6 +126,8 @@ class MagicFormulaTyres:
         self.relaxation = (float(config.tyre_relaxation) if config.tyre_relaxation is not None
                            else RELAXATION_PER_RADIUS * r_mean)
         self._h = float(model.opt.timestep)
+        #: carcass damping time tau_c per wheel [s]
+        self.damping = tuple(2.0 * DAMPING_RATIO / w for w in self._spin_frequencies())
         self.state = np.zeros((len(WHEELS), 2))
         self.last = np.zeros((len(WHEELS), 5))
         self._vel = np.zeros(6)
@@ -129,16 +140,31 @@ class MagicFormulaTyres:
                 f" {margin:.3g} < {MIN_MARGIN:g}); use at least"
                 f" {self.relaxation * MIN_MARGIN / margin:.3g} m or a smaller timestep")
 
-    def stability_margin(self) -> float:
-        """``2 / max_i(h^2 r_i^2 K_x / (sigma I_i))`` at half the car's weight on one wheel [-]."""
+    def _spin_stiffness(self, load: float) -> list[float]:
+        """``r_i^2 K_x / (sigma I_i)`` of each wheel at normal load ``load`` [N] [1/s^2]."""
         m = self.model
-        weight = float(np.sum(m.body_mass)) * float(np.linalg.norm(m.opt.gravity))
-        k_x = self.params.p_kx1 * 0.5 * weight
-        worst = 0.0
+        k_x = self.params.p_kx1 * load
+        out = []
         for b, v, r in zip(self._bodies, self._vspin, self._radii, strict=True):
             axis = int(np.argmax(np.abs(m.jnt_axis[m.dof_jntid[v]])))
             inertia = float(m.body_inertia[b][axis]) + float(m.dof_armature[v])
-            worst = max(worst, self._h ** 2 * r * r * k_x / (self.relaxation * inertia))
+            out.append(r * r * k_x / (self.relaxation * inertia))
+        return out
+
+    def _weight(self) -> float:
+        m = self.model
+        return float(np.sum(m.body_mass)) * float(np.linalg.norm(m.opt.gravity))
+
+    def _spin_frequencies(self) -> list[float]:
+        """Natural frequency of each wheel's spin mode at a quarter of the weight [rad/s]."""
+        return [math.sqrt(k) for k in self._spin_stiffness(0.25 * self._weight())]
+
+    def stability_margin(self) -> float:
+        """``2 / max_i(h (h + tau_c) r_i^2 K_x / (sigma I_i))`` at half the weight on one
+        wheel [-]: the explicit step is stable above 1."""
+        h = self._h
+        worst = max(h * (h + tc) * k for k, tc in
+                    zip(self._spin_stiffness(0.5 * self._weight()), self.damping, strict=True))
         return 2.0 / worst if worst > 0.0 else math.inf
 
     def reset(self) -> None:
@@ -172,9 +198,12 @@ class MagicFormulaTyres:
             a = abs(u) * h / sigma
             decay = math.exp(-a)
             gain = (h / sigma) * ((-math.expm1(-a) / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
-            kappa = st[i, 0] = st[i, 0] * decay + s * gain
-            tan_alpha = st[i, 1] = st[i, 1] * decay + v * gain
-            alpha = math.atan(tan_alpha)
+            k = st[i, 0] = st[i, 0] * decay + s * gain
+            t = st[i, 1] = st[i, 1] * decay + v * gain
+            c = self.damping[i] / sigma
+            speed = abs(u)
+            kappa = k + c * (s - speed * k)
+            alpha = math.atan(t + c * (v - speed * t))
             fz = float(sd[self._loads[i]])
             if fz > 0.0:
                 fx, fy = forces(kappa, alpha, fz, p)
