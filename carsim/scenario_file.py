@@ -28,7 +28,7 @@ from carsim.controller import Gains, SingularityPolicy
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.kinematics import CarParams, CarState
 from carsim.metric_names import every_metric_name
-from carsim.physics.config import CAR_BOUNDS, PHYSICAL, PhysicsConfig
+from carsim.physics.config import BODY, CAR_BOUNDS, PHYSICAL, PhysicsConfig
 from carsim.references import REFERENCES, make_reference
 from carsim.roster import parse_plants
 from carsim.scenario import (
@@ -75,7 +75,7 @@ _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
                 "tyre_preset": ((str,), "a vehicle preset name (e.g. 'paper', 'f1tenth')"),
                 "tyre_relaxation": (_NUM, _NUM_NAME + " (tyre relaxation length, m, > 0)"),
                 **{k: (_NUM, f"{_NUM_NAME} ({b.what}, {b.unit}, in {b.text()})")
-                   for k, b in PHYSICAL.items()}},
+                   for k, b in (PHYSICAL | BODY).items()}},
 }
 
 
@@ -200,7 +200,7 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
         if table == "physics" and "noise_std" in values:
             values["noise_std"] = _numbers(where, "noise_std", values["noise_std"], 4)
         if table in ("car", "physics"):
-            values = {k: float(v) if k in PHYSICAL or k in CAR_BOUNDS else v
+            values = {k: float(v) if k in PHYSICAL or k in BODY or k in CAR_BOUNDS else v
                       for k, v in values.items()}
         current = fields.get(target)
         if current is not None:

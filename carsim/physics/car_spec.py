@@ -102,6 +102,30 @@ def apply_car(spec: mujoco.MjSpec, config: PhysicsConfig, params: CarParams | No
         _set_chassis(spec, config, L / L0, W / W0, L - L0, r)
     if r != r0:
         _set_wheel_radius(spec, r, r0)
+    _set_body(spec, config, r)
+
+
+def _set_body(spec: mujoco.MjSpec, config: PhysicsConfig, r: float) -> None:
+    """The :data:`~carsim.physics.config.BODY` overrides, after everything else."""
+    chassis = _get(spec, "body", "chassis")
+    if config.chassis_com_x is not None:
+        chassis.ipos = [float(config.chassis_com_x), *(float(v) for v in chassis.ipos[1:])]
+        chassis.explicitinertial = True
+    if config.chassis_yaw_inertia is not None:
+        ix, iy, _ = (float(v) for v in chassis.inertia)
+        iz = float(config.chassis_yaw_inertia)
+        # pitch raised where needed to keep the triangle inequality ix + iy >= iz
+        chassis.inertia = [ix, max(iy, iz - ix), iz]
+        chassis.explicitinertial = True
+    if config.wheel_spin_inertia is not None:
+        for w in WHEELS:
+            body = _get(spec, "body", f"{w}_wheel")
+            ip, _, iq = (float(v) for v in body.inertia)
+            spin = float(config.wheel_spin_inertia)  # the other axes at least a thin disc's
+            body.inertia = [max(ip, 0.5 * spin), spin, max(iq, 0.5 * spin)]
+    if config.drive_speed_limit is not None:
+        top = float(config.drive_speed_limit) / r
+        _get(spec, "actuator", "drive").ctrlrange = [-top, top]
 
 
 def _set_steering_limit(spec: mujoco.MjSpec, L: float, M: float, W: float) -> None:

@@ -97,7 +97,7 @@ PHYSICAL: dict[str, Bound] = {
                    "front and rear track (distance between the left and right wheel centres)"),
     "wheel_radius": Bound("m", 0.02, 1.0, False,
                           "tyre radius of all four wheels (hub height above the floor)"),
-    "chassis_mass": Bound("kg", 0.5, 1000.0, False,
+    "chassis_mass": Bound("kg", 0.5, 5000.0, False,
                           "mass of the chassis body (wheels and knuckles not included)"),
     "com_height": Bound("m", 0.01, 2.0, False,
                         "height of the chassis centre of mass above the floor"),
@@ -112,6 +112,20 @@ PHYSICAL: dict[str, Bound] = {
                       "drive velocity-servo gain on the mean rear-wheel speed"),
     "drive_torque_limit": Bound("N m", 0.0, 1e4, True,
                                 "largest total drive torque over both rear wheels"),
+}
+
+#: Further body parameters of the MuJoCo car, ``None`` (the default) keeping what
+#: :mod:`carsim.physics.car_spec` builds; for building the car to a vehicle preset (a
+#: CommonRoad car: its centre of mass, yaw inertia, wheel inertia and top speed).
+BODY: dict[str, Bound] = {
+    "chassis_com_x": Bound("m", -20.0, 20.0, False,
+                           "chassis centre of mass ahead of the rear axle"),
+    "chassis_yaw_inertia": Bound("kg m^2", 0.0, 1e5, True,
+                                 "chassis yaw moment of inertia about its centre of mass"),
+    "wheel_spin_inertia": Bound("kg m^2", 0.0, 100.0, True,
+                                "spin inertia of each wheel about its axle (armature apart)"),
+    "drive_speed_limit": Bound("m/s", 0.0, 100.0, True,
+                               "largest ground speed the drive servo may command"),
 }
 
 #: The shipped model's values of :data:`PHYSICAL` and of ``L``, ``M`` (tests/test_car_params.py
@@ -206,6 +220,11 @@ class PhysicsConfig:
         Tyre sliding friction coefficient override [-]. The tyres have contact priority
         over the floor, so this is the coefficient of every tyre-floor contact (the floor's
         own friction never enters one).
+    chassis_com_x, chassis_yaw_inertia, wheel_spin_inertia, drive_speed_limit : float, optional
+        Chassis centre of mass ahead of the rear axle [m], chassis yaw inertia about its
+        centre of mass [kg m^2], each wheel's spin inertia [kg m^2], the drive's speed range
+        [m/s] (:data:`BODY`); unset, what the build gives (the file's fraction of the
+        wheelbase, the rescaled box, the rescaled disc, the file's 6 m/s).
     tyre : "contact" or "magic_formula"
         ``"contact"`` (the shipped car): the tyres' tangential forces are MuJoCo's friction
         constraint. ``"magic_formula"``: the tyre contacts keep only their normal force
@@ -257,6 +276,10 @@ class PhysicsConfig:
     noslip_iterations: int | None = None
     friction: float | None = None
     contact_timeconst: float | None = None
+    chassis_com_x: float | None = None
+    chassis_yaw_inertia: float | None = None
+    wheel_spin_inertia: float | None = None
+    drive_speed_limit: float | None = None
     tyre: str = "contact"
     tyre_preset: str = "paper"
     tyre_relaxation: float | None = None
@@ -288,10 +311,11 @@ class PhysicsConfig:
                 or not 0 <= self.seed <= MAX_SEED):
             raise ConfigurationError(
                 f"seed {self.seed!r} must be an integer in 0..2**64 - 1")
-        for key in PHYSICAL:
-            value = getattr(self, key)
-            if value is not None:
-                check_bound(f"physics.{key}", value, PHYSICAL[key])
+        for table in (PHYSICAL, BODY):
+            for key, bound in table.items():
+                value = getattr(self, key)
+                if value is not None:
+                    check_bound(f"physics.{key}", value, bound)
         tc = self.contact_timeconst
         if tc is not None and tc < 2.0 * self.timestep:
             raise ConfigurationError(

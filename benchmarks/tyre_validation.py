@@ -1,0 +1,179 @@
+"""The MuJoCo car with magic-formula tyres against CommonRoad's single-track STD model.
+
+Same preset on both sides (``paper``: the shipped car; a CommonRoad car built with
+:func:`carsim.physics.preset_car.preset_car`), same open-loop manoeuvres
+(:mod:`carsim.manoeuvres`): steady-state circular driving at fixed steer (yaw rate and
+sideslip against a_y / mu g, the understeer gradient) and a step steer (response time, peak
+response time, overshoot). Then an ablation of the MuJoCo car (narrow track: Ackermann and
+lateral load transfer; CoM at the floor: no load transfer), and the cost of a physics step.
+
+Usage::
+
+    python benchmarks/tyre_validation.py                      # paper and bmw_320i
+    python benchmarks/tyre_validation.py --preset bmw_320i --no-ablation
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+from carsim.kinematics import CarParams, CarState
+from carsim.manoeuvres import (
+    SteadySteer,
+    StepSteer,
+    drive_mujoco,
+    drive_std,
+    steady_rows,
+    step_metrics,
+    understeer_gradient,
+)
+from carsim.physics import MujocoPlant, PhysicsConfig
+from carsim.physics.preset_car import preset_car
+from carsim.plant import Command
+from carsim.vehicle.params import VehicleParams
+from carsim.vehicle.presets import preset
+from carsim.vehicle.single_track import G
+
+LEVELS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+#: The issue's thresholds: yaw rate and sideslip 5 % (beta 0.2 deg) up to 0.8 mu g,
+#: understeer gradient 10 %, step-steer peak response time and overshoot 10 %.
+YAW_TOL, BETA_TOL_DEG, K_TOL, STEP_TOL = 0.05, 0.2, 0.10, 0.10
+#: Fit range of the understeer gradient [mu g]: the linear range.
+K_RANGE = 0.4
+
+
+@dataclass(frozen=True)
+class Case:
+    """One preset's manoeuvres."""
+
+    steady: SteadySteer
+    step: StepSteer
+
+
+CASES = {
+    "paper": Case(SteadySteer(delta=0.3, v_start=1.5, v_end=5.8, duration=40.0),
+                  StepSteer(v=5.8, delta=0.04, t_step=0.5, ramp=0.05, duration=3.0)),
+    "bmw_320i": Case(SteadySteer(delta=0.1, v_start=5.0, v_end=16.0, duration=60.0),
+                     StepSteer(v=30.0, delta=0.02, t_step=0.5, ramp=0.05, duration=4.0)),
+}
+
+
+def mujoco_car(name: str, **overrides: object) -> tuple[CarParams, PhysicsConfig]:
+    """The MuJoCo car of preset ``name`` with magic-formula tyres (``paper``: the shipped)."""
+    if name == "paper":
+        return CarParams(), PhysicsConfig(tyre="magic_formula", **overrides)  # type: ignore[arg-type]
+    return preset_car(preset(name), **overrides)
+
+
+def compare(name: str, p: VehicleParams, case: Case, overrides: dict[str, object],
+            std_p: VehicleParams | None = None, quiet: bool = False) -> dict[str, float]:
+    """Run both manoeuvres on both plants; print the tables unless ``quiet``."""
+    cp, cfg = mujoco_car(name, **overrides)
+    plant = MujocoPlant(cfg, cp)
+    sp = std_p if std_p is not None else p
+    mu = p.tyre.p_dy1
+    out: dict[str, float] = {}
+    t0 = time.perf_counter()
+    ls, lm = drive_std(sp, case.steady), drive_mujoco(plant, case.steady)
+    rs, rm = steady_rows(ls, mu, LEVELS), steady_rows(lm, mu, LEVELS)
+    a_max = K_RANGE * mu * G
+    ks, km = understeer_gradient(ls, p.L, a_max), understeer_gradient(lm, p.L, a_max)
+    out.update(K_std=ks, K_mj=km)
+    worst_r = max(abs(b.yaw_rate / a.yaw_rate - 1) for a, b in zip(rs, rm, strict=True))
+    worst_b = max(abs(math.degrees(b.beta - a.beta)) for a, b in zip(rs, rm, strict=True))
+    out.update(yaw=worst_r, beta=worst_b)
+    st = case.step
+    ms, mm = step_metrics(drive_std(sp, st), st), step_metrics(drive_mujoco(plant, st), st)
+    out.update(t90_std=ms.response_time, t90_mj=mm.response_time, tp_std=ms.peak_time,
+               tp_mj=mm.peak_time, os_std=ms.overshoot, os_mj=mm.overshoot)
+    if quiet:
+        return out
+    print(f"\n## {name}: steady-state circle, fixed steer {case.steady.delta:g} rad,"
+          f" rear-axle speed {case.steady.v_start:g} -> {case.steady.v_end:g} m/s over"
+          f" {case.steady.duration:g} s  ({time.perf_counter() - t0:.0f} s)")
+    print("| a_y/mu g | v MJ [m/s] | r STD [rad/s] | r MJ-MF | diff | beta STD [deg] | beta MJ-MF"
+          " | diff [deg] |")
+    print("|---|---|---|---|---|---|---|---|")
+    for a, b in zip(rs, rm, strict=True):
+        print(f"| {a.level:.1f} | {b.v:.3f} | {a.yaw_rate:.4f} | {b.yaw_rate:.4f} |"
+              f" {b.yaw_rate / a.yaw_rate - 1:+.2%} | {math.degrees(a.beta):.3f} |"
+              f" {math.degrees(b.beta):.3f} | {math.degrees(b.beta - a.beta):+.3f} |")
+    print(f"understeer gradient (a_y <= {K_RANGE:g} mu g): STD {math.degrees(ks) * G:.4f} deg/g,"
+          f" MJ-MF {math.degrees(km) * G:.4f} deg/g ({km / ks - 1:+.1%});"
+          f" worst yaw rate {worst_r:.2%} (tol {YAW_TOL:.0%}), worst beta {worst_b:.3f} deg"
+          f" (tol {BETA_TOL_DEG:g})")
+    print(f"\n## {name}: step steer {st.delta:g} rad in {st.ramp:g} s at {st.v:g} m/s")
+    print("| | STD | MJ-MF | diff |")
+    print("|---|---|---|---|")
+    print(f"| steady yaw rate [rad/s] | {ms.steady:.4f} | {mm.steady:.4f} |"
+          f" {mm.steady / ms.steady - 1:+.2%} |")
+    print(f"| response time (90 %) [s] | {ms.response_time:.4f} | {mm.response_time:.4f} |"
+          f" {mm.response_time / ms.response_time - 1:+.1%} |")
+    print(f"| peak response time [s] | {ms.peak_time:.4f} | {mm.peak_time:.4f} |"
+          f" {mm.peak_time / ms.peak_time - 1:+.1%} |")
+    print(f"| overshoot [-] | {ms.overshoot:.4f} | {mm.overshoot:.4f} |"
+          f" {mm.overshoot - ms.overshoot:+.4f} |")
+    return out
+
+
+def ablation(name: str, p: VehicleParams, case: Case) -> None:
+    """Understeer gradient and step response of MuJoCo variants against the STD."""
+    print(f"\n## {name}: ablation (MuJoCo variants; STD with the same h_cg)")
+    print("| variant | K STD [deg/g] | K MJ-MF [deg/g] | diff | worst yaw | worst beta [deg] |"
+          " t90 diff | peak-time diff | overshoot STD / MJ |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    low = 0.02 if name != "paper" else 0.01
+    variants = {
+        "as built": ({}, None),
+        "narrow track (0.1 of it)": ({"track": 0.1 * p.track if name != "paper" else 0.1},
+                                     None),
+        f"CoM at {low:g} m (no load transfer)": ({"com_height": low},
+                                                 dataclasses.replace(p, h_cg=low)),
+        "both": ({"track": 0.1 * p.track if name != "paper" else 0.1, "com_height": low},
+                 dataclasses.replace(p, h_cg=low)),
+    }
+    for label, (over, std_p) in variants.items():
+        r = compare(name, p, case, over, std_p, quiet=True)
+        tp = (r["tp_mj"] / r["tp_std"] - 1) if r["tp_std"] == r["tp_std"] else math.nan
+        print(f"| {label} | {math.degrees(r['K_std']) * G:.4f} | {math.degrees(r['K_mj']) * G:.4f}"
+              f" | {r['K_mj'] / r['K_std'] - 1:+.1%} | {r['yaw']:.2%} | {r['beta']:.3f} |"
+              f" {r['t90_mj'] / r['t90_std'] - 1:+.1%} | {tp:+.1%} |"
+              f" {r['os_std']:.4f} / {r['os_mj']:.4f} |")
+
+
+def cost() -> None:
+    """Python-loop physics step with contact and magic-formula tyres [us]."""
+    print("\n## cost of a physics step (Python reference loop, shipped car, 3 m/s circle)")
+    for tyre in ("contact", "magic_formula"):
+        plant = MujocoPlant(PhysicsConfig(tyre=tyre))
+        M = plant.params.M
+        plant.reset(CarState(0.0, 0.0, 0.0, 0.2), 3.0)
+        cmd = Command(0.0, 3.0, 0.0, 0.0, math.atanh(0.2 / M), 0.0, M)
+        plant.advance(cmd, 0.5)
+        t0 = time.perf_counter()
+        for _ in range(20):
+            plant.advance(cmd, 0.1)
+        print(f"{tyre}: {(time.perf_counter() - t0) / 2000 * 1e6:.1f} us/step")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", nargs="*", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--no-ablation", action="store_true")
+    ap.add_argument("--no-cost", action="store_true")
+    args = ap.parse_args()
+    for name in args.preset:
+        p, case = preset(name), CASES[name]
+        compare(name, p, case, {})
+        if not args.no_ablation:
+            ablation(name, p, case)
+    if not args.no_cost:
+        cost()
+
+
+if __name__ == "__main__":
+    main()
