@@ -62,17 +62,19 @@ CASES = {
 }
 
 
-def mujoco_car(name: str, **overrides: object) -> tuple[CarParams, PhysicsConfig]:
-    """The MuJoCo car of preset ``name`` with magic-formula tyres (``paper``: the shipped)."""
-    if name == "paper":
-        return CarParams(), PhysicsConfig(tyre="magic_formula", **overrides)  # type: ignore[arg-type]
+def mujoco_car(name: str, shipped: bool, **overrides: object) -> tuple[CarParams, PhysicsConfig]:
+    """The MuJoCo car of preset ``name`` with magic-formula tyres: ``shipped`` (``paper``
+    only) the shipped car, else built by :func:`preset_car` (the mass properties matched
+    after the overrides)."""
+    if shipped:
+        return CarParams(), PhysicsConfig(tyre="magic_formula")
     return preset_car(preset(name), **overrides)
 
 
 def compare(name: str, p: VehicleParams, case: Case, overrides: dict[str, object],
             std_p: VehicleParams | None = None, quiet: bool = False) -> dict[str, float]:
     """Run both manoeuvres on both plants; print the tables unless ``quiet``."""
-    cp, cfg = mujoco_car(name, **overrides)
+    cp, cfg = mujoco_car(name, name == "paper" and not overrides and not quiet, **overrides)
     plant = MujocoPlant(cfg, cp)
     sp = std_p if std_p is not None else p
     mu = p.tyre.p_dy1
@@ -122,19 +124,18 @@ def compare(name: str, p: VehicleParams, case: Case, overrides: dict[str, object
 
 def ablation(name: str, p: VehicleParams, case: Case) -> None:
     """Understeer gradient and step response of MuJoCo variants against the STD."""
-    print(f"\n## {name}: ablation (MuJoCo variants; STD with the same h_cg)")
+    print(f"\n## {name}: ablation (MuJoCo car built by preset_car; STD with the same h_cg)")
     print("| variant | K STD [deg/g] | K MJ-MF [deg/g] | diff | worst yaw | worst beta [deg] |"
           " t90 diff | peak-time diff | overshoot STD / MJ |")
     print("|---|---|---|---|---|---|---|---|---|")
-    low = 0.02 if name != "paper" else 0.01
+    low = 0.01
+    narrow = max(0.1 * p.track, 0.1)  # the track bound is 0.1 m
     variants = {
         "as built": ({}, None),
-        "narrow track (0.1 of it)": ({"track": 0.1 * p.track if name != "paper" else 0.1},
-                                     None),
         f"CoM at {low:g} m (no load transfer)": ({"com_height": low},
                                                  dataclasses.replace(p, h_cg=low)),
-        "both": ({"track": 0.1 * p.track if name != "paper" else 0.1, "com_height": low},
-                 dataclasses.replace(p, h_cg=low)),
+        f"CoM at {low:g} m, track {narrow:.3g} m (no Ackermann spread)": (
+            {"com_height": low, "track": narrow}, dataclasses.replace(p, h_cg=low)),
     }
     for label, (over, std_p) in variants.items():
         r = compare(name, p, case, over, std_p, quiet=True)

@@ -165,7 +165,7 @@ class ManoeuvreLog:
 
 def _com_offset(plant: MujocoPlant) -> float:
     """Distance of the car's centre of mass ahead of the rear axle [m] (chassis frame)."""
-    m, d = plant.model, plant.data
+    d = plant.data
     ch = plant._chassis
     rot = d.xmat[ch].reshape(3, 3)
     return float(rot.T.dot(d.subtree_com[ch] - d.xpos[ch])[0])
@@ -226,7 +226,7 @@ def drive_std(params: VehicleParams, manoeuvre: Manoeuvre,
         dr = rate(t) if rate is not None else 0.0
         a = manoeuvre.acceleration(t) + STD_SPEED_GAIN * (
             manoeuvre.speed(t) - x[3] * math.cos(x[6]))
-        return std_rhs(x, (dr, a), params)
+        return std_rhs(x.tolist(), (dr, a), params)
 
     n = int(round(manoeuvre.duration / sample))
     t_eval = np.arange(n + 1) * sample

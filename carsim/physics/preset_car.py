@@ -5,10 +5,10 @@
 wheel radius, total mass, centre of mass (ahead of the rear axle and its height), yaw inertia
 about the centre of mass and wheel spin inertia (``I_y_w`` of an axle shared by its two
 wheels), with magic-formula tyres of the preset's coefficients, a drive servo scaled to its
-mass and steering servos with the shipped car's bandwidth on its steered inertia. The wheels and knuckles keep
-the shipped car's masses (3.8 kg together): a preset lighter than that (``f1tenth``, 3.74 kg)
-cannot be built and is refused. The centre-of-mass height is the chassis's (the preset's
-``h_cg``, CommonRoad's ``h_s``).
+mass and steering servos with the shipped car's bandwidth on its steered inertia. The wheels
+and knuckles keep the shipped car's masses (3.8 kg together): a preset lighter than that
+(``f1tenth``, 3.74 kg) cannot be built and is refused. The centre-of-mass height is the
+chassis's (the preset's ``h_cg``, CommonRoad's ``h_s``).
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def preset_car(p: VehicleParams, **overrides: Any) -> tuple[CarParams, PhysicsCo
         If the preset is lighter than the wheels and knuckles, or out of the car's bounds.
     """
     params = CarParams(L=p.L, M=p.delta_max)
-    base = dict(track=p.track, wheel_radius=p.R_w, com_height=p.h_cg,
+    base: dict[str, Any] = dict(track=p.track, wheel_radius=p.R_w, com_height=p.h_cg,
                 wheel_spin_inertia=0.5 * p.I_y_w, tyre="magic_formula", tyre_preset=p.name,
                 drive_kv=DRIVE_KV_PER_KG * p.m, drive_torque_limit=DRIVE_TORQUE_PER_KG * p.m,
                 drive_speed_limit=p.v_max)
