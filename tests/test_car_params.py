@@ -227,7 +227,7 @@ def test_scenario_file_sets_the_physical_car() -> None:
     ("physics", "friction", 0.0, r"physics\.friction = 0\.0 - is out of range.*\[0\.01, 5\]"),
     ("physics", "track", 5.0, r"physics\.track = 5\.0 m is out of range.*\[0\.1, 3\] m"),
     ("physics", "wheel_radius", 0.001, r"physics\.wheel_radius = 0\.001 m .*\[0\.02, 1\] m"),
-    ("physics", "chassis_mass", -20, r"physics\.chassis_mass = -20\.0 kg .*\[0\.5, 1000\] kg"),
+    ("physics", "chassis_mass", -20, r"physics\.chassis_mass = -20\.0 kg .*\[0\.5, 5000\] kg"),
     ("physics", "com_height", 3.0, r"physics\.com_height = 3\.0 m .*\[0\.01, 2\] m"),
     ("physics", "steer_kp", 0, r"physics\.steer_kp = 0\.0 N m/rad .*\(0, 100000\] N m/rad"),
     ("physics", "steer_kv", -1, r"physics\.steer_kv = -1\.0 N m s/rad .*\[0, 1000\]"),
