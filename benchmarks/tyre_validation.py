@@ -6,6 +6,7 @@ Same preset on both sides (``paper``: the shipped car; a CommonRoad car built wi
 sideslip against a_y / mu g, the understeer gradient) and a step steer (response time, peak
 response time, overshoot). Then an ablation of the MuJoCo car (narrow track: Ackermann and
 lateral load transfer; CoM at the floor: no load transfer), and the cost of a physics step.
+The STD model gets the MuJoCo car's rear drive and brakes (``T_se = T_sb = 0``).
 
 Usage::
 
@@ -57,6 +58,8 @@ class Case:
 CASES = {
     "paper": Case(SteadySteer(delta=0.3, v_start=1.5, v_end=5.8, duration=40.0),
                   StepSteer(v=5.8, delta=0.04, t_step=0.5, ramp=0.05, duration=3.0)),
+    "f1tenth": Case(SteadySteer(delta=0.2, v_start=1.2, v_end=4.2, duration=40.0),
+                    StepSteer(v=5.0, delta=0.05, t_step=0.5, ramp=0.02, duration=3.0)),
     "bmw_320i": Case(SteadySteer(delta=0.1, v_start=5.0, v_end=16.0, duration=60.0),
                      StepSteer(v=30.0, delta=0.02, t_step=0.5, ramp=0.05, duration=4.0)),
 }
@@ -168,7 +171,8 @@ def main() -> None:
     ap.add_argument("--no-cost", action="store_true")
     args = ap.parse_args()
     for name in args.preset:
-        p, case = preset(name), CASES[name]
+        # the MuJoCo car drives and brakes its rear wheels: the STD gets the same split
+        p, case = dataclasses.replace(preset(name), T_se=0.0, T_sb=0.0), CASES[name]
         compare(name, p, case, {})
         if not args.no_ablation:
             ablation(name, p, case)

@@ -15,7 +15,7 @@ from carsim.vehicle.presets import preset
 MASS_TOL = 1e-9
 
 
-@pytest.mark.parametrize("name", ["bmw_320i", "paper"])
+@pytest.mark.parametrize("name", ["bmw_320i", "f1tenth", "paper"])
 def test_mass_properties_are_the_presets(name: str) -> None:
     p = preset(name)
     params, config = preset_car(p)
@@ -27,11 +27,6 @@ def test_mass_properties_are_the_presets(name: str) -> None:
     assert g["wheel_radius"]["value"] == pytest.approx(p.R_w, rel=1e-12)
     assert pytest.approx(p.L, rel=1e-12) == plant.params.L
     assert plant.tyres is not None and plant.tyres.params == p.tyre
-
-
-def test_a_car_lighter_than_its_wheels_is_refused() -> None:
-    with pytest.raises(ConfigurationError, match="cannot be built"):
-        preset_car(preset("f1tenth"))
 
 
 def test_body_keys() -> None:

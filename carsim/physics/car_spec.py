@@ -114,9 +114,16 @@ def _set_body(spec: mujoco.MjSpec, config: PhysicsConfig, r: float) -> None:
     if config.chassis_yaw_inertia is not None:
         ix, iy, _ = (float(v) for v in chassis.inertia)
         iz = float(config.chassis_yaw_inertia)
-        # pitch raised where needed to keep the triangle inequality ix + iy >= iz
-        chassis.inertia = [ix, max(iy, iz - ix), iz]
+        # pitch moved where needed into the triangle inequalities |iz - ix| <= iy <= iz + ix
+        chassis.inertia = [ix, min(max(iy, abs(iz - ix)), iz + ix), iz]
         chassis.explicitinertial = True
+    if config.wheel_mass is not None:
+        k = float(config.wheel_mass) / float(_get(spec, "body", f"{WHEELS[0]}_wheel").mass)
+        names = [f"{w}_wheel" for w in WHEELS] + ["front_left_knuckle", "front_right_knuckle"]
+        for name in names:
+            body = _get(spec, "body", name)
+            body.mass = float(body.mass) * k
+            body.inertia = [float(v) * k for v in body.inertia]
     if config.wheel_spin_inertia is not None:
         for w in WHEELS:
             body = _get(spec, "body", f"{w}_wheel")

@@ -122,6 +122,9 @@ BODY: dict[str, Bound] = {
                            "chassis centre of mass ahead of the rear axle"),
     "chassis_yaw_inertia": Bound("kg m^2", 0.0, 1e5, True,
                                  "chassis yaw moment of inertia about its centre of mass"),
+    "wheel_mass": Bound("kg", 0.0, 500.0, True,
+                        "mass of each wheel; the knuckles' masses and all their inertias"
+                        " scale with it"),
     "wheel_spin_inertia": Bound("kg m^2", 0.0, 100.0, True,
                                 "spin inertia of each wheel about its axle (armature apart)"),
     "drive_speed_limit": Bound("m/s", 0.0, 100.0, True,
@@ -220,11 +223,13 @@ class PhysicsConfig:
         Tyre sliding friction coefficient override [-]. The tyres have contact priority
         over the floor, so this is the coefficient of every tyre-floor contact (the floor's
         own friction never enters one).
-    chassis_com_x, chassis_yaw_inertia, wheel_spin_inertia, drive_speed_limit : float, optional
+    chassis_com_x, chassis_yaw_inertia, wheel_mass, wheel_spin_inertia, drive_speed_limit : \
+float, optional
         Chassis centre of mass ahead of the rear axle [m], chassis yaw inertia about its
-        centre of mass [kg m^2], each wheel's spin inertia [kg m^2], the drive's speed range
-        [m/s] (:data:`BODY`); unset, what the build gives (the file's fraction of the
-        wheelbase, the rescaled box, the rescaled disc, the file's 6 m/s).
+        centre of mass [kg m^2], each wheel's mass [kg] (knuckles scaled alike), each
+        wheel's spin inertia [kg m^2], the drive's speed range [m/s] (:data:`BODY`); unset,
+        what the build gives (the file's fraction of the wheelbase, the rescaled box, the
+        file's 0.8 kg, the rescaled disc, the file's 6 m/s).
     tyre : "contact" or "magic_formula"
         ``"contact"`` (the shipped car): the tyres' tangential forces are MuJoCo's friction
         constraint. ``"magic_formula"``: the tyre contacts keep only their normal force
@@ -278,6 +283,7 @@ class PhysicsConfig:
     contact_timeconst: float | None = None
     chassis_com_x: float | None = None
     chassis_yaw_inertia: float | None = None
+    wheel_mass: float | None = None
     wheel_spin_inertia: float | None = None
     drive_speed_limit: float | None = None
     tyre: str = "contact"

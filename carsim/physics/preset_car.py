@@ -6,9 +6,9 @@ wheel radius, total mass, centre of mass (ahead of the rear axle and its height)
 about the centre of mass and wheel spin inertia (``I_y_w`` of an axle shared by its two
 wheels), with magic-formula tyres of the preset's coefficients, a drive servo scaled to its
 mass and steering servos with the shipped car's bandwidth on its steered inertia. The wheels
-and knuckles keep the shipped car's masses (3.8 kg together): a preset lighter than that
-(``f1tenth``, 3.74 kg) cannot be built and is refused. The centre-of-mass height is the
-chassis's (the preset's ``h_cg``, CommonRoad's ``h_s``).
+and knuckles keep the shipped car's share of the mass (3.8 of 23.8 kg; the presets give no
+unsprung masses). The centre-of-mass height is the chassis's (the preset's ``h_cg``,
+CommonRoad's ``h_s``).
 """
 
 from __future__ import annotations
@@ -60,23 +60,21 @@ def preset_car(p: VehicleParams, **overrides: Any) -> tuple[CarParams, PhysicsCo
     Raises
     ------
     ConfigurationError
-        If the preset is lighter than the wheels and knuckles, or out of the car's bounds.
+        If the preset is out of the MuJoCo car's bounds.
     """
     params = CarParams(L=p.L, M=p.delta_max)
-    base: dict[str, Any] = dict(track=p.track, wheel_radius=p.R_w, com_height=p.h_cg,
+    shipped = build_model(PhysicsConfig())
+    wheel_mass = float(shipped.body_mass[shipped.body("rear_left_wheel").id]) * p.m / float(
+        np.sum(shipped.body_mass))
+    base: dict[str, Any] = dict(wheel_mass=wheel_mass, track=p.track, wheel_radius=p.R_w, com_height=p.h_cg,
                 wheel_spin_inertia=0.5 * p.I_y_w, tyre="magic_formula", tyre_preset=p.name,
                 drive_kv=DRIVE_KV_PER_KG * p.m, drive_torque_limit=DRIVE_TORQUE_PER_KG * p.m,
                 drive_speed_limit=p.v_max)
     base.update(overrides)
     first = PhysicsConfig(**{**base, "tyre": "contact"})
     mass0, _, _ = _composite(build_model(first, params))
-    shipped = build_model(PhysicsConfig())
-    shipped_chassis = float(shipped.body_mass[shipped.body("chassis").id])
-    wheels = mass0 - shipped_chassis
-    if p.m <= wheels:
-        raise ConfigurationError(
-            f"preset {p.name!r}: total mass {p.m:g} kg is not above the MuJoCo car's wheels and"
-            f" knuckles ({wheels:g} kg); the MuJoCo car cannot be built to it")
+    built0 = build_model(first, params)
+    wheels = mass0 - float(built0.body_mass[built0.body("chassis").id])
     chassis_mass = p.m - wheels
     # chassis CoM such that the whole car's is l_r ahead of the rear axle
     probe = dataclasses.replace(first, chassis_mass=chassis_mass, chassis_com_x=0.0)
