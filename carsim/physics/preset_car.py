@@ -66,10 +66,11 @@ def preset_car(p: VehicleParams, **overrides: Any) -> tuple[CarParams, PhysicsCo
     shipped = build_model(PhysicsConfig())
     wheel_mass = float(shipped.body_mass[shipped.body("rear_left_wheel").id]) * p.m / float(
         np.sum(shipped.body_mass))
-    base: dict[str, Any] = dict(wheel_mass=wheel_mass, track=p.track, wheel_radius=p.R_w, com_height=p.h_cg,
-                wheel_spin_inertia=0.5 * p.I_y_w, tyre="magic_formula", tyre_preset=p.name,
-                drive_kv=DRIVE_KV_PER_KG * p.m, drive_torque_limit=DRIVE_TORQUE_PER_KG * p.m,
-                drive_speed_limit=p.v_max)
+    base: dict[str, Any] = dict(
+        wheel_mass=wheel_mass, track=p.track, wheel_radius=p.R_w, com_height=p.h_cg,
+        wheel_spin_inertia=0.5 * p.I_y_w, tyre="magic_formula", tyre_preset=p.name,
+        drive_kv=DRIVE_KV_PER_KG * p.m, drive_torque_limit=DRIVE_TORQUE_PER_KG * p.m,
+        drive_speed_limit=p.v_max)
     base.update(overrides)
     first = PhysicsConfig(**{**base, "tyre": "contact"})
     mass0, _, _ = _composite(build_model(first, params))
