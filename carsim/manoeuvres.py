@@ -42,6 +42,9 @@ STD_SPEED_GAIN = 10.0
 STD_MAX_STEP = 2e-3
 #: Tolerances of the STD integration (LSODA): far below the differences being compared.
 STD_RTOL, STD_ATOL = 1e-9, 1e-9
+#: Start of the analysed part of a steady-state ramp [s]: each run starts from the kinematic
+#: car's state and settles onto its tyres' slips within a fraction of a second.
+SETTLE = 2.0
 #: Length of the end of a step steer whose mean is the steady yaw rate [s].
 STEADY_TAIL = 1.0
 #: An overshoot below this [-] is none: the yaw rate rises monotonically (an overdamped
@@ -250,8 +253,16 @@ class SteadyRow:
     beta: float
 
 
+def _settled(log: ManoeuvreLog) -> ManoeuvreLog:
+    keep = log.t >= SETTLE
+    return ManoeuvreLog(*(getattr(log, f)[keep] for f in
+                          ("t", "delta", "v", "yaw_rate", "beta", "a_y")))
+
+
 def steady_rows(log: ManoeuvreLog, mu: float, levels: tuple[float, ...]) -> list[SteadyRow]:
-    """The log at each ``a_y = level mu g`` (interpolated on the rising part of ``a_y``)."""
+    """The log at each ``a_y = level mu g`` (interpolated on the rising part of ``a_y``,
+    after :data:`SETTLE`)."""
+    log = _settled(log)
     a = log.a_y
     top = int(np.argmax(a))
     rows = []
@@ -273,8 +284,9 @@ def understeer_gradient(log: ManoeuvreLog, L: float, a_max: float) -> float:
     """Understeer gradient ``K = d(delta - L/R)/d a_y`` at fixed steer [rad/(m/s^2)].
 
     Least-squares slope of ``-L yaw_rate / v`` (``delta`` is constant) against ``a_y`` over
-    ``0 < a_y <= a_max``; positive for an understeering car.
+    ``0 < a_y <= a_max`` after :data:`SETTLE`; positive for an understeering car.
     """
+    log = _settled(log)
     sel = (log.a_y > 0.0) & (log.a_y <= a_max)
     if np.count_nonzero(sel) < 3:
         raise ConfigurationError("understeer_gradient: fewer than 3 samples below a_max")

@@ -130,6 +130,8 @@ def _set_body(spec: mujoco.MjSpec, config: PhysicsConfig, r: float) -> None:
             ip, _, iq = (float(v) for v in body.inertia)
             spin = float(config.wheel_spin_inertia)  # the other axes at least a thin disc's
             body.inertia = [max(ip, 0.5 * spin), spin, max(iq, 0.5 * spin)]
+            # the whole spin inertia: no motor armature on top of it
+            _get(spec, "joint", f"{w}_spin").armature = 0.0
     if config.drive_speed_limit is not None:
         top = float(config.drive_speed_limit) / r
         _get(spec, "actuator", "drive").ctrlrange = [-top, top]

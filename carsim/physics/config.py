@@ -126,7 +126,8 @@ BODY: dict[str, Bound] = {
                         "mass of each wheel; the knuckles' masses and all their inertias"
                         " scale with it"),
     "wheel_spin_inertia": Bound("kg m^2", 0.0, 100.0, True,
-                                "spin inertia of each wheel about its axle (armature apart)"),
+                                "whole spin inertia of each wheel about its axle (its spin"
+                                " joint's armature set to 0)"),
     "drive_speed_limit": Bound("m/s", 0.0, 100.0, True,
                                "largest ground speed the drive servo may command"),
 }

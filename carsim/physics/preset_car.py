@@ -5,7 +5,9 @@
 wheel radius, total mass, centre of mass (ahead of the rear axle and its height), yaw inertia
 about the centre of mass and wheel spin inertia (``I_y_w`` of an axle shared by its two
 wheels), with magic-formula tyres of the preset's coefficients, a drive servo scaled to its
-mass and steering servos with the shipped car's bandwidth on its steered inertia. The wheels
+mass (within its explicit-stability bound), steering servos with the shipped car's
+bandwidth on its steered inertia, and the default relaxation length lengthened (by 25 %
+steps) until the explicit tyre step is stable with margin. The wheels
 and knuckles keep the shipped car's share of the mass (3.8 of 23.8 kg; the presets give no
 unsprung masses). The centre-of-mass height is the chassis's (the preset's ``h_cg``,
 CommonRoad's ``h_s``).
@@ -21,15 +23,24 @@ import numpy as np
 
 from carsim.errors import ConfigurationError
 from carsim.kinematics import CarParams
-from carsim.physics.config import PhysicsConfig
+from carsim.physics.config import RELAXATION_PER_RADIUS, PhysicsConfig
 from carsim.physics.model import build_model
+from carsim.physics.tyres import spin_margin
 from carsim.vehicle.params import VehicleParams
+from carsim.vehicle.single_track import G
 
 #: Drive servo of a preset car: gain per kilogram of car [N m s/rad/kg] (a speed time
 #: constant near 0.1 s) and torque limit per kilogram [N m/kg] (about 0.9 g at R_w = 0.35 m);
 #: the explicit-stability bound ``h kv / (2 I_wheel) < 2`` is checked by the MuJoCo plant's
 #: users through a stable run.
 DRIVE_KV_PER_KG, DRIVE_TORQUE_PER_KG = 1.0, 3.0
+#: Drive gain limit per wheel spin inertia and timestep [-]: the explicit servo on a free
+#: wheel is stable below ``4 I / h`` (car.xml's bound); half of it.
+DRIVE_KV_PER_INERTIA = 2.0
+#: Stability margin of the explicit tyre step a preset car's relaxation length must give
+#: at twice a wheel's static load (:func:`carsim.physics.tyres.spin_margin`); above its
+#: :data:`~carsim.physics.tyres.MIN_MARGIN` with room for the rounding of the search.
+RELAXATION_MARGIN = 1.25
 
 
 def _composite(model: mujoco.MjModel) -> tuple[float, float, float]:
@@ -66,11 +77,14 @@ def preset_car(p: VehicleParams, **overrides: Any) -> tuple[CarParams, PhysicsCo
     shipped = build_model(PhysicsConfig())
     wheel_mass = float(shipped.body_mass[shipped.body("rear_left_wheel").id]) * p.m / float(
         np.sum(shipped.body_mass))
+    spin = 0.5 * p.I_y_w
+    h = PhysicsConfig().timestep
     base: dict[str, Any] = dict(
         wheel_mass=wheel_mass, track=p.track, wheel_radius=p.R_w, com_height=p.h_cg,
-        wheel_spin_inertia=0.5 * p.I_y_w, tyre="magic_formula", tyre_preset=p.name,
-        drive_kv=DRIVE_KV_PER_KG * p.m, drive_torque_limit=DRIVE_TORQUE_PER_KG * p.m,
-        drive_speed_limit=p.v_max)
+        wheel_spin_inertia=spin, tyre="magic_formula", tyre_preset=p.name,
+        drive_kv=min(DRIVE_KV_PER_KG * p.m, DRIVE_KV_PER_INERTIA * spin / h),
+        drive_torque_limit=DRIVE_TORQUE_PER_KG * p.m, drive_speed_limit=p.v_max,
+        tyre_relaxation=_relaxation(p, h))
     base.update(overrides)
     first = PhysicsConfig(**{**base, "tyre": "contact"})
     mass0, _, _ = _composite(build_model(first, params))
@@ -96,6 +110,19 @@ def preset_car(p: VehicleParams, **overrides: Any) -> tuple[CarParams, PhysicsCo
     kp, kv = _steer_gains(shipped)
     config = dataclasses.replace(config, steer_kp=kp * k, steer_kv=kv * k)
     return params, config
+
+
+def _relaxation(p: VehicleParams, h: float) -> float:
+    """The default relaxation length, or the shortest with :data:`RELAXATION_MARGIN` [m]."""
+    sigma = RELAXATION_PER_RADIUS * p.R_w
+    weight = p.m * G
+
+    def margin(s: float) -> float:
+        return spin_margin(h, s, p.R_w, 0.5 * p.I_y_w, p.tyre.p_kx1, weight)
+
+    while margin(sigma) < RELAXATION_MARGIN:
+        sigma *= 1.25
+    return sigma
 
 
 def _steer_inertia(model: mujoco.MjModel) -> float:

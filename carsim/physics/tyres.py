@@ -72,6 +72,17 @@ DAMPING_RATIO = 0.5
 _SERIES_BELOW = 1e-8
 
 
+def spin_margin(h: float, sigma: float, radius: float, inertia: float, p_kx1: float,
+                weight: float) -> float:
+    """Stability margin of one wheel's explicit tyre step (see :meth:`MagicFormulaTyres.\
+stability_margin`): timestep ``h`` [s], relaxation length ``sigma`` [m], hub height
+    ``radius`` [m], spin inertia ``inertia`` [kg m^2], ``p_kx1`` [-], the car's ``weight`` [N].
+    """
+    per_load = radius * radius * p_kx1 / (sigma * inertia)  # [1/(s^2 N)]
+    tau_c = 2.0 * DAMPING_RATIO / math.sqrt(per_load * 0.25 * weight)
+    return 2.0 / (h * (h + tau_c) * per_load * 0.5 * weight)
+
+
 def tyre_params(config: PhysicsConfig) -> TyreParams:
     """The magic-formula coefficients of ``config``: its preset's, friction replaced if set."""
     p = preset(config.tyre_preset).tyre
@@ -101,11 +112,8 @@ class MagicFormulaTyres:
     params : TyreParams
     relaxation : float
         Relaxation length ``sigma`` [m].
-    state : ndarray, shape (4, 2)
-        Per wheel: relaxed longitudinal slip ``k`` [-] and tangent of the slip angle [-].
-    last : ndarray, shape (4, 5)
-        Per wheel, of the last :meth:`apply`: ``F_z`` [N], ``kappa`` [-], ``alpha`` [rad],
-        ``F_x``, ``F_y`` [N] (wheel frame).
+    damping : tuple of 4 float
+        Carcass damping time ``tau_c`` of each wheel [s].
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig,
@@ -128,8 +136,9 @@ class MagicFormulaTyres:
         self._h = float(model.opt.timestep)
         #: carcass damping time tau_c per wheel [s]
         self.damping = tuple(2.0 * DAMPING_RATIO / w for w in self._spin_frequencies())
-        self.state = np.zeros((len(WHEELS), 2))
-        self.last = np.zeros((len(WHEELS), 5))
+        self._damping_per_length = tuple(tc / self.relaxation for tc in self.damping)
+        self._state = [[0.0, 0.0] for _ in WHEELS]
+        self._last: list[tuple[float, ...]] = [(0.0,) * 5 for _ in WHEELS]
         self._vel = np.zeros(6)
         self._xfrc = data.xfrc_applied
         margin = self.stability_margin()
@@ -159,6 +168,18 @@ class MagicFormulaTyres:
         """Natural frequency of each wheel's spin mode at a quarter of the weight [rad/s]."""
         return [math.sqrt(k) for k in self._spin_stiffness(0.25 * self._weight())]
 
+    @property
+    def state(self) -> np.ndarray:
+        """Per wheel: relaxed longitudinal slip ``k`` [-] and tangent of the slip angle [-],
+        shape (4, 2) (a copy)."""
+        return np.array(self._state)
+
+    @property
+    def last(self) -> np.ndarray:
+        """Per wheel, of the last :meth:`apply`: ``F_z`` [N], ``kappa`` [-], ``alpha``
+        [rad], ``F_x``, ``F_y`` [N] (wheel frame), shape (4, 5) (a copy)."""
+        return np.array(self._last)
+
     def stability_margin(self) -> float:
         """``2 / max_i(h (h + tau_c) r_i^2 K_x / (sigma I_i))`` at half the weight on one
         wheel [-]: the explicit step is stable above 1."""
@@ -169,8 +190,8 @@ class MagicFormulaTyres:
 
     def reset(self) -> None:
         """Relaxed slips to zero (a car placed rolling without slip), forces cleared."""
-        self.state[:] = 0.0
-        self.last[:] = 0.0
+        self._state = [[0.0, 0.0] for _ in WHEELS]
+        self._last = [(0.0,) * 5 for _ in WHEELS]
         for b in self._bodies:
             self._xfrc[b] = 0.0
 
@@ -178,14 +199,16 @@ class MagicFormulaTyres:
         """Set each wheel's ``xfrc_applied`` for the coming ``mj_step2`` (state after step1)."""
         m, d = self.model, self.data
         h, sigma, p = self._h, self.relaxation, self.params
-        sd, qvel, xaxis, vel = d.sensordata, d.qvel, d.xaxis, self._vel
+        hs = h / sigma
+        vel, obj = self._vel, mujoco.mjtObj.mjOBJ_BODY
+        sd, qvel, xaxis = d.sensordata, d.qvel, d.xaxis
         xpos, xipos = d.xpos, d.xipos
-        st, last, xfrc = self.state, self.last, self._xfrc
+        st, rec, xfrc = self._state, self._last, self._xfrc
         for i, b in enumerate(self._bodies):
             r = self._radii[i]
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
-            wx, wy, wz, vx, vy, _ = vel.tolist()
-            spin = float(qvel[self._vspin[i]])
+            mujoco.mj_objectVelocity(m, d, obj, b, vel, 0)
+            wx, wy, _, vx, vy, _ = vel.tolist()
+            spin = qvel[self._vspin[i]].item()
             ax, ay, _ = xaxis[self._joints[i]].tolist()  # spin axis, world
             norm = math.hypot(ax, ay)
             ex, ey = ay / norm, -ax / norm  # a x z, normalised; e_y = (-ey, ex)
@@ -195,29 +218,27 @@ class MagicFormulaTyres:
             u = pvx * ex + pvy * ey
             v = -pvx * ey + pvy * ex
             s = u - r * spin
-            a = abs(u) * h / sigma
-            decay = math.exp(-a)
-            gain = (h / sigma) * ((-math.expm1(-a) / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
-            k = st[i, 0] = st[i, 0] * decay + s * gain
-            t = st[i, 1] = st[i, 1] * decay + v * gain
-            c = self.damping[i] / sigma
             speed = abs(u)
+            a = speed * hs
+            decay = math.exp(-a)
+            gain = hs * ((-math.expm1(-a) / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
+            slip = st[i]
+            k = slip[0] = slip[0] * decay + s * gain
+            t = slip[1] = slip[1] * decay + v * gain
+            c = self._damping_per_length[i]
             kappa = k + c * (s - speed * k)
             alpha = math.atan(t + c * (v - speed * t))
-            fz = float(sd[self._loads[i]])
+            fz = sd[self._loads[i]].item()
             if fz > 0.0:
                 fx, fy = forces(kappa, alpha, fz, p)
             else:
                 fx = fy = 0.0
             wfx, wfy = fx * ex - fy * ey, fx * ey + fy * ex
-            row = xfrc[b]
-            row[0], row[1], row[2] = wfx, wfy, 0.0
             # moment of the force at the patch about the body's centre of mass
             ox, oy, oz = (xpos[b] - xipos[b]).tolist()
             oz -= r
-            row[3], row[4], row[5] = -oz * wfy, oz * wfx, ox * wfy - oy * wfx
-            rec = last[i]
-            rec[0], rec[1], rec[2], rec[3], rec[4] = fz, kappa, alpha, fx, fy
+            xfrc[b] = (wfx, wfy, 0.0, -oz * wfy, oz * wfx, ox * wfy - oy * wfx)
+            rec[i] = (fz, kappa, alpha, fx, fy)
 
 
 def make_tyres(model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig,
