@@ -284,10 +284,13 @@ def understeer_gradient(log: ManoeuvreLog, L: float, a_max: float) -> float:
     """Understeer gradient ``K = d(delta - L/R)/d a_y`` at fixed steer [rad/(m/s^2)].
 
     Least-squares slope of ``-L yaw_rate / v`` (``delta`` is constant) against ``a_y`` over
-    ``0 < a_y <= a_max`` after :data:`SETTLE`; positive for an understeering car.
+    ``0 < a_y <= a_max`` after :data:`SETTLE` and before the largest ``a_y`` (a car that
+    spins out at the end of the ramp comes back below ``a_max``); positive for an
+    understeering car.
     """
     log = _settled(log)
-    sel = (log.a_y > 0.0) & (log.a_y <= a_max)
+    rising = np.arange(log.a_y.size) <= int(np.argmax(log.a_y))
+    sel = (log.a_y > 0.0) & (log.a_y <= a_max) & rising
     if np.count_nonzero(sel) < 3:
         raise ConfigurationError("understeer_gradient: fewer than 3 samples below a_max")
     slope = np.polyfit(log.a_y[sel], -L * log.yaw_rate[sel] / log.v[sel], 1)[0]
