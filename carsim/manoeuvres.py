@@ -178,10 +178,10 @@ def drive_mujoco(plant: MujocoPlant, manoeuvre: Manoeuvre, period: float = 0.01)
     """Run ``manoeuvre`` on the MuJoCo car, one command per ``period`` [s].
 
     Within a period the steering follows ``M tanh(w + mu2 tau)`` through the next sample's
-    angle and the speed the ramp's slope. The sideslip is read from the velocity sensors
-    with the end-of-step frame's half-step rotation removed (``- h r / 2``: semi-implicit
-    Euler moves the car over a step with the new velocity, seen in the frame half a step
-    earlier).
+    angle and the speed the ramp's slope. The sideslip is the car's motion: the velocity
+    sensors' sideways velocity seen in the mid-step frame (``+ h r v / 2``: semi-implicit
+    Euler moves the car over a step with the new velocity, which the sensors give in the
+    frame at the step's end; tests/test_tyres_timing.py).
     """
     M = plant.params.M
     h = plant.timestep
@@ -194,7 +194,7 @@ def drive_mujoco(plant: MujocoPlant, manoeuvre: Manoeuvre, period: float = 0.01)
     def record(k: int, t: float) -> None:
         dg = plant.diagnostics()
         r, vx = dg["yaw_rate"], dg["speed"]
-        vy = dg["lateral_slip"] - 0.5 * h * r * vx + r * x_cg
+        vy = dg["lateral_slip"] + 0.5 * h * r * vx + r * x_cg
         v = math.hypot(vx, vy)
         rows[k] = (t, dg["psi"], v, r, math.atan2(vy, vx), v * r)
 
