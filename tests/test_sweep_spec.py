@@ -183,3 +183,23 @@ def test_run_keys_of_existing_stores_survive_new_scenario_fields(name):
     text = canon.scenario_json(get_scenario(name))
     versions = {"carsim": "0.1.0", "mujoco": "4.1.0"}
     assert canon.run_key(text, "both", versions) == KEYS_BEFORE_THE_ROSTER[name]
+
+
+def test_the_added_physics_fields_are_the_physics_configs_newest():
+    """A new PhysicsConfig field must be added to canon._ADDED_PHYSICS with its default (or
+    every stored run key changes): the canonical form of a default scenario has exactly the
+    fields the stores before the roster knew."""
+    import dataclasses
+
+    from carsim.physics.config import PhysicsConfig
+    from carsim.sweep import canon
+
+    # PhysicsConfig's fields before the roster (carsim 078627f).
+    before = {"model_path", "timestep", "integrator", "noise_std", "latency", "seed",
+              "rolling_radius", "steering", "steer_feedforward", "drive_feedforward", "track",
+              "wheel_radius", "chassis_mass", "com_height", "steer_kp", "steer_kv", "drive_kv",
+              "drive_torque_limit", "wheel_shape", "tyre_width", "contact_solref",
+              "contact_solimp", "cone", "impratio", "noslip_iterations", "friction",
+              "contact_timeconst", "settle_time", "airborne_limit", "tilt_limit"}
+    every = {f.name for f in dataclasses.fields(PhysicsConfig)}
+    assert every - before == set(canon._ADDED_PHYSICS)

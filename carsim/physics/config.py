@@ -39,6 +39,12 @@ WHEEL_SHAPES = ("sphere", "ellipsoid", "cylinder")
 RADIUS_MODES = ("contact", "geometric")
 INTEGRATOR_NAMES = ("Euler", "implicit", "implicitfast")
 CONE_NAMES = ("pyramidal", "elliptic")
+#: Tyre force models: MuJoCo's friction contact (the shipped car), or the magic formula of
+#: :mod:`carsim.vehicle.tyres` applied per step by :mod:`carsim.physics.tyres`.
+TYRE_MODELS = ("contact", "magic_formula")
+#: Relaxation length of the magic-formula tyres when unset, as a fraction of the wheel
+#: radius (:attr:`PhysicsConfig.tyre_relaxation`).
+RELAXATION_PER_RADIUS = 0.1
 
 #: Physics timestep of the shipped model [s] (``<option timestep>`` of car.xml).
 SHIPPED_TIMESTEP = 1e-3
@@ -91,7 +97,7 @@ PHYSICAL: dict[str, Bound] = {
                    "front and rear track (distance between the left and right wheel centres)"),
     "wheel_radius": Bound("m", 0.02, 1.0, False,
                           "tyre radius of all four wheels (hub height above the floor)"),
-    "chassis_mass": Bound("kg", 0.5, 1000.0, False,
+    "chassis_mass": Bound("kg", 0.5, 5000.0, False,
                           "mass of the chassis body (wheels and knuckles not included)"),
     "com_height": Bound("m", 0.01, 2.0, False,
                         "height of the chassis centre of mass above the floor"),
@@ -106,6 +112,24 @@ PHYSICAL: dict[str, Bound] = {
                       "drive velocity-servo gain on the mean rear-wheel speed"),
     "drive_torque_limit": Bound("N m", 0.0, 1e4, True,
                                 "largest total drive torque over both rear wheels"),
+}
+
+#: Further body parameters of the MuJoCo car, ``None`` (the default) keeping what
+#: :mod:`carsim.physics.car_spec` builds; for building the car to a vehicle preset (a
+#: CommonRoad car: its centre of mass, yaw inertia, wheel inertia and top speed).
+BODY: dict[str, Bound] = {
+    "chassis_com_x": Bound("m", -20.0, 20.0, False,
+                           "chassis centre of mass ahead of the rear axle"),
+    "chassis_yaw_inertia": Bound("kg m^2", 0.0, 1e5, True,
+                                 "chassis yaw moment of inertia about its centre of mass"),
+    "wheel_mass": Bound("kg", 0.0, 500.0, True,
+                        "mass of each wheel; the knuckles' masses and all their inertias"
+                        " scale with it"),
+    "wheel_spin_inertia": Bound("kg m^2", 0.0, 100.0, True,
+                                "whole spin inertia of each wheel about its axle (its spin"
+                                " joint's armature set to 0)"),
+    "drive_speed_limit": Bound("m/s", 0.0, 100.0, True,
+                               "largest ground speed the drive servo may command"),
 }
 
 #: The shipped model's values of :data:`PHYSICAL` and of ``L``, ``M`` (tests/test_car_params.py
@@ -200,6 +224,25 @@ class PhysicsConfig:
         Tyre sliding friction coefficient override [-]. The tyres have contact priority
         over the floor, so this is the coefficient of every tyre-floor contact (the floor's
         own friction never enters one).
+    chassis_com_x, chassis_yaw_inertia, wheel_mass, wheel_spin_inertia, drive_speed_limit : \
+float, optional
+        Chassis centre of mass ahead of the rear axle [m], chassis yaw inertia about its
+        centre of mass [kg m^2], each wheel's mass [kg] (knuckles scaled alike), each
+        wheel's spin inertia [kg m^2], the drive's speed range [m/s] (:data:`BODY`); unset,
+        what the build gives (the file's fraction of the wheelbase, the rescaled box, the
+        file's 0.8 kg, the rescaled disc, the file's 6 m/s).
+    tyre : "contact" or "magic_formula"
+        ``"contact"`` (the shipped car): the tyres' tangential forces are MuJoCo's friction
+        constraint. ``"magic_formula"``: the tyre contacts keep only their normal force
+        (condim 1) and every physics step applies the combined-slip magic formula of
+        :mod:`carsim.vehicle.tyres` at each contact patch (:mod:`carsim.physics.tyres`).
+    tyre_preset : str
+        Vehicle preset (:data:`carsim.vehicle.presets.PRESETS`) whose tyre coefficients the
+        magic-formula tyres use, default ``"paper"``; ``friction``, when set, replaces its
+        friction ``p_dy1`` (and scales ``p_dx1`` alike).
+    tyre_relaxation : float, optional
+        Relaxation length of the magic-formula tyres' slips [m]; default
+        :data:`RELAXATION_PER_RADIUS` times the wheel radius.
     contact_timeconst : float, optional
         Tyre contact time constant override (``solref[0]``, damping ratio kept) [s]; at
         least twice the timestep (MuJoCo would clamp it silently). Not together with
@@ -239,6 +282,14 @@ class PhysicsConfig:
     noslip_iterations: int | None = None
     friction: float | None = None
     contact_timeconst: float | None = None
+    chassis_com_x: float | None = None
+    chassis_yaw_inertia: float | None = None
+    wheel_mass: float | None = None
+    wheel_spin_inertia: float | None = None
+    drive_speed_limit: float | None = None
+    tyre: str = "contact"
+    tyre_preset: str = "paper"
+    tyre_relaxation: float | None = None
     settle_time: float = 0.3
     airborne_limit: float = 0.1
     tilt_limit: float = math.pi / 4
@@ -267,10 +318,11 @@ class PhysicsConfig:
                 or not 0 <= self.seed <= MAX_SEED):
             raise ConfigurationError(
                 f"seed {self.seed!r} must be an integer in 0..2**64 - 1")
-        for key in PHYSICAL:
-            value = getattr(self, key)
-            if value is not None:
-                check_bound(f"physics.{key}", value, PHYSICAL[key])
+        for table in (PHYSICAL, BODY):
+            for key, bound in table.items():
+                value = getattr(self, key)
+                if value is not None:
+                    check_bound(f"physics.{key}", value, bound)
         tc = self.contact_timeconst
         if tc is not None and tc < 2.0 * self.timestep:
             raise ConfigurationError(
@@ -281,6 +333,7 @@ class PhysicsConfig:
             raise ConfigurationError(
                 "physics.contact_timeconst and contact_solref both set the tyre contact time"
                 " constant; give one of them")
+        self._check_tyre()
         if self.steering not in STEERING_MODES:
             raise ConfigurationError(
                 f"steering {self.steering!r} is not one of {STEERING_MODES}")
@@ -308,6 +361,20 @@ class PhysicsConfig:
             raise ConfigurationError(f"tilt_limit {self.tilt_limit!r} rad must be in (0, pi)")
         if self.airborne_limit <= 0.0 or self.settle_time < 0.0:
             raise ConfigurationError("airborne_limit must be > 0 and settle_time >= 0")
+
+    def _check_tyre(self) -> None:
+        from carsim.vehicle.presets import PRESETS
+
+        if self.tyre not in TYRE_MODELS:
+            raise ConfigurationError(
+                f"physics.tyre = {self.tyre!r} is not one of {', '.join(TYRE_MODELS)}")
+        if self.tyre_preset not in PRESETS:
+            raise ConfigurationError(
+                f"physics.tyre_preset = {self.tyre_preset!r} is not a vehicle preset; known:"
+                f" {', '.join(PRESETS)}")
+        if self.tyre_relaxation is not None:
+            check_bound("physics.tyre_relaxation", self.tyre_relaxation, Bound(
+                "m", 0.0, 10.0, True, "relaxation length of the magic-formula tyres"))
 
     def resolved_model_path(self) -> Path:
         """The scene file this configuration loads."""

@@ -25,6 +25,11 @@ from carsim.vehicle.options import SingleTrackConfig
 _LABELS = ("name", "description", "plants")
 #: Scenario fields added after sweep stores existed, with their defaults.
 _ADDED: dict[str, Any] = {"vehicle": None, "single_track": SingleTrackConfig()}
+#: The same for the fields of the scenario's PhysicsConfig.
+_ADDED_PHYSICS: dict[str, Any] = {
+    "chassis_com_x": None, "chassis_yaw_inertia": None, "wheel_mass": None,
+    "wheel_spin_inertia": None, "drive_speed_limit": None, "tyre": "contact",
+    "tyre_preset": "paper", "tyre_relaxation": None}
 
 
 def to_plain(obj: Any) -> Any:
@@ -56,8 +61,9 @@ def dumps(obj: Any) -> str:
 def scenario_json(sc: Scenario) -> str:
     """Canonical JSON of everything in ``sc`` that affects its run.
 
-    Fields added to :class:`Scenario` after stores existed (:data:`_ADDED`) are left out
-    while they hold their default, so that those stores' rows keep their keys.
+    Fields added to :class:`Scenario` and its ``PhysicsConfig`` after stores existed
+    (:data:`_ADDED`, :data:`_ADDED_PHYSICS`) are left out while they hold their default, so
+    that those stores' rows keep their keys.
     """
     plain = to_plain(sc)
     for key in _LABELS:
@@ -65,6 +71,9 @@ def scenario_json(sc: Scenario) -> str:
     for key, default in _ADDED.items():
         if getattr(sc, key) == default:
             plain.pop(key, None)
+    for key, default in _ADDED_PHYSICS.items():
+        if getattr(sc.physics, key) == default:
+            plain["physics"].pop(key, None)
     return json.dumps(plain, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
