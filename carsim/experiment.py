@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError, failure_fields
 from carsim.fast.dispatch import run_sampled_auto
 from carsim.kinematic_plant import KinematicPlant
 from carsim.metrics import Metric, agreement_metrics, tracking_metrics
+from carsim.physics.config import PhysicsConfig
 from carsim.plant import Plant
 from carsim.preflight import check_budget, estimate
 from carsim.roster import (
@@ -63,11 +64,34 @@ def make_single_track_plant(scenario: Scenario) -> Plant:
                             speed_gain=cfg.speed_gain)
 
 
+def physics_config(scenario: Scenario) -> PhysicsConfig:
+    """The MuJoCo car's configuration: the scenario's ``[physics]``, and with a ``[car]``
+    preset other than the shipped car, the car built to that preset
+    (:func:`carsim.physics.preset_car.preset_car`: mass, centre of mass, yaw inertia, track,
+    wheels, servos), the ``[physics]`` values the scenario sets taking precedence. Its tyres
+    are ``physics.tyre`` as for every car (point contacts by default); magic-formula tyres
+    take the preset's coefficients unless ``tyre_preset`` names others."""
+    from carsim.vehicle.presets import PRESETS, preset
+
+    vehicle = scenario.vehicle
+    if vehicle is None or vehicle == preset("paper"):
+        return scenario.physics
+    from carsim.physics.preset_car import preset_car  # compiles models: only when needed
+
+    default = PhysicsConfig()
+    given = {f.name: getattr(scenario.physics, f.name) for f in fields(PhysicsConfig)
+             if getattr(scenario.physics, f.name) != getattr(default, f.name)}
+    given["tyre"] = scenario.physics.tyre
+    given.setdefault("tyre_preset", vehicle.name if vehicle.name in PRESETS else "paper")
+    return preset_car(vehicle, **given)[1]
+
+
 def make_physics_plant(scenario: Scenario) -> Plant:
-    """The MuJoCo car built to the scenario's car parameters and physics options."""
+    """The MuJoCo car built to the scenario's car parameters and physics options
+    (:func:`physics_config`)."""
     from carsim.physics import MujocoPlant  # imports mujoco: only when needed
 
-    return MujocoPlant(scenario.physics, scenario.params)
+    return MujocoPlant(physics_config(scenario), scenario.params)
 
 
 def check_plant_car(plant: Plant, scenario: Scenario) -> None:

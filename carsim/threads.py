@@ -31,15 +31,16 @@ def cached_physics_plant(scenario: Scenario) -> Plant:
     """The scenario's MuJoCo plant, built once per thread and car configuration, then reused.
 
     A ``physics_factory`` for :func:`carsim.experiment.run_scenario`. The cache key is the
-    scenario's car parameters and :class:`~carsim.physics.PhysicsConfig` without its noise
-    seed (the seed is read only at :meth:`~carsim.physics.MujocoPlant.reset`, so it is set on
+    scenario's car parameters, its vehicle and :class:`~carsim.physics.PhysicsConfig`
+    without its noise seed (the seed is read only at
+    :meth:`~carsim.physics.MujocoPlant.reset`, so it is set on
     the cached plant); an unhashable configuration gets a fresh plant.
     """
     from carsim.experiment import make_physics_plant
 
     config = scenario.physics
     try:
-        key = (dataclasses.replace(config, seed=0), scenario.params)
+        key = (dataclasses.replace(config, seed=0), scenario.params, scenario.vehicle)
         hash(key)
     except TypeError:
         return make_physics_plant(scenario)
@@ -47,7 +48,9 @@ def cached_physics_plant(scenario: Scenario) -> Plant:
     plant = cache.get(key)
     if plant is None:
         plant = cache[key] = make_physics_plant(scenario)
-    plant.config = config  # type: ignore[attr-defined]
+    # The seed is read only at reset: the cached plant's own configuration with this seed.
+    cached = plant.config  # type: ignore[attr-defined]
+    plant.config = dataclasses.replace(cached, seed=config.seed)  # type: ignore[attr-defined]
     return plant
 
 

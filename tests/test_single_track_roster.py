@@ -73,3 +73,25 @@ def test_the_single_track_run_has_its_report(tmp_path) -> None:
     names = {p.name for p in (tmp_path / "r").iterdir()}
     assert {"single_track.csv", "difference_kinematic_vs_single_track.png"} <= names
     assert math.isfinite(result.value("single_track_sideslip_max"))
+
+
+@pytest.mark.slow
+def test_a_preset_builds_the_mujoco_car_to_it_and_the_cache_keys_on_it() -> None:
+    """``[car] preset`` builds the MuJoCo car to the preset (its mass, here); a cached
+    plant is not shared between two vehicles of one wheelbase."""
+    from carsim.experiment import physics_config
+    from carsim.physics import MujocoPlant
+    from carsim.threads import cached_physics_plant
+
+    sc = scenario_from_dict({"base": "circle", "car": {"preset": "f1tenth"},
+                             "scale_to_car": True}, "f.toml")
+    plant = MujocoPlant(physics_config(sc), sc.params)
+    m = plant.model
+    chassis = m.body("chassis").id
+    total = sum(float(m.body_mass[b]) for b in range(m.nbody) if m.body_rootid[b] == chassis)
+    assert total == pytest.approx(preset("f1tenth").m, rel=1e-9)
+    assert physics_config(get_scenario("circle")) == get_scenario("circle").physics
+    heavier = scenario_from_dict({"base": "circle", "car": {"preset": "f1tenth", "m": 5.0},
+                                  "scale_to_car": True}, "f.toml")
+    assert cached_physics_plant(sc) is not cached_physics_plant(heavier)
+    assert cached_physics_plant(sc) is cached_physics_plant(sc)
