@@ -26,6 +26,14 @@ from carsim.experiment import RunFailedError, RunResult, run_scenario
 from carsim.metric_names import check_tolerance_names, metric_names
 from carsim.metrics import Check, check_tolerances
 from carsim.outputs import claim, default_destination
+from carsim.overrides import (
+    Override,
+    add_set_option,
+    cli_overrides,
+    describe_overrides,
+    overrides_record,
+    resolve_with_overrides,
+)
 from carsim.plant import Plant
 from carsim.preflight import (
     MAX_FPS,
@@ -37,7 +45,6 @@ from carsim.preflight import (
 )
 from carsim.roster import ALIASES, DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario, get_scenario
-from carsim.scenario_file import resolve_scenario
 from carsim.version import __version__
 
 if TYPE_CHECKING:
@@ -134,6 +141,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--viewer", action="store_true",
                    help="watch the MuJoCo run live in MuJoCo's viewer (needs a display;"
                         " paced by --speedup, default real time)")
+    add_set_option(p)
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -157,7 +165,8 @@ def _apply_overrides(sc: Scenario, args: argparse.Namespace) -> Scenario:
     return sc
 
 
-def run_banner(sc: Scenario, plant: str | Sequence[str]) -> str:
+def run_banner(sc: Scenario, plant: str | Sequence[str],
+               overrides: Sequence[Override] = ()) -> str:
     """What will run, from the scenario as it is (overrides included), in a few lines."""
     s = sc.initial
     period = sc.control_period
@@ -175,6 +184,8 @@ def run_banner(sc: Scenario, plant: str | Sequence[str]) -> str:
     if any(noise) or latency:
         lines.append(f"  sensing: noise std (x, y, theta, psi) = {tuple(noise)}, latency"
                      f" {latency:g} s, seed {sc.physics.seed}")
+    if overrides:
+        lines.append(f"  --set: {describe_overrides(overrides)}")
     return "\n".join(lines)
 
 
@@ -302,7 +313,8 @@ def _shared_parser() -> argparse.ArgumentParser:
 def plan_command(argv: Sequence[str]) -> RunPlan:
     """Parse ``carsim run ...`` arguments (without the ``run``) into a checked plan."""
     args = _shared_parser().parse_args(["run", *argv])
-    return plan_run(_apply_overrides(resolve_scenario(args.scenario), args), args)
+    sc = resolve_with_overrides(args.scenario, cli_overrides(args))
+    return plan_run(_apply_overrides(sc, args), args)
 
 
 def skipped_checks(sc: Scenario, plant: str | Sequence[str]) -> list[str]:
@@ -337,7 +349,8 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
                   f" their metrics; add plants with --plant): {', '.join(skipped)}")
         for stale in dest.stale_removed:
             print(f"carsim: removed {stale.name}, left in {stale.parent} by a killed run")
-        print(run_banner(sc, plan.plant))
+        overrides = cli_overrides(args)
+        print(run_banner(sc, plan.plant, overrides))
         try:
             shown: list[ViewedPlant] = []
             viewed = video_plant(plan.plant)
@@ -375,7 +388,7 @@ def run_and_report(sc: Scenario, args: argparse.Namespace) -> RunResult:
             print("video: skipped (the run failed)")
         elif args.video:
             print(f"video: skipped ({_needs_video_plant('needs the MuJoCo car')})")
-        replaced = write_report(result, dest, video)
+        replaced = write_report(result, dest, video, overrides=overrides_record(overrides))
     if replaced.describe():
         print(f"carsim: {replaced.describe()}")
     print(summary_table(result))
@@ -391,8 +404,8 @@ def _cmd_list(_: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    sc = _apply_overrides(resolve_scenario(args.scenario), args)
-    return exit_status(run_and_report(sc, args))
+    sc = resolve_with_overrides(args.scenario, cli_overrides(args))
+    return exit_status(run_and_report(_apply_overrides(sc, args), args))
 
 
 def _format_checks(checks: Sequence[Check]) -> str:
@@ -406,10 +419,14 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from carsim.batch import RunFailure, run_batch
 
     names = args.scenarios or list(SCENARIOS)
+    overrides = cli_overrides(args)
     prepare_gl(video=False)  # the workers import mujoco and never render
     scenarios = []
+    if overrides:
+        print(f"carsim: every scenario with --set {describe_overrides(overrides)}",
+              file=sys.stderr)
     for name in names:
-        sc = resolve_scenario(name)
+        sc = resolve_with_overrides(name, overrides)
         if args.horizon is not None:
             sc = sc.with_(horizon=args.horizon)
         if not sc.tolerances:
@@ -474,6 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog=EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     v.add_argument("scenarios", nargs="*", help="names or .toml files (default: all built-in)")
     v.add_argument("--horizon", type=float, help="override every run's length [s]")
+    add_set_option(v)
     v.set_defaults(fn=_cmd_validate)
     from carsim.sweep import add_sweep_command  # light: imports nothing heavy until it runs
 
@@ -512,7 +530,9 @@ def scenario_main(name: str, argv: Sequence[str] | None = None) -> int:
 
     def run() -> int:
         args = p.parse_args(argv)
-        result = run_and_report(_apply_overrides(get_scenario(name), args), args)
+        overrides = cli_overrides(args)
+        sc = resolve_with_overrides(name, overrides) if overrides else get_scenario(name)
+        result = run_and_report(_apply_overrides(sc, args), args)
         # A script shows a scenario (a shortened one fails its checks by design); gating
         # on checks is `carsim run`'s and `carsim validate`'s job.
         return EXIT_RUN_FAILED if result.failure is not None else EXIT_PASSED

@@ -10,7 +10,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -133,7 +133,8 @@ def _failure_mark(result: RunResult) -> tuple[float, str, tuple[float, float] | 
 _PLOT_ERRORS = (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError)
 
 
-def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object] | None) -> None:
+def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object] | None,
+                 overrides: Mapping[str, object] | None = None) -> None:
     for label, traj in result.runs.items():
         traj.write_csv(folder / csv_name(label))
     mark = _failure_mark(result)
@@ -173,6 +174,7 @@ def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object
              (mark[0], mark[1], None) if mark is not None else None)
     doc = metrics_document(result)
     doc["plots_not_drawn"] = not_drawn
+    doc["overrides"] = _jsonable(dict(overrides or {}))
     (folder / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
     if video is not None and result.failure is None:
         video(folder / "video.mp4")
@@ -180,7 +182,8 @@ def _write_files(result: RunResult, folder: Path, video: Callable[[Path], object
 
 def write_report(result: RunResult, out_dir: str | os.PathLike[str] | Destination,
                  video: Callable[[Path], object] | None = None, *,
-                 force: bool = False) -> Replacement:
+                 force: bool = False,
+                 overrides: Mapping[str, object] | None = None) -> Replacement:
     """Write the report folder of ``result``, atomically, replacing only carsim's reports.
 
     Everything is written into a temporary sibling folder which then replaces ``out_dir``,
@@ -199,6 +202,9 @@ def write_report(result: RunResult, out_dir: str | os.PathLike[str] | Destinatio
         Writes the video to the given path (``video.mp4`` inside the folder).
     force : bool
         Replace a file or a folder that is not a carsim report (``out_dir`` a path only).
+    overrides : mapping of str to value, optional
+        The command line's ``--set`` keys and values, recorded as metrics.json's
+        ``"overrides"`` (``{}`` without any).
 
     Returns
     -------
@@ -206,10 +212,10 @@ def write_report(result: RunResult, out_dir: str | os.PathLike[str] | Destinatio
         The folder, and what the previous report there had (see ``describe()``).
     """
     if isinstance(out_dir, Destination):
-        _write_files(result, out_dir.tmp, video)
+        _write_files(result, out_dir.tmp, video, overrides)
         return out_dir.commit()
     with claim(out_dir, result.scenario.name, force=force) as dest:
-        _write_files(result, dest.tmp, video)
+        _write_files(result, dest.tmp, video, overrides)
         return dest.commit()
 
 

@@ -20,6 +20,7 @@ from typing import Any, TextIO
 from carsim.console import Progress
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.outputs import RENDERS_DIRNAME, check_report_name, folder_lock
+from carsim.overrides import Override, add_set_option, cli_overrides
 from carsim.roster import PHYSICS
 from carsim.sweep import canon
 from carsim.sweep.builtin import builtin_sweeps, describe, sweep_path
@@ -36,7 +37,7 @@ from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
 from carsim.sweep.resolve import check_points
 from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.runrow import run_row, versions
-from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep
+from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep, parse_sweep, read_toml
 from carsim.sweep.store import SweepStore
 
 #: Folder under ``renders/`` (in the working directory, as run reports) that holds one folder
@@ -274,6 +275,30 @@ def _one_line_errors(out_dir: Path) -> Iterator[None]:
                                  " the folder (the rows stored so far are kept)") from None
 
 
+def load_with_overrides(path: Path, overrides: Sequence[Override]) -> SweepSpec:
+    """The sweep file ``path`` with ``--set`` overrides added to its ``[set]`` table.
+
+    An override replaces the file's ``[set]`` value of the same key (written dotted or in a
+    table); a swept key cannot be overridden (the sweep's own error says so).
+    """
+    if not overrides:
+        return load_sweep(path)
+    doc = read_toml(path, "sweep file")
+    table = doc.get("set", {})
+    if not isinstance(table, dict):
+        return parse_sweep(doc, path)  # the spec's own error for a [set] that is no table
+    table = dict(table)
+    for o in overrides:
+        table.pop(o.key, None)
+        head, _, leaf = o.key.partition(".")
+        sub = table.get(head)
+        if leaf and isinstance(sub, dict):
+            table[head] = {k: v for k, v in sub.items() if k != leaf}
+        table[o.key] = o.value
+    doc["set"] = table
+    return parse_sweep(doc, path)
+
+
 def handle(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """The subcommand's handler; returns the exit status."""
     out = out if out is not None else sys.stdout
@@ -292,7 +317,7 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
     if args.file is None:
         raise ConfigurationError("give a sweep: a built-in name (see 'carsim sweep --list')"
                                  " or a sweep file (FILE.toml)")
-    spec = load_sweep(sweep_path(args.file))
+    spec = load_with_overrides(sweep_path(args.file), cli_overrides(args))
     out_dir = Path(args.out) if args.out else default_out(spec)
     if args.workers is not None and args.workers < 1:
         raise ConfigurationError(f"--workers {args.workers}: must be >= 1")
@@ -361,6 +386,7 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
                    help="add the runs to a store of another sweep definition (refused without)")
     p.add_argument("--pictures", action=argparse.BooleanOptionalAction, default=True,
                    help="draw the pictures and summary.md after running (default: on)")
+    add_set_option(p, "key of every run ([set] in the sweep file)")
 
 
 def add_sweep_command(subparsers: Any) -> argparse.ArgumentParser:
