@@ -459,6 +459,15 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_CHECK_FAILED if failed else EXIT_PASSED
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from carsim.compare import compare, format_comparison
+
+    doc, out = compare(args.reports, args.out, force=args.force, picture=args.picture)
+    print(format_comparison(doc))
+    print(f"comparison: {out}")
+    return EXIT_PASSED
+
+
 #: The top-level help's description (plain text: the help is not rendered as reST).
 DESCRIPTION = ("carsim: validate a car-like robot's tracking controller (dynamic feedback"
                " linearization,\nsteering limited to |psi| <= M) on the ideal kinematic model and"
@@ -496,6 +505,22 @@ def build_parser() -> argparse.ArgumentParser:
     from carsim.sweep import add_sweep_command  # light: imports nothing heavy until it runs
 
     add_sweep_command(sub)
+    c = sub.add_parser("compare", help="compare report folders: paths, errors, metrics",
+                       description="Compare report folders of carsim run (two controllers,"
+                                   " two cars, two seeds, ...): one picture of the paths and"
+                                   " tracking errors (compare.png), and a table of every"
+                                   " metric with its differences from the first report"
+                                   " (printed, and written as compare.md and compare.json).")
+    c.add_argument("reports", nargs="+", type=Path, metavar="REPORT",
+                   help="report folders written by carsim run (at least two)")
+    c.add_argument("--out", type=Path,
+                   help="folder of compare.png, compare.md and compare.json (default:"
+                        " renders/compare/ in the working directory)")
+    c.add_argument("--force", action="store_true",
+                   help="replace --out even if it is a folder carsim did not write")
+    c.add_argument("--picture", action=argparse.BooleanOptionalAction, default=True,
+                   help="draw compare.png (default: on)")
+    c.set_defaults(fn=_cmd_compare)
     return p
 
 
