@@ -23,16 +23,18 @@ import numpy as np
 from carsim.console import format_table
 from carsim.errors import ConfigurationError
 from carsim.outputs import MARKER_NAME, RENDERS_DIRNAME, claim, is_report_folder
+from carsim.roster import ROSTER
 
 #: Folder under ``renders/`` of the default ``--out``.
 COMPARE_DIRNAME = "compare"
-#: The run that is not drawn: the continuous-time ideal run, within micrometres of the
-#: sampled kinematic run it would hide.
-SKIPPED_RUNS = ("continuous",)
+#: The logs that are not drawn: continuous-time ideal runs, within micrometres of the
+#: sampled kinematic run they would hide.
+SKIPPED_CSVS = frozenset(r.csv_name for r in ROSTER.runs() if not r.sampled)
 #: Smallest tracking error drawn on the log axis [m] (an exact start would be log 0).
 ERROR_FLOOR = 1e-6
-#: Line style of each run kind in the picture (colour is the report's).
-RUN_STYLES = {"kinematic": "--", "physics": "-", "single_track": ":"}
+#: Line style of each logged run in the picture, by CSV stem: the roster's (the colour is
+#: the report's).
+RUN_STYLES = {Path(r.csv_name).stem: r.style.get("ls", "-") for r in ROSTER.runs()}
 #: Largest ratio of the paths' extents [-] drawn to scale; a longer, thinner picture (a
 #: lane change 30 m long and 3 m wide) is stretched across so that the paths stay apart.
 MAX_EQUAL_ASPECT = 4.0
@@ -106,7 +108,7 @@ def read_report(path: Path, label: str | None = None) -> Report:
     runs: dict[str, dict[str, np.ndarray]] = {}
     for name in doc.get("csv_columns") or {}:
         run = Path(name).stem
-        if run in SKIPPED_RUNS or not (path / name).is_file():
+        if name in SKIPPED_CSVS or not (path / name).is_file():
             continue
         try:
             runs[run] = _read_csv(path / name)

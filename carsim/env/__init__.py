@@ -59,7 +59,7 @@ from carsim.errors import CarsimError, ConfigurationError
 from carsim.experiment import check_plant_car
 from carsim.kinematics import CarState, w_from_steering
 from carsim.plant import Command, Measurement, Plant
-from carsim.roster import ROSTER, parse_plants, resolve
+from carsim.roster import PHYSICS, ROSTER, parse_plants, resolve
 from carsim.scenario import Scenario
 from carsim.scenario_file import resolve_scenario
 from carsim.timing import time_grid
@@ -107,7 +107,7 @@ class TrackEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, scenario: str | Scenario = "lane_change", plant: str = "physics", *,
+    def __init__(self, scenario: str | Scenario = "lane_change", plant: str = PHYSICS.name, *,
                  preview: Sequence[float] = DEFAULT_PREVIEW,
                  reward: str | RewardFn = "distance", max_error: float | None = None,
                  max_jerk: float = DEFAULT_MAX_JERK,
