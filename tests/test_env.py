@@ -164,3 +164,14 @@ def test_render_draws_the_car(plant: str) -> None:
     assert frame.std() > 5.0  # a picture, not a blank frame
     env.close()
     env.close()
+
+
+def test_the_preview_past_the_end_of_a_finite_reference_is_its_last_point() -> None:
+    sc = get_scenario("waypoints")
+    end = sc.reference.t_range[1]
+    env = TrackEnv(sc.with_(horizon=0.03), "kinematic", preview=(end + 5.0,))
+    obs, _ = env.reset()
+    last = sc.reference.sample_array(np.array([end]))[0, 0, :]
+    x, y, th = obs[0], obs[1], obs[2]
+    dx, dy = last[0] - x, last[1] - y
+    assert obs[STATE_SIZE] == pytest.approx(math.cos(th) * dx + math.sin(th) * dy, abs=1e-12)

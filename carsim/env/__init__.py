@@ -26,7 +26,8 @@ Observation
     state [m, m, rad, rad] (with the plant's sensor model: noise and latency of the MuJoCo
     car), the compensator state [m/s, m/s^2, -], and the reference ``preview`` seconds ahead
     as positions in the measured car frame (``dx`` forward, ``dy`` to the left) [m]; the
-    first default offset, 0 s, is the current tracking error seen from the car.
+    first default offset, 0 s, is the current tracking error seen from the car (past the
+    end of a reference defined on a finite interval, its last point).
 Reward
     ``-|p - p_ref|`` [m] of the true rear-axle position at the end of the step
     (``reward="distance"``), ``-|p - p_ref|^2`` (``"squared"``), or a callable
@@ -244,9 +245,7 @@ class TrackEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         if self._renderer is None:
             self._renderer = EnvRenderer(self.plant, *self.render_size)
         truth = self.plant.true_state()
-        t = float(self.times[self._k])
-        ref = self.scenario.reference.sample_array(t + np.array(self.preview))[:, 0, :]
-        return self._renderer.frame(truth, ref, self.scenario.params.L)
+        return self._renderer.frame(truth, self._preview_points(), self.scenario.params.L)
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -260,10 +259,17 @@ class TrackEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """The last measurement (what a controller would read at the current instant)."""
         return self._meas
 
+    def _preview_points(self) -> np.ndarray:
+        """The previewed reference positions [m], shape (K, 2); past the end of a reference
+        defined on a finite interval (waypoints), its last point."""
+        ref = self.scenario.reference
+        lo, hi = ref.t_range
+        t = np.clip(float(self.times[self._k]) + np.array(self.preview), lo, hi)
+        return ref.sample_array(t)[:, 0, :]
+
     def _observation(self) -> np.ndarray:
         m = self._meas
-        t = float(self.times[self._k])
-        ref = self.scenario.reference.sample_array(t + np.array(self.preview))[:, 0, :]
+        ref = self._preview_points()
         c, s = math.cos(m.theta), math.sin(m.theta)
         dx, dy = ref[:, 0] - m.x, ref[:, 1] - m.y
         rel = np.column_stack([c * dx + s * dy, -s * dx + c * dy]).ravel()
