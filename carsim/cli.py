@@ -1,4 +1,4 @@
-"""The ``carsim`` command line: ``list``, ``run``, ``validate``.
+"""The ``carsim`` command line: ``list``, ``run``, ``validate``, ``sweep``, ``compare``.
 
 Scenario scripts under ``scenarios/`` call :func:`scenario_main`, which takes the same
 options as ``carsim run``. Everything a run needs is checked before the simulation starts

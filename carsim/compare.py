@@ -309,9 +309,11 @@ def compare(paths: Sequence[Path], out: Path | None = None, *, force: bool = Fal
     doc = comparison(reports)
     dest_path = out if out is not None else default_out()
     resolved = Path(dest_path).resolve()
-    if any(resolved == r.path.resolve() for r in reports):
-        raise ConfigurationError(f"--out {dest_path} is one of the compared reports; choose"
-                                 " another folder")
+    inside = [r.path for r in reports
+              if resolved == r.path.resolve() or resolved in r.path.resolve().parents]
+    if inside:
+        raise ConfigurationError(f"--out {dest_path} is or holds the compared report"
+                                 f" {inside[0]}; choose another folder")
     with claim(dest_path, COMPARE_DIRNAME, force=force) as dest:
         name = None
         if picture:

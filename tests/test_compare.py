@@ -81,11 +81,13 @@ def test_a_carsim_folder_without_metrics_is_refused(two_cars, tmp_path) -> None:
         read_report(out)  # a comparison folder carries the marker, but it is no report
 
 
-@pytest.mark.parametrize("case", ["one", "twice", "out_is_input"])
+@pytest.mark.parametrize("case", ["one", "twice", "out_is_input", "out_holds_input"])
 def test_bad_arguments_are_refused(two_cars, tmp_path, case: str) -> None:
     a, b = two_cars
     paths, out, message = {"one": ([a], tmp_path / "o", "at least two"),
                            "twice": ([a, a], tmp_path / "o", "given twice"),
-                           "out_is_input": ([a, b], b, "one of the compared")}[case]
+                           "out_is_input": ([a, b], b, "is or holds the compared"),
+                           "out_holds_input": ([a, b], a.parent, "is or holds the compared"),
+                           }[case]
     with pytest.raises(ConfigurationError, match=message):
         compare(paths, out)

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from carsim.cli import build_parser, main, plan_command, run_banner
+from carsim.cli import build_parser, main, plan_command, run_banner, scenario_main
 from carsim.errors import ConfigurationError
 from carsim.overrides import parse_override, parse_overrides, resolve_with_overrides
 from carsim.scenario import get_scenario
@@ -77,6 +77,11 @@ def test_bad_keys_and_values_get_the_loaders_one_line_error(capsys, option: str,
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert f"--set {option}" in err  # names the override that is wrong
+
+
+def test_a_scenario_script_takes_set(capsys) -> None:
+    assert scenario_main("lane_change", ["--no-video", "--set", "car.X=1"]) == 2
+    assert "unknown key 'X'" in capsys.readouterr().err
 
 
 def test_validate_refuses_a_bad_override_before_running(capsys) -> None:
