@@ -598,6 +598,7 @@ def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
         return [draw_roa(spec, rows, out_dir)]
     if len(spec.axes) == 1:
         return [draw_1d(spec, rows, out_dir)]
-    if spec.plot == "lines":
-        return [draw_2d(spec, rows, out_dir), draw_lines(spec, rows, out_dir)]
+    if spec.plot == "lines":  # a categorical first axis has no lines: the map once
+        return list(dict.fromkeys([draw_2d(spec, rows, out_dir),
+                                   draw_lines(spec, rows, out_dir)]))
     return [draw_2d(spec, rows, out_dir)]

@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from carsim.atomic import atomic_path
-from carsim.roster import DEFAULT_PLANTS, PHYSICS, ROSTER
+from carsim.roster import DEFAULT_PLANTS, PHYSICS, ROSTER, pair_prefix, pairs
+from carsim.sweep.onset import onsets
 from carsim.sweep.spec import SPEED_KEY, SweepSpec
 from carsim.sweep.vocabulary import outcome_words, status_words
 from carsim.units import format_length, format_value, quantity, run_title
@@ -367,6 +368,32 @@ def _failure_cause(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
             f" {quantity(key).name}: {_side(key, marg, 'failed')}{rest}.")
 
 
+#: Tolerances of the onset of departure [m]: the envelope's 2 cm and a coarse 10 cm.
+ONSET_TOLERANCES = (0.02, 0.10)
+
+
+def onset_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+    """For a speed sweep: the a_y / (mu g) at which each pair of plants first parts by more
+    than each of :data:`ONSET_TOLERANCES`, per combination of the other axes
+    (:func:`carsim.sweep.onset.onsets`: bracketed by neighbouring runs; a failed run counts
+    as beyond)."""
+    if SPEED_KEY not in spec.axis_keys:
+        return []
+    others = [a.key for a in spec.axes if a.key != SPEED_KEY]
+    out: list[str] = []
+    for a, b in pairs(spec.plants):
+        metric = pair_prefix(a.name, b.name) + ENVELOPE_METRIC
+        if not any(_num(r.get(metric)) is not None for r in rows):
+            continue
+        for tol in ONSET_TOLERANCES:
+            for o in onsets(rows, metric, tol, by=others):
+                group = ", ".join(f"{quantity(k).name} = {format_value(k, v)}"
+                                  for k, v in o.group)
+                out.append(f"- {a.title} vs {b.title}, {format_length(tol)}"
+                           + (f", {group}" if group else "") + f": {o.describe()}.")
+    return out
+
+
 def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     """Where physics stays within the distance tolerance of the ideal model."""
     tol = _tolerance(rows)
@@ -579,6 +606,7 @@ def write_summary(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path
                                                 for k, v in status.most_common())
               + f"; {wall:.0f} s of run time in total.", ""]
     for title, body in (("Envelope", envelope_lines(spec, rows)),
+                        ("Onset of departure", onset_lines(spec, rows)),
                         ("Region of attraction", roa_lines(spec, rows)),
                         ("Failures", failure_lines(rows)),
                         ("Error budget: soft-contact creep", creep_lines(spec, rows)
