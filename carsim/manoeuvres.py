@@ -184,7 +184,6 @@ def drive_mujoco(plant: MujocoPlant, manoeuvre: Manoeuvre, period: float = 0.01)
     frame at the step's end; tests/test_tyres_timing.py).
     """
     M = plant.params.M
-    h = plant.timestep
     n = int(round(manoeuvre.duration / period))
     psi0 = manoeuvre.steering(0.0)
     plant.reset(CarState(0.0, 0.0, 0.0, psi0), manoeuvre.speed(0.0))
@@ -194,7 +193,7 @@ def drive_mujoco(plant: MujocoPlant, manoeuvre: Manoeuvre, period: float = 0.01)
     def record(k: int, t: float) -> None:
         dg = plant.diagnostics()
         r, vx = dg["yaw_rate"], dg["speed"]
-        vy = dg["lateral_slip"] + 0.5 * h * r * vx + r * x_cg
+        vy = dg["lateral_slip"] + r * x_cg  # lateral_slip: the mid-step frame's
         v = math.hypot(vx, vy)
         rows[k] = (t, dg["psi"], v, r, math.atan2(vy, vx), v * r)
 

@@ -25,6 +25,9 @@ SAME_MOTION_TOL = 1e-9
 #: The corrected slip against the pose-derived one: the midpoint frame is exact to the
 #: second order in the step's rotation (h r ~ 1e-3 rad).
 RATIO_TOL = 1e-5
+#: The creep prediction against the slip: the budget's first-order model of the soft
+#: contact (the sweeps found it to within 0.2 % below mu g).
+CREEP_TOL = 5e-3
 
 
 def _one_step(h: float) -> tuple[MujocoPlant, np.ndarray, np.ndarray]:
@@ -68,16 +71,27 @@ def test_pose_and_velocity_sensors_of_a_step_describe_the_same_motion(h: float) 
 def test_slip_in_the_mid_step_frame_is_the_motion(h: float) -> None:
     p, q0, q1 = _one_step(h)
     dg = p.diagnostics()
-    corrected = dg["lateral_slip"] + 0.5 * h * dg["yaw_rate"] * dg["speed"]
-    assert corrected / _pose_slip(q0, q1, h) == pytest.approx(1.0, abs=RATIO_TOL)
+    end_frame = dg["lateral_slip"] - 0.5 * h * dg["yaw_rate"] * dg["speed"]  # the sensor's
+    assert dg["lateral_slip"] / _pose_slip(q0, q1, h) == pytest.approx(1.0, abs=RATIO_TOL)
+    assert abs(end_frame / _pose_slip(q0, q1, h) - 1.0) > 0.1  # the sensor alone is not
 
 
-@pytest.mark.xfail(reason="the logged lateral_slip is still the end-of-step frame's (logged /"
-                          " pose-derived = 1.14, 1.33, 2.00 at h = 0.5, 1, 2 ms); the fix"
-                          " changes MujocoPlant.diagnostics and carsim.fast.plant.diagnostics"
-                          " together, which carsim/fast's restructuring owns", strict=True)
 def test_logged_lateral_slip_is_the_motion() -> None:
     h = 1e-3
     p, q0, q1 = _one_step(h)
     assert p.diagnostics()["lateral_slip"] / _pose_slip(q0, q1, h) == pytest.approx(
         1.0, abs=RATIO_TOL)
+
+
+@pytest.mark.parametrize("h", [0.5e-3, 1e-3, 2e-3])
+def test_the_creep_prediction_is_the_logged_slip_and_the_motion(h: float) -> None:
+    """On the steady circle (0.44 mu g) the logged slip is the predicted creep
+    a_c (tau_c - h) / 2, at every timestep: the budget books no sensor timing as creep."""
+    from carsim.sweep.runrow import creep_prediction
+
+    p, q0, q1 = _one_step(h)
+    dg = p.diagnostics()
+    a_c = abs(dg["speed"] * dg["yaw_rate"])
+    predicted = float(creep_prediction(np.array([a_c]), 0.004, h)[0])
+    assert abs(dg["lateral_slip"]) / predicted == pytest.approx(1.0, abs=CREEP_TOL)
+    assert abs(_pose_slip(q0, q1, h)) / predicted == pytest.approx(1.0, abs=CREEP_TOL)

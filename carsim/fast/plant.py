@@ -396,7 +396,7 @@ def diagnostics(sd: np.ndarray, pc: PlantConstants, ps: Record, out: np.ndarray,
         ps.has_last = 0
     psi_cmd = ps.cmd_psi
     out[0, k] = vx
-    out[1, k] = vy
+    out[1, k] = vy + 0.5 * pc.dt * sd[ig + 2] * vx  # in the mid-step frame (MujocoPlant)
     out[2, k] = fvy * math.cos(psi) - fvx * math.sin(psi)
     out[3, k] = sd[ig + 2]
     out[4, k] = psi

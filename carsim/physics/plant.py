@@ -414,8 +414,12 @@ class MujocoPlant:
 
         Keys
         ----
-        speed, lateral_slip : forward and lateral velocity of the rear-axle site in the
-            chassis frame [m/s] (lateral = violation of the rear constraint (1));
+        speed, lateral_slip : forward and lateral velocity of the rear-axle site [m/s]
+            (lateral = violation of the rear constraint (1)): the velocity sensors hold the
+            velocity that moved the car over the last step, in the chassis frame at its
+            end; the sideways motion over the step is seen in the frame at its midpoint,
+            half a step's rotation earlier: ``lateral_slip = v_y + h r v_x / 2``
+            (``tests/test_tyres_timing.py`` checks it against the car's own poses);
         front_slip : velocity of the front-axle midpoint across the bicycle wheel [m/s];
         yaw_rate : [rad/s]; psi, psi_cmd, steer_error : achieved / commanded steering [rad];
         speed_cmd : commanded u1 [m/s]; wheel_speed : mean rear wheel rate x r_eff [m/s];
@@ -441,7 +445,7 @@ class MujocoPlant:
         psi_cmd = self._cmd_psi
         out = {
             "speed": vx,
-            "lateral_slip": vy,
+            "lateral_slip": vy + 0.5 * self.timestep * sd[ig + 2] * vx,
             "front_slip": fvy * math.cos(psi) - fvx * math.sin(psi),
             "yaw_rate": sd[ig + 2],
             "psi": psi,

@@ -134,15 +134,29 @@ def _run_outcomes(sc: Scenario, kind: PlantKind, failed_label: str, exc: BaseExc
     return outcomes, metrics
 
 
+def creep_prediction(a_c: np.ndarray, tau_c: float, h: float) -> np.ndarray:
+    """Sideways creep speed [m/s] of a point-contact tyre at centripetal acceleration
+    ``a_c`` [m/s^2]: ``a_c (tau_c - h) / 2`` for contact time constant ``tau_c`` and physics
+    step ``h`` [s].
+
+    The soft friction constraint lets the contact slide at ``a_c tau_c / 2``, read in the
+    frame at the end of each step; the car's own motion, seen in the frame at the middle of
+    the step (as ``lateral_slip`` is logged), is half a step's rotation less:
+    ``a_c h / 2`` (measured on the car's poses, ``tests/test_tyres_timing.py``).
+    """
+    return 0.5 * (tau_c - h) * a_c
+
+
 def _creep(result: RunResult, tau_c: float) -> dict[str, float]:
-    """Error budget: lateral creep predicted ``a_c tau_c / 2`` against the measured slip."""
+    """Error budget: the lateral creep predicted (:func:`creep_prediction`) against the
+    measured slip."""
     traj = result.runs[PHYSICS.compared.label]
     if "lateral_slip" not in traj.signals or len(traj.t) < 3:
         return {}
     speed = traj.signals.get("speed", traj.u1)
     a_c = np.abs(speed * np.gradient(traj.theta, traj.t))
     a_c[np.abs(speed) < _MIN_SPEED] = 0.0
-    pred = 0.5 * tau_c * a_c
+    pred = creep_prediction(a_c, tau_c, result.scenario.physics.timestep)
     slip = np.abs(traj.signals["lateral_slip"])
     pred_rms = float(np.sqrt(np.mean(pred * pred)))
     slip_rms = float(np.sqrt(np.mean(slip * slip)))
