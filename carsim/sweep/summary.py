@@ -7,7 +7,7 @@ failed and why; where along each axis the physics car stays within the distance 
 the ideal one (in units of ``a_y / (μ g)`` for a speed axis); the region of attraction of a
 start-pose sweep, the sampled ideal run against the MuJoCo car (the same loop) and the
 continuous against the sampled ideal run; and the error-budget test: whether the measured
-lateral slip follows the soft-contact creep ``a_c tau_c / 2``. Statuses and outcomes are said
+lateral slip follows the soft-contact creep ``a_c (tau_c - h) / 2``. Statuses and outcomes are said
 in the words of :mod:`carsim.sweep.vocabulary`.
 """
 
@@ -548,7 +548,7 @@ def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def creep_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
-    """The error budget: measured slip against the creep prediction a_c tau_c / 2."""
+    """The error budget: measured slip against the creep prediction a_c (tau_c - h) / 2."""
     judged = [(r, q) for r in rows
               if (_num(r.get("creep_pred_rms")) or 0) > CREEP_FLOOR
               and (q := _num(r.get("slip_ratio"))) is not None]
@@ -558,7 +558,7 @@ def creep_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     lo, hi = CREEP_BAND
     inside = [(r, q) for r, q in judged if lo <= q <= hi]
     qs = [q for _, q in judged]
-    out = [f"- Measured / predicted lateral slip (RMS over the run, prediction a_c·τ_c/2"
+    out = [f"- Measured / predicted lateral slip (RMS over the run, prediction a_c·(τ_c − h)/2"
            f" from the physics car's own turn rate): median {statistics.median(qs):.4f},"
            f" range {min(qs):.4f}–{max(qs):.4f} over {len(judged)} runs;"
            f" {len(inside)} of them within a factor 2."]
