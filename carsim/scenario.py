@@ -16,6 +16,7 @@ from carsim.controller import (
     WSource,
     check_reference,
 )
+from carsim.controllers import DFL_KIND, ControllerSpec, PythonController
 from carsim.errors import ConfigurationError, check_finite
 from carsim.kinematics import CarParams, CarState, w_from_steering
 from carsim.metric_names import check_tolerance_names
@@ -98,6 +99,9 @@ class Scenario:
         None: the ``paper`` preset (the shipped MuJoCo car). Its wheelbase is ``params.L``.
     single_track : SingleTrackConfig
         How the single-track plant is simulated (``[single_track]``).
+    control : ControllerSpec
+        The controller the runs use (``[controller]``; :mod:`carsim.controllers`): by
+        default ``dfl``, the paper's law with ``gains``, ``policy`` and ``w_source``.
     """
 
     name: str
@@ -118,6 +122,7 @@ class Scenario:
     plants: tuple[str, ...] | None = None
     vehicle: VehicleParams | None = None
     single_track: SingleTrackConfig = field(default_factory=SingleTrackConfig)
+    control: ControllerSpec = field(default_factory=ControllerSpec)
 
     @property
     def steady_seconds(self) -> float:
@@ -140,6 +145,10 @@ class Scenario:
                 f"scenario {self.name!r}: the vehicle {self.vehicle.name!r} has wheelbase"
                 f" l_f + l_r = {self.vehicle.L!r} m but [car] L = {self.params.L!r} m; set l_f"
                 " and l_r (not L) to change a preset's wheelbase")
+        if not isinstance(self.control, ControllerSpec):
+            raise ConfigurationError(
+                f"scenario {self.name!r}: control must be a carsim.controllers.ControllerSpec,"
+                f" got {type(self.control).__name__}")
         check_reference(self.reference)
         check_finite(f"scenario {self.name!r}", u1=self.u1, p1=self.p1, horizon=self.horizon,
                      control_period=self.control_period)
@@ -189,10 +198,17 @@ class Scenario:
         check_tolerance_names(f"scenario {self.name!r}", self.tolerances,
                               self.reference.goal is not None)
 
-    def controller(self) -> DFLController:
-        """A fresh controller for this scenario."""
-        return DFLController(self.params, self.gains, self.reference, self.policy,
-                             self.w_source)
+    def controller(self) -> DFLController | PythonController:
+        """A fresh controller for this scenario, as the closed loops drive it.
+
+        The paper's law (``control.kind == "dfl"``) is the :class:`DFLController` itself,
+        which the compiled loops run; any other kind is built from ``control`` and wrapped
+        in a :class:`~carsim.controllers.PythonController`.
+        """
+        if self.control.kind == DFL_KIND:
+            return DFLController(self.params, self.gains, self.reference, self.policy,
+                                 self.w_source)
+        return PythonController(self.control.build(), self, self.policy.steering_margin)
 
     def with_(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated again).

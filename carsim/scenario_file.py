@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from carsim.controller import Gains, SingularityPolicy
+from carsim.controllers import BUILTIN, DFL_KIND, ControllerSpec
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.kinematics import CarParams, CarState
 from carsim.metric_names import every_metric_name
@@ -62,6 +63,8 @@ _TOP: dict[str, tuple[tuple[type, ...], str]] = {
     "physics": ((dict,), "a table"),
     "tolerances": ((dict,), "a table of metric = upper bound"),
     "single_track": ((dict,), "a table"),
+    "controller": ((dict,), "a table: kind = a built-in controller or 'module:Class', and its"
+                            " parameters"),
     "scale_to_car": ((bool, *_NUM), "true (scale the base's geometry by the [car]'s wheelbase"
                                      " over the base's) or a length scale > 0"),
     "plant": ((str, list), "a plant name or a list of them (e.g. [\"kinematic\", \"physics\"])"),
@@ -184,6 +187,23 @@ def _car(where: str, table: dict[str, Any], fields: dict[str, Any]) -> None:
     fields["vehicle"] = vehicle
 
 
+def _controller(where: str, table: dict[str, Any], base: ControllerSpec | None) -> ControllerSpec:
+    """The ``[controller]`` table: ``kind`` and its parameters, merged into the base's when
+    the kind is the base's (or not given)."""
+    table = dict(table)
+    kind = table.pop("kind", base.kind if base is not None else DFL_KIND)
+    if not isinstance(kind, str):
+        raise ConfigurationError(
+            f"{where} [controller]: kind must be a string: one of {', '.join(BUILTIN)} or"
+            f" 'module:Class', got {type(kind).__name__} {kind!r}")
+    params = dict(base.params) if base is not None and base.kind == kind else {}
+    params.update(table)
+    try:
+        return ControllerSpec(kind, tuple(params.items()))
+    except ConfigurationError as exc:
+        raise ConfigurationError(f"{where} {exc}") from None
+
+
 def scenario_from_dict(doc: dict[str, Any], where: str = "scenario") -> Scenario:
     """Build a validated :class:`Scenario` from a parsed TOML document.
 
@@ -259,6 +279,8 @@ def _scenario_from_dict(doc: dict[str, Any], where: str) -> Scenario:
                 raise ConfigurationError(
                     f"{where} [{table}]: needs keys {', '.join(names)} ({exc})"
                 ) from None
+    if "controller" in doc:
+        fields["control"] = _controller(where, doc["controller"], fields.get("control"))
     if "tolerances" in doc:  # extends (and may tighten or loosen) the base's checks
         tol = dict(fields.get("tolerances", {}))
         known = every_metric_name()  # the plant choice is checked at run time

@@ -14,16 +14,20 @@ Two forms:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import numpy as np
 
 from carsim.console import ProgressFn
 from carsim.controller import DFLController, coast_inputs, tracking_inputs
 from carsim.errors import ConfigurationError, SimulationError
+from carsim.events import PolicyEvent
 from carsim.flatness import extended_rhs
-from carsim.kinematics import CarState, steering_from_w, w_from_steering
-from carsim.plant import Measurement, Plant, QposPlant
+from carsim.kinematic_plant import KinematicPlant
+from carsim.kinematics import CarParams, CarState, steering_from_w, w_from_steering
+from carsim.plant import Command, Measurement, Plant, QposPlant
+from carsim.references import Reference
 from carsim.roster import KINEMATIC
 from carsim.timing import time_grid
 from carsim.trajectory import Trajectory
@@ -41,6 +45,29 @@ PARTIAL_ATTRIBUTE = "partial_trajectory"
 #: One piece of the continuous-time solution: (t_start, t_end, dense output callable
 #: t -> states of shape (6, n), or the constant state of a parked car, shape (6,)).
 Segment = tuple[float, float, "Callable[[np.ndarray], np.ndarray] | np.ndarray"]
+
+class LoopController(Protocol):
+    """A controller as the sampled loop drives it: :class:`DFLController`, or any
+    :class:`carsim.controllers.Controller` through :class:`carsim.controllers.PythonController`
+    (which may also log ``signals()``: CSV columns ``ctrl_{name}``)."""
+
+    @property
+    def params(self) -> CarParams: ...
+
+    @property
+    def reference(self) -> Reference: ...
+
+    @property
+    def events(self) -> Sequence[PolicyEvent]: ...
+
+    def reset(self, measurement: Measurement, u1: float, p1: float = 0.0) -> None: ...
+
+    def update(self, measurement: Measurement, period: float) -> Command: ...
+
+
+#: Prefix of the CSV columns of a controller's own signals.
+SIGNAL_PREFIX = "ctrl_"
+
 
 def attach_partial(exc: BaseException, build: Callable[[], Trajectory]) -> None:
     """Attach the log up to the failure (``build()``) to ``exc``, if it can be built.
@@ -61,22 +88,24 @@ def take_partial(exc: BaseException) -> Trajectory | None:
     return exc.__dict__.pop(PARTIAL_ATTRIBUTE, None) if hasattr(exc, "__dict__") else None
 
 
-def check_initial(controller: DFLController, initial: CarState, u1: float) -> None:
+def check_initial(controller: LoopController, initial: CarState, u1: float) -> None:
     """Refuse an initial state the closed loops cannot start from (steering, speed)."""
     w_from_steering(initial.psi, controller.params.M)  # raises outside (-M, M)
     if not math.isfinite(u1):
         raise ConfigurationError(f"initial speed u1(0) = {u1!r} is not finite")
 
 
-def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: float,
+def run_sampled(controller: LoopController, plant: Plant, initial: CarState, u1: float,
                 p1: float, horizon: float, period: float, label: str,
                 progress: ProgressFn | None = None) -> Trajectory:
     """Run the sampled-data closed loop.
 
     Parameters
     ----------
-    controller : DFLController
-        The tracking controller; reset here.
+    controller : LoopController
+        The tracking controller; reset here. If it has ``signals()`` (a
+        :class:`~carsim.controllers.PythonController`), the signals are logged after each
+        update as ``ctrl_{name}``.
     plant : Plant
         Kinematic or physics plant; reset here at ``initial`` moving at ``u1``.
     initial : CarState
@@ -115,6 +144,8 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
     cmd_log: list[tuple[float, float, float, float, float]] = []
     diag_log: list[tuple[float, ...]] = []
     diag_names = tuple(plant.diagnostics())
+    signals_of = getattr(controller, "signals", None)
+    ctrl_log: list[dict[str, float]] | None = [] if callable(signals_of) else None
     # A physics plant exposes its generalized positions for rendering; the ideal one does not.
     qpos_of = plant.qpos if isinstance(plant, QposPlant) else None
     qpos_log: list[np.ndarray] | None = [] if qpos_of is not None else None
@@ -136,6 +167,12 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
         comp, inputs = cmds[:, :3], cmds[:, 3:]
         diag_arr = np.array(diagl, dtype=float).reshape(m, len(diag_names))
         signals = {name: diag_arr[:, i].copy() for i, name in enumerate(diag_names)}
+        if ctrl_log:
+            names = list(ctrl_log[0])
+            rows = [[row.get(k, math.nan) for k in names] for row in ctrl_log[:m]]
+            rows += [[math.nan] * len(names)] * (m - len(rows))
+            arr = np.array(rows, dtype=float).reshape(m, len(names))
+            signals.update({SIGNAL_PREFIX + k: arr[:, i].copy() for i, k in enumerate(names)})
         qpos = np.array(qposl) if qposl is not None else None
         ref = controller.reference.sample_array(tm)
         return Trajectory(label, tm, state, measured, comp, inputs, ref, controller.params.M,
@@ -152,6 +189,8 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
             diag_log.append(tuple(diag[name] for name in diag_names))
             cmd = controller.update(meas, period)
             cmd_log.append((cmd.u1, cmd.p1, cmd.w, cmd.mu1, cmd.mu2))
+            if ctrl_log is not None:
+                ctrl_log.append(signals_of())  # type: ignore[misc]
             if k + 1 < n:
                 m = plant.advance(cmd, period)
                 # The controller's clock is the grid: a delayed measurement is still used at
@@ -168,10 +207,14 @@ def run_sampled(controller: DFLController, plant: Plant, initial: CarState, u1: 
     return log(n)
 
 
-def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: float,
+def run_continuous(controller: LoopController, initial: CarState, u1: float, p1: float,
                    horizon: float, period: float,
                    label: str = KINEMATIC.runs[0].label) -> Trajectory:
     """Integrate the ideal closed loop (11)+(17)+(27) in continuous time.
+
+    A controller other than :class:`DFLController` has no continuous-time law: its
+    "continuous" run is the sampled loop through the ideal plant (the same as its sampled
+    kinematic run, so its ``sampling_*`` metrics are zero by construction).
 
     The law is evaluated at every integrator stage; the result is sampled (dense output) at
     the grid ``0, period, ..., horizon``. The singularity policy acts at the instant
@@ -184,6 +227,9 @@ def run_continuous(controller: DFLController, initial: CarState, u1: float, p1: 
     """
     from scipy.integrate import solve_ivp  # only here: scipy dominates carsim's import time
 
+    if not isinstance(controller, DFLController):
+        return run_sampled(controller, KinematicPlant(controller.params), initial, u1, p1,
+                           horizon, period, label)
     check_initial(controller, initial, u1)
     t_grid = time_grid(horizon, period)
     params = controller.params
@@ -295,5 +341,5 @@ def _continuous_log(controller: DFLController, segments: list[Segment],
                       inputs, ref, params.M, None, {}, tuple(controller.events))
 
 
-__all__ = ["PARTIAL_ATTRIBUTE", "attach_partial", "check_initial", "run_continuous",
+__all__ = ["PARTIAL_ATTRIBUTE", "SIGNAL_PREFIX", "LoopController", "attach_partial", "check_initial", "run_continuous",
            "run_sampled", "take_partial", "time_grid"]

@@ -22,7 +22,7 @@ from carsim.controller import DFLController
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
 from carsim.plant import Plant
-from carsim.simulate import run_sampled
+from carsim.simulate import LoopController, run_sampled
 from carsim.trajectory import Trajectory
 
 #: Environment variable choosing the loop: ``auto`` (default) or ``python``.
@@ -53,7 +53,7 @@ def compiled_unavailable() -> str | None:
     return None
 
 
-def run_sampled_auto(controller: DFLController, plant: Plant, initial: CarState, u1: float,
+def run_sampled_auto(controller: LoopController, plant: Plant, initial: CarState, u1: float,
                      p1: float, horizon: float, period: float, label: str,
                      progress: ProgressFn | None = None,
                      note: NoteFn | None = None) -> tuple[Trajectory, str]:
@@ -65,7 +65,9 @@ def run_sampled_auto(controller: DFLController, plant: Plant, initial: CarState,
     """
     tell = note if note is not None else say
     why = compiled_unavailable()
-    if why is None and isinstance(plant, KinematicPlant):
+    if why is None and not isinstance(controller, DFLController):
+        why = f"controller {getattr(controller, 'name', type(controller).__name__)} is Python"
+    elif why is None and isinstance(plant, KinematicPlant):
         from carsim.fast import kinematic
 
         why = kinematic.unsupported_reason(controller, plant)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from carsim.controllers import ControllerSpec
 from carsim.scenario import Scenario
 from carsim.vehicle.options import SingleTrackConfig
 
@@ -24,7 +25,8 @@ from carsim.vehicle.options import SingleTrackConfig
 #: plant choice, which the run key holds on its own).
 _LABELS = ("name", "description", "plants")
 #: Scenario fields added after sweep stores existed, with their defaults.
-_ADDED: dict[str, Any] = {"vehicle": None, "single_track": SingleTrackConfig()}
+_ADDED: dict[str, Any] = {"vehicle": None, "single_track": SingleTrackConfig(),
+                          "control": ControllerSpec()}
 
 
 def to_plain(obj: Any) -> Any:
