@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from carsim.console import format_table
+from carsim.controllers import DFL_KIND
 from carsim.experiment import RunResult
 from carsim.metrics import check_tolerances
 from carsim.outputs import Destination, Replacement, claim
@@ -67,6 +68,7 @@ def scenario_record(result: RunResult) -> dict[str, object]:
         "control_period": sc.control_period, "params": _jsonable(sc.params),
         "policy": _jsonable(sc.policy), "w_source": sc.w_source,
         "physics": _jsonable(sc.physics), "steady_window": sc.steady_seconds,
+        **({"controller": sc.control.describe()} if sc.control.kind != DFL_KIND else {}),
     }
 
 

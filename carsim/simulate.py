@@ -341,5 +341,6 @@ def _continuous_log(controller: DFLController, segments: list[Segment],
                       inputs, ref, params.M, None, {}, tuple(controller.events))
 
 
-__all__ = ["PARTIAL_ATTRIBUTE", "SIGNAL_PREFIX", "LoopController", "attach_partial", "check_initial", "run_continuous",
+__all__ = ["PARTIAL_ATTRIBUTE", "SIGNAL_PREFIX", "LoopController", "attach_partial",
+           "check_initial", "run_continuous",
            "run_sampled", "take_partial", "time_grid"]

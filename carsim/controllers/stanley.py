@@ -10,9 +10,9 @@ Robotics 23(9), 2006):
 
 ``psi`` the heading of the path at the point nearest the front axle relative to the car's,
 ``e`` the front axle's cross-track error (signed so that the term steers back onto the
-path: ``e = -cross_track`` with ``cross_track`` > 0 left of the path), ``v`` the speed. Here the path is the one the front
-axle traces when the rear axle follows the reference (``L`` ahead along its heading), so
-that a car on the reference has ``e = 0``.
+path: ``e = -cross_track`` with ``cross_track`` > 0 left of the path), ``v`` the speed.
+Here the path is the one the front axle traces when the rear axle follows the reference
+(``L`` ahead along its heading), so that a car on the reference has ``e = 0``.
 """
 
 from __future__ import annotations

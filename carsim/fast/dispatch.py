@@ -65,8 +65,9 @@ def run_sampled_auto(controller: LoopController, plant: Plant, initial: CarState
     """
     tell = note if note is not None else say
     why = compiled_unavailable()
-    if why is None and not isinstance(controller, DFLController):
-        why = f"controller {getattr(controller, 'name', type(controller).__name__)} is Python"
+    if not isinstance(controller, DFLController):
+        why = why or (f"the controller {getattr(controller, 'name', type(controller).__name__)}"
+                      " is written in Python (the compiled loop runs the paper's DFL only)")
     elif why is None and isinstance(plant, KinematicPlant):
         from carsim.fast import kinematic
 
