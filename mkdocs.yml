@@ -23,6 +23,7 @@ nav:
   - Scenarios: scenarios.md
   - The car: car.md
   - Plants: plants.md
+  - Controllers: controllers.md
   - Results: results.md
   - Reports: reports.md
   - Refusals and exit statuses: refusals.md
