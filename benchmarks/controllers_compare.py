@@ -12,12 +12,16 @@ from __future__ import annotations
 import sys
 import time
 
+import numpy as np
+
 from carsim.controllers import ControllerSpec
-from carsim.experiment import run_scenario
+from carsim.experiment import RunResult, run_scenario
 from carsim.scenario import get_scenario
 
 KINDS = ("dfl", "pure_pursuit", "stanley", "lqr")
 PLANTS = ["kinematic", "physics", "single_track"]
+#: The start's offset is gone after this time [s] (distances after it leave the start out).
+SETTLED = 10.0
 #: (column title, metric name) of the tables.
 COLUMNS = (
     ("kin RMS", "kinematic_rms_error"), ("MuJoCo RMS", "physics_rms_error"),
@@ -30,26 +34,38 @@ COLUMNS = (
 )
 
 
-def table(name: str) -> str:
-    """The Markdown table of scenario ``name``: one row per controller [m]."""
-    head = "| controller | " + " | ".join(c for c, _ in COLUMNS) + " | loops | wall [s] |"
-    rows = [head, "|" + "---|" * (len(COLUMNS) + 3)]
+def settled_distance(result: RunResult, a: str, b: str) -> float:
+    """Largest distance between runs ``a`` and ``b`` from :data:`SETTLED` on [m]."""
+    ra, rb = result.runs[a], result.runs[b]
+    keep = ra.t >= SETTLED
+    return float(np.max(np.hypot(ra.x - rb.x, ra.y - rb.y)[keep]))
+
+
+def table(name: str) -> None:
+    """Print the Markdown table of scenario ``name``: one row per controller."""
+    print("| controller | " + " | ".join(c for c, _ in COLUMNS)
+          + f" | kin–MuJoCo, t ≥ {SETTLED:g} s | kin–ST, t ≥ {SETTLED:g} s"
+          " | peak steering rate [rad/s] | loops | wall [s] |")
+    print("|" + "---|" * (len(COLUMNS) + 6))
     for kind in KINDS:
         sc = get_scenario(name).with_(control=ControllerSpec(kind))
         t0 = time.perf_counter()
         result = run_scenario(sc, plant=PLANTS)
         wall = time.perf_counter() - t0
-        cells = [f"{result.metrics[m].value:.4g}" for _, m in COLUMNS]
+        cells = [f"{result.metrics[m].value:.3g}" for _, m in COLUMNS]
+        cells += [f"{settled_distance(result, 'kinematic-sampled', 'physics'):.3g}",
+                  f"{settled_distance(result, 'kinematic-sampled', 'single_track'):.3g}",
+                  f"{np.max(np.abs(result.runs['kinematic-sampled'].u2)):.3g}"]
         loops = "/".join(sorted(set(result.loops.values())))
-        rows.append(f"| {kind} | " + " | ".join(cells) + f" | {loops} | {wall:.0f} |")
-    return "\n".join(rows)
+        print(f"| {kind} | " + " | ".join(cells) + f" | {loops} | {wall:.0f} |", flush=True)
 
 
 def main(names: list[str]) -> None:
     for name in names or ["lane_change", "circle"]:
         sc = get_scenario(name)
-        print(f"\n### {name}: {sc.description}\n\nerrors and distances in metres\n")
-        print(table(name), flush=True)
+        print(f"\n### {name}: {sc.description}\n\nerrors and distances in metres; kin = ideal"
+              " model (sampled loop), ST = single-track car\n", flush=True)
+        table(name)
 
 
 if __name__ == "__main__":

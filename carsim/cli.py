@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, NoReturn, cast
 import numpy as np
 
 from carsim.console import Progress, ProgressFn, format_table
+from carsim.controllers import DFL_KIND
 from carsim.errors import CarsimError, ConfigurationError
 from carsim.experiment import RunFailedError, RunResult, run_scenario
 from carsim.metric_names import check_tolerance_names, metric_names
@@ -171,6 +172,8 @@ def run_banner(sc: Scenario, plant: str | Sequence[str]) -> str:
         f" physics step {sc.physics.timestep * 1e3:g} ms, steady window {sc.steady_seconds:g} s",
         f"  car: L = {sc.params.L:g} m, M = {sc.params.M:.4g} rad",
     ]
+    if sc.control.kind != DFL_KIND:
+        lines.append(f"  controller: {sc.control.describe()}")
     noise, latency = sc.physics.noise_std, sc.physics.latency
     if any(noise) or latency:
         lines.append(f"  sensing: noise std (x, y, theta, psi) = {tuple(noise)}, latency"
