@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from carsim.controllers import ControllerSpec
-from carsim.experiment import RunResult, run_scenario
+from carsim.experiment import RunFailedError, RunResult, run_scenario
 from carsim.scenario import get_scenario
 
 KINDS = ("dfl", "pure_pursuit", "stanley", "lqr")
@@ -34,30 +34,47 @@ COLUMNS = (
 )
 
 
-def settled_distance(result: RunResult, a: str, b: str) -> float:
-    """Largest distance between runs ``a`` and ``b`` from :data:`SETTLED` on [m]."""
+def settled_distance(result: RunResult, a: str, b: str) -> str:
+    """Largest distance between runs ``a`` and ``b`` from :data:`SETTLED` on [m] (text)."""
+    if result.failure is not None or a not in result.runs or b not in result.runs:
+        return "—"
     ra, rb = result.runs[a], result.runs[b]
     keep = ra.t >= SETTLED
-    return float(np.max(np.hypot(ra.x - rb.x, ra.y - rb.y)[keep]))
+    return f"{np.max(np.hypot(ra.x - rb.x, ra.y - rb.y)[keep]):.3g}"
+
+
+def metric(result: RunResult, name: str) -> str:
+    """The metric ``name`` as text, ``—`` where its run did not complete."""
+    m = result.metrics.get(name)
+    return "—" if m is None else f"{m.value:.3g}"
 
 
 def table(name: str) -> None:
     """Print the Markdown table of scenario ``name``: one row per controller."""
     print("| controller | " + " | ".join(c for c, _ in COLUMNS)
           + f" | kin–MuJoCo, t ≥ {SETTLED:g} s | kin–ST, t ≥ {SETTLED:g} s"
-          " | peak steering rate [rad/s] | loops | wall [s] |")
-    print("|" + "---|" * (len(COLUMNS) + 6))
+          " | peak speed [m/s] | peak steering rate [rad/s] | loops | wall [s] | note |")
+    print("|" + "---|" * (len(COLUMNS) + 8))
     for kind in KINDS:
         sc = get_scenario(name).with_(control=ControllerSpec(kind))
         t0 = time.perf_counter()
-        result = run_scenario(sc, plant=PLANTS)
+        try:
+            result = run_scenario(sc, plant=PLANTS, keep_partial=True)
+            note = ""
+        except RunFailedError as exc:
+            result = exc.result
+            assert result.failure is not None
+            err = result.failure.error
+            note = f"{result.failure.plant} failed: {str(err).split(': ', 1)[-1]}"
         wall = time.perf_counter() - t0
-        cells = [f"{result.metrics[m].value:.3g}" for _, m in COLUMNS]
-        cells += [f"{settled_distance(result, 'kinematic-sampled', 'physics'):.3g}",
-                  f"{settled_distance(result, 'kinematic-sampled', 'single_track'):.3g}",
-                  f"{np.max(np.abs(result.runs['kinematic-sampled'].u2)):.3g}"]
+        kin = result.runs["kinematic-sampled"]
+        cells = [metric(result, m) for _, m in COLUMNS]
+        cells += [settled_distance(result, "kinematic-sampled", "physics"),
+                  settled_distance(result, "kinematic-sampled", "single_track"),
+                  f"{np.max(np.abs(kin.u1)):.3g}", f"{np.max(np.abs(kin.u2)):.3g}"]
         loops = "/".join(sorted(set(result.loops.values())))
-        print(f"| {kind} | " + " | ".join(cells) + f" | {loops} | {wall:.0f} |", flush=True)
+        print(f"| {kind} | " + " | ".join(cells) + f" | {loops} | {wall:.0f} | {note} |",
+              flush=True)
 
 
 def main(names: list[str]) -> None:
