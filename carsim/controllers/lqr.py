@@ -33,8 +33,8 @@ from carsim.controllers.path import ref_heading, ref_yaw_rate, wrap
 from carsim.errors import ConfigurationError, check_finite
 from carsim.plant import Measurement
 
-#: Rounding of the scheduling variables v_r [m/s] and w_r [rad/s]: the gain changes by
-#: far less than its own accuracy between two grid values at these speeds.
+#: Rounding of the scheduling variables v_r [m/s] and w_r [rad/s]: one DARE solve per
+#: 0.01 of either (about 180 on the lane change, one on the circle), not one per call.
 SCHEDULE_STEP = 1e-2
 #: Speed below which the steering holds the reference's (``atan(L w / v)`` is singular) [m/s].
 MIN_SPEED = 1e-3
