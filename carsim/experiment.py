@@ -333,7 +333,7 @@ def _metrics(sc: Scenario, runs: dict[str, Trajectory]) -> dict[str, Metric]:
     present = [kind.name for kind in ROSTER if kind.compared.label in runs]
     for kind in ROSTER:
         if kind.name in present and kind.own_metrics is not None:
-            metrics += resolve(kind.own_metrics)(runs[kind.compared.label])
+            metrics += resolve(kind.own_metrics)(runs[kind.compared.label], sc)
     for a, b in pairs(present):
         metrics += agreement_metrics(runs[b.compared.label], runs[a.compared.label],
                                      pair_prefix(a.name, b.name), (b.name, a.name)

@@ -4,10 +4,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from carsim.physics.config import SHIPPED, PhysicsConfig
 from carsim.trajectory import Trajectory
+
+
+class Scenario(Protocol):
+    """What the plants' metrics read of a scenario (:class:`carsim.scenario.Scenario`)."""
+
+    @property
+    def physics(self) -> PhysicsConfig: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,8 +103,58 @@ def agreement_metrics(physics: Trajectory, kinematic: Trajectory, prefix: str = 
     ]
 
 
-def physics_metrics(physics: Trajectory) -> list[Metric]:
-    """Slip and actuator tracking of the physics run (ground truth from the plant)."""
+#: Below this speed [m/s] the car's path curvature is undefined; creep prediction is 0 there.
+_MIN_SPEED = 1e-6
+
+
+def contact_of(sc: Scenario) -> tuple[float, float]:
+    """(mu, tau_c [s]) the physics car runs with: the scenario's if it sets them, else the
+    shipped model's (``carsim.physics.config.SHIPPED``, checked against car.xml)."""
+    mu0, tau0 = SHIPPED["friction"], SHIPPED["contact_timeconst"]
+    mu, tau = sc.physics.friction, sc.physics.contact_timeconst
+    return (float(mu) if mu is not None else mu0, float(tau) if tau is not None else tau0)
+
+
+def creep_prediction(a_c: np.ndarray, tau_c: float, h: float) -> np.ndarray:
+    """Sideways creep speed [m/s] of a point-contact tyre at centripetal acceleration
+    ``a_c`` [m/s^2]: ``a_c (tau_c - h) / 2`` for contact time constant ``tau_c`` and physics
+    step ``h`` [s].
+
+    The soft friction constraint lets the contact slide at ``a_c tau_c / 2``, read in the
+    frame at the end of each step; the car's own motion, seen in the frame at the middle of
+    the step (as ``lateral_slip`` is logged), is half a step's rotation less:
+    ``a_c h / 2`` (measured on the car's poses, ``tests/test_tyres_timing.py``).
+    """
+    return 0.5 * (tau_c - h) * a_c
+
+
+def creep_metrics(physics: Trajectory, tau_c: float, h: float) -> list[Metric]:
+    """The error budget: the point contacts' creep predicted (:func:`creep_prediction`,
+    from the car's own turn rate) against the measured lateral slip."""
+    s = physics.signals
+    if "lateral_slip" not in s or len(physics.t) < 3:
+        return []
+    speed = s.get("speed", physics.u1)
+    a_c = np.abs(speed * np.gradient(physics.theta, physics.t))
+    a_c[np.abs(speed) < _MIN_SPEED] = 0.0
+    pred = creep_prediction(a_c, tau_c, h)
+    slip = np.abs(s["lateral_slip"])
+    pred_rms = float(np.sqrt(np.mean(pred * pred)))
+    slip_rms = float(np.sqrt(np.mean(slip * slip)))
+    return [
+        Metric("creep_pred_max", float(pred.max()), "m/s",
+               "largest predicted creep a_c (tau_c - h) / 2 of the point contacts"),
+        Metric("creep_pred_rms", pred_rms, "m/s", "RMS of the predicted creep"),
+        Metric("car_lat_accel_max", float(a_c.max()), "m/s^2",
+               "largest centripetal acceleration of the car from its own turn rate"),
+        Metric("slip_ratio", slip_rms / pred_rms if pred_rms > 0 else math.nan, "-",
+               "RMS measured lateral slip over RMS predicted creep (nan: no turn)"),
+    ]
+
+
+def physics_metrics(physics: Trajectory, scenario: Scenario | None = None) -> list[Metric]:
+    """Slip and actuator tracking of the physics run (ground truth from the plant), and,
+    given its scenario and point-contact tyres, the creep budget (:func:`creep_metrics`)."""
     out: list[Metric] = []
     s = physics.signals
     if "lateral_slip" in s:
@@ -123,6 +182,8 @@ def physics_metrics(physics: Trajectory) -> list[Metric]:
             Metric("speed_error_max", float(np.abs(dv).max()), "m/s",
                    "largest |commanded - achieved rear-axle speed|"),
         ]
+    if scenario is not None and scenario.physics.tyre == "contact":
+        out += creep_metrics(physics, contact_of(scenario)[1], scenario.physics.timestep)
     return out
 
 
@@ -173,7 +234,7 @@ _LIMITS = {"steering_rate_limited": "steering-rate", "steering_angle_limited": "
            "acceleration_limited": "acceleration"}
 
 
-def single_track_metrics(traj: Trajectory) -> list[Metric]:
+def single_track_metrics(traj: Trajectory, scenario: Scenario | None = None) -> list[Metric]:
     """Sideslip, lateral acceleration and the limits that bound, of the single-track run.
 
     A limit flag of the plant is 1 for a control period in which that limit held the

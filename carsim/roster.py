@@ -92,7 +92,8 @@ class PlantKind:
     config_table : str or None
         The scenario table that configures it (``[physics]``), None if none.
     own_metrics : str or callable or None
-        ``Trajectory -> list[Metric]`` of its compared run (e.g. slip, actuator tracking).
+        ``(Trajectory, Scenario) -> list[Metric]`` of its compared run (e.g. slip, actuator
+        tracking, the creep budget).
     own_metric_names : tuple of str
         The names ``own_metrics`` returns (what a tolerance may name before a run).
     internal_metrics : str or callable or None
@@ -160,7 +161,8 @@ PHYSICS = PlantKind(
     own_metrics="carsim.metrics:physics_metrics",
     own_metric_names=("lateral_slip_rms", "lateral_slip_max", "steering_error_rms",
                       "steering_error_max", "steering_max_abs", "speed_error_rms",
-                      "speed_error_max"),
+                      "speed_error_max", "creep_pred_max", "creep_pred_rms",
+                      "car_lat_accel_max", "slip_ratio"),
     video=True,
 )
 

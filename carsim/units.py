@@ -154,7 +154,7 @@ QUANTITIES: dict[str, Quantity] = {
     "ay_over_mu_g": Quantity("peak lateral acceleration a_y / (μ g)", "-"),
     "ref_lat_accel_max": Quantity("peak lateral acceleration a_y", "m/s²"),
     "slip_ratio": Quantity("measured / predicted lateral slip (RMS)", "-"),
-    "creep_pred_rms": Quantity("predicted creep a_c τ_c / 2 (RMS)", "m/s"),
+    "creep_pred_rms": Quantity("predicted creep a_c (τ_c − h) / 2 (RMS)", "m/s"),
     "wall_time": Quantity("wall time", "s"),
 }
 #: Metric name endings, longest match first: (ending, what it measures, unit).

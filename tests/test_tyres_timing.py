@@ -87,7 +87,7 @@ def test_logged_lateral_slip_is_the_motion() -> None:
 def test_the_creep_prediction_is_the_logged_slip_and_the_motion(h: float) -> None:
     """On the steady circle (0.44 mu g) the logged slip is the predicted creep
     a_c (tau_c - h) / 2, at every timestep: the budget books no sensor timing as creep."""
-    from carsim.sweep.runrow import creep_prediction
+    from carsim.metrics import creep_prediction
 
     p, q0, q1 = _one_step(h)
     dg = p.diagnostics()

@@ -10,7 +10,6 @@ and ``cpu_time`` differ between two runs of the same scenario.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -19,8 +18,7 @@ import numpy as np
 from carsim.errors import ControllerSingularityError, SimulationError, failure_fields
 from carsim.experiment import RunFailedError, RunResult, run_scenario
 from carsim.fast.dispatch import run_sampled_auto
-from carsim.metrics import Metric, agreement_metrics, check_tolerances, tracking_metrics
-from carsim.physics.config import SHIPPED
+from carsim.metrics import Metric, agreement_metrics, check_tolerances, contact_of, tracking_metrics
 from carsim.roster import (
     DEFAULT_PLANTS,
     PHYSICS,
@@ -42,8 +40,6 @@ from carsim.version import __version__
 
 #: Standard gravity [m/s^2], MuJoCo's default ``gravity="0 0 -9.81"`` (the scene keeps it).
 GRAVITY = 9.81
-#: Below this speed [m/s] the car's path curvature is undefined; creep prediction is 0 there.
-_MIN_SPEED = 1e-6
 
 #: Outcomes of one plant's run, in the order the maps list them.
 OUTCOMES = ("converged", "not_converged", "singular", "sim_failure", "error", "not_run")
@@ -58,15 +54,6 @@ def versions() -> dict[str, str]:
     except PackageNotFoundError:
         mj = "absent"
     return {"carsim": __version__, "mujoco": mj}
-
-
-def contact_of(sc: Scenario) -> tuple[float, float]:
-    """(mu, tau_c [s]) the physics car runs with: the scenario's if it sets them, else the
-    shipped model's (``carsim.physics.config.SHIPPED``, checked against car.xml)."""
-    mu0, tau0 = SHIPPED["friction"], SHIPPED["contact_timeconst"]
-    mu = getattr(sc.physics, "friction", None)
-    tau = getattr(sc.physics, "contact_timeconst", None)
-    return (float(mu) if mu is not None else mu0, float(tau) if tau is not None else tau0)
 
 
 def _error_fields(plant: str, exc: BaseException) -> dict[str, Any]:
@@ -134,37 +121,6 @@ def _run_outcomes(sc: Scenario, kind: PlantKind, failed_label: str, exc: BaseExc
     return outcomes, metrics
 
 
-def creep_prediction(a_c: np.ndarray, tau_c: float, h: float) -> np.ndarray:
-    """Sideways creep speed [m/s] of a point-contact tyre at centripetal acceleration
-    ``a_c`` [m/s^2]: ``a_c (tau_c - h) / 2`` for contact time constant ``tau_c`` and physics
-    step ``h`` [s].
-
-    The soft friction constraint lets the contact slide at ``a_c tau_c / 2``, read in the
-    frame at the end of each step; the car's own motion, seen in the frame at the middle of
-    the step (as ``lateral_slip`` is logged), is half a step's rotation less:
-    ``a_c h / 2`` (measured on the car's poses, ``tests/test_tyres_timing.py``).
-    """
-    return 0.5 * (tau_c - h) * a_c
-
-
-def _creep(result: RunResult, tau_c: float) -> dict[str, float]:
-    """Error budget: the lateral creep predicted (:func:`creep_prediction`) against the
-    measured slip."""
-    traj = result.runs[PHYSICS.compared.label]
-    if "lateral_slip" not in traj.signals or len(traj.t) < 3:
-        return {}
-    speed = traj.signals.get("speed", traj.u1)
-    a_c = np.abs(speed * np.gradient(traj.theta, traj.t))
-    a_c[np.abs(speed) < _MIN_SPEED] = 0.0
-    pred = creep_prediction(a_c, tau_c, result.scenario.physics.timestep)
-    slip = np.abs(traj.signals["lateral_slip"])
-    pred_rms = float(np.sqrt(np.mean(pred * pred)))
-    slip_rms = float(np.sqrt(np.mean(slip * slip)))
-    return {"creep_pred_max": float(pred.max()), "creep_pred_rms": pred_rms,
-            "car_lat_accel_max": float(a_c.max()),
-            "slip_ratio": slip_rms / pred_rms if pred_rms > 0 else math.nan}
-
-
 def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
             converge_tol: float = 0.01) -> dict[str, Any]:
     """Run ``scenario`` through the chosen plants; the row of the results store.
@@ -223,8 +179,6 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
     mu, tau_c = contact_of(sc)
     if PHYSICS.name not in plants:  # a_y / (mu g) in the friction of the cars that ran
         mu = (sc.vehicle or preset("paper")).mu
-    if PHYSICS.name in results:
-        row.update(_creep(results[PHYSICS.name], tau_c))
     # A tolerance on a metric the chosen plants do not report is skipped, as by carsim run.
     failed_checks = [c.metric for c in check_tolerances(sc.name, named, sc.tolerances)
                      if c.metric in named and not c.passed]

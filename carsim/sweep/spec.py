@@ -60,8 +60,7 @@ DEFAULT_CONVERGE_TOL = 0.01
 MAX_RUNS = 200_000
 #: Numbers of a stored row besides the metrics, drawable as ``metrics = [...]`` too
 #: (:func:`carsim.sweep.runrow.run_row`; ``tests/test_sweep_checks.py`` holds them to a real row).
-ROW_NUMBERS = ("creep_pred_max", "creep_pred_rms", "car_lat_accel_max", "slip_ratio",
-               "ref_speed_max", "ref_lat_accel_max", "ay_over_mu_g", "mu", "tau_c",
+ROW_NUMBERS = ("ref_speed_max", "ref_lat_accel_max", "ay_over_mu_g", "mu", "tau_c",
                "physics_steps", "wall_time", "cpu_time", "error_time")
 #: Longest sweep description [characters].
 MAX_DESCRIPTION = 2_000
