@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import itertools
 import json
 import sqlite3
 import sys
@@ -23,6 +24,7 @@ from carsim.outputs import RENDERS_DIRNAME, check_report_name, folder_lock
 from carsim.overrides import Override, add_set_option, cli_overrides
 from carsim.roster import PHYSICS
 from carsim.sweep import canon
+from carsim.sweep.boundary import Lattice, result_doc, search
 from carsim.sweep.builtin import builtin_sweeps, describe, sweep_path
 from carsim.sweep.execute import (
     BACKEND_ALIASES,
@@ -34,7 +36,7 @@ from carsim.sweep.execute import (
     run_ray,
 )
 from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
-from carsim.sweep.resolve import check_points
+from carsim.sweep.resolve import check_points, resolve_point
 from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.runrow import run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep, parse_sweep, read_toml
@@ -144,48 +146,163 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "processes",
     The store must belong to ``spec``'s definition (:func:`definition`), unless ``append``.
     Returns counts: ``total``, ``stored`` (before this call), ``ran``, ``failed`` and
     ``lost`` (runs whose worker died or was lost: not stored, so a rerun retries them).
+    A boundary sweep (``mode = "boundary"``) runs its proposals round by round
+    (:func:`search_boundary`); its counts add ``rounds``.
     """
     stream = stream if stream is not None else sys.stderr
     backend = check_backend(backend)
-    points, texts, keys = prepare(spec)
     with SweepStore(out_dir / STORE_NAME) as store:
         store.check_owner(definition(spec), append=append)
         if store.meta("name") is None:
             if spec.path is not None:
                 store.set_meta("sweep_file", spec.path.read_text())
             store.set_meta("name", spec.name)
+        if spec.search is not None:
+            return search_boundary(spec, store, backend=backend, workers=workers,
+                                   address=address, stream=stream,
+                                   progress_mode=progress_mode)[0]
+        points, texts, keys = prepare(spec)
         have = store.keys()
         todo = [i for i, k in enumerate(keys) if k not in have]
         counts = {"total": len(points), "stored": len(points) - len(todo), "ran": 0,
                   "failed": 0, "lost": 0}
-        if not todo:
-            return counts
-        run = functools.partial(run_row, plant=spec.plant, converge_tol=spec.converge_tol)
-        scs = [points[i].scenario for i in todo]
-        bar = Progress(f"sweep {spec.name}", len(todo), "runs", stream=stream,
-                       mode=progress_mode)
-        it = (run_ray(scs, run, address) if backend == "ray"
-              else run_local(scs, run, spec.plant, workers, threads=backend == "threads"))
-        try:
-            for j, row in it:
-                i = todo[j]
-                if row.get("error_cause") == LOST:  # not the run's outcome: rerun next time
-                    counts["lost"] += 1
-                    print(f"\n{points[i].scenario.name}: the worker was lost"
-                          f" ({row.get('error_message')}); not stored, rerun to retry",
-                          file=stream)
-                    continue
-                flat = flatten_row(spec, points[i], row, texts[i])
-                store.insert(flat)
-                counts["ran"] += 1
-                counts["failed"] += flat["status"] == "failed"
-                bar.update(counts["ran"] + counts["lost"], f"{counts['failed']} failed")
-        finally:
-            bar.close()
-            close = getattr(it, "close", None)
-            if close is not None:
-                close()
+        _run_points(spec, store, points, texts, todo, counts, backend=backend,
+                    workers=workers, address=address, stream=stream,
+                    progress_mode=progress_mode)
     return counts
+
+
+def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint],
+                texts: Sequence[str], todo: Sequence[int], counts: dict[str, int], *,
+                backend: str, workers: int | None, address: str | None, stream: TextIO,
+                progress_mode: str, label: str = "") -> dict[int, dict[str, Any]]:
+    """Run ``points[i]`` for ``i`` in ``todo`` and store their rows; the rows by ``i``.
+
+    ``counts`` (``ran``, ``failed``, ``lost``) is updated in place.
+    """
+    stored: dict[int, dict[str, Any]] = {}
+    if not todo:
+        return stored
+    run = functools.partial(run_row, plant=spec.plant, converge_tol=spec.converge_tol)
+    scs = [points[i].scenario for i in todo]
+    bar = Progress(f"sweep {spec.name}{label}", len(todo), "runs", stream=stream,
+                   mode=progress_mode)
+    it = (run_ray(scs, run, address) if backend == "ray"
+          else run_local(scs, run, spec.plant, workers, threads=backend == "threads"))
+    done = 0
+    try:
+        for j, row in it:
+            i = todo[j]
+            done += 1
+            if row.get("error_cause") == LOST:  # not the run's outcome: rerun next time
+                counts["lost"] += 1
+                print(f"\n{points[i].scenario.name}: the worker was lost"
+                      f" ({row.get('error_message')}); not stored, rerun to retry",
+                      file=stream)
+                continue
+            flat = flatten_row(spec, points[i], row, texts[i])
+            store.insert(flat)
+            stored[i] = flat
+            counts["ran"] += 1
+            counts["failed"] += flat["status"] == "failed"
+            bar.update(done, f"{counts['failed']} failed")
+    finally:
+        bar.close()
+        close = getattr(it, "close", None)
+        if close is not None:
+            close()
+    return stored
+
+
+def lattice_of(spec: SweepSpec) -> Lattice:
+    """The coarse grid of a boundary sweep's searched axes."""
+    assert spec.search is not None
+    axes = {a.key: a for a in spec.axes}
+    keys = spec.search.axes
+    return Lattice(keys, tuple(tuple(float(v) for v in axes[k].values or ()) for k in keys),
+                   tuple(axes[k].log for k in keys),
+                   tuple(spec.search.resolution[k] for k in keys))
+
+
+def group_coords(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The combinations of a boundary sweep's other axes (a grid), in run order."""
+    assert spec.search is not None
+    others = [a for a in spec.axes if a.key not in spec.search.axes]
+    return [dict(zip([a.key for a in others], c, strict=True))
+            for c in itertools.product(*[a.values or () for a in others])]
+
+
+def boundary_point(spec: SweepSpec, lattice: Lattice, groups: Sequence[dict[str, Any]],
+                   index: int, group: int, pos: tuple[Any, ...]) -> SweepPoint:
+    """The sweep point of a boundary search's proposal: the group's values and the searched
+    axes' values at ``pos``, in the sweep's axis order."""
+    searched = {k: lattice.value(j, p) for j, (k, p) in enumerate(zip(lattice.keys, pos,
+                                                                      strict=True))}
+    coords = {a.key: searched[a.key] if a.key in searched else groups[group][a.key]
+              for a in spec.axes}
+    return SweepPoint(index, coords, resolve_point(spec, index, coords))
+
+
+def search_boundary(spec: SweepSpec, store: SweepStore, *, backend: str = "processes",
+                    workers: int | None = None, address: str | None = None,
+                    stream: TextIO | None = None, progress_mode: str = "auto",
+                    run: bool = True) -> tuple[dict[str, int], dict[str, Any]]:
+    """Search the boundary of ``spec`` (``mode = "boundary"``), storing every run.
+
+    Each round's proposals (:func:`carsim.sweep.boundary.plan`) that are not stored yet run
+    as an ordinary sweep's points; the search reads the labels of stored ones. The boundary
+    is stored in the store's meta (:meth:`SweepStore.set_boundary`). With ``run`` false
+    nothing runs: the search replays what is stored (export, pictures). Returns counts as
+    :func:`run_sweep`'s, with ``rounds``, and the boundary
+    (:func:`carsim.sweep.boundary.result_doc`, with the ``keys`` of its stored points).
+    """
+    assert spec.search is not None
+    stream = stream if stream is not None else sys.stderr
+    predicate = spec.search.predicate
+    lattice = lattice_of(spec)
+    groups = group_coords(spec)
+    counts = {"total": 0, "stored": 0, "ran": 0, "failed": 0, "lost": 0, "rounds": 0}
+    keys_seen: list[str] = []
+
+    def evaluate(batch: list[tuple[int, int, tuple[Any, ...]]]) -> dict[Any, bool]:
+        pts = [boundary_point(spec, lattice, groups, i, g, p) for i, g, p in batch]
+        texts = [canon.scenario_json(p.scenario) for p in pts]
+        keys = [canon.run_key(t, spec.plant, _versions()) for t in texts]
+        have = {r["key"]: r for r in store.rows_by_keys(keys)}
+        todo = [j for j, k in enumerate(keys) if k not in have]
+        counts["stored"] += len(keys) - len(todo)
+        counts["rounds"] += 1
+        if run:
+            ran = _run_points(spec, store, pts, texts, todo, counts, backend=backend,
+                              workers=workers, address=address, stream=stream,
+                              progress_mode=progress_mode,
+                              label=f" (boundary round {counts['rounds']})")
+            have.update({keys[j]: row for j, row in ran.items()})
+        out = {}
+        for (_, g, p), k in zip(batch, keys, strict=True):
+            if k in have:
+                out[(g, p)] = predicate.inside(have[k])
+                if k not in keys_seen:
+                    keys_seen.append(k)
+        return out
+
+    found = search(lattice, len(groups), evaluate)
+    counts["total"] = len(found.order)
+    counts["stored"] = counts["total"] - counts["ran"] - counts["lost"]
+    doc = result_doc(lattice, found, predicate, groups)
+    doc["keys"] = keys_seen
+    if run and not store.readonly:
+        store.set_boundary(doc)
+    return counts, doc
+
+
+def stored_keys(spec: SweepSpec, store: SweepStore) -> tuple[list[str], dict[str, Any] | None]:
+    """The keys of the sweep's stored points, and its boundary (None unless a boundary
+    sweep: replayed from the store, nothing run)."""
+    if spec.search is None:
+        return prepare(spec)[2], None
+    _, doc = search_boundary(spec, store, run=False, progress_mode="off")
+    return list(doc["keys"]), doc
 
 
 def default_out(spec: SweepSpec) -> Path:
@@ -235,9 +352,9 @@ def _export(spec: SweepSpec, out_dir: Path, append: bool, out: TextIO) -> int:
         raise ConfigurationError(
             f"no sweep store in {state.path} ({state.why or 'nothing stored yet'}); run the"
             " sweep first, or give its folder with --out")
-    _, _, keys = prepare(spec)
     with folder_lock(state.path), SweepStore(db, readonly=True) as store:
         store.check_owner(definition(spec), append=append)
+        keys, _ = stored_keys(spec, store)
         path = state.path / "sweep.csv"
         n = store.export_csv(path, keys)
     print(f"wrote {n} rows to {path}", file=out)
@@ -343,6 +460,8 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
             print(f"interrupted: the runs stored so far are kept in {db}; run the same"
                   " command again to resume", file=sys.stderr)
             return 130
+        if "rounds" in counts:
+            print(f"sweep {spec.name}: boundary search in {counts['rounds']} rounds", file=out)
         print(f"sweep {spec.name}: {counts['total']} runs, {counts['stored']} already stored,"
               f" {counts['ran']} run now ({counts['failed']} failed"
               + (f", {counts['lost']} lost with their worker" if counts["lost"] else "")
@@ -351,11 +470,11 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
             from carsim.sweep.pictures import draw_all
             from carsim.sweep.summary import write_summary
 
-            _, _, keys = prepare(spec)
             with SweepStore(db) as store:
+                keys, found = stored_keys(spec, store)
                 rows = store.rows(keys)
-            files = draw_all(spec, rows, folder)
-            summary = write_summary(spec, rows, folder, files)
+            files = draw_all(spec, rows, folder, found)
+            summary = write_summary(spec, rows, folder, files, found)
             print(f"pictures: {', '.join(str(f.name) for f in files)}; summary: {summary}",
                   file=out)
     return 0

@@ -589,11 +589,132 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
     return save_figure(fig, out_dir / "roa.png")
 
 
-def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> list[Path]:
-    """Every picture that fits the sweep's axes; the paths written."""
+def _group_title(coords: dict[str, Any]) -> str:
+    return ", ".join(f"{quantity(k).name} {format_value(k, v)}" for k, v in coords.items()) \
+        or "all runs"
+
+
+def _scale(log: bool, ax: Any, which: str) -> None:
+    if log:
+        getattr(ax, f"set_{which}scale")("log")
+        _plain_ticks(ax)
+
+
+def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[str, Any]],
+                  out_dir: Path) -> Path:
+    """``boundary.png``: the boundary a search found, over the points it evaluated.
+
+    One searched axis: one line per combination of the other axes, its evaluated points
+    (inside filled, outside open) and each crossing's bracket (thick). Two or more: one
+    panel per combination (the first two searched axes), the boundary cells outlined and
+    the coarse cells that hid a boundary hatched.
+    """
+    keys, logs = found["axes"], found["log"]
+    predicate = spec.search.predicate if spec.search is not None else None
+    groups = found["groups"]
+
+    def group_of(r: dict[str, Any]) -> int | None:
+        for g, grp in enumerate(groups):
+            if all(r.get(k) == v for k, v in grp["coords"].items()):
+                return g
+        return None
+
+    inside_col, outside_col = "#2ca02c", "#d62728"
+    what = found["describe"]
+    if len(keys) == 1:
+        key = keys[0]
+        fig, ax = plt.subplots(figsize=(8.0, 1.2 + 0.32 * len(groups)))
+        for r in rows:
+            g = group_of(r)
+            x = _num(r.get(key))
+            if g is None or x is None or predicate is None:
+                continue
+            ins = predicate.inside(r)
+            ax.plot([x], [g], "o", ms=4, color=inside_col if ins else outside_col,
+                    mfc=inside_col if ins else "none")
+        for g, grp in enumerate(groups):
+            for c in grp["cells"]:
+                ax.plot(c[key], [g, g], "-", lw=5, color=BOUNDARY_COLOUR, alpha=0.7,
+                        solid_capstyle="butt")
+        ax.set_yticks(range(len(groups)), [_group_title(g["coords"]) for g in groups],
+                      fontsize=7)
+        ax.set_ylim(-0.7, len(groups) - 0.3)
+        ax.set_xlabel(axis_label(key), fontsize=8)
+        _scale(logs[0], ax, "x")
+        ax.tick_params(labelsize=7)
+        ax.grid(True, axis="x", alpha=0.3)
+        handles = [Line2D([], [], marker="o", ls="", color=inside_col, label=f"inside: {what}"),
+                   Line2D([], [], marker="o", ls="", color=outside_col, mfc="none",
+                          label="outside (or failed)"),
+                   Line2D([], [], lw=5, color=BOUNDARY_COLOUR, alpha=0.7,
+                          label=f"boundary bracket (resolution {found['resolution'][key]:g})")]
+        ax.legend(handles=handles, fontsize=7, loc="upper center", ncol=3, frameon=False,
+                  bbox_to_anchor=(0.5, 1.0 + 0.9 / fig.get_figheight()))
+    else:
+        kx, ky = keys[0], keys[1]
+        shown = groups[:MAX_FACETS]
+        cols = min(len(shown), ROA_COLUMNS)
+        nrows = math.ceil(len(shown) / cols)
+        fig, axs = plt.subplots(nrows, cols, figsize=(3.6 * cols, 3.4 * nrows + 0.8),
+                                squeeze=False)
+        for g, grp in enumerate(shown):
+            ax = axs[g // cols][g % cols]
+            for r in rows:
+                if group_of(r) != g or predicate is None:
+                    continue
+                x, y = _num(r.get(kx)), _num(r.get(ky))
+                if x is None or y is None:
+                    continue
+                ins = predicate.inside(r)
+                ax.plot([x], [y], "o", ms=3.5, color=inside_col if ins else outside_col,
+                        mfc=inside_col if ins else "none")
+            for c in grp["cells"]:
+                (x0, x1), (y0, y1) = c[kx], c[ky]
+                ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False,
+                                           ec=BOUNDARY_COLOUR, lw=1.2))
+            for c in grp["hidden"]:
+                (x0, x1), (y0, y1) = c[kx], c[ky]
+                ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False,
+                                           ec="k", hatch="//", lw=0.8))
+            ax.set_title(_group_title(grp["coords"]) + f": {grp['runs']} runs", fontsize=7.5)
+            ax.set_xlabel(axis_label(kx), fontsize=7)
+            ax.set_ylabel(axis_label(ky), fontsize=7)
+            _scale(logs[0], ax, "x")
+            _scale(logs[1], ax, "y")
+            ax.tick_params(labelsize=7)
+        for g in range(len(shown), nrows * cols):
+            axs[g // cols][g % cols].set_visible(False)
+        handles = [Line2D([], [], marker="o", ls="", color=inside_col, label=f"inside: {what}"),
+                   Line2D([], [], marker="o", ls="", color=outside_col, mfc="none",
+                          label="outside (or failed)"),
+                   Line2D([], [], marker="s", ls="", mfc="none", color=BOUNDARY_COLOUR,
+                          label="boundary cell"),
+                   Line2D([], [], marker="s", ls="", mfc="none", color="k",
+                          label="coarse cell that hid a boundary")]
+        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
+        fig.subplots_adjust(bottom=0.8 / fig.get_figheight() + 0.08, hspace=0.5, wspace=0.35)
+    res = ", ".join(f"{k} {v:g}{' (ratio)' if lg else ''}"
+                    for (k, v), lg in zip(found["resolution"].items(), logs, strict=True))
+    fig.suptitle(f"boundary of {what}, sweep {spec.name}: {found['runs']} runs in"
+                 f" {found['rounds']} rounds; resolution {res}", fontsize=8.5)
+    return save_figure(fig, out_dir / "boundary.png")
+
+
+def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path,
+             found: dict[str, Any] | None = None) -> list[Path]:
+    """Every picture that fits the sweep's axes; the paths written.
+
+    A boundary sweep (``found``: its boundary) draws ``boundary.png``, and the one-axis
+    picture when it has one axis (its points are no grid, so no heat map or map).
+    """
     if not rows:
         return []
     out_dir.mkdir(parents=True, exist_ok=True)
+    if found is not None:
+        files = [draw_boundary(spec, found, rows, out_dir)]
+        if len(spec.axes) == 1:
+            files.append(draw_1d(spec, rows, out_dir))
+        return files
     if spec.start_pose:
         return [draw_roa(spec, rows, out_dir)]
     if len(spec.axes) == 1:

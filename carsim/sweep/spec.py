@@ -8,7 +8,7 @@ sweepable and validated in one place. Example::
     name = "latency_noise"
     base = "lane_change"            # a built-in scenario, or a scenario file (*.toml)
     plant = ["kinematic", "physics"]  # plant names (carsim.roster), or "both"
-    mode = "grid"                   # grid | random | lhs  (random/lhs need samples)
+    mode = "grid"                   # grid | random | lhs | boundary  (random/lhs need samples)
 
     [set]                           # fixed overrides of every run
     horizon = 5.0
@@ -48,8 +48,9 @@ from carsim.outputs import check_report_name
 from carsim.roster import DEFAULT_PLANTS, ROSTER, parse_plants, plant_key
 from carsim.scenario import SCENARIOS, Scenario
 from carsim.scenario_file import read_toml, scenario_from_dict
+from carsim.sweep.boundary import SearchSpec, parse_predicate, parse_search
 
-MODES = ("grid", "random", "lhs")
+MODES = ("grid", "random", "lhs", "boundary")
 PLOTS = ("panels", "overlay", "lines")
 #: Sweep keys that are not scenario keys; applied after the scenario is resolved.
 SPEED_KEY = "speed_scale"
@@ -73,6 +74,9 @@ _TOP = {
     "base": f"a built-in scenario ({', '.join(SCENARIOS)}) or a scenario file path",
     "plant": f"a plant name or a list of them ({', '.join(ROSTER.names())}; 'both')",
     "mode": f"one of {', '.join(MODES)}",
+    "predicate": ("with mode = 'boundary': a table {metric = NAME, below = X} (or above = X),"
+                  " or {outcome = PLANT, equals = OUTCOME}"),
+    "boundary": "with mode = 'boundary': a table with axes = [...] and resolution = {...}",
     "samples": "a positive integer (random/lhs)", "seed": "an integer",
     "scale_horizon": "true or false",
     "scale_gains": "true or false (poles times speed_scale: the design for the faster run)",
@@ -157,6 +161,8 @@ class SweepSpec:
     #: With ``speed_scale``: the error poles times the scale too (the paper's design
     #: procedure for the faster manoeuvre), instead of the base's gains held.
     scale_gains: bool = False
+    #: ``mode = "boundary"``: the predicate, the searched axes and their resolutions.
+    search: SearchSpec | None = None
 
     @property
     def plants(self) -> tuple[str, ...]:
@@ -169,7 +175,7 @@ class SweepSpec:
 
     def coordinates(self) -> list[dict[str, Any]]:
         """The coordinates of every point, in run order."""
-        if self.mode == "grid":
+        if self.mode in ("grid", "boundary"):  # a boundary search's coarse grid
             grid: list[tuple[Any, ...]] = []
             for a in self.axes:
                 if a.values is None:
@@ -393,12 +399,14 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     if mode not in MODES:
         raise ConfigurationError(f"{where}: mode = {mode!r}; choose one of {', '.join(MODES)}")
     raw_samples = doc.get("samples")
-    if mode == "grid" and raw_samples is not None:
+    if mode != "boundary" and ("predicate" in doc or "boundary" in doc):
+        raise ConfigurationError(f"{where}: predicate and [boundary] go with mode = 'boundary'")
+    if mode in ("grid", "boundary") and raw_samples is not None:
         raise ConfigurationError(
             f"{where}: samples = {raw_samples!r} goes with mode = 'random' or 'lhs'; a grid"
             " runs every combination of its axes")
     samples: int | None = None
-    if mode != "grid":
+    if mode not in ("grid", "boundary"):
         if raw_samples is None:
             raise ConfigurationError(f"{where}: mode = {mode!r} needs samples = N")
         samples = _count(f"{where}: samples", raw_samples)
@@ -482,7 +490,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
         raise ConfigurationError(
             f"{where}: key(s) {', '.join(both)} both fixed under [set] and swept; keep one")
     for a in axes:
-        if mode == "grid" and a.values is None:
+        if mode in ("grid", "boundary") and a.values is None:
             raise ConfigurationError(
                 f"{where}: axis {a.key!r} is a range without a count; a grid needs values"
                 " (use linspace/logspace, or mode = 'random'/'lhs')")
@@ -495,9 +503,20 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
     n = (math.prod(len(a.values or ()) for a in axes) if samples is None else samples)
     if n > MAX_RUNS:
         raise ConfigurationError(f"{where}: {n} runs is more than {MAX_RUNS}; check the counts")
+    search = None
+    if mode == "boundary":
+        if "predicate" not in doc:
+            raise ConfigurationError(
+                f"{where}: mode = 'boundary' needs predicate = {{metric ="
+                ' "max_trajectory_distance", below = 0.02} (or {outcome = "physics",'
+                ' equals = "converged"})')
+        predicate = parse_predicate(doc["predicate"], where, known)
+        searched, resolution = parse_search(doc.get("boundary"), where, axes)
+        search = SearchSpec(predicate, searched, resolution)
     return SweepSpec(name, description, path, base, plant, mode, samples, seed,
                      scale_horizon, converge_tol, tuple(metrics), plot, fixed, tuple(axes),
-                     start is not None, base_doc, base_docs, scale_gains=scale_gains)
+                     start is not None, base_doc, base_docs, scale_gains=scale_gains,
+                     search=search)
 
 
 def load_sweep(path: str | Path) -> SweepSpec:

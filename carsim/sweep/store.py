@@ -29,6 +29,8 @@ FIXED = ("key", "idx", "name", "status", "error_class", "error_cause", "error_ti
          "carsim_version", "mujoco_version", "params_json", "scenario_json", "metrics_json")
 #: Columns that differ between two runs of the same scenario.
 NONDETERMINISTIC = ("wall_time", "cpu_time")
+#: Keys per query of :meth:`SweepStore.rows_by_keys` (below SQLite's 999 host parameters).
+_CHUNK = 500
 
 
 def _quote(name: str) -> str:
@@ -162,6 +164,15 @@ class SweepStore:
                 f"{self.path} belongs to another sweep definition ({shown}); choose another"
                 " --out, or pass --append to add these runs to that store")
 
+    def set_boundary(self, doc: dict[str, Any]) -> None:
+        """Store a boundary search's result (:func:`carsim.sweep.boundary.result_doc`)."""
+        self.set_meta("boundary", json.dumps(doc, sort_keys=True, separators=(",", ":")))
+
+    def boundary(self) -> dict[str, Any] | None:
+        """The stored boundary of a boundary sweep, or None."""
+        text = self.meta("boundary")
+        return None if text is None else json.loads(text)
+
     # -- rows
 
     def keys(self) -> set[str]:
@@ -192,6 +203,18 @@ class SweepStore:
         if keys is not None:
             wanted = set(keys)
             out = [r for r in out if r["key"] in wanted]
+        return out
+
+    def rows_by_keys(self, keys: Sequence[str]) -> list[dict[str, Any]]:
+        """The stored rows of ``keys`` (those stored), in no particular order."""
+        out: list[dict[str, Any]] = []
+        keys = list(keys)
+        for start in range(0, len(keys), _CHUNK):
+            part = keys[start:start + _CHUNK]
+            cur = self.db.execute(f"SELECT * FROM runs WHERE key IN ({', '.join('?' * len(part))})",
+                                  part)
+            names = [d[0] for d in cur.description]
+            out += [dict(zip(names, r, strict=True)) for r in cur]
         return out
 
     def export_csv(self, path: str | Path, keys: Sequence[str] | None = None) -> int:

@@ -560,9 +560,66 @@ def creep_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
+def _span(key: str, lo: float, hi: float) -> str:
+    return f"{format_value(key, lo)}–{format_value(key, hi)}"
+
+
+def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None) -> list[str]:
+    """The boundary a search found, with its resolution and coarse grid, in words."""
+    if found is None:
+        return []
+    keys = found["axes"]
+    res = "; ".join(f"`{k}` {v:g}" + (" (ratio of neighbours minus 1)" if lg else "")
+                    for (k, v), lg in zip(found["resolution"].items(), found["log"],
+                                          strict=True))
+    coarse = "; ".join(f"`{k}` {len(v)} values {format_value(k, v[0])} … {format_value(k, v[-1])}"
+                       for k, v in found["coarse"].items())
+    out = [f"- Predicate: inside while {found['describe']} (a failed run is outside).",
+           f"- Searched over {', '.join(f'`{k}`' for k in keys)} from the coarse grid {coarse},"
+           f" to the resolution {res}: {found['runs']} runs in {found['rounds']} rounds"
+           + ("" if found["complete"] else " (incomplete: runs lost; rerun to finish)") + "."]
+    hidden = sum(len(g["hidden"]) for g in found["groups"])
+    out.append(f"- Assumption (a boundary connected at the coarse grid's resolution): "
+               + ("no coarse cell hid a boundary." if not hidden else
+                  f"FAILED in {hidden} coarse cell(s) whose corners agree but whose"
+                  " refinement does not (listed below; refined too)."))
+    for g in found["groups"][:MAX_GROUPS]:
+        head = ", ".join(f"{quantity(k).name} {format_value(k, v)}"
+                         for k, v in g["coords"].items()) or "all runs"
+        cells = g["cells"]
+        if not cells:
+            side = ("inside" if g["inside"] == g["runs"] else "outside" if not g["inside"]
+                    else "mixed without a boundary cell")
+            out.append(f"- {head}: no boundary within the grid; every run {side}"
+                       f" ({g['runs']} runs).")
+        elif len(keys) == 1:
+            k = keys[0]
+            parts = []
+            for c in cells:
+                lo, hi = c[k]
+                a, _ = c["inside"]
+                parts.append(f"inside at {format_value(k, lo if a else hi)}, outside at"
+                             f" {format_value(k, hi if a else lo)}"
+                             + (" (a hidden crossing)" if c["hidden"] else ""))
+            out.append(f"- {head}: boundary {'; '.join(parts)} ({g['runs']} runs).")
+        else:
+            box = ", ".join(f"`{k}` {_span(k, min(c[k][0] for c in cells), max(c[k][1] for c in cells))}"
+                            for k in keys)
+            out.append(f"- {head}: {len(cells)} boundary cells within {box}"
+                       f" ({g['runs']} runs, {g['inside']} inside).")
+        for h in g["hidden"]:
+            out.append("  - hidden boundary in the coarse cell "
+                       + ", ".join(f"`{k}` {_span(k, *h[k])}" for k in keys))
+    if len(found["groups"]) > MAX_GROUPS:
+        out.append(f"- … and {len(found['groups']) - MAX_GROUPS} more combinations (the store's"
+                   " meta `boundary` holds them all).")
+    return out
+
+
 def write_summary(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path,
-                  pictures: Sequence[Path] = ()) -> Path:
-    """Write ``summary.md`` atomically; returns its path."""
+                  pictures: Sequence[Path] = (), found: dict[str, Any] | None = None) -> Path:
+    """Write ``summary.md`` atomically; returns its path (``found``: a boundary search's
+    boundary, stated in its own section)."""
     status = Counter(r["status"] for r in rows)
     wall = sum(_num(r.get("wall_time")) or 0.0 for r in rows)
     axes = "; ".join(
@@ -578,7 +635,8 @@ def write_summary(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path
               f"{len(rows)} runs: " + ", ".join(f"{status_words(k)} {v}"
                                                 for k, v in status.most_common())
               + f"; {wall:.0f} s of run time in total.", ""]
-    for title, body in (("Envelope", envelope_lines(spec, rows)),
+    for title, body in (("Boundary", boundary_lines(spec, found)),
+                        ("Envelope", envelope_lines(spec, rows)),
                         ("Region of attraction", roa_lines(spec, rows)),
                         ("Failures", failure_lines(rows)),
                         ("Error budget: soft-contact creep", creep_lines(spec, rows)
