@@ -188,8 +188,8 @@ def run_sweep(sweep: SweepSpec | str | Path, out: str | Path, *, backend: str = 
     -------
     SweepResult
     """
-    from carsim.sweep.command import prepare
     from carsim.sweep.command import run_sweep as run_points
+    from carsim.sweep.command import stored_keys
     from carsim.sweep.execute import check_backend
     from carsim.sweep.store import SweepStore
 
@@ -199,17 +199,17 @@ def run_sweep(sweep: SweepSpec | str | Path, out: str | Path, *, backend: str = 
         raise ConfigurationError(f"workers={workers}: must be >= 1")
     out_dir = Path(out)
     counts = run_points(spec, out_dir, backend=backend, workers=workers)
-    _, _, keys = prepare(spec)
     database = out_dir / "sweep.sqlite"
     with SweepStore(database) as store:
+        keys, found = stored_keys(spec, store)
         rows = store.rows(keys)
     files: list[Path] = []
     if pictures:
         from carsim.sweep.pictures import draw_all
         from carsim.sweep.summary import write_summary
 
-        files = draw_all(spec, rows, out_dir)
-        files.append(write_summary(spec, rows, out_dir, files))
+        files = draw_all(spec, rows, out_dir, found)
+        files.append(write_summary(spec, rows, out_dir, files, found))
     return SweepResult(spec, database, counts, rows, files)
 
 

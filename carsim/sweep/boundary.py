@@ -47,6 +47,9 @@ OUTCOME_OPS = ("equals",)
 #: Most refinement rounds of one search (each halves the finest cells; 40 halvings of a
 #: coarse cell is below any float's resolution, so a search never needs more).
 MAX_ROUNDS = 60
+#: A cell is at the resolution when its width is at most the resolution times this: the
+#: interpolated values of dyadic positions carry float rounding (0.3 + 4e-17).
+RESOLUTION_SLACK = 1.0 + 1e-9
 
 Position = tuple[Fraction, ...]
 Cell = tuple[tuple[Fraction, Fraction], ...]
@@ -226,7 +229,7 @@ class Lattice:
     def too_wide(self, j: int, lo: Fraction, hi: Fraction) -> bool:
         a, b = self.value(j, lo), self.value(j, hi)
         width = b / a - 1.0 if self.log[j] else b - a
-        return width > self.resolution[j]
+        return width > self.resolution[j] * RESOLUTION_SLACK
 
     def coarse_cells(self) -> list[Cell]:
         spans = [[(Fraction(i), Fraction(i + 1)) for i in range(len(v) - 1)]

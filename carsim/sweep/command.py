@@ -337,6 +337,9 @@ def _dry_run(spec: SweepSpec, out_dir: Path, workers: int | None, out: TextIO) -
     cores = workers or available_cores()
     print(f"sweep {spec.name}: {len(points)} runs ({spec.mode}, axes"
           f" {', '.join(spec.axis_keys)}), {stored} already stored in {db}", file=out)
+    if spec.search is not None:
+        print("boundary search: those are its coarse grid; the refinement adds the runs it"
+              " needs (the CPU time below is the coarse grid's)", file=out)
     if state.kind == "foreign":
         print(f"note: the sweep would be refused: {state.refusal()}", file=out)
     print(f"estimated CPU time {cpu:.0f} s for all runs (~{cpu / cores:.0f} s wall on"

@@ -579,7 +579,7 @@ def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None) -> list[str]:
            f" to the resolution {res}: {found['runs']} runs in {found['rounds']} rounds"
            + ("" if found["complete"] else " (incomplete: runs lost; rerun to finish)") + "."]
     hidden = sum(len(g["hidden"]) for g in found["groups"])
-    out.append(f"- Assumption (a boundary connected at the coarse grid's resolution): "
+    out.append("- Assumption (a boundary connected at the coarse grid's resolution): "
                + ("no coarse cell hid a boundary." if not hidden else
                   f"FAILED in {hidden} coarse cell(s) whose corners agree but whose"
                   " refinement does not (listed below; refined too)."))
@@ -603,8 +603,8 @@ def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None) -> list[str]:
                              + (" (a hidden crossing)" if c["hidden"] else ""))
             out.append(f"- {head}: boundary {'; '.join(parts)} ({g['runs']} runs).")
         else:
-            box = ", ".join(f"`{k}` {_span(k, min(c[k][0] for c in cells), max(c[k][1] for c in cells))}"
-                            for k in keys)
+            box = ", ".join(f"`{k}` " + _span(k, min(c[k][0] for c in cells),
+                                              max(c[k][1] for c in cells)) for k in keys)
             out.append(f"- {head}: {len(cells)} boundary cells within {box}"
                        f" ({g['runs']} runs, {g['inside']} inside).")
         for h in g["hidden"]:

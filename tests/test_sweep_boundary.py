@@ -1,0 +1,151 @@
+"""Boundary search: the proposal logic on synthetic predicates (no simulation), and the
+sweep file's keys."""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import pytest
+
+from carsim.errors import ConfigurationError
+from carsim.sweep.boundary import Lattice, Predicate, brackets, plan, result_doc, search
+from carsim.sweep.spec import parse_sweep
+
+#: A known boundary of the synthetic 1-D predicate (inside below it).
+EDGE = 0.3719
+#: Its resolution along the axis (bracket width at most this).
+RESOLUTION = 1e-3
+
+
+def labeller(lattice, inside):
+    """An ``evaluate`` for :func:`search` from a function of the coordinates."""
+    calls: list[list] = []
+
+    def evaluate(batch):
+        calls.append(batch)
+        return {(g, p): inside(g, [lattice.value(j, x) for j, x in enumerate(p)])
+                for _, g, p in batch}
+    return evaluate, calls
+
+
+def test_bisection_brackets_a_known_boundary_to_the_resolution():
+    lat = Lattice(("a",), ((0.0, 0.5, 1.0),), (False,), (RESOLUTION,))
+    evaluate, calls = labeller(lat, lambda g, x: x[0] <= EDGE)
+    s = search(lat, 1, evaluate)
+    assert s.complete and len(s.cells) == 1 and not s.hidden
+    doc = result_doc(lat, s, Predicate("m", "below", 1.0), [{}])
+    (_, inside_end, outside_end, hidden), = brackets(doc)
+    assert inside_end <= EDGE < outside_end
+    assert outside_end - inside_end <= RESOLUTION
+    # 3 coarse points, then one midpoint per round: ceil(log2(0.5 / 1e-3)) = 9 halvings
+    assert len(s.order) == 3 + math.ceil(math.log2(0.5 / RESOLUTION))
+    assert [len(b) for b in calls] == [3] + [1] * 9
+
+
+def test_a_log_axis_bisects_geometrically_to_a_ratio():
+    lat = Lattice(("v",), ((1.0, 100.0),), (True,), (0.01,))
+    evaluate, _ = labeller(lat, lambda g, x: x[0] <= 7.0)
+    s = search(lat, 1, evaluate)
+    (_, lo, hi, _), = brackets(result_doc(lat, s, Predicate("m", "below", 1.0), [{}]))
+    assert lo <= 7.0 < hi and hi / lo - 1 <= 0.01
+    assert lat.value(0, Fraction(1, 2)) == pytest.approx(10.0)
+
+
+def test_each_group_is_bisected_on_its_own_and_a_boundless_group_says_so():
+    lat = Lattice(("a",), ((0.0, 1.0),), (False,), (0.01,))
+    edges = [0.2, 0.8, 2.0]  # the third group is inside everywhere
+    evaluate, _ = labeller(lat, lambda g, x: x[0] <= edges[g])
+    s = search(lat, 3, evaluate)
+    doc = result_doc(lat, s, Predicate("m", "below", 1.0), [{"g": 0}, {"g": 1}, {"g": 2}])
+    got = brackets(doc)
+    assert [c["g"] for c, *_ in got] == [0, 1]
+    for (c, lo, hi, _), edge in zip(got, edges, strict=False):
+        assert lo <= edge < hi
+    assert doc["groups"][2]["cells"] == [] and doc["groups"][2]["runs"] == 2
+
+
+def disc(x: float, y: float) -> bool:
+    return (x - 0.5) ** 2 + (y - 0.5) ** 2 <= 0.3 ** 2
+
+
+def test_the_quadtree_outlines_a_disc_with_fewer_points_than_the_fine_grid():
+    lat = Lattice(("x", "y"), ((0.0, 0.25, 0.5, 0.75, 1.0),) * 2, (False, False),
+                  (1 / 32, 1 / 32))
+    evaluate, _ = labeller(lat, lambda g, p: disc(*p))
+    s = search(lat, 1, evaluate)
+    assert s.complete and s.cells
+    for f in s.cells:  # every boundary cell straddles the circle and is at the resolution
+        (x0, x1), (y0, y1) = [(lat.value(j, lo), lat.value(j, hi)) for j, (lo, hi)
+                              in enumerate(f.cell)]
+        assert x1 - x0 <= 1 / 32 and y1 - y0 <= 1 / 32
+        assert len(set(f.inside)) == 2
+    assert len(s.order) < 33 ** 2 / 3  # the fine grid at the resolution: 33 x 33 points
+
+
+def test_a_coarse_cell_hiding_a_boundary_is_reported_and_refined():
+    # Inside left of x = 0.25, and in a bump |y - 0.5| < 0.1, 0.45 < x < 0.8 that the right
+    # coarse cell (x 0.5-1, every corner outside) hides; the left cell's refinement
+    # evaluates (0.5, 0.5) on their shared edge, inside: the witness.
+    def bump(g, p):
+        x, y = p
+        return x < 0.25 or (abs(y - 0.5) < 0.1 and 0.45 < x < 0.8)
+
+    lat = Lattice(("x", "y"), ((0.0, 0.5, 1.0), (0.0, 1.0)), (False, False), (1 / 32, 1 / 32))
+    evaluate, _ = labeller(lat, bump)
+    s = search(lat, 1, evaluate)
+    assert s.complete
+    assert [(f.cell, f.inside) for f in s.hidden] == [
+        (((Fraction(1), Fraction(2)), (Fraction(0), Fraction(1))), (False,) * 4)]
+    right = [f for f in s.cells if f.coarse == s.hidden[0].cell]
+    assert right, "the hidden cell is refined too"
+    for f in right:
+        xs = [lat.value(0, x) for x in f.cell[0]]
+        assert 0.45 - 1 / 32 <= xs[0] and xs[1] <= 0.8 + 1 / 32
+
+
+def test_the_plan_is_a_pure_function_of_the_labels():
+    lat = Lattice(("x", "y"), ((0.0, 0.5, 1.0),) * 2, (False, False), (0.1, 0.1))
+    evaluate, _ = labeller(lat, lambda g, p: disc(*p))
+    s = search(lat, 1, evaluate)
+    again = plan(lat, 1, dict(reversed(list(s.labels.items()))))
+    assert not again.pending
+    assert [f.cell for f in again.cells] == [f.cell for f in s.cells]
+
+
+SWEEP = """
+base = "lane_change"
+plant = "kinematic"
+mode = "boundary"
+predicate = {metric = "max_trajectory_distance", below = 0.02}
+[axes]
+u1 = [0.5, 1.0]
+"physics.latency" = {linspace = [0.0, 0.1, 3]}
+[boundary]
+axes = ["physics.latency"]
+resolution = {"physics.latency" = 0.01}
+"""
+
+
+def test_a_boundary_sweep_file_parses_and_bad_keys_are_refused():
+    import tomllib
+
+    spec = parse_sweep(tomllib.loads(SWEEP))
+    assert spec.search is not None and spec.search.axes == ("physics.latency",)
+    assert spec.search.predicate == Predicate("max_trajectory_distance", "below", 0.02)
+    for bad, says in (
+            (SWEEP.replace('below = 0.02', 'under = 0.02'), "exactly one of below"),
+            (SWEEP.replace('"physics.latency" = 0.01', 'u2 = 0.01'), "one width per"),
+            (SWEEP.replace('axes = ["physics.latency"]', 'axes = ["speed"]'), "not swept"),
+            (SWEEP.replace('mode = "boundary"', 'mode = "grid"'), "go with mode"),
+            (SWEEP.replace('"physics.latency" = {linspace = [0.0, 0.1, 3]}',
+                           '"physics.latency" = [0.1, 0.0]'), "must increase")):
+        with pytest.raises(ConfigurationError, match=says):
+            parse_sweep(tomllib.loads(bad))
+    outcome = parse_sweep(tomllib.loads(SWEEP.replace(
+        'predicate = {metric = "max_trajectory_distance", below = 0.02}',
+        'predicate = {outcome = "kinematic", equals = "converged"}')))
+    assert outcome.search is not None
+    assert outcome.search.predicate.inside({"status": "ok", "outcome_kinematic": "converged"})
+    assert not outcome.search.predicate.inside({"status": "failed",
+                                                "outcome_kinematic": "singular"})
