@@ -1,0 +1,139 @@
+"""Boundary sweeps end to end on a tiny real sweep: killed and resumed, and on every backend,
+the same rows and the same boundary."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from carsim.sweep.command import main, run_sweep
+from carsim.sweep.spec import load_sweep
+from carsim.sweep.store import NONDETERMINISTIC, SweepStore
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Longest wait for a killed sweep's first rows or for a subprocess to finish [s].
+SUBPROCESS_TIMEOUT = 240.0
+
+#: The heading at which the kinematic parking from three start positions hits its steering
+#: limit within 2 s (inside: the run ends, not converged, without a singular controller).
+TINY = """
+name = "tiny_boundary"
+base = "parking"
+plant = "kinematic"
+mode = "boundary"
+predicate = {outcome = "kinematic", equals = "not_converged"}
+[set]
+horizon = 2.0
+[start_poses]
+x = [0.5, 1.0, 1.5]
+theta = [0.0, 0.4]
+[boundary]
+axes = ["initial.theta"]
+resolution = {"initial.theta" = 0.05}
+"""
+#: Runs of TINY: per start x, 2 coarse runs and 3 halvings of 0.4 rad down to 0.05 rad.
+TINY_RUNS = 3 * (2 + 3)
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def table(db: Path) -> list[dict]:
+    with SweepStore(db) as st:
+        return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC} for r in st.rows()]
+
+
+def boundary(db: Path) -> dict:
+    with SweepStore(db) as st:
+        doc = st.boundary()
+    assert doc is not None
+    return doc
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+@pytest.mark.slow
+def test_a_boundary_sweep_finds_the_singular_heading_and_draws_it(tmp_path):
+    f = write(tmp_path / "tiny.toml", TINY)
+    out = tmp_path / "o"
+    assert main([str(f), "--out", str(out), "--workers", "2"]) == 0
+    rows = table(out / "sweep.sqlite")
+    assert len(rows) == len({r["key"] for r in rows}) == TINY_RUNS
+    doc = boundary(out / "sweep.sqlite")
+    assert doc["complete"] and len(doc["groups"]) == 3
+    for g in doc["groups"]:
+        (cell,) = g["cells"]
+        lo, hi = cell["initial.theta"]
+        assert hi - lo <= 0.05 + 1e-12
+        inside = [r for r in rows if r["initial.x"] == g["coords"]["initial.x"]
+                  and r["initial.theta"] <= lo]
+        assert all(r["outcome_kinematic"] == "not_converged" for r in inside)
+    text = (out / "summary.md").read_text()
+    assert "## Boundary" in text and "to the resolution `initial.theta` 0.05" in text
+    assert (out / "boundary.png").stat().st_size > 10_000
+    assert main([str(f), "--out", str(out), "--export", "csv"]) == 0
+    assert len((out / "sweep.csv").read_text().splitlines()) == 1 + TINY_RUNS
+
+
+@pytest.mark.slow
+def test_a_boundary_sweep_killed_mid_search_resumes_to_the_same_boundary(tmp_path):
+    f = write(tmp_path / "tiny.toml", TINY)
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "carsim.sweep", str(f), "--out", str(killed),
+           "--workers", "2", "--no-pictures"]
+    proc = subprocess.Popen(cmd, env=_env(), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    db = killed / "sweep.sqlite"
+    deadline = time.monotonic() + SUBPROCESS_TIMEOUT
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if db.exists():
+                try:
+                    stored = sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+                except sqlite3.OperationalError:
+                    stored = 0
+                if stored >= 7:  # past the coarse grid, inside the bisection
+                    break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the sweep finished before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=SUBPROCESS_TIMEOUT)
+    partial = table(db)
+    assert 7 <= len(partial) < TINY_RUNS
+    subprocess.run(cmd, env=_env(), check=True, timeout=SUBPROCESS_TIMEOUT, capture_output=True)
+    resumed = table(db)
+    fresh_dir = tmp_path / "fresh"
+    run_sweep(load_sweep(f), fresh_dir, workers=1, progress_mode="off")
+    fresh = table(fresh_dir / "sweep.sqlite")
+    assert len(resumed) == len({r["key"] for r in resumed}) == TINY_RUNS
+    assert {r["key"]: r for r in partial}.items() <= {r["key"]: r for r in resumed}.items()
+    assert resumed == fresh
+    assert boundary(db) == boundary(fresh_dir / "sweep.sqlite")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["threads", "ray"])
+def test_a_boundary_sweep_is_bit_identical_on_every_backend(tmp_path, backend):
+    if backend == "ray":
+        pytest.importorskip("ray", reason="the Ray backend needs the ray extra (carsim[ray])")
+    spec = load_sweep(write(tmp_path / "tiny.toml", TINY))
+    run_sweep(spec, tmp_path / "local", workers=2, progress_mode="off")
+    run_sweep(spec, tmp_path / backend, backend=backend, workers=None if backend == "ray"
+              else 2, progress_mode="off")
+    local = table(tmp_path / "local" / "sweep.sqlite")
+    assert len(local) == TINY_RUNS
+    assert table(tmp_path / backend / "sweep.sqlite") == local
+    assert boundary(tmp_path / backend / "sweep.sqlite") == boundary(
+        tmp_path / "local" / "sweep.sqlite")
