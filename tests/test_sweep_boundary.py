@@ -75,21 +75,25 @@ def test_the_quadtree_outlines_a_disc_with_fewer_points_than_the_fine_grid():
     evaluate, _ = labeller(lat, lambda g, p: disc(*p))
     s = search(lat, 1, evaluate)
     assert s.complete and s.cells
-    for f in s.cells:  # every boundary cell straddles the circle and is at the resolution
+    for f in s.cells:  # each straddles the circle, at the resolution across which it does
         (x0, x1), (y0, y1) = [(lat.value(j, lo), lat.value(j, hi)) for j, (lo, hi)
                               in enumerate(f.cell)]
-        assert x1 - x0 <= 1 / 32 and y1 - y0 <= 1 / 32
+        a, b, c, d = f.inside  # corners (x0, y0), (x0, y1), (x1, y0), (x1, y1)
+        across_x, across_y = a != c or b != d, a != b or c != d
+        assert across_x or across_y
+        assert (not across_x or x1 - x0 <= 1 / 32) and (not across_y or y1 - y0 <= 1 / 32)
         assert len(set(f.inside)) == 2
     assert len(s.order) < 33 ** 2 / 3  # the fine grid at the resolution: 33 x 33 points
 
 
 def test_a_coarse_cell_hiding_a_boundary_is_reported_and_refined():
-    # Inside left of x = 0.25, and in a bump |y - 0.5| < 0.1, 0.45 < x < 0.8 that the right
-    # coarse cell (x 0.5-1, every corner outside) hides; the left cell's refinement
-    # evaluates (0.5, 0.5) on their shared edge, inside: the witness.
+    # Inside below the diagonal x + y = 0.5, and in a bump |y - 0.5| < 0.1, 0.45 < x < 0.8
+    # that the right coarse cell (x 0.5-1, every corner outside) hides; the left cell's
+    # refinement (across x and y) evaluates (0.5, 0.5) on their shared edge, inside: the
+    # witness.
     def bump(g, p):
         x, y = p
-        return x < 0.25 or (abs(y - 0.5) < 0.1 and 0.45 < x < 0.8)
+        return x + y < 0.5 or (abs(y - 0.5) < 0.1 and 0.45 < x < 0.8)
 
     lat = Lattice(("x", "y"), ((0.0, 0.5, 1.0), (0.0, 1.0)), (False, False), (1 / 32, 1 / 32))
     evaluate, _ = labeller(lat, bump)

@@ -11,9 +11,12 @@ A sweep with ``mode = "boundary"`` names a predicate of one run (``predicate = {
 
 The values of a searched axis are its coarse grid. Per combination of the other axes, every
 coarse cell (a segment between neighbouring values on one axis, a rectangle on two, a box on
-three) whose corners disagree is split in halves along each axis still wider than its
-resolution, until it is not: along one axis that is bracketing and bisection, over two a
-quadtree. The boundary is the set of finest cells whose corners disagree.
+three) whose corners disagree is split in halves along each axis across which they disagree
+(some edge along it has corners on both sides) and that is still wider than its resolution,
+until none is: along one axis that is bracketing and bisection, over two a quadtree (split
+only across the boundary, so a boundary parallel to an axis costs no refinement along it).
+The boundary is the set of finest cells whose corners disagree: each is at the resolution
+across the boundary, and may be wider along it.
 
 Assumption: the boundary is connected at the coarse grid's resolution, i.e. every coarse
 cell it crosses has corners that disagree. A cell whose corners agree is not refined; where a
@@ -241,6 +244,17 @@ def corners(cell: Cell) -> list[Position]:
     return [tuple(c) for c in itertools.product(*cell)]
 
 
+def _disagreeing_axes(labels: Sequence[bool], d: int) -> list[int]:
+    """The axes along which some edge of a cell has corners that disagree (``labels`` in
+    :func:`corners` order: the bit ``d - 1 - j`` of a corner's index is its side along j)."""
+    out = []
+    for j in range(d):
+        bit = 1 << (d - 1 - j)
+        if any(labels[c] != labels[c | bit] for c in range(len(labels)) if not c & bit):
+            out.append(j)
+    return out
+
+
 def _inside_box(p: Position, cell: Cell) -> bool:
     return all(lo <= x <= hi for x, (lo, hi) in zip(p, cell, strict=True))
 
@@ -321,7 +335,8 @@ def plan(lattice: Lattice, groups: int,
                 hidden.append(Found(g, cell, lab, True, coarse))
             if not (mixed or hides):
                 continue
-            split = [j for j, (lo, hi) in enumerate(cell) if lattice.too_wide(j, lo, hi)]
+            across = _disagreeing_axes(lab, len(cell)) if mixed else range(len(cell))
+            split = [j for j in across if lattice.too_wide(j, *cell[j])]
             if not split:
                 cells.append(Found(g, cell, lab, hides, coarse))
                 continue
