@@ -60,7 +60,7 @@ def test_each_group_is_bisected_on_its_own_and_a_boundless_group_says_so():
     doc = result_doc(lat, s, Predicate("m", "below", 1.0), [{"g": 0}, {"g": 1}, {"g": 2}])
     got = brackets(doc)
     assert [c["g"] for c, *_ in got] == [0, 1]
-    for (c, lo, hi, _), edge in zip(got, edges, strict=False):
+    for (_, lo, hi, _), edge in zip(got, edges, strict=False):
         assert lo <= edge < hi
     assert doc["groups"][2]["cells"] == [] and doc["groups"][2]["runs"] == 2
 
@@ -105,7 +105,7 @@ def test_a_coarse_cell_hiding_a_boundary_is_reported_and_refined():
     assert right, "the hidden cell is refined too"
     for f in right:
         xs = [lat.value(0, x) for x in f.cell[0]]
-        assert 0.45 - 1 / 32 <= xs[0] and xs[1] <= 0.8 + 1 / 32
+        assert xs[0] >= 0.45 - 1 / 32 and xs[1] <= 0.8 + 1 / 32
 
 
 def test_the_plan_is_a_pure_function_of_the_labels():

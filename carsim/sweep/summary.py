@@ -564,10 +564,19 @@ def _span(key: str, lo: float, hi: float) -> str:
     return f"{format_value(key, lo)}–{format_value(key, hi)}"
 
 
-def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None) -> list[str]:
-    """The boundary a search found, with its resolution and coarse grid, in words."""
+def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None,
+                   rows: Sequence[dict[str, Any]] = ()) -> list[str]:
+    """The boundary a search found, with its resolution and coarse grid, in words (along a
+    speed axis also in a_y/(μ g), from the ``rows`` at the bracket's ends)."""
     if found is None:
         return []
+
+    def ay_at(coords: dict[str, Any], key: str, v: float) -> float | None:
+        for r in rows:
+            if r.get(key) == v and all(r.get(k) == c for k, c in coords.items()):
+                return _num(r.get("ay_over_mu_g"))
+        return None
+
     keys = found["axes"]
     res = "; ".join(f"`{k}` {v:g}" + (" (ratio of neighbours minus 1)" if lg else "")
                     for (k, v), lg in zip(found["resolution"].items(), found["log"],
@@ -598,8 +607,12 @@ def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None) -> list[str]:
             for c in cells:
                 lo, hi = c[k]
                 a, _ = c["inside"]
-                parts.append(f"inside at {format_value(k, lo if a else hi)}, outside at"
-                             f" {format_value(k, hi if a else lo)}"
+                ins, outs = (lo, hi) if a else (hi, lo)
+                ay = (ay_at(g["coords"], k, ins), ay_at(g["coords"], k, outs))
+                parts.append(f"inside at {format_value(k, ins)}, outside at"
+                             f" {format_value(k, outs)}"
+                             + (f" ({_ay(ay[0])} and {_ay(ay[1])})"
+                                if k == SPEED_KEY and None not in ay else "")
                              + (" (a hidden crossing)" if c["hidden"] else ""))
             out.append(f"- {head}: boundary {'; '.join(parts)} ({g['runs']} runs).")
         else:
@@ -635,7 +648,7 @@ def write_summary(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path
               f"{len(rows)} runs: " + ", ".join(f"{status_words(k)} {v}"
                                                 for k, v in status.most_common())
               + f"; {wall:.0f} s of run time in total.", ""]
-    for title, body in (("Boundary", boundary_lines(spec, found)),
+    for title, body in (("Boundary", boundary_lines(spec, found, rows)),
                         ("Envelope", envelope_lines(spec, rows)),
                         ("Region of attraction", roa_lines(spec, rows)),
                         ("Failures", failure_lines(rows)),
