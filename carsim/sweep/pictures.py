@@ -639,7 +639,7 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
         ax.set_yticks(range(len(groups)), [_group_title(g["coords"]) for g in groups],
                       fontsize=7)
         ax.set_ylim(-0.7, len(groups) - 0.3)
-        ax.set_xlabel(axis_label(key), fontsize=8)
+        ax.set_xlabel(axis_label(key)[0], fontsize=8)
         _scale(logs[0], ax, "x")
         ax.tick_params(labelsize=7)
         ax.grid(True, axis="x", alpha=0.3)
@@ -677,8 +677,8 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
                 ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False,
                                            ec="k", hatch="//", lw=0.8))
             ax.set_title(_group_title(grp["coords"]) + f": {grp['runs']} runs", fontsize=7.5)
-            ax.set_xlabel(axis_label(kx), fontsize=7)
-            ax.set_ylabel(axis_label(ky), fontsize=7)
+            ax.set_xlabel(axis_label(kx)[0], fontsize=7)
+            ax.set_ylabel(axis_label(ky)[0], fontsize=7)
             _scale(logs[0], ax, "x")
             _scale(logs[1], ax, "y")
             ax.tick_params(labelsize=7)
