@@ -9,7 +9,7 @@ from fractions import Fraction
 import pytest
 
 from carsim.errors import ConfigurationError
-from carsim.sweep.boundary import Lattice, Predicate, brackets, plan, result_doc, search
+from carsim.sweep.boundary import Lattice, Predicate, brackets, plan, predict, result_doc, search
 from carsim.sweep.spec import parse_sweep
 
 #: A known boundary of the synthetic 1-D predicate (inside below it).
@@ -153,3 +153,13 @@ def test_a_boundary_sweep_file_parses_and_bad_keys_are_refused():
     assert outcome.search.predicate.inside({"status": "ok", "outcome_kinematic": "converged"})
     assert not outcome.search.predicate.inside({"status": "failed",
                                                 "outcome_kinematic": "singular"})
+
+
+def test_predict_labels_points_as_the_finished_search_says():
+    lat = Lattice(("a",), ((0.0, 0.5, 1.0),), (False,), (RESOLUTION,))
+    evaluate, _ = labeller(lat, lambda g, x: x[0] <= EDGE)
+    s = search(lat, 1, evaluate)
+    assert predict(lat, s.labels, 0, [0.1]) is True
+    assert predict(lat, s.labels, 0, [0.9]) is False
+    assert predict(lat, s.labels, 0, [EDGE]) is None  # inside the boundary's bracket
+    assert predict(lat, s.labels, 0, [1.5]) is None  # beyond the coarse grid

@@ -347,6 +347,43 @@ def plan(lattice: Lattice, groups: int,
     return Plan(list(pending), cells, hidden)
 
 
+def predict(lattice: Lattice, labels: Mapping[tuple[int, Position], bool], group: int,
+            coords: Sequence[float]) -> bool | None:
+    """Whether a point of ``group`` at ``coords`` (one value per searched axis) is inside,
+    as the finished search over ``labels`` says: the label of the refined cell that holds
+    it when that cell's corners agree; None in a boundary cell or outside the coarse grid.
+    """
+    cell_: list[tuple[Fraction, Fraction]] = []
+    for j, x in enumerate(coords):
+        vals = lattice.values[j]
+        if not vals[0] <= x <= vals[-1]:
+            return None
+        i = max(k for k in range(len(vals) - 1) if vals[k] <= x)
+        cell_.append((Fraction(i), Fraction(i + 1)))
+    cell: Cell = tuple(cell_)
+    while True:
+        cs = corners(cell)
+        if any((group, p) not in labels for p in cs):
+            return None
+        lab = tuple(labels[(group, p)] for p in cs)
+        mixed = len(set(lab)) > 1
+        if not mixed and not any(v != lab[0] for (g, p), v in labels.items()
+                                 if g == group and _inside_box(p, cell)):
+            return lab[0]
+        across = _disagreeing_axes(lab, len(cell)) if mixed else range(len(cell))
+        split = [j for j in across if lattice.too_wide(j, *cell[j])]
+        if not split:
+            return None
+        nxt = []
+        for j, (lo, hi) in enumerate(cell):
+            mid = (lo + hi) / 2
+            if j in split:
+                nxt.append((lo, mid) if coords[j] <= lattice.value(j, mid) else (mid, hi))
+            else:
+                nxt.append((lo, hi))
+        cell = tuple(nxt)
+
+
 @dataclass
 class Search:
     """A finished (or stopped) search.

@@ -52,6 +52,8 @@ MAX_HEATMAPS = 3
 MAX_FACETS = 8
 #: Heat maps with at most this many cells print each cell's value.
 MAX_ANNOTATED = 80
+#: Panels of ``boundary.png`` at most (combinations, times slices of a third searched axis).
+MAX_BOUNDARY_FACETS = 16
 #: Start headings side by side in a region-of-attraction figure.
 ROA_COLUMNS = 4
 #: Log colour scale when the finite positive values span more than this factor.
@@ -590,14 +592,15 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
 
 
 def _group_title(coords: dict[str, Any]) -> str:
-    return ", ".join(f"{quantity(k).name} {format_value(k, v)}" for k, v in coords.items()) \
-        or "all runs"
+    return ", ".join(f"{quantity(k).name.split()[-1]} {format_value(k, v)}"
+                     for k, v in coords.items()) or "all runs"
 
 
 def _scale(log: bool, ax: Any, which: str) -> None:
     if log:
         getattr(ax, f"set_{which}scale")("log")
         _plain_ticks(ax)
+        getattr(ax, f"{which}axis").set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
 
 
 def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[str, Any]],
@@ -648,19 +651,31 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
                           label="outside (or failed)"),
                    Line2D([], [], lw=5, color=BOUNDARY_COLOUR, alpha=0.7,
                           label=f"boundary bracket (resolution {found['resolution'][key]:g})")]
-        ax.legend(handles=handles, fontsize=7, loc="upper center", ncol=3, frameon=False,
-                  bbox_to_anchor=(0.5, 1.0 + 0.9 / fig.get_figheight()))
+        ax.tick_params(which="minor", labelsize=6)
+        fig.legend(handles=handles, fontsize=7, loc="lower center", ncol=3, frameon=False)
+        height = fig.get_figheight()
+        fig.subplots_adjust(left=0.3, right=0.97, top=1 - 0.75 / height,
+                            bottom=1.1 / height)
     else:
         kx, ky = keys[0], keys[1]
-        shown = groups[:MAX_FACETS]
+        kz = keys[2] if len(keys) > 2 else None
+        # One panel per combination; with a third searched axis, per value of it too (a
+        # slice: the points at that value and the cells that span it).
+        facets: list[tuple[int, float | None]] = []
+        for g in range(len(groups)):
+            zs = sorted({z for r in rows if group_of(r) == g
+                         and (z := _num(r.get(kz))) is not None}) if kz else [None]
+            facets += [(g, z) for z in zs]
+        shown = facets[:MAX_BOUNDARY_FACETS]
         cols = min(len(shown), ROA_COLUMNS)
         nrows = math.ceil(len(shown) / cols)
         fig, axs = plt.subplots(nrows, cols, figsize=(3.6 * cols, 3.4 * nrows + 0.8),
                                 squeeze=False)
-        for g, grp in enumerate(shown):
-            ax = axs[g // cols][g % cols]
+        for n, (g, z) in enumerate(shown):
+            grp = groups[g]
+            ax = axs[n // cols][n % cols]
             for r in rows:
-                if group_of(r) != g or predicate is None:
+                if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
                     continue
                 x, y = _num(r.get(kx)), _num(r.get(ky))
                 if x is None or y is None:
@@ -668,15 +683,23 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
                 ins = predicate.inside(r)
                 ax.plot([x], [y], "o", ms=3.5, color=inside_col if ins else outside_col,
                         mfc=inside_col if ins else "none")
-            for c in grp["cells"]:
-                (x0, x1), (y0, y1) = c[kx], c[ky]
-                ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False,
-                                           ec=BOUNDARY_COLOUR, lw=1.2))
-            for c in grp["hidden"]:
-                (x0, x1), (y0, y1) = c[kx], c[ky]
-                ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False,
-                                           ec="k", hatch="//", lw=0.8))
-            ax.set_title(_group_title(grp["coords"]) + f": {grp['runs']} runs", fontsize=7.5)
+            for cells, ec, hatch, lw in ((grp["cells"], BOUNDARY_COLOUR, None, 1.2),
+                                         (grp["hidden"], "k", "//", 0.8)):
+                for c in cells:
+                    if kz and z is not None and not c[kz][0] <= z <= c[kz][1]:
+                        continue
+                    (x0, x1), (y0, y1) = c[kx], c[ky]
+                    ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False,
+                                               ec=ec, hatch=hatch, lw=lw))
+            title = _group_title(grp["coords"]) if grp["coords"] or not kz else ""
+            if kz and z is not None:
+                title = ", ".join(t for t in (title, f"{quantity(kz).name.split()[-1]}"
+                                              f" {format_value(kz, z)}") if t)
+            ax.set_title(title, fontsize=7.5)
+            for set_lim, k in ((ax.set_xlim, kx), (ax.set_ylim, ky)):
+                lo, hi = found["coarse"][k][0], found["coarse"][k][-1]
+                pad = (hi - lo) * 0.04
+                set_lim(lo - pad, hi + pad)
             ax.set_xlabel(axis_label(kx)[0], fontsize=7)
             ax.set_ylabel(axis_label(ky)[0], fontsize=7)
             _scale(logs[0], ax, "x")
@@ -692,10 +715,11 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
                    Line2D([], [], marker="s", ls="", mfc="none", color="k",
                           label="coarse cell that hid a boundary")]
         fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
-        fig.subplots_adjust(bottom=0.8 / fig.get_figheight() + 0.08, hspace=0.5, wspace=0.35)
+        fig.subplots_adjust(bottom=0.8 / fig.get_figheight() + 0.05,
+                            top=1 - 0.7 / fig.get_figheight(), hspace=0.5, wspace=0.35)
     res = ", ".join(f"{k} {v:g}{' (ratio)' if lg else ''}"
                     for (k, v), lg in zip(found["resolution"].items(), logs, strict=True))
-    fig.suptitle(f"boundary of {what}, sweep {spec.name}: {found['runs']} runs in"
+    fig.suptitle(f"boundary of {what}, sweep {spec.name}\n{found['runs']} runs in"
                  f" {found['rounds']} rounds; resolution {res}", fontsize=8.5)
     return save_figure(fig, out_dir / "boundary.png")
 
