@@ -163,3 +163,25 @@ def test_predict_labels_points_as_the_finished_search_says():
     assert predict(lat, s.labels, 0, [0.9]) is False
     assert predict(lat, s.labels, 0, [EDGE]) is None  # inside the boundary's bracket
     assert predict(lat, s.labels, 0, [1.5]) is None  # beyond the coarse grid
+
+
+def test_the_builtin_boundary_sweeps_and_the_docs_example_load():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from carsim.sweep.builtin import SWEEPS_DIR, sweep_path
+    from carsim.sweep.resolve import points
+    from carsim.sweep.spec import load_sweep
+
+    for name, searched in (("speed_friction_boundary", ("speed_scale",)),
+                           ("parking_roa_boundary",
+                            ("initial.x", "initial.y", "initial.theta"))):
+        spec = load_sweep(sweep_path(name))
+        assert spec.search is not None and spec.search.axes == searched
+        assert points(spec)  # the coarse grid resolves
+    page = (Path(__file__).resolve().parent.parent / "docs" / "sweeps.md").read_text()
+    (block,) = [b for b in re.findall(r"```toml\n(.*?)```", page, re.S)
+                if 'mode = "boundary"' in b]
+    spec = parse_sweep(tomllib.loads(block), SWEEPS_DIR / "example.toml")
+    assert spec.search is not None and spec.search.resolution == {"speed_scale": 0.0486}
