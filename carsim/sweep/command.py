@@ -262,7 +262,7 @@ def search_boundary(spec: SweepSpec, store: SweepStore, *, backend: str = "proce
     lattice = lattice_of(spec)
     groups = group_coords(spec)
     counts = {"total": 0, "stored": 0, "ran": 0, "failed": 0, "lost": 0, "rounds": 0}
-    keys_seen: list[str] = []
+    keys_seen: dict[str, None] = {}  # in proposal order
 
     def evaluate(batch: list[tuple[int, int, tuple[Any, ...]]]) -> dict[Any, bool]:
         pts = [boundary_point(spec, lattice, groups, i, g, p) for i, g, p in batch]
@@ -282,15 +282,14 @@ def search_boundary(spec: SweepSpec, store: SweepStore, *, backend: str = "proce
         for (_, g, p), k in zip(batch, keys, strict=True):
             if k in have:
                 out[(g, p)] = predicate.inside(have[k])
-                if k not in keys_seen:
-                    keys_seen.append(k)
+                keys_seen[k] = None
         return out
 
     found = search(lattice, len(groups), evaluate)
     counts["total"] = len(found.order)
     counts["stored"] = counts["total"] - counts["ran"] - counts["lost"]
     doc = result_doc(lattice, found, predicate, groups)
-    doc["keys"] = keys_seen
+    doc["keys"] = list(keys_seen)
     if run and not store.readonly:
         store.set_boundary(doc)
     return counts, doc
