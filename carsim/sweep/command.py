@@ -325,11 +325,13 @@ def _dry_run(spec: SweepSpec, out_dir: Path, workers: int | None, out: TextIO) -
     state = inspect(out_dir)
     points, _, keys = validate(spec)
     db = state.path / STORE_NAME
-    stored = 0
+    stored = searched = 0
     if state.kind == "sweep" and db.exists():
         with SweepStore(db, readonly=True) as store:
             store.check_owner(definition(spec))
             stored = len(set(keys) & store.keys())
+            if spec.search is not None:
+                searched = len(stored_keys(spec, store)[0])
     cpu = estimate_cpu(spec, points)
     from carsim.batch import available_cores
 
@@ -338,7 +340,8 @@ def _dry_run(spec: SweepSpec, out_dir: Path, workers: int | None, out: TextIO) -
           f" {', '.join(spec.axis_keys)}), {stored} already stored in {db}", file=out)
     if spec.search is not None:
         print("boundary search: those are its coarse grid; the refinement adds the runs it"
-              " needs (the CPU time below is the coarse grid's)", file=out)
+              f" needs ({searched} of the search's points stored so far; the CPU time below"
+              " is the coarse grid's)", file=out)
     if state.kind == "foreign":
         print(f"note: the sweep would be refused: {state.refusal()}", file=out)
     print(f"estimated CPU time {cpu:.0f} s for all runs (~{cpu / cores:.0f} s wall on"
