@@ -52,6 +52,8 @@ MAX_HEATMAPS = 3
 MAX_FACETS = 8
 #: Heat maps with at most this many cells print each cell's value.
 MAX_ANNOTATED = 80
+#: Offset of a grid's runs above a search's line in a 1-D ``boundary.png`` [lines].
+GRID_OFFSET = 0.25
 #: Panels of ``boundary.png`` at most (combinations, times slices of a third searched axis).
 MAX_BOUNDARY_FACETS = 16
 #: Start headings side by side in a region-of-attraction figure.
@@ -604,13 +606,17 @@ def _scale(log: bool, ax: Any, which: str) -> None:
 
 
 def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[str, Any]],
-                  out_dir: Path) -> Path:
+                  out_dir: Path, grid: Sequence[dict[str, Any]] = (),
+                  name: str = "boundary.png") -> Path:
     """``boundary.png``: the boundary a search found, over the points it evaluated.
 
     One searched axis: one line per combination of the other axes, its evaluated points
     (inside filled, outside open) and each crossing's bracket (thick). Two or more: one
-    panel per combination (the first two searched axes), the boundary cells outlined and
-    the coarse cells that hid a boundary hatched.
+    panel per combination (the first two searched axes; a third as slices at its values),
+    the boundary cells outlined and the coarse cells that hid a boundary hatched.
+    ``grid``: the rows of a dense grid sweep over the same axes, drawn beneath as squares
+    labelled by the same predicate (slices at the grid's values of a third axis): the
+    boundary overlaid on the grid.
     """
     keys, logs = found["axes"], found["log"]
     predicate = spec.search.predicate if spec.search is not None else None
@@ -627,6 +633,14 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
     if len(keys) == 1:
         key = keys[0]
         fig, ax = plt.subplots(figsize=(8.0, 1.2 + 0.32 * len(groups)))
+        for r in grid:
+            g = group_of(r)
+            x = _num(r.get(key))
+            if g is None or x is None or predicate is None:
+                continue
+            ins = predicate.inside(r)
+            ax.plot([x], [g + GRID_OFFSET], "s", ms=3, alpha=0.6,
+                    color=inside_col if ins else outside_col, mfc=inside_col if ins else "none")
         for r in rows:
             g = group_of(r)
             x = _num(r.get(key))
@@ -651,6 +665,9 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
                           label="outside (or failed)"),
                    Line2D([], [], lw=5, color=BOUNDARY_COLOUR, alpha=0.7,
                           label=f"boundary bracket (resolution {found['resolution'][key]:g})")]
+        if grid:
+            handles.append(Line2D([], [], marker="s", ls="", color="grey", alpha=0.6,
+                                  label="the grid's runs (squares, above each line)"))
         ax.tick_params(which="minor", labelsize=6)
         fig.legend(handles=handles, fontsize=7, loc="lower center", ncol=3, frameon=False)
         height = fig.get_figheight()
@@ -663,7 +680,7 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
         # slice: the points at that value and the cells that span it).
         facets: list[tuple[int, float | None]] = []
         for g in range(len(groups)):
-            zs = sorted({z for r in rows if group_of(r) == g
+            zs = sorted({z for r in (grid or rows) if group_of(r) == g
                          and (z := _num(r.get(kz))) is not None}) if kz else [None]
             facets += [(g, z) for z in zs]
         shown = facets[:MAX_BOUNDARY_FACETS]
@@ -674,6 +691,15 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
         for n, (g, z) in enumerate(shown):
             grp = groups[g]
             ax = axs[n // cols][n % cols]
+            for r in grid:
+                if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
+                    continue
+                x, y = _num(r.get(kx)), _num(r.get(ky))
+                if x is None or y is None:
+                    continue
+                ins = predicate.inside(r)
+                ax.plot([x], [y], "s", ms=6, alpha=0.45, color=inside_col if ins else outside_col,
+                        mfc=inside_col if ins else "none")
             for r in rows:
                 if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
                     continue
@@ -714,14 +740,18 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
                           label="boundary cell"),
                    Line2D([], [], marker="s", ls="", mfc="none", color="k",
                           label="coarse cell that hid a boundary")]
-        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
+        if grid:
+            handles.append(Line2D([], [], marker="s", ls="", color="grey", alpha=0.45,
+                                  label="the grid's runs"))
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7,
+                   frameon=False)
         fig.subplots_adjust(bottom=0.8 / fig.get_figheight() + 0.05,
                             top=1 - 0.7 / fig.get_figheight(), hspace=0.5, wspace=0.35)
     res = ", ".join(f"{k} {v:g}{' (ratio)' if lg else ''}"
                     for (k, v), lg in zip(found["resolution"].items(), logs, strict=True))
     fig.suptitle(f"boundary of {what}, sweep {spec.name}\n{found['runs']} runs in"
                  f" {found['rounds']} rounds; resolution {res}", fontsize=8.5)
-    return save_figure(fig, out_dir / "boundary.png")
+    return save_figure(fig, out_dir / name)
 
 
 def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path,
