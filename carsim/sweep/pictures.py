@@ -52,6 +52,10 @@ MAX_HEATMAPS = 3
 MAX_FACETS = 8
 #: Heat maps with at most this many cells print each cell's value.
 MAX_ANNOTATED = 80
+#: Offset of a grid's runs above a search's line in a 1-D ``boundary.png`` [lines].
+GRID_OFFSET = 0.25
+#: Panels of ``boundary.png`` at most (combinations, times slices of a third searched axis).
+MAX_BOUNDARY_FACETS = 16
 #: Start headings side by side in a region-of-attraction figure.
 ROA_COLUMNS = 4
 #: Log colour scale when the finite positive values span more than this factor.
@@ -589,11 +593,182 @@ def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> 
     return save_figure(fig, out_dir / "roa.png")
 
 
-def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> list[Path]:
-    """Every picture that fits the sweep's axes; the paths written."""
+def _group_title(coords: dict[str, Any]) -> str:
+    return ", ".join(f"{quantity(k).name.split()[-1]} {format_value(k, v)}"
+                     for k, v in coords.items()) or "all runs"
+
+
+def _scale(log: bool, ax: Any, which: str) -> None:
+    if log:
+        getattr(ax, f"set_{which}scale")("log")
+        _plain_ticks(ax)
+        getattr(ax, f"{which}axis").set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+
+
+def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[str, Any]],
+                  out_dir: Path, grid: Sequence[dict[str, Any]] = (),
+                  name: str = "boundary.png") -> Path:
+    """``boundary.png``: the boundary a search found, over the points it evaluated.
+
+    One searched axis: one line per combination of the other axes, its evaluated points
+    (inside filled, outside open) and each crossing's bracket (thick). Two or more: one
+    panel per combination (the first two searched axes; a third as slices at its values),
+    the boundary cells outlined and the coarse cells that hid a boundary hatched.
+    ``grid``: the rows of a dense grid sweep over the same axes, drawn beneath as squares
+    labelled by the same predicate (slices at the grid's values of a third axis): the
+    boundary overlaid on the grid.
+    """
+    keys, logs = found["axes"], found["log"]
+    predicate = spec.search.predicate if spec.search is not None else None
+    groups = found["groups"]
+
+    def group_of(r: dict[str, Any]) -> int | None:
+        for g, grp in enumerate(groups):
+            if all(r.get(k) == v for k, v in grp["coords"].items()):
+                return g
+        return None
+
+    inside_col, outside_col = "#2ca02c", "#d62728"
+    what = found["describe"]
+    if len(keys) == 1:
+        key = keys[0]
+        fig, ax = plt.subplots(figsize=(8.0, 1.2 + 0.32 * len(groups)))
+        for r in grid:
+            g = group_of(r)
+            x = _num(r.get(key))
+            if g is None or x is None or predicate is None:
+                continue
+            ins = predicate.inside(r)
+            ax.plot([x], [g + GRID_OFFSET], "s", ms=3, alpha=0.6,
+                    color=inside_col if ins else outside_col, mfc=inside_col if ins else "none")
+        for r in rows:
+            g = group_of(r)
+            x = _num(r.get(key))
+            if g is None or x is None or predicate is None:
+                continue
+            ins = predicate.inside(r)
+            ax.plot([x], [g], "o", ms=4, color=inside_col if ins else outside_col,
+                    mfc=inside_col if ins else "none")
+        for g, grp in enumerate(groups):
+            for c in grp["cells"]:
+                ax.plot(c[key], [g, g], "-", lw=5, color=BOUNDARY_COLOUR, alpha=0.7,
+                        solid_capstyle="butt")
+        ax.set_yticks(range(len(groups)), [_group_title(g["coords"]) for g in groups],
+                      fontsize=7)
+        ax.set_ylim(-0.7, len(groups) - 0.3)
+        ax.set_xlabel(axis_label(key)[0], fontsize=8)
+        _scale(logs[0], ax, "x")
+        ax.tick_params(labelsize=7)
+        ax.grid(True, axis="x", alpha=0.3)
+        handles = [Line2D([], [], marker="o", ls="", color=inside_col, label=f"inside: {what}"),
+                   Line2D([], [], marker="o", ls="", color=outside_col, mfc="none",
+                          label="outside (or failed)"),
+                   Line2D([], [], lw=5, color=BOUNDARY_COLOUR, alpha=0.7,
+                          label=f"boundary bracket (resolution {found['resolution'][key]:g})")]
+        if grid:
+            handles.append(Line2D([], [], marker="s", ls="", color="grey", alpha=0.6,
+                                  label="the grid's runs (squares, above each line)"))
+        ax.tick_params(which="minor", labelsize=6)
+        fig.legend(handles=handles, fontsize=7, loc="lower center", ncol=3, frameon=False)
+        height = fig.get_figheight()
+        fig.subplots_adjust(left=0.3, right=0.97, top=1 - 0.75 / height,
+                            bottom=1.1 / height)
+    else:
+        kx, ky = keys[0], keys[1]
+        kz = keys[2] if len(keys) > 2 else None
+        # One panel per combination; with a third searched axis, per value of it too (a
+        # slice: the points at that value and the cells that span it).
+        facets: list[tuple[int, float | None]] = []
+        for g in range(len(groups)):
+            zs = sorted({z for r in (grid or rows) if group_of(r) == g
+                         and (z := _num(r.get(kz))) is not None}) if kz else [None]
+            facets += [(g, z) for z in zs]
+        shown = facets[:MAX_BOUNDARY_FACETS]
+        cols = min(len(shown), ROA_COLUMNS)
+        nrows = math.ceil(len(shown) / cols)
+        fig, axs = plt.subplots(nrows, cols, figsize=(3.6 * cols, 3.4 * nrows + 0.8),
+                                squeeze=False)
+        for n, (g, z) in enumerate(shown):
+            grp = groups[g]
+            ax = axs[n // cols][n % cols]
+            for r in grid:
+                if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
+                    continue
+                x, y = _num(r.get(kx)), _num(r.get(ky))
+                if x is None or y is None:
+                    continue
+                ins = predicate.inside(r)
+                ax.plot([x], [y], "s", ms=6, alpha=0.45, color=inside_col if ins else outside_col,
+                        mfc=inside_col if ins else "none")
+            for r in rows:
+                if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
+                    continue
+                x, y = _num(r.get(kx)), _num(r.get(ky))
+                if x is None or y is None:
+                    continue
+                ins = predicate.inside(r)
+                ax.plot([x], [y], "o", ms=3.5, color=inside_col if ins else outside_col,
+                        mfc=inside_col if ins else "none")
+            for cells, ec, hatch, lw in ((grp["cells"], BOUNDARY_COLOUR, None, 1.2),
+                                         (grp["hidden"], "k", "//", 0.8)):
+                for c in cells:
+                    if kz and z is not None and not c[kz][0] <= z <= c[kz][1]:
+                        continue
+                    (x0, x1), (y0, y1) = c[kx], c[ky]
+                    ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False,
+                                               ec=ec, hatch=hatch, lw=lw))
+            title = _group_title(grp["coords"]) if grp["coords"] or not kz else ""
+            if kz and z is not None:
+                title = ", ".join(t for t in (title, f"{quantity(kz).name.split()[-1]}"
+                                              f" {format_value(kz, z)}") if t)
+            ax.set_title(title, fontsize=7.5)
+            for set_lim, k in ((ax.set_xlim, kx), (ax.set_ylim, ky)):
+                lo, hi = found["coarse"][k][0], found["coarse"][k][-1]
+                pad = (hi - lo) * 0.04
+                set_lim(lo - pad, hi + pad)
+            ax.set_xlabel(axis_label(kx)[0], fontsize=7)
+            ax.set_ylabel(axis_label(ky)[0], fontsize=7)
+            _scale(logs[0], ax, "x")
+            _scale(logs[1], ax, "y")
+            ax.tick_params(labelsize=7)
+        for g in range(len(shown), nrows * cols):
+            axs[g // cols][g % cols].set_visible(False)
+        handles = [Line2D([], [], marker="o", ls="", color=inside_col, label=f"inside: {what}"),
+                   Line2D([], [], marker="o", ls="", color=outside_col, mfc="none",
+                          label="outside (or failed)"),
+                   Line2D([], [], marker="s", ls="", mfc="none", color=BOUNDARY_COLOUR,
+                          label="boundary cell"),
+                   Line2D([], [], marker="s", ls="", mfc="none", color="k",
+                          label="coarse cell that hid a boundary")]
+        if grid:
+            handles.append(Line2D([], [], marker="s", ls="", color="grey", alpha=0.45,
+                                  label="the grid's runs"))
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7,
+                   frameon=False)
+        fig.subplots_adjust(bottom=0.8 / fig.get_figheight() + 0.05,
+                            top=1 - 0.7 / fig.get_figheight(), hspace=0.5, wspace=0.35)
+    res = ", ".join(f"{k} {v:g}{' (ratio)' if lg else ''}"
+                    for (k, v), lg in zip(found["resolution"].items(), logs, strict=True))
+    fig.suptitle(f"boundary of {what}, sweep {spec.name}\n{found['runs']} runs in"
+                 f" {found['rounds']} rounds; resolution {res}", fontsize=8.5)
+    return save_figure(fig, out_dir / name)
+
+
+def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path,
+             found: dict[str, Any] | None = None) -> list[Path]:
+    """Every picture that fits the sweep's axes; the paths written.
+
+    A boundary sweep (``found``: its boundary) draws ``boundary.png``, and the one-axis
+    picture when it has one axis (its points are no grid, so no heat map or map).
+    """
     if not rows:
         return []
     out_dir.mkdir(parents=True, exist_ok=True)
+    if found is not None:
+        files = [draw_boundary(spec, found, rows, out_dir)]
+        if len(spec.axes) == 1:
+            files.append(draw_1d(spec, rows, out_dir))
+        return files
     if spec.start_pose:
         return [draw_roa(spec, rows, out_dir)]
     if len(spec.axes) == 1:
