@@ -2,8 +2,9 @@
 
 Along a coordinate that orders the runs (the lateral acceleration ``a_y / (mu g)`` of a speed
 sweep), per combination of the other axes, the onset is bracketed by the last run within the
-tolerance before the first run beyond it. A run that failed (its car slid off, the controller
-hit its steering limit) counts as beyond. The bracket is as fine as the sweep's grid.
+tolerance before the first run beyond it. A run without the metric (one of the compared
+plants failed: its car slid off, the controller hit its steering limit) counts as beyond;
+a run where another plant failed does not. The bracket is as fine as the sweep's grid.
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ class Onset:
         Largest coordinate of a run within the tolerance below every run beyond it; None if
         the first run is already beyond.
     beyond : float or None
-        Smallest coordinate of a run beyond the tolerance (or failed); None if every run is
-        within.
+        Smallest coordinate of a run beyond the tolerance (or without the metric); None if
+        every run is within.
     runs : int
         Runs in the group.
     """
@@ -85,7 +86,7 @@ def onsets(rows: Sequence[dict[str, Any]], metric: str, tolerance: float,
         if x is None:
             continue
         value = _number(r.get(metric))
-        beyond = r.get("status") == "failed" or value is None or value > tolerance
+        beyond = value is None or value > tolerance
         key = tuple((k, r.get(k)) for k in by)
         groups.setdefault(key, []).append((x, beyond))
     out = []
