@@ -112,13 +112,16 @@ def cli_overrides(args: argparse.Namespace) -> tuple[Override, ...]:
     return parse_overrides([o.text for o in getattr(args, "set", None) or ()])
 
 
-def reference_table(scenario: Scenario) -> dict[str, Any]:
-    """The reference of ``scenario`` as a ``[reference]`` table, to override one parameter."""
+def reference_table(scenario: Scenario,
+                    whole: str = "reference (--set reference.kind=... and its parameters)",
+                    ) -> dict[str, Any]:
+    """The reference of ``scenario`` as a ``[reference]`` table, to override one parameter
+    (a ``--set`` or a sweep's key); ``whole`` says how to give a whole reference instead."""
     ref = scenario.reference
     if not dataclasses.is_dataclass(ref) or REFERENCES.get(ref.name) is not type(ref):
         raise ConfigurationError(
             f"the base reference {ref.describe()} cannot be edited key by key; give the whole"
-            " reference (--set reference.kind=... and its parameters)")
+            f" {whole}")
     return {"kind": ref.name, **{f.name: _plain(getattr(ref, f.name))
                                  for f in dataclasses.fields(ref) if f.init}}
 

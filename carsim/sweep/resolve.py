@@ -18,8 +18,8 @@ import numpy as np
 
 from carsim.controller import Gains
 from carsim.errors import CarsimError, ConfigurationError
+from carsim.overrides import reference_table
 from carsim.preflight import check_budget, estimate
-from carsim.references import REFERENCES
 from carsim.scenario import Scenario
 from carsim.scenario_file import scenario_from_dict
 from carsim.sweep.canon import dumps, same_run_text, scenario_json
@@ -59,25 +59,6 @@ def points(spec: SweepSpec) -> list[SweepPoint]:
     return out
 
 
-def _reference_table(scenario: Scenario) -> dict[str, Any]:
-    """The base reference as a ``[reference]`` table, so one parameter can be overridden."""
-    ref = scenario.reference
-    if not dataclasses.is_dataclass(ref) or REFERENCES.get(ref.name) is not type(ref):
-        raise ConfigurationError(
-            f"the base reference {ref.describe()} cannot be edited key by key; give the whole"
-            " [reference] table (kind and its parameters)")
-    return {"kind": ref.name, **{f.name: _plain(getattr(ref, f.name))
-                                 for f in dataclasses.fields(ref) if f.init}}
-
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, tuple):
-        return [_plain(x) for x in v]
-    return v
-
-
 def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenario:
     """The scenario of one point: base document + [set] + axis values, then the speed scale."""
     where = f"{spec.where()} point #{index} ({format_coords(coords)})"
@@ -94,8 +75,9 @@ def resolve_point(spec: SweepSpec, index: int, coords: dict[str, Any]) -> Scenar
         if ref_keys and "kind" not in {k.split(".", 1)[1] for k in ref_keys}:
             base_ref = doc.get("reference")
             if base_ref is None:
-                doc["reference"] = _reference_table(
-                    scenario_from_dict(copy.deepcopy(base_doc), f"{where} base"))
+                doc["reference"] = reference_table(
+                    scenario_from_dict(copy.deepcopy(base_doc), f"{where} base"),
+                    "[reference] table (kind and its parameters)")
         for key, v in values.items():
             set_path(doc, key, copy.deepcopy(v), where)
         doc["name"] = f"{spec.name}#{index}"
