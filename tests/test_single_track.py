@@ -553,6 +553,9 @@ def paper_plant(model: str = "st", mode: single_track.Mode = "carsim") -> Single
 #: The scenarios' own bounds for the MuJoCo car: steady tracking error on the circle and
 #: final distance to the parking goal [m] (carsim.scenario).
 CIRCLE_STEADY_ERROR = 0.01
+#: Half the circle's 400 s: the start transient (13 m off the path) has settled by 150 s,
+#: where the last quarter begins.
+CIRCLE_HORIZON = 200.0
 PARKING_GOAL_DISTANCE = 0.01
 #: Low-speed treatment vs CommonRoad's switch on the paper's parking: the creep through
 #: 0.1 m/s moves the car by ~0.5 mm (measured 4.8e-4 m); bound with margin [m].
@@ -565,7 +568,7 @@ SHUTTLE_DISTANCE = {"st": 2e-3, "std": 5e-3}
 
 @pytest.mark.slow
 def test_circle_tracked_at_walking_pace() -> None:
-    run = closed_loop("circle", paper_plant())
+    run = closed_loop("circle", paper_plant(), horizon=CIRCLE_HORIZON)
     steady = tracking_error(run)[3 * len(run.t) // 4:]
     assert steady.max() < CIRCLE_STEADY_ERROR
     assert run.signals["steering_rate_limited"].max() == 0.0
