@@ -101,8 +101,23 @@ def is_report_folder(path: Path) -> bool:
 
 
 def _listing(path: Path) -> frozenset[str]:
-    return frozenset(str(p.relative_to(path)) for p in path.rglob("*")
-                     if p.is_file() and p.name != MARKER_NAME)
+    """Everything in ``path`` (relative): files, empty folders as ``"name/"``, symbolic links
+    as ``"name@"`` (never followed: replacing the folder removes the link, not its target)."""
+    out: set[str] = set()
+    for root, dirs, files in os.walk(path):
+        here = Path(root)
+        for d in list(dirs):
+            if (here / d).is_symlink():
+                out.add(f"{(here / d).relative_to(path)}@")
+                dirs.remove(d)
+        for f in files:
+            p = here / f
+            if here == path and f == MARKER_NAME:
+                continue
+            out.add(f"{p.relative_to(path)}{'@' if p.is_symlink() else ''}")
+        if here != path and not dirs and not files:
+            out.add(f"{here.relative_to(path)}/")
+    return frozenset(out)
 
 
 def protected_reason(path: Path) -> str | None:
@@ -308,7 +323,11 @@ def claim(path: str | os.PathLike[str], scenario: str, *, force: bool = False,
     if out.is_symlink():
         raise OutputError(f"{out} is a symbolic link; give the folder it points to, or another"
                           " --out")
+    if out.is_dir() and os.path.ismount(out):
+        raise OutputError(f"{out} is a mount point: a report replaces its folder by renaming,"
+                          " which a mount point cannot be; give --out a folder inside it")
     parent = out.parent
+    created = [p for p in (parent, *parent.parents) if not p.exists()]
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -356,5 +375,15 @@ def claim(path: str | os.PathLike[str], scenario: str, *, force: bool = False,
     except BaseException:
         lock_path.unlink(missing_ok=True)
         os.close(fd)
+        _remove_empty(created)
         raise
     return Destination(out, tmp, kind, previous, stale, fd, lock_path)
+
+
+def _remove_empty(created: list[Path]) -> None:
+    """Remove the folders a refused claim created (deepest first), as long as empty."""
+    for folder in created:
+        try:
+            folder.rmdir()
+        except OSError:
+            return

@@ -216,3 +216,37 @@ def test_a_killed_run_blocks_nobody_and_its_leftovers_go(tmp_path: Path) -> None
     assert sorted(p.name for p in renders.iterdir()) == ["circle"]
     assert is_report_folder(renders / "circle")
 
+
+
+def test_a_refused_claim_leaves_no_empty_parents(tmp_path: Path) -> None:
+    with pytest.raises(OutputError, match="not enough free space"):
+        claim(tmp_path / "a" / "b" / "c" / "rep", "x", needed_bytes=10**18)
+    assert not (tmp_path / "a").exists()
+    (tmp_path / "kept").mkdir()  # a parent that was there stays
+    with pytest.raises(OutputError):
+        claim(tmp_path / "kept" / "new" / "rep", "x", needed_bytes=10**18)
+    assert (tmp_path / "kept").is_dir() and not (tmp_path / "kept" / "new").exists()
+
+
+def test_a_mount_point_is_refused_before_the_run(tmp_path: Path, monkeypatch) -> None:
+    mount = tmp_path / "usb"
+    mount.mkdir()
+    real = os.path.ismount
+    monkeypatch.setattr(os.path, "ismount", lambda p: Path(p) == mount or real(p))
+    with pytest.raises(OutputError, match="is a mount point"):
+        claim(mount, "x")
+
+
+def test_replacing_lists_subfolders_and_links_and_keeps_what_links_point_to(
+        tmp_path: Path, kinematic_result) -> None:
+    out = tmp_path / "rep"
+    write_report(kinematic_result, out)
+    (out / "notes").mkdir()
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (target / "keep.txt").write_text("mine")
+    (out / "data").symlink_to(target, target_is_directory=True)
+    replaced = write_report(kinematic_result, out)
+    assert {"notes/", "data@"} <= set(replaced.dropped)
+    assert "notes/" in replaced.describe() and "data@" in replaced.describe()
+    assert (target / "keep.txt").read_text() == "mine"
