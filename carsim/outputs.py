@@ -120,6 +120,28 @@ def _listing(path: Path) -> frozenset[str]:
     return frozenset(out)
 
 
+#: Longest file name and path the filesystem takes [bytes] (POSIX NAME_MAX, PATH_MAX); a
+#: name its folder also holds with a temporary prefix and suffix must fit too.
+NAME_MAX, PATH_MAX = 255, 4096
+#: Room a report's temporary sibling (``.NAME.tmp-XXXXXXXX``) and lock (``.NAME.lock``) take.
+_TMP_ROOM = 16
+
+
+def check_path_length(path: Path) -> None:
+    """Refuse a path the filesystem would refuse (a name over NAME_MAX with the report's
+    temporary names, a path over PATH_MAX), in one line, before anything is created."""
+    text = os.fsencode(str(path))
+    longest = max((len(os.fsencode(part)) for part in path.parts), default=0)
+    if longest + _TMP_ROOM > NAME_MAX:
+        what = f"a folder name of {longest} bytes (at most {NAME_MAX - _TMP_ROOM})"
+    elif len(text) + _TMP_ROOM > PATH_MAX:
+        what = f"a path of {len(text)} bytes (at most {PATH_MAX - _TMP_ROOM})"
+    else:
+        return
+    raise OutputError(f"--out {str(path)[:60]}…: {what} is longer than the filesystem takes;"
+                      " choose a shorter --out")
+
+
 def protected_reason(path: Path) -> str | None:
     """Why ``path`` may never be replaced, or None."""
     cwd = Path.cwd().resolve()
@@ -316,6 +338,7 @@ def claim(path: str | os.PathLike[str], scenario: str, *, force: bool = False,
     """
     out = Path(os.path.abspath(path))
     name = out.name
+    check_path_length(out)
     reason = protected_reason(out)
     if reason is not None:
         raise OutputError(f"refusing to write a report into {out}: {reason}; give --out a"

@@ -250,3 +250,13 @@ def test_replacing_lists_subfolders_and_links_and_keeps_what_links_point_to(
     assert {"notes/", "data@"} <= set(replaced.dropped)
     assert "notes/" in replaced.describe() and "data@" in replaced.describe()
     assert (target / "keep.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize(("parts", "says"), [(["x" * 300], "a folder name of 300 bytes"),
+                                             (["y" * 200] * 25, "a path of")])
+def test_an_overlong_out_is_a_one_line_error(tmp_path: Path, capsys, parts, says) -> None:
+    out = tmp_path.joinpath(*parts)
+    rc = cli.main(["run", "lane_change", "--no-video", "--horizon", "1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and says in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
