@@ -5,6 +5,11 @@ The same formulas, parameter names and sign conventions as ``vehiclemodels.utils
 tests/test_single_track.py checks it. Scalar functions on floats (``math``), cheap enough to
 call per integrator stage or per physics step; every argument may be any real number.
 
+One source for Python and compiled code: the ``*_c`` functions take the coefficients as a
+tuple of floats (:func:`coefficients`: :class:`TyreParams`' fields in :data:`COEFFICIENTS`'
+order, indexed by the constants ``P_CX1`` ... ``R_VY6``), so that :mod:`carsim.fast` compiles
+these very functions with numba; the functions taking a :class:`TyreParams` call them.
+
 Sign conventions (CommonRoad's):
 
 * longitudinal slip ``kappa`` enters as ``s = 1 - R_w omega / u`` (positive when braking) and
@@ -16,15 +21,47 @@ Sign conventions (CommonRoad's):
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 
 from carsim.vehicle.params import TyreParams
+
+#: The coefficients' order in a :data:`Coefficients` tuple (all of :class:`TyreParams`).
+COEFFICIENTS = ('p_cx1', 'p_dx1', 'p_dx3', 'p_ex1', 'p_kx1', 'p_hx1', 'p_vx1', 'r_bx1', 'r_bx2',
+                'r_cx1', 'r_ex1', 'r_hx1', 'p_cy1', 'p_dy1', 'p_dy3', 'p_ey1', 'p_ky1', 'p_hy1',
+                'p_hy3', 'p_vy1', 'p_vy3', 'r_by1', 'r_by2', 'r_by3', 'r_cy1', 'r_ey1', 'r_hy1',
+                'r_vy1', 'r_vy3', 'r_vy4', 'r_vy5', 'r_vy6')
+if tuple(f.name for f in fields(TyreParams)) != COEFFICIENTS:  # pragma: no cover
+    raise ImportError("carsim.vehicle.tyres.COEFFICIENTS does not list TyreParams' fields in"
+                      " order; update it and the index constants with the dataclass")
+(P_CX1, P_DX1, P_DX3, P_EX1, P_KX1, P_HX1, P_VX1, R_BX1, R_BX2, R_CX1, R_EX1, R_HX1, P_CY1,
+ P_DY1, P_DY3, P_EY1, P_KY1, P_HY1, P_HY3, P_VY1, P_VY3, R_BY1, R_BY2, R_BY3, R_CY1, R_EY1,
+ R_HY1, R_VY1, R_VY3, R_VY4, R_VY5, R_VY6) = range(len(COEFFICIENTS))
+
+#: :class:`TyreParams` as a tuple of floats in :data:`COEFFICIENTS`' order.
+Coefficients = tuple[float, ...]
+
+#: Coefficient tuples of recent parameter objects, by identity (a tuple is built per object).
+_CACHE: dict[int, tuple[TyreParams, Coefficients]] = {}
+_CACHE_SIZE = 64
+
+
+def coefficients(p: TyreParams) -> Coefficients:
+    """``p``'s fields as floats in :data:`COEFFICIENTS`' order."""
+    hit = _CACHE.get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[1]
+    c = tuple(float(getattr(p, name)) for name in COEFFICIENTS)
+    if len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.clear()
+    _CACHE[id(p)] = (p, c)
+    return c
 
 
 def _sign(x: float) -> float:
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
 
-def longitudinal(kappa: float, gamma: float, F_z: float, p: TyreParams) -> float:
+def longitudinal_c(kappa: float, gamma: float, F_z: float, c: Coefficients) -> float:
     """Pure-slip longitudinal force ``F0_x`` [N].
 
     Parameters
@@ -35,17 +72,18 @@ def longitudinal(kappa: float, gamma: float, F_z: float, p: TyreParams) -> float
         Camber angle [rad].
     F_z : float
         Normal load [N].
-    p : TyreParams
+    c : Coefficients
+        :func:`coefficients` of the tyre.
     """
     kappa = -kappa
-    S_hx = p.p_hx1
-    S_vx = F_z * p.p_vx1
+    S_hx = c[P_HX1]
+    S_vx = F_z * c[P_VX1]
     kappa_x = kappa + S_hx
-    mu_x = p.p_dx1 * (1 - p.p_dx3 * gamma ** 2)
-    C_x = p.p_cx1
+    mu_x = c[P_DX1] * (1 - c[P_DX3] * gamma ** 2)
+    C_x = c[P_CX1]
     D_x = mu_x * F_z
-    E_x = p.p_ex1
-    K_x = F_z * p.p_kx1
+    E_x = c[P_EX1]
+    K_x = F_z * c[P_KX1]
     B_x = K_x / (C_x * D_x)
     # S_vx inside the sine, as CommonRoad writes it (the handbook adds it outside)
     return D_x * math.sin(C_x * math.atan(B_x * kappa_x - E_x * (B_x * kappa_x
@@ -53,7 +91,7 @@ def longitudinal(kappa: float, gamma: float, F_z: float, p: TyreParams) -> float
                           + S_vx)
 
 
-def lateral(alpha: float, gamma: float, F_z: float, p: TyreParams) -> tuple[float, float]:
+def lateral_c(alpha: float, gamma: float, F_z: float, c: Coefficients) -> tuple[float, float]:
     """Pure-slip lateral force ``F0_y`` [N] and the lateral friction ``mu_y`` [-].
 
     Parameters
@@ -64,32 +102,33 @@ def lateral(alpha: float, gamma: float, F_z: float, p: TyreParams) -> tuple[floa
         Camber angle [rad].
     F_z : float
         Normal load [N].
-    p : TyreParams
+    c : Coefficients
+        :func:`coefficients` of the tyre.
     """
-    S_hy = _sign(gamma) * (p.p_hy1 + p.p_hy3 * math.fabs(gamma))
-    S_vy = _sign(gamma) * F_z * (p.p_vy1 + p.p_vy3 * math.fabs(gamma))
+    S_hy = _sign(gamma) * (c[P_HY1] + c[P_HY3] * math.fabs(gamma))
+    S_vy = _sign(gamma) * F_z * (c[P_VY1] + c[P_VY3] * math.fabs(gamma))
     alpha_y = alpha + S_hy
-    mu_y = p.p_dy1 * (1 - p.p_dy3 * gamma ** 2)
-    C_y = p.p_cy1
+    mu_y = c[P_DY1] * (1 - c[P_DY3] * gamma ** 2)
+    C_y = c[P_CY1]
     D_y = mu_y * F_z
-    E_y = p.p_ey1
-    K_y = F_z * p.p_ky1
+    E_y = c[P_EY1]
+    K_y = F_z * c[P_KY1]
     B_y = K_y / (C_y * D_y)
     F_y = D_y * math.sin(C_y * math.atan(B_y * alpha_y - E_y * (B_y * alpha_y
                                                                 - math.atan(B_y * alpha_y)))) + S_vy
     return F_y, mu_y
 
 
-def longitudinal_combined(kappa: float, alpha: float, F0_x: float, p: TyreParams) -> float:
+def longitudinal_combined_c(kappa: float, alpha: float, F0_x: float, c: Coefficients) -> float:
     """Longitudinal force under combined slip [N], from the pure-slip ``F0_x`` [N].
 
     ``kappa`` [-] and ``alpha`` [rad] as in :func:`longitudinal` and :func:`lateral`.
     """
-    S_hxalpha = p.r_hx1
+    S_hxalpha = c[R_HX1]
     alpha_s = alpha + S_hxalpha
-    B_xalpha = p.r_bx1 * math.cos(math.atan(p.r_bx2 * kappa))
-    C_xalpha = p.r_cx1
-    E_xalpha = p.r_ex1
+    B_xalpha = c[R_BX1] * math.cos(math.atan(c[R_BX2] * kappa))
+    C_xalpha = c[R_CX1]
+    E_xalpha = c[R_EX1]
     D_xalpha = F0_x / (math.cos(C_xalpha * math.atan(
         B_xalpha * S_hxalpha
         - E_xalpha * (B_xalpha * S_hxalpha - math.atan(B_xalpha * S_hxalpha)))))
@@ -97,33 +136,59 @@ def longitudinal_combined(kappa: float, alpha: float, F0_x: float, p: TyreParams
         B_xalpha * alpha_s - E_xalpha * (B_xalpha * alpha_s - math.atan(B_xalpha * alpha_s))))
 
 
-def lateral_combined(kappa: float, alpha: float, gamma: float, mu_y: float, F_z: float,
-                     F0_y: float, p: TyreParams) -> float:
+def lateral_combined_c(kappa: float, alpha: float, gamma: float, mu_y: float, F_z: float,
+                     F0_y: float, c: Coefficients) -> float:
     """Lateral force under combined slip [N], from the pure-slip ``F0_y`` [N] and ``mu_y``.
 
     ``kappa`` [-], ``alpha`` and ``gamma`` [rad], ``F_z`` [N] as in :func:`lateral`.
     """
-    S_hykappa = p.r_hy1
+    S_hykappa = c[R_HY1]
     kappa_s = kappa + S_hykappa
-    B_ykappa = p.r_by1 * math.cos(math.atan(p.r_by2 * (alpha - p.r_by3)))
-    C_ykappa = p.r_cy1
-    E_ykappa = p.r_ey1
+    B_ykappa = c[R_BY1] * math.cos(math.atan(c[R_BY2] * (alpha - c[R_BY3])))
+    C_ykappa = c[R_CY1]
+    E_ykappa = c[R_EY1]
     D_ykappa = F0_y / (math.cos(C_ykappa * math.atan(
         B_ykappa * S_hykappa
         - E_ykappa * (B_ykappa * S_hykappa - math.atan(B_ykappa * S_hykappa)))))
-    D_vykappa = mu_y * F_z * (p.r_vy1 + p.r_vy3 * gamma) * math.cos(math.atan(p.r_vy4 * alpha))
-    S_vykappa = D_vykappa * math.sin(p.r_vy5 * math.atan(p.r_vy6 * kappa))
+    D_vykappa = mu_y * F_z * (c[R_VY1] + c[R_VY3] * gamma) * math.cos(math.atan(c[R_VY4] * alpha))
+    S_vykappa = D_vykappa * math.sin(c[R_VY5] * math.atan(c[R_VY6] * kappa))
     return D_ykappa * math.cos(C_ykappa * math.atan(
         B_ykappa * kappa_s - E_ykappa * (B_ykappa * kappa_s - math.atan(B_ykappa * kappa_s)))
     ) + S_vykappa
 
 
-def forces(kappa: float, alpha: float, F_z: float, p: TyreParams) -> tuple[float, float]:
+def forces_c(kappa: float, alpha: float, F_z: float, c: Coefficients) -> tuple[float, float]:
     """Combined-slip forces ``(F_x, F_y)`` [N] of one tyre at zero camber, as CommonRoad's STD.
 
     ``kappa`` [-] in the braking convention, ``alpha`` [rad], ``F_z`` [N].
     """
-    F0_x = longitudinal(kappa, 0.0, F_z, p)
-    F0_y, mu_y = lateral(alpha, 0.0, F_z, p)
-    return (longitudinal_combined(kappa, alpha, F0_x, p),
-            lateral_combined(kappa, alpha, 0.0, mu_y, F_z, F0_y, p))
+    F0_x = longitudinal_c(kappa, 0.0, F_z, c)
+    F0_y, mu_y = lateral_c(alpha, 0.0, F_z, c)
+    return (longitudinal_combined_c(kappa, alpha, F0_x, c),
+            lateral_combined_c(kappa, alpha, 0.0, mu_y, F_z, F0_y, c))
+
+
+def longitudinal(kappa: float, gamma: float, F_z: float, p: TyreParams) -> float:
+    """:func:`longitudinal_c` of ``p`` [N]."""
+    return longitudinal_c(kappa, gamma, F_z, coefficients(p))
+
+
+def lateral(alpha: float, gamma: float, F_z: float, p: TyreParams) -> tuple[float, float]:
+    """:func:`lateral_c` of ``p``: ``F0_y`` [N] and ``mu_y`` [-]."""
+    return lateral_c(alpha, gamma, F_z, coefficients(p))
+
+
+def longitudinal_combined(kappa: float, alpha: float, F0_x: float, p: TyreParams) -> float:
+    """:func:`longitudinal_combined_c` of ``p`` [N]."""
+    return longitudinal_combined_c(kappa, alpha, F0_x, coefficients(p))
+
+
+def lateral_combined(kappa: float, alpha: float, gamma: float, mu_y: float, F_z: float,
+                     F0_y: float, p: TyreParams) -> float:
+    """:func:`lateral_combined_c` of ``p`` [N]."""
+    return lateral_combined_c(kappa, alpha, gamma, mu_y, F_z, F0_y, coefficients(p))
+
+
+def forces(kappa: float, alpha: float, F_z: float, p: TyreParams) -> tuple[float, float]:
+    """:func:`forces_c` of ``p``: ``(F_x, F_y)`` [N]."""
+    return forces_c(kappa, alpha, F_z, coefficients(p))
