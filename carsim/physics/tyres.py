@@ -50,6 +50,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -58,7 +59,7 @@ from carsim.mujoco_gl import mujoco
 from carsim.physics.config import RELAXATION_PER_RADIUS, WHEELS, PhysicsConfig
 from carsim.vehicle.params import TyreParams
 from carsim.vehicle.presets import preset
-from carsim.vehicle.tyres import forces
+from carsim.vehicle.tyres import Coefficients, coefficients, forces_c
 
 #: Smallest accepted stability margin of the explicit tyre step (:meth:`stability_margin`,
 #: evaluated with half the car's weight on one wheel): 1 keeps the step stable up to twice
@@ -141,6 +142,7 @@ class MagicFormulaTyres:
         self._last: list[tuple[float, ...]] = [(0.0,) * 5 for _ in WHEELS]
         self._vel = np.zeros(6)
         self._xfrc = data.xfrc_applied
+        self._coef = coefficients(self.params)
         margin = self.stability_margin()
         if margin < MIN_MARGIN:
             raise ConfigurationError(
@@ -198,47 +200,111 @@ class MagicFormulaTyres:
     def apply(self) -> None:
         """Set each wheel's ``xfrc_applied`` for the coming ``mj_step2`` (state after step1)."""
         m, d = self.model, self.data
-        h, sigma, p = self._h, self.relaxation, self.params
-        hs = h / sigma
+        hs = self._h / self.relaxation
         vel, obj = self._vel, mujoco.mjtObj.mjOBJ_BODY
         sd, qvel, xaxis = d.sensordata, d.qvel, d.xaxis
         xpos, xipos = d.xpos, d.xipos
-        st, rec, xfrc = self._state, self._last, self._xfrc
+        st, rec, xfrc, coef = self._state, self._last, self._xfrc, self._coef
         for i, b in enumerate(self._bodies):
             r = self._radii[i]
             mujoco.mj_objectVelocity(m, d, obj, b, vel, 0)
             wx, wy, _, vx, vy, _ = vel.tolist()
-            spin = qvel[self._vspin[i]].item()
             ax, ay, _ = xaxis[self._joints[i]].tolist()  # spin axis, world
-            norm = math.hypot(ax, ay)
-            ex, ey = ay / norm, -ax / norm  # a x z, normalised; e_y = (-ey, ex)
-            # carrier angular velocity x (-r z): (-r w_y, r w_x, 0)
-            cwx, cwy = wx - spin * ax, wy - spin * ay
-            pvx, pvy = vx - r * cwy, vy + r * cwx
-            u = pvx * ex + pvy * ey
-            v = -pvx * ey + pvy * ex
-            s = u - r * spin
-            speed = abs(u)
-            a = speed * hs
-            decay = math.exp(-a)
-            gain = hs * ((-math.expm1(-a) / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
-            slip = st[i]
-            k = slip[0] = slip[0] * decay + s * gain
-            t = slip[1] = slip[1] * decay + v * gain
-            c = self._damping_per_length[i]
-            kappa = k + c * (s - speed * k)
-            alpha = math.atan(t + c * (v - speed * t))
-            fz = sd[self._loads[i]].item()
-            if fz > 0.0:
-                fx, fy = forces(kappa, alpha, fz, p)
-            else:
-                fx = fy = 0.0
-            wfx, wfy = fx * ex - fy * ey, fx * ey + fy * ex
-            # moment of the force at the patch about the body's centre of mass
             ox, oy, oz = (xpos[b] - xipos[b]).tolist()
-            oz -= r
-            xfrc[b] = (wfx, wfy, 0.0, -oz * wfy, oz * wfx, ox * wfy - oy * wfx)
+            slip = st[i]
+            fz = sd[self._loads[i]].item()
+            (slip[0], slip[1], kappa, alpha, fx, fy, f0, f1, f2, f3, f4, f5) = wheel_step(
+                wx, wy, vx, vy, qvel[self._vspin[i]].item(), ax, ay, math.hypot(ax, ay), r,
+                hs, self._damping_per_length[i], slip[0], slip[1], fz, ox, oy, oz, coef)
+            xfrc[b] = (f0, f1, f2, f3, f4, f5)
             rec[i] = (fz, kappa, alpha, fx, fy)
+
+    def constants(self) -> TyreConstants:
+        """What the compiled tyre step reads of this model (:mod:`carsim.fast.plant`)."""
+        return TyreConstants(self._bodies, self._vspin, self._joints, self._loads, self._radii,
+                             self._damping_per_length, self._h / self.relaxation, self._coef)
+
+    def restore(self, state: np.ndarray, last: np.ndarray) -> None:
+        """Set :attr:`state` (4, 2) and :attr:`last` (4, 5), e.g. after a compiled run."""
+        self._state = [[float(v) for v in row] for row in state]
+        self._last = [tuple(float(v) for v in row) for row in last]
+
+
+class TyreConstants(NamedTuple):
+    """The tyre step's constants, per wheel in :data:`WHEELS` order: ``bodies`` wheel body
+    ids, ``vspin`` spin dof addresses, ``joints`` their joints, ``loads`` touch-sensor
+    addresses, ``radii`` hub heights [m], ``damping`` ``tau_c / sigma`` [s/m]; ``hs`` the
+    timestep over the relaxation length [s/m]; ``coef`` the formula's coefficients
+    (:func:`carsim.vehicle.tyres.coefficients`)."""
+
+    bodies: tuple[int, ...]
+    vspin: tuple[int, ...]
+    joints: tuple[int, ...]
+    loads: tuple[int, ...]
+    radii: tuple[float, ...]
+    damping: tuple[float, ...]
+    hs: float
+    coef: Coefficients
+
+
+def wheel_step(wx: float, wy: float, vx: float, vy: float, spin: float, ax: float, ay: float,
+               norm: float, r: float, hs: float, c: float, k0: float, t0: float, fz: float,
+               ox: float, oy: float, oz: float, coef: Coefficients) -> tuple[float, ...]:
+    """One wheel's tyre step on plain floats (the Python loop's and, compiled, the fast loop's).
+
+    Parameters
+    ----------
+    wx, wy, vx, vy : float
+        World x, y angular [rad/s] and linear [m/s] velocity of the wheel body at its origin
+        (``mj_objectVelocity``, world frame).
+    spin : float
+        Spin rate of the wheel joint [rad/s].
+    ax, ay : float
+        World x, y of the spin axis; ``norm`` their Euclidean norm (``math.hypot``, passed
+        in: numba's ``hypot`` is libm's, not CPython's).
+    r : float
+        Hub height above the contact point [m].
+    hs : float
+        Timestep over the relaxation length [s/m].
+    c : float
+        Carcass damping time over the relaxation length [s/m].
+    k0, t0 : float
+        Relaxed slips before the step [-].
+    fz : float
+        Normal load [N].
+    ox, oy, oz : float
+        Body origin minus centre of mass, world [m].
+    coef : Coefficients
+
+    Returns
+    -------
+    tuple of 12 float
+        ``k, t`` the relaxed slips after the step, ``kappa, alpha`` [-, rad], ``fx, fy``
+        (wheel frame) [N], and the six ``xfrc_applied`` entries (force [N], moment [N m]).
+    """
+    ex, ey = ay / norm, -ax / norm  # a x z, normalised; e_y = (-ey, ex)
+    # carrier angular velocity x (-r z): (-r w_y, r w_x, 0)
+    cwx, cwy = wx - spin * ax, wy - spin * ay
+    pvx, pvy = vx - r * cwy, vy + r * cwx
+    u = pvx * ex + pvy * ey
+    v = -pvx * ey + pvy * ex
+    s = u - r * spin
+    speed = abs(u)
+    a = speed * hs
+    decay = math.exp(-a)
+    gain = hs * ((-math.expm1(-a) / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
+    k = k0 * decay + s * gain
+    t = t0 * decay + v * gain
+    kappa = k + c * (s - speed * k)
+    alpha = math.atan(t + c * (v - speed * t))
+    if fz > 0.0:
+        fx, fy = forces_c(kappa, alpha, fz, coef)
+    else:
+        fx = fy = 0.0
+    wfx, wfy = fx * ex - fy * ey, fx * ey + fy * ex
+    # moment of the force at the patch about the body's centre of mass
+    oz -= r
+    return (k, t, kappa, alpha, fx, fy, wfx, wfy, 0.0, -oz * wfy, oz * wfx, ox * wfy - oy * wfx)
 
 
 def make_tyres(model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig,
@@ -250,4 +316,5 @@ def make_tyres(model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig
     return MagicFormulaTyres(model, data, config, wheel_bodies, vspin, loads, radii)
 
 
-__all__ = ["MIN_MARGIN", "MagicFormulaTyres", "make_tyres", "tyre_params"]
+__all__ = ["MIN_MARGIN", "MagicFormulaTyres", "TyreConstants", "make_tyres", "tyre_params",
+           "wheel_step"]
