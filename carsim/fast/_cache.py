@@ -30,7 +30,8 @@ COMPILED_SOURCES = ("_cache.py", "control.py", "guard.py", "jit.py", "kernels.py
 #: Plain-Python modules outside the package whose functions carsim.fast compiles (the one
 #: source of a formula both loops use), relative to this directory: in the stamp too, and
 #: their compiled functions cached with it.
-SHARED_SOURCES = ("../ackermann.py", "../law.py", "../physics/steps.py")
+SHARED_SOURCES = ("../ackermann.py", "../law.py", "../physics/steps.py",
+                  "../physics/tyres.py", "../vehicle/tyres.py")
 _STAMPED = {(_HERE / name).resolve() for name in COMPILED_SOURCES + SHARED_SOURCES}
 
 

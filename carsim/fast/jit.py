@@ -6,6 +6,9 @@ Every compiled module takes its decorators from here, so that the package-wide c
 
 from __future__ import annotations
 
+import types
+from typing import Any
+
 import numba
 
 from carsim.fast._cache import install as _install_cache
@@ -26,4 +29,26 @@ _NO_NRT = {"_nrt": False} if hasattr(numba.core.options.DefaultOptions, "_nrt") 
 #: A whole-run loop: :data:`jit` without numba's runtime (see above).
 jit_loop = numba.njit(cache=True, nogil=True, **_NO_NRT)  # type: ignore[call-overload]
 
-__all__ = ["jit", "jit_inline", "jit_loop"]
+
+
+def jit_with(fn: Any, **callees: Any) -> Any:
+    """:data:`jit` of the plain-Python function ``fn``, its globals ``callees`` (by name)
+    replaced by their compiled versions.
+
+    One source for a chain of plain functions (the Python loop calls them as they are):
+    numba cannot call a Python function from compiled code, so ``fn`` is compiled from its
+    own code object over a copy of its module's globals in which each callee is compiled.
+    """
+    glob = dict(fn.__globals__)
+    for name, compiled in callees.items():
+        if name not in glob:
+            raise NameError(f"jit_with: {fn.__qualname__} has no global {name!r}")
+        glob[name] = compiled
+    clone = types.FunctionType(fn.__code__, glob, fn.__name__, fn.__defaults__,
+                               fn.__closure__)
+    clone.__module__, clone.__qualname__ = fn.__module__, fn.__qualname__
+    clone.__doc__ = fn.__doc__
+    return jit(clone)
+
+
+__all__ = ["jit", "jit_inline", "jit_loop", "jit_with"]

@@ -48,11 +48,13 @@ from carsim.fast.plant import (
     PLANT_STATE,
     STATUS_TEXT,
     PlantConstants,
+    TyreStepConstants,
     diagnostics,
     finish,
     make_record,
     servo_period,
     true_state,
+    tyre_step_constants,
 )
 from carsim.fast.reference import reference_arrays, reference_log
 from carsim.kinematics import CarState
@@ -87,7 +89,9 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
                 times: np.ndarray, period: float, nsteps: int,
                 meas0: np.ndarray, state: np.ndarray, measured: np.ndarray,
                 cmds: np.ndarray, diag: np.ndarray, qlog: np.ndarray,
-                ev: np.ndarray, k0: int, k1: int, nev: int) -> tuple[int, int, int]:
+                ev: np.ndarray, k0: int, k1: int, nev: int, tc: TyreStepConstants,
+                qvel: np.ndarray, xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray,
+                xfrc: np.ndarray, vel: np.ndarray) -> tuple[int, int, int]:
     """Instants ``k0 <= k < k1`` of the run (:func:`carsim.simulate.run_sampled`).
 
     Returns ``(status, instant reached, events so far)``. Logs into the preallocated
@@ -95,7 +99,8 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
     (len(DIAG_NAMES), N: a row per signal, each a contiguous array), ``qlog`` (N, nq),
     ``ev`` (N, 4); ``meas0`` (4,) holds the measurement of instant ``k0`` and, on return,
     that of the next instant, so that a run can be made of consecutive calls (``nev``
-    events so far carried along).
+    events so far carried along). ``tc`` and the views after it: the magic-formula tyre
+    step (:func:`carsim.fast.plant.tyre_step`; ``vel`` (6,) its scratch).
     """
     n = times.shape[0]
     mx, my, mth, mpsi = meas0[0], meas0[1], meas0[2], meas0[3]
@@ -118,7 +123,8 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
         if k + 1 < n:
             cu1, cp1, cw, mu1, mu2 = cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4]
             st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pc,
-                              ps, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps)
+                              ps, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps, tc, qvel,
+                              xaxis, xpos, xipos, xfrc, vel)
             if st != OK:
                 return st, k, nev
             st, mx, my, mth, mpsi = finish(sd, warnings, pc, ps, ring, normals, cu1, cp1, mu1,
@@ -166,8 +172,8 @@ def _structure_reason(plant: MujocoPlant) -> str | None:
         return f"carsim.physics.loop_view cannot read the plant ({exc})"
     if len(c.tyres) != 4:
         return "the car does not have 4 tyres"
-    if plant.config.tyre != "contact":
-        return f"tyre = {plant.config.tyre!r} (the tyre step is not compiled)"
+    if plant.config.tyre not in ("contact", "magic_formula"):
+        return f"tyre = {plant.config.tyre!r} (that tyre step is not compiled)"
     names = tuple(plant.diagnostics())
     if names != DIAG_NAMES[:len(names)] or len(names) < 12:
         return f"plant diagnostics {names} differ from the compiled set"
@@ -179,7 +185,8 @@ class PlantArrays:
     """What the compiled loop needs of a plant, fixed once it is built.
 
     ``constants`` as read from it, ``binding`` its raw MuJoCo views, ``tyres`` the tyre
-    geoms (4,), ``chassis`` a flag per geom (ngeom,), ``pc`` the compiled constants.
+    geoms (4,), ``chassis`` a flag per geom (ngeom,), ``pc`` the compiled constants,
+    ``tc`` the tyre step's (:func:`carsim.fast.plant.tyre_step_constants`).
     """
 
     constants: LoopConstants
@@ -187,6 +194,7 @@ class PlantArrays:
     tyres: np.ndarray
     chassis: np.ndarray
     pc: PlantConstants
+    tc: TyreStepConstants
 
 
 def plant_arrays(plant: MujocoPlant) -> PlantArrays:
@@ -217,8 +225,9 @@ def plant_arrays(plant: MujocoPlant) -> PlantArrays:
         loads=(loads[0], loads[1], loads[2], loads[3]), lat=c.latency_steps,
         linkage=bool(c.linkage), s6=c.column_sensor if c.linkage else c.block + 6,
         qsteer=c.column_qpos if c.linkage else 0)
+    tc = tyre_step_constants(plant.tyres.constants() if plant.tyres is not None else None)
     arrays = PlantArrays(c, bind(m, plant.data), np.array(c.tyres, dtype=np.int64), chassis,
-                          pc)
+                         pc, tc)
     plant._fast_arrays = arrays  # type: ignore[attr-defined]
     return arrays
 
@@ -238,6 +247,8 @@ def plant_state(plant: MujocoPlant, arr: PlantArrays,
     r["heading"], r["meas_theta"] = st.heading, st.measured_heading
     r["cmd_speed"], r["cmd_psi"] = st.commanded_speed, st.commanded_steering
     r["nstep"], r["airborne"], r["air"] = st.step, int(st.airborne), st.air_steps
+    if plant.tyres is not None:
+        r["tslip"], r["tlast"] = plant.tyres.state, plant.tyres.last
     ring = st.latency_ring if st.latency_ring is not None else np.zeros((1, 11))
     noisy = arr.constants.noisy
     normals = draw_noise(plant, n - 1) if noisy and n > 1 else np.zeros((1, 4))
@@ -279,6 +290,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     # With a progress callback the run is made of ~100 consecutive calls (as run_sampled
     # reports), else of one.
     chunk = max(1, n // 100) if progress is not None else n
+    vel = np.zeros(6)
     status, k, nev = OK, 0, 0
     while status == OK and k < n:
         k1 = min(n, k + chunk)
@@ -288,7 +300,7 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
                 b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pc, ps,
                 ring, normals, kind, rp, breaks, coef, wrap, gains, cc, cs, t,
                 float(period), nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1,
-                nev)
+                nev, arr.tc, b.qvel, b.xaxis, b.xpos, b.xipos, b.xfrc_applied, vel)
         if progress is not None and status == OK:
             progress(float(t[k1 - 1]), horizon)  # type: ignore[operator]
     if status != OK:
@@ -315,6 +327,8 @@ def _sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
                 ring: np.ndarray) -> None:
     """Write the compiled plant state back into the Python plant object."""
     r = ps[0]
+    if plant.tyres is not None:
+        plant.tyres.restore(r["tslip"], r["tlast"])
     last = None
     if r["has_last"]:
         last = Command(0.0, float(r["lu1"]), float(r["lp1"]), float(r["lmu1"]),

@@ -73,6 +73,11 @@ mj_step1: Any = _nbtypes.ExternalFunction(
 #: ``void mj_step2(const mjModel* m, mjData* d)``.
 mj_step2: Any = _nbtypes.ExternalFunction(
     "mj_step2", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr))
+#: ``void mj_objectVelocity(const mjModel* m, const mjData* d, int objtype, int objid,
+#: mjtNum res[6], int flg_local)`` (``res`` passed as an address: ``array.ctypes.data``).
+mj_objectVelocity: Any = _nbtypes.ExternalFunction(
+    "mj_objectVelocity", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr, _nbtypes.intc,
+                                       _nbtypes.intc, _nbtypes.voidptr, _nbtypes.intc))
 #: ``int mj_version(void)``.
 mj_version: Any = _nbtypes.ExternalFunction("mj_version", _nbtypes.intc())
 
@@ -140,6 +145,11 @@ class Binding:
         ``sizeof(mjContact)`` and ``offsetof(mjContact, geom)``, in int32 units.
     max_contacts : int
         Contacts that fit in the arena.
+    qvel : ndarray of float64, shape (nv,)
+    xaxis : ndarray of float64, shape (njnt, 3)
+    xpos, xipos : ndarray of float64, shape (nbody, 3)
+    xfrc_applied : ndarray of float64, shape (nbody, 6)
+        The bindings' views (read and written by the compiled tyre step).
     """
 
     model_ptr: int
@@ -153,6 +163,11 @@ class Binding:
     con_stride: int
     con_geom: int
     max_contacts: int
+    qvel: np.ndarray
+    xaxis: np.ndarray
+    xpos: np.ndarray
+    xipos: np.ndarray
+    xfrc_applied: np.ndarray
 
 
 def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
@@ -201,8 +216,9 @@ def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
         raise ConfigurationError("carsim.fast.bind: contact geoms do not match the bindings")
     warnings = data.warning.number
     return Binding(model._address, base, data.ctrl, data.qpos, data.sensordata, warnings,
-                   ncon, contacts, s, g, max_contacts)
+                   ncon, contacts, s, g, max_contacts, data.qvel, data.xaxis, data.xpos,
+                   data.xipos, data.xfrc_applied)
 
 
-__all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_step1", "mj_step2",
-           "mj_version", "timers_paused"]
+__all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_objectVelocity", "mj_step1",
+           "mj_step2", "mj_version", "timers_paused"]

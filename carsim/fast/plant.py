@@ -27,9 +27,14 @@ import numpy as np
 
 from carsim import ackermann
 from carsim.fast.guard import STEP_OK, guarded_step21
+from carsim.fast.kernels import hypot
 from carsim.fast.jit import jit as _jit
 from carsim.fast.jit import jit_inline as _jit_inline
+from carsim.fast.jit import jit_with as _jit_with
+from carsim.fast.mjbind import mj_objectVelocity
 from carsim.physics import steps
+from carsim.physics import tyres as _ptyres
+from carsim.vehicle import tyres as _vtyres
 
 _TWO_PI = 2.0 * math.pi
 
@@ -147,8 +152,86 @@ PLANT_STATE = np.dtype([
     ("lmu1", "f8"), ("lw", "f8"), ("lmu2", "f8"), ("lm", "f8"), ("meas_theta", "f8"),
     ("psi_blk", "f8"), ("tanh_arg", "f8"), ("tanh_val", "f8"), ("nstep", "i8"),
     ("airborne", "i8"), ("has_last", "i8"), ("last_n", "i8"), ("air", "i8", (4,)),
-    ("noise_i", "i8"), ("psi_ok", "i8"),
+    ("noise_i", "i8"), ("psi_ok", "i8"), ("tslip", "f8", (4, 2)), ("tlast", "f8", (4, 5)),
 ], align=True)
+#: ``tslip``, ``tlast``: the magic-formula tyres' relaxed slips and last record
+#: (:attr:`carsim.physics.tyres.MagicFormulaTyres.state` and ``last``; zeros without them).
+
+
+class TyreStepConstants(NamedTuple):
+    """:class:`carsim.physics.tyres.TyreConstants` for the compiled tyre step, ``on`` unset
+    (and all zeros) for MuJoCo's contact tyres: one numba type for both."""
+
+    on: bool
+    bodies: tuple[int, int, int, int]
+    vspin: tuple[int, int, int, int]
+    joints: tuple[int, int, int, int]
+    loads: tuple[int, int, int, int]
+    radii: tuple[float, float, float, float]
+    damping: tuple[float, float, float, float]
+    hs: float
+    coef: tuple[float, ...]
+
+
+def tyre_step_constants(tc: _ptyres.TyreConstants | None) -> TyreStepConstants:
+    """The compiled step's constants of a plant's tyres (``None``: contact tyres)."""
+    n = len(_vtyres.COEFFICIENTS)
+    if tc is None:
+        z, zf = (0, 0, 0, 0), (0.0, 0.0, 0.0, 0.0)
+        return TyreStepConstants(False, z, z, z, z, zf, zf, 0.0, (0.0,) * n)
+    if len(tc.coef) != n or any(len(v) != 4 for v in tc[:6]):
+        raise ValueError(f"carsim.fast: tyre constants of {len(tc.bodies)} wheels and"
+                         f" {len(tc.coef)} coefficients; the compiled step reads 4 and {n}")
+
+    def ints(v: tuple[int, ...]) -> tuple[int, int, int, int]:
+        return int(v[0]), int(v[1]), int(v[2]), int(v[3])
+
+    def floats(v: tuple[float, ...]) -> tuple[float, float, float, float]:
+        return float(v[0]), float(v[1]), float(v[2]), float(v[3])
+
+    return TyreStepConstants(True, ints(tc.bodies), ints(tc.vspin), ints(tc.joints),
+                             ints(tc.loads), floats(tc.radii), floats(tc.damping),
+                             float(tc.hs), tuple(float(x) for x in tc.coef))
+
+
+# One source with the Python tyre step (MagicFormulaTyres.apply): these very functions.
+_sign = _jit(_vtyres._sign)
+longitudinal_c = _jit(_vtyres.longitudinal_c)
+lateral_c = _jit_with(_vtyres.lateral_c, _sign=_sign)
+longitudinal_combined_c = _jit(_vtyres.longitudinal_combined_c)
+lateral_combined_c = _jit(_vtyres.lateral_combined_c)
+forces_c = _jit_with(_vtyres.forces_c, longitudinal_c=longitudinal_c, lateral_c=lateral_c,
+                     longitudinal_combined_c=longitudinal_combined_c,
+                     lateral_combined_c=lateral_combined_c)
+wheel_step = _jit_with(_ptyres.wheel_step, forces_c=forces_c)
+_MJOBJ_BODY = 1  # mujoco.mjtObj.mjOBJ_BODY
+
+
+@_jit_inline
+def tyre_step(mp: int, dp: int, tc: TyreStepConstants, ps: Record, sd: np.ndarray,
+              qvel: np.ndarray, xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray,
+              xfrc: np.ndarray, vel: np.ndarray) -> None:
+    """:meth:`MagicFormulaTyres.apply`: each wheel's ``xfrc_applied`` (state after step1).
+
+    ``vel`` (6,) is scratch for ``mj_objectVelocity``; the norm of the spin axis is
+    CPython's ``hypot`` (:func:`carsim.fast.kernels.hypot`), as the Python step's.
+    """
+    slip, last = ps.tslip, ps.tlast
+    addr = vel.ctypes.data
+    for i in range(4):
+        b, j = tc.bodies[i], tc.joints[i]
+        mj_objectVelocity(mp, dp, _MJOBJ_BODY, b, addr, 0)
+        ax, ay = xaxis[j, 0], xaxis[j, 1]
+        fz = sd[tc.loads[i]]
+        (k, t, kappa, alpha, fx, fy, f0, f1, f2, f3, f4, f5) = wheel_step(
+            vel[0], vel[1], vel[3], vel[4], qvel[tc.vspin[i]], ax, ay, hypot(ax, ay),
+            tc.radii[i], tc.hs, tc.damping[i], slip[i, 0], slip[i, 1], fz,
+            xpos[b, 0] - xipos[b, 0], xpos[b, 1] - xipos[b, 1], xpos[b, 2] - xipos[b, 2],
+            tc.coef)
+        slip[i, 0], slip[i, 1] = k, t
+        xfrc[b, 0], xfrc[b, 1], xfrc[b, 2] = f0, f1, f2
+        xfrc[b, 3], xfrc[b, 4], xfrc[b, 5] = f3, f4, f5
+        last[i, 0], last[i, 1], last[i, 2], last[i, 3], last[i, 4] = fz, kappa, alpha, fx, fy
 
 
 @_jit_inline
@@ -190,8 +273,12 @@ bicycle_angle = _jit(ackermann.bicycle_angle)
 def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts: np.ndarray,
                  cst: int, cgeom: int, tyres: np.ndarray, chassis: np.ndarray,
                  pc: PlantConstants, ps: Record, sd: np.ndarray, ring: np.ndarray, u1: float,
-                 p1: float, mu1: float, w: float, mu2: float, M: float, n: int) -> int:
+                 p1: float, mu1: float, w: float, mu2: float, M: float, n: int,
+                 tc: TyreStepConstants, qvel: np.ndarray, xaxis: np.ndarray, xpos: np.ndarray,
+                 xipos: np.ndarray, xfrc: np.ndarray, vel: np.ndarray) -> int:
     """:meth:`MujocoPlant._run` for one command over ``n`` physics steps; a status.
+
+    With magic-formula tyres (``tc.on``) :func:`tyre_step` before each ``mj_step2``.
 
     The linkage variant's when ``pc.linkage`` is set. With latency, the measurement block
     of every step goes into the ring buffer ``ring`` (entry 6 the steering column's sensor
@@ -212,6 +299,8 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
         else:
             ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2,
                                                          ff, pmax, c)
+        if tc.on:
+            tyre_step(mp, dp, tc, ps, sd, qvel, xaxis, xpos, xipos, xfrc, vel)
         if guarded_step21(mp, dp) != STEP_OK:
             return ERR_MUJOCO
         nc = ncon[0]
@@ -419,4 +508,5 @@ def diagnostics(sd: np.ndarray, pc: PlantConstants, ps: Record, out: np.ndarray,
 __all__ = ["DIAG_NAMES", "OK", "PLANT_STATE", "STATUS_TEXT", "PlantConstants", "Record",
            "bicycle_angle", "check_contacts", "diagnostics", "drive_target", "finish",
            "linkage_targets", "make_record", "measure", "same_bits", "servo_period",
-           "servo_profile", "servo_targets", "tanh_reusing", "true_state"]
+           "servo_profile", "servo_targets", "tanh_reusing", "true_state",
+           "TyreStepConstants", "forces_c", "tyre_step", "tyre_step_constants", "wheel_step"]
