@@ -135,15 +135,14 @@ def test_straight_acceleration_reproduces_the_traction_curve() -> None:
     assert plant.tyres.last[0, 1] < 0.0  # driven rear wheel: negative slip (driving)
 
 
-def test_runs_in_the_python_loop_with_its_reason() -> None:
+def test_runs_in_the_compiled_loop() -> None:
     from carsim.fast.loop import unsupported_reason
     from carsim.scenario import get_scenario
 
     sc = get_scenario("parking")
     plant = MujocoPlant(PhysicsConfig(tyre="magic_formula"), sc.params)
     ctrl = sc.controller()
-    assert unsupported_reason(ctrl, plant, sc.control_period) == (
-        "tyre = 'magic_formula' (the tyre step is not compiled)")
+    assert unsupported_reason(ctrl, plant, sc.control_period) is None
 
 
 def test_reset_repeats_a_run_bit_for_bit() -> None:
