@@ -32,6 +32,12 @@ the Python and the compiled loops, run by run and as the sweep runs the point
 CPU estimate against the CPU time of the sweep's runs, under ``CARSIM_LOOP=python`` and
 with the compiled loops.
 
+Then (section ``tyres``) the compiled loop with MuJoCo's contact tyres against magic-formula
+tyres (``[physics] tyre = "magic_formula"``) on the paper car, per physics step, and the
+compiled tyre step alone (:func:`carsim.fast.plant.tyre_step`, four wheels, called
+``--tyre-calls`` times on the run's final state) as a share of a magic-formula physics step
+(target: at most 15 %); the logs of both loops are checked bit-identical.
+
 Then the numba compile cost (subprocesses: an empty numba cache, then a second process
 reading it), and a sweep of ``--runs`` physics runs through ``run_batch(..., "physics")``:
 threads backend on 1 and 2 threads and the process backend on 2 workers, wall clock,
@@ -43,6 +49,7 @@ Usage (carsim as installed, or ``PYTHONPATH=<repo>``)::
     python benchmarks/fast_loop.py --horizon 10 --repeat 5 --only loop
     python benchmarks/fast_loop.py --only sweep --runs 64 --sweep-horizon 5
     python benchmarks/fast_loop.py --only speed --speed-scale 10 --repeat 5
+    python benchmarks/fast_loop.py --only tyres --horizon 10 --repeat 5
     python benchmarks/fast_loop.py --check-baseline /path/baseline_logs.json
 """
 
@@ -50,6 +57,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import hashlib
 import json
 import os
@@ -71,7 +79,7 @@ from carsim.batch import run_batch
 from carsim.experiment import make_physics_plant
 from carsim.fast import loop, mjbind
 from carsim.fast.kinematic import run_kinematic_fast
-from carsim.fast.plant import servo_profile
+from carsim.fast.plant import servo_profile, tyre_step
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
 from carsim.physics import MujocoPlant
@@ -80,7 +88,7 @@ from carsim.scenario import SCENARIOS, Scenario, get_scenario
 from carsim.simulate import run_sampled
 from carsim.trajectory import Trajectory
 
-SECTIONS = ("loop", "compile", "sweep", "speed")
+SECTIONS = ("loop", "compile", "sweep", "speed", "tyres")
 #: The straight-ahead start of the floor measurement (driving at 1 m/s).
 STRAIGHT = CarState(0.0, 0.0, 0.0, 0.0)
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
@@ -473,6 +481,51 @@ def _digest(array: np.ndarray | None) -> str:
     return f"{a.shape}:" + hashlib.sha256(a.tobytes()).hexdigest()[:16]
 
 
+@numba.njit(nogil=True)
+def tyre_calls(mp: int, dp: int, tc: object, ps: np.ndarray, sd: np.ndarray, qvel: np.ndarray,
+               xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray, xfrc: np.ndarray,
+               vel: np.ndarray, n: int) -> None:
+    """``n`` compiled tyre steps (4 wheels each) on the data's current state."""
+    rec = ps[0]
+    for _ in range(n):
+        tyre_step(mp, dp, tc, rec, sd, qvel, xaxis, xpos, xipos, xfrc, vel)
+
+
+def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
+    print(f"\n## magic-formula tyres in the compiled loop ({horizon:g} s runs at 100 Hz, best of"
+          f" {repeat}, CPU clock; {load()})\n")
+    print("| scenario | contact [ns/step] | magic formula [ns/step] | tyre step [ns] |"
+          " tyre step / MF step | MF logs python = compiled |")
+    print("|---|---:|---:|---:|---:|---|")
+    for name in ("lane_change", "parking", "shuttle"):
+        base = get_scenario(name).with_(horizon=horizon, control_period=0.01)
+        mf = base.with_(physics=dataclasses.replace(base.physics, tyre="magic_formula"))
+        plants = {"contact": make_physics_plant(base), "mf": make_physics_plant(mf)}
+        scs = {"contact": base, "mf": mf}
+        runs: dict[str, Trajectory] = {}
+
+        def run(k: str) -> None:
+            sc = scs[k]
+            runs[k] = loop.run_sampled_fast(sc.controller(), plants[k], *run_args(sc))
+
+        t = interleaved({k: (lambda k=k: run(k)) for k in scs}, repeat)
+        steps = round(horizon / plants["mf"].timestep)
+        py = run_sampled(mf.controller(), make_physics_plant(mf), *run_args(mf))
+        same = identical(py, runs["mf"])
+        plant = plants["mf"]
+        arr = loop.plant_arrays(plant)
+        b = arr.binding
+        ps, _, _ = loop.plant_state(plant, arr, 2)
+        vel = np.zeros(6)
+        args = (b.model_ptr, b.data_ptr, arr.tc, ps, b.sensordata, b.qvel, b.xaxis, b.xpos,
+                b.xipos, b.xfrc_applied, vel)
+        tt = interleaved({"tyre": lambda: tyre_calls(*args, calls)}, repeat)
+        ns = {k: 1e9 * v[0] / steps for k, v in t.items()}
+        tyre_ns = 1e9 * tt["tyre"][0] / calls
+        print(f"| {name} | {ns['contact']:.0f} | {ns['mf']:.0f} | {tyre_ns:.0f} |"
+              f" {tyre_ns / ns['mf']:.1%} | {'yes' if same else 'NO'} |")
+
+
 def check_baseline(path: Path) -> int:
     """Fingerprint the compiled loop's physics runs against identical_logs.py's saved file."""
     saved = json.loads(path.read_text())
@@ -502,6 +555,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sweep-horizon", type=float, default=5.0, help="sweep run length [s]")
     p.add_argument("--speed-scale", type=float, default=10.0,
                    help="speed_scale of the speed sweep point (section speed)")
+    p.add_argument("--tyre-calls", type=int, default=200_000,
+                   help="compiled tyre steps timed (section tyres)")
     p.add_argument("--only", default=",".join(SECTIONS))
     p.add_argument("--check-baseline", type=Path, metavar="JSON",
                    help="only compare the compiled physics runs of every built-in scenario"
@@ -521,6 +576,8 @@ def main(argv: list[str] | None = None) -> int:
         bench_sweep(args.sweep_horizon, args.runs, args.repeat)
     if "speed" in only:
         bench_speed(args.speed_scale, args.repeat)
+    if "tyres" in only:
+        bench_tyres(args.horizon, args.repeat, args.tyre_calls)
     return 0
 
 
