@@ -482,13 +482,13 @@ def _digest(array: np.ndarray | None) -> str:
 
 
 @numba.njit(nogil=True)
-def tyre_calls(mp: int, dp: int, tc: object, ps: np.ndarray, sd: np.ndarray, qvel: np.ndarray,
+def tyre_calls(tc: object, ps: np.ndarray, sd: np.ndarray, qvel: np.ndarray,
                xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray, xfrc: np.ndarray,
-               vel: np.ndarray, n: int) -> None:
+               cvel: np.ndarray, scom: np.ndarray, n: int) -> None:
     """``n`` compiled tyre steps (4 wheels each) on the data's current state."""
     rec = ps[0]
     for _ in range(n):
-        tyre_step(mp, dp, tc, rec, sd, qvel, xaxis, xpos, xipos, xfrc, vel)
+        tyre_step(tc, rec, sd, qvel, xaxis, xpos, xipos, xfrc, cvel, scom)
 
 
 def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
@@ -504,7 +504,9 @@ def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
         scs = {"contact": base, "mf": mf}
         runs: dict[str, Trajectory] = {}
 
-        def run(k: str) -> None:
+        def run(k: str, scs: dict[str, Scenario] = scs,
+                plants: dict[str, MujocoPlant] = plants,
+                runs: dict[str, Trajectory] = runs) -> None:
             sc = scs[k]
             runs[k] = loop.run_sampled_fast(sc.controller(), plants[k], *run_args(sc))
 
@@ -516,10 +518,9 @@ def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
         arr = loop.plant_arrays(plant)
         b = arr.binding
         ps, _, _ = loop.plant_state(plant, arr, 2)
-        vel = np.zeros(6)
-        args = (b.model_ptr, b.data_ptr, arr.tc, ps, b.sensordata, b.qvel, b.xaxis, b.xpos,
-                b.xipos, b.xfrc_applied, vel)
-        tt = interleaved({"tyre": lambda: tyre_calls(*args, calls)}, repeat)
+        args = (arr.tc, ps, b.sensordata, b.qvel, b.xaxis, b.xpos, b.xipos, b.xfrc_applied,
+                b.cvel, b.subtree_com)
+        tt = interleaved({"tyre": lambda args=args: tyre_calls(*args, calls)}, repeat)
         ns = {k: 1e9 * v[0] / steps for k, v in t.items()}
         tyre_ns = 1e9 * tt["tyre"][0] / calls
         print(f"| {name} | {ns['contact']:.0f} | {ns['mf']:.0f} | {tyre_ns:.0f} |"

@@ -180,7 +180,8 @@ def test_servo_period_equals_run_servo() -> None:
                                      b.con_stride, b.con_geom, arr.tyres, arr.chassis,
                                      arr.pc, ps[0], b.sensordata, ring, cmd.u1, cmd.p1,
                                      cmd.mu1, cmd.w, cmd.mu2, cmd.M, n, arr.tc, b.qvel,
-                                     b.xaxis, b.xpos, b.xipos, b.xfrc_applied, np.zeros(6))
+                                     b.xaxis, b.xpos, b.xipos, b.xfrc_applied, b.cvel,
+                                     b.subtree_com)
         assert st == fplant.OK
         st, x, y, th, psi = fplant.finish(b.sensordata, b.warnings, arr.pc, ps[0], ring,
                                           normals, cmd.u1, cmd.p1, cmd.mu1, cmd.w, cmd.mu2,

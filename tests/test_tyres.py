@@ -169,7 +169,7 @@ def test_closed_loop_converges(name: str) -> None:
     sc = get_scenario(name)
     sc = dataclasses.replace(sc, physics=dataclasses.replace(sc.physics, tyre="magic_formula"))
     result = run_scenario(sc, "both")
-    assert result.failure is None and result.loops["physics"] == "python"
+    assert result.failure is None and result.loops["physics"] == "compiled"
     assert result.metrics["max_trajectory_distance"].value < CLOSED_LOOP_TOL
     for key, bound in sc.tolerances.items():
         assert result.metrics[key].value <= bound, key

@@ -91,7 +91,8 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
                 cmds: np.ndarray, diag: np.ndarray, qlog: np.ndarray,
                 ev: np.ndarray, k0: int, k1: int, nev: int, tc: TyreStepConstants,
                 qvel: np.ndarray, xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray,
-                xfrc: np.ndarray, vel: np.ndarray) -> tuple[int, int, int]:
+                xfrc: np.ndarray, cvel: np.ndarray,
+                scom: np.ndarray) -> tuple[int, int, int]:
     """Instants ``k0 <= k < k1`` of the run (:func:`carsim.simulate.run_sampled`).
 
     Returns ``(status, instant reached, events so far)``. Logs into the preallocated
@@ -100,7 +101,7 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
     ``ev`` (N, 4); ``meas0`` (4,) holds the measurement of instant ``k0`` and, on return,
     that of the next instant, so that a run can be made of consecutive calls (``nev``
     events so far carried along). ``tc`` and the views after it: the magic-formula tyre
-    step (:func:`carsim.fast.plant.tyre_step`; ``vel`` (6,) its scratch).
+    step (:func:`carsim.fast.plant.tyre_step`).
     """
     n = times.shape[0]
     mx, my, mth, mpsi = meas0[0], meas0[1], meas0[2], meas0[3]
@@ -124,7 +125,7 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
             cu1, cp1, cw, mu1, mu2 = cmds[k, 0], cmds[k, 1], cmds[k, 2], cmds[k, 3], cmds[k, 4]
             st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pc,
                               ps, sd, ring, cu1, cp1, mu1, cw, mu2, M, nsteps, tc, qvel,
-                              xaxis, xpos, xipos, xfrc, vel)
+                              xaxis, xpos, xipos, xfrc, cvel, scom)
             if st != OK:
                 return st, k, nev
             st, mx, my, mth, mpsi = finish(sd, warnings, pc, ps, ring, normals, cu1, cp1, mu1,
@@ -225,7 +226,9 @@ def plant_arrays(plant: MujocoPlant) -> PlantArrays:
         loads=(loads[0], loads[1], loads[2], loads[3]), lat=c.latency_steps,
         linkage=bool(c.linkage), s6=c.column_sensor if c.linkage else c.block + 6,
         qsteer=c.column_qpos if c.linkage else 0)
-    tc = tyre_step_constants(plant.tyres.constants() if plant.tyres is not None else None)
+    tc = tyre_step_constants(plant.tyres.constants() if plant.tyres is not None else None,
+                             int(m.body_rootid[plant.tyres.constants().bodies[0]])
+                             if plant.tyres is not None else 0)
     arrays = PlantArrays(c, bind(m, plant.data), np.array(c.tyres, dtype=np.int64), chassis,
                          pc, tc)
     plant._fast_arrays = arrays  # type: ignore[attr-defined]
@@ -290,7 +293,6 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     # With a progress callback the run is made of ~100 consecutive calls (as run_sampled
     # reports), else of one.
     chunk = max(1, n // 100) if progress is not None else n
-    vel = np.zeros(6)
     status, k, nev = OK, 0, 0
     while status == OK and k < n:
         k1 = min(n, k + chunk)
@@ -300,7 +302,8 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
                 b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pc, ps,
                 ring, normals, kind, rp, breaks, coef, wrap, gains, cc, cs, t,
                 float(period), nsteps, meas0, state, measured, cmds, diag, qlog, ev, k, k1,
-                nev, arr.tc, b.qvel, b.xaxis, b.xpos, b.xipos, b.xfrc_applied, vel)
+                nev, arr.tc, b.qvel, b.xaxis, b.xpos, b.xipos, b.xfrc_applied, b.cvel,
+                b.subtree_com)
         if progress is not None and status == OK:
             progress(float(t[k1 - 1]), horizon)  # type: ignore[operator]
     if status != OK:

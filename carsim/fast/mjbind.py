@@ -73,11 +73,6 @@ mj_step1: Any = _nbtypes.ExternalFunction(
 #: ``void mj_step2(const mjModel* m, mjData* d)``.
 mj_step2: Any = _nbtypes.ExternalFunction(
     "mj_step2", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr))
-#: ``void mj_objectVelocity(const mjModel* m, const mjData* d, int objtype, int objid,
-#: mjtNum res[6], int flg_local)`` (``res`` passed as an address: ``array.ctypes.data``).
-mj_objectVelocity: Any = _nbtypes.ExternalFunction(
-    "mj_objectVelocity", _nbtypes.void(_nbtypes.voidptr, _nbtypes.voidptr, _nbtypes.intc,
-                                       _nbtypes.intc, _nbtypes.voidptr, _nbtypes.intc))
 #: ``int mj_version(void)``.
 mj_version: Any = _nbtypes.ExternalFunction("mj_version", _nbtypes.intc())
 
@@ -148,7 +143,8 @@ class Binding:
     qvel : ndarray of float64, shape (nv,)
     xaxis : ndarray of float64, shape (njnt, 3)
     xpos, xipos : ndarray of float64, shape (nbody, 3)
-    xfrc_applied : ndarray of float64, shape (nbody, 6)
+    xfrc_applied, cvel : ndarray of float64, shape (nbody, 6)
+    subtree_com : ndarray of float64, shape (nbody, 3)
         The bindings' views (read and written by the compiled tyre step).
     """
 
@@ -168,6 +164,8 @@ class Binding:
     xpos: np.ndarray
     xipos: np.ndarray
     xfrc_applied: np.ndarray
+    cvel: np.ndarray
+    subtree_com: np.ndarray
 
 
 def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
@@ -217,8 +215,8 @@ def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
     warnings = data.warning.number
     return Binding(model._address, base, data.ctrl, data.qpos, data.sensordata, warnings,
                    ncon, contacts, s, g, max_contacts, data.qvel, data.xaxis, data.xpos,
-                   data.xipos, data.xfrc_applied)
+                   data.xipos, data.xfrc_applied, data.cvel, data.subtree_com)
 
 
-__all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_objectVelocity", "mj_step1",
+__all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_step1",
            "mj_step2", "mj_version", "timers_paused"]

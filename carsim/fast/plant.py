@@ -27,11 +27,10 @@ import numpy as np
 
 from carsim import ackermann
 from carsim.fast.guard import STEP_OK, guarded_step21
-from carsim.fast.kernels import hypot
 from carsim.fast.jit import jit as _jit
 from carsim.fast.jit import jit_inline as _jit_inline
 from carsim.fast.jit import jit_with as _jit_with
-from carsim.fast.mjbind import mj_objectVelocity
+from carsim.fast.kernels import hypot
 from carsim.physics import steps
 from carsim.physics import tyres as _ptyres
 from carsim.vehicle import tyres as _vtyres
@@ -171,14 +170,17 @@ class TyreStepConstants(NamedTuple):
     damping: tuple[float, float, float, float]
     hs: float
     coef: tuple[float, ...]
+    root: int
 
 
-def tyre_step_constants(tc: _ptyres.TyreConstants | None) -> TyreStepConstants:
-    """The compiled step's constants of a plant's tyres (``None``: contact tyres)."""
+def tyre_step_constants(tc: _ptyres.TyreConstants | None,
+                        root: int = 0) -> TyreStepConstants:
+    """The compiled step's constants of a plant's tyres (``None``: contact tyres); ``root``
+    the wheels' root body (``body_rootid``, the chassis)."""
     n = len(_vtyres.COEFFICIENTS)
     if tc is None:
         z, zf = (0, 0, 0, 0), (0.0, 0.0, 0.0, 0.0)
-        return TyreStepConstants(False, z, z, z, z, zf, zf, 0.0, (0.0,) * n)
+        return TyreStepConstants(False, z, z, z, z, zf, zf, 0.0, (0.0,) * n, 0)
     if len(tc.coef) != n or any(len(v) != 4 for v in tc[:6]):
         raise ValueError(f"carsim.fast: tyre constants of {len(tc.bodies)} wheels and"
                          f" {len(tc.coef)} coefficients; the compiled step reads 4 and {n}")
@@ -191,7 +193,7 @@ def tyre_step_constants(tc: _ptyres.TyreConstants | None) -> TyreStepConstants:
 
     return TyreStepConstants(True, ints(tc.bodies), ints(tc.vspin), ints(tc.joints),
                              ints(tc.loads), floats(tc.radii), floats(tc.damping),
-                             float(tc.hs), tuple(float(x) for x in tc.coef))
+                             float(tc.hs), tuple(float(x) for x in tc.coef), int(root))
 
 
 # One source with the Python tyre step (MagicFormulaTyres.apply): these very functions.
@@ -204,30 +206,35 @@ forces_c = _jit_with(_vtyres.forces_c, longitudinal_c=longitudinal_c, lateral_c=
                      longitudinal_combined_c=longitudinal_combined_c,
                      lateral_combined_c=lateral_combined_c)
 wheel_step = _jit_with(_ptyres.wheel_step, forces_c=forces_c)
-_MJOBJ_BODY = 1  # mujoco.mjtObj.mjOBJ_BODY
 
 
 @_jit_inline
-def tyre_step(mp: int, dp: int, tc: TyreStepConstants, ps: Record, sd: np.ndarray,
-              qvel: np.ndarray, xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray,
-              xfrc: np.ndarray, vel: np.ndarray) -> None:
+def tyre_step(tc: TyreStepConstants, ps: Record, sd: np.ndarray, qvel: np.ndarray,
+              xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray, xfrc: np.ndarray,
+              cvel: np.ndarray, scom: np.ndarray) -> None:
     """:meth:`MagicFormulaTyres.apply`: each wheel's ``xfrc_applied`` (state after step1).
 
-    ``vel`` (6,) is scratch for ``mj_objectVelocity``; the norm of the spin axis is
-    CPython's ``hypot`` (:func:`carsim.fast.kernels.hypot`), as the Python step's.
+    The wheel's velocity is ``mj_objectVelocity(body, world frame)`` as MuJoCo computes it
+    from ``cvel`` (at the root's ``subtree_com``): the angular part copied, the linear part
+    ``v - (xpos - subtree_com) x w`` (``mju_transformSpatial``, the same operations);
+    the norm of the spin axis is CPython's ``hypot`` (:func:`carsim.fast.kernels.hypot`).
     """
     slip, last = ps.tslip, ps.tlast
-    addr = vel.ctypes.data
+    rt = tc.root
     for i in range(4):
         b, j = tc.bodies[i], tc.joints[i]
-        mj_objectVelocity(mp, dp, _MJOBJ_BODY, b, addr, 0)
+        d0 = xpos[b, 0] - scom[rt, 0]
+        d1 = xpos[b, 1] - scom[rt, 1]
+        d2 = xpos[b, 2] - scom[rt, 2]
+        wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
+        vx = cvel[b, 3] - (d1 * wz - d2 * wy)
+        vy = cvel[b, 4] - (d2 * wx - d0 * wz)
         ax, ay = xaxis[j, 0], xaxis[j, 1]
         fz = sd[tc.loads[i]]
         (k, t, kappa, alpha, fx, fy, f0, f1, f2, f3, f4, f5) = wheel_step(
-            vel[0], vel[1], vel[3], vel[4], qvel[tc.vspin[i]], ax, ay, hypot(ax, ay),
-            tc.radii[i], tc.hs, tc.damping[i], slip[i, 0], slip[i, 1], fz,
-            xpos[b, 0] - xipos[b, 0], xpos[b, 1] - xipos[b, 1], xpos[b, 2] - xipos[b, 2],
-            tc.coef)
+            wx, wy, vx, vy, qvel[tc.vspin[i]], ax, ay, hypot(ax, ay), tc.radii[i], tc.hs,
+            tc.damping[i], slip[i, 0], slip[i, 1], fz, xpos[b, 0] - xipos[b, 0],
+            xpos[b, 1] - xipos[b, 1], xpos[b, 2] - xipos[b, 2], tc.coef)
         slip[i, 0], slip[i, 1] = k, t
         xfrc[b, 0], xfrc[b, 1], xfrc[b, 2] = f0, f1, f2
         xfrc[b, 3], xfrc[b, 4], xfrc[b, 5] = f3, f4, f5
@@ -275,7 +282,8 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
                  pc: PlantConstants, ps: Record, sd: np.ndarray, ring: np.ndarray, u1: float,
                  p1: float, mu1: float, w: float, mu2: float, M: float, n: int,
                  tc: TyreStepConstants, qvel: np.ndarray, xaxis: np.ndarray, xpos: np.ndarray,
-                 xipos: np.ndarray, xfrc: np.ndarray, vel: np.ndarray) -> int:
+                 xipos: np.ndarray, xfrc: np.ndarray, cvel: np.ndarray,
+                 scom: np.ndarray) -> int:
     """:meth:`MujocoPlant._run` for one command over ``n`` physics steps; a status.
 
     With magic-formula tyres (``tc.on``) :func:`tyre_step` before each ``mj_step2``.
@@ -300,7 +308,7 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
             ctrl[ia], ctrl[il], ctrl[ir] = servo_targets(tau, d0, d1, d2, inv_r, M, w, mu2,
                                                          ff, pmax, c)
         if tc.on:
-            tyre_step(mp, dp, tc, ps, sd, qvel, xaxis, xpos, xipos, xfrc, vel)
+            tyre_step(tc, ps, sd, qvel, xaxis, xpos, xipos, xfrc, cvel, scom)
         if guarded_step21(mp, dp) != STEP_OK:
             return ERR_MUJOCO
         nc = ncon[0]
