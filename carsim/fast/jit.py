@@ -31,9 +31,9 @@ jit_loop = numba.njit(cache=True, nogil=True, **_NO_NRT)  # type: ignore[call-ov
 
 
 
-def jit_with(fn: Any, **callees: Any) -> Any:
-    """:data:`jit` of the plain-Python function ``fn``, its globals ``callees`` (by name)
-    replaced by their compiled versions.
+def jit_with(fn: Any, inline: bool = False, **callees: Any) -> Any:
+    """:data:`jit` (:data:`jit_inline` if ``inline``) of the plain-Python function ``fn``,
+    its globals ``callees`` (by name) replaced by their compiled versions.
 
     One source for a chain of plain functions (the Python loop calls them as they are):
     numba cannot call a Python function from compiled code, so ``fn`` is compiled from its
@@ -48,7 +48,7 @@ def jit_with(fn: Any, **callees: Any) -> Any:
                                fn.__closure__)
     clone.__module__, clone.__qualname__ = fn.__module__, fn.__qualname__
     clone.__doc__ = fn.__doc__
-    return jit(clone)
+    return (jit_inline if inline else jit)(clone)
 
 
 __all__ = ["jit", "jit_inline", "jit_loop", "jit_with"]

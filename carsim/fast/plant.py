@@ -1,6 +1,8 @@
 """Compiled per-step and per-period functions of the MuJoCo plant (both steering variants).
 
-Transcriptions of :class:`carsim.physics.MujocoPlant`'s ``_run``, ``_check_contacts``,
+Transcriptions of :class:`carsim.physics.MujocoPlant`'s ``_run`` (with the magic-formula
+tyres' ``apply``: :func:`tyre_step`, over the very :func:`carsim.physics.tyres.wheel_step`
+and :mod:`carsim.vehicle.tyres` formulas, compiled), ``_check_contacts``,
 ``_finish``, ``_measure``, ``true_state`` and ``diagnostics``, operation for operation, over
 named records: the plant's constants (:class:`PlantConstants`), its mutable state (a
 :data:`PLANT_STATE` record) and the raw MuJoCo views of :mod:`carsim.fast.mjbind`. Each
@@ -197,15 +199,16 @@ def tyre_step_constants(tc: _ptyres.TyreConstants | None,
 
 
 # One source with the Python tyre step (MagicFormulaTyres.apply): these very functions.
-_sign = _jit(_vtyres._sign)
-longitudinal_c = _jit(_vtyres.longitudinal_c)
-lateral_c = _jit_with(_vtyres.lateral_c, _sign=_sign)
-longitudinal_combined_c = _jit(_vtyres.longitudinal_combined_c)
-lateral_combined_c = _jit(_vtyres.lateral_combined_c)
-forces_c = _jit_with(_vtyres.forces_c, longitudinal_c=longitudinal_c, lateral_c=lateral_c,
-                     longitudinal_combined_c=longitudinal_combined_c,
+# Inlined in numba IR: one function per tyre step, no call passing the coefficient tuple.
+_sign = _jit_inline(_vtyres._sign)
+longitudinal_c = _jit_inline(_vtyres.longitudinal_c)
+lateral_c = _jit_with(_vtyres.lateral_c, inline=True, _sign=_sign)
+longitudinal_combined_c = _jit_inline(_vtyres.longitudinal_combined_c)
+lateral_combined_c = _jit_inline(_vtyres.lateral_combined_c)
+forces_c = _jit_with(_vtyres.forces_c, inline=True, longitudinal_c=longitudinal_c,
+                     lateral_c=lateral_c, longitudinal_combined_c=longitudinal_combined_c,
                      lateral_combined_c=lateral_combined_c)
-wheel_step = _jit_with(_ptyres.wheel_step, forces_c=forces_c)
+wheel_step = _jit_with(_ptyres.wheel_step, inline=True, forces_c=forces_c)
 
 
 @_jit_inline

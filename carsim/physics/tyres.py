@@ -6,7 +6,8 @@ contacts keep only their normal force (``condim = 1``, set by :mod:`carsim.physi
 and :meth:`MagicFormulaTyres.apply` puts the longitudinal and lateral forces of CommonRoad's
 combined-slip magic formula (:func:`carsim.vehicle.tyres.forces`, the coefficients of the
 single-track STD plant) on each wheel, once per physics step, between ``mj_step1`` and
-``mj_step2``.
+``mj_step2``. The per-wheel arithmetic is :func:`wheel_step`, on plain floats, which
+:mod:`carsim.fast.plant` compiles as it is (the compiled loop's tyre step, bit for bit).
 
 Per wheel and step (``n`` the floor normal, taken as world ``z``: a flat floor):
 
