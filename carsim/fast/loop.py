@@ -17,9 +17,10 @@ functions are in :mod:`carsim.fast.plant`.
 :func:`run_sampled_fast` is the Python driver with :func:`run_sampled`'s signature. It runs
 what the compiled loop supports (both steering variants, the built-in reference kinds; noise
 and latency included; MuJoCo's contact tyres and the magic-formula tyres, whose per-step
-tyre state travels in the plant record; :func:`unsupported_reason` says why not) and refuses anything else:
-:func:`carsim.fast.dispatch.run_sampled_auto` chooses the loop. The plant's and the
-controller's constants go in as named records (:class:`~carsim.fast.plant.PlantConstants`,
+tyre state travels in the plant record; :func:`unsupported_reason` says why not) and
+refuses anything else: :func:`carsim.fast.dispatch.run_sampled_auto` chooses the loop.
+The plant's and the controller's constants go in as named records
+(:class:`~carsim.fast.plant.PlantConstants`,
 :class:`~carsim.fast.control.ControllerConstants`), their run state as numpy records
 (:data:`~carsim.fast.plant.PLANT_STATE`, :data:`~carsim.fast.control.CONTROLLER_STATE`)
 written in place and handed back to the Python objects at the end. Any failure inside the

@@ -12,8 +12,9 @@ The model and data go in as integers: ``MjModel._address`` / ``MjData._address``
 bindings are the ``mjModel*`` / ``mjData*`` pointers. Everything else the loop reads or writes
 is a numpy array over MuJoCo's own memory: ``ctrl``, ``qpos``, ``sensordata``,
 ``warning.number`` and, for the magic-formula tyre step, ``qvel``, ``xaxis``, ``xpos``,
-``xipos``, ``cvel``, ``subtree_com`` and ``xfrc_applied`` come from the bindings as such views, and :func:`bind` adds two that the
-bindings only expose as scalars or per-call copies:
+``xipos``, ``cvel``, ``subtree_com`` and ``xfrc_applied`` come from the bindings as such
+views, and :func:`bind` adds two that the bindings only expose as scalars or per-call
+copies:
 
 * ``ncon`` -- an ``int32[1]`` view of ``mjData.ncon``, the ``int`` right after the
   ``timer`` array (``mjdata.h``); its address is derived from the bindings' own view of
