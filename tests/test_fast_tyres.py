@@ -98,3 +98,23 @@ def test_f1tenth_circle_bit_identical(monkeypatch: pytest.MonkeyPatch) -> None:
                             "circle on f1tenth")
     ref, fast = _both(sc.with_(horizon=3.0), monkeypatch)
     assert not differences(ref, fast)
+
+
+def test_threads_equal_python_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sweep of magic-formula runs on threads (compiled) against the Python loop, serial."""
+    from carsim.batch import run_batch
+    from carsim.physics import PhysicsConfig
+
+    base = get_scenario("lane_change").with_(horizon=0.6)
+    scs = [base.with_(name=f"mf{i}", u1=base.u1 + 0.05 * i,
+                      physics=PhysicsConfig(tyre="magic_formula",
+                                            timestep=0.001 if i % 2 else 0.0005,
+                                            friction=0.8 if i < 2 else None))
+           for i in range(4)]
+    got = run_batch(scs, "physics", workers=2, backend="threads")
+    with monkeypatch.context() as m:
+        m.setenv(dispatch.LOOP_ENV, "python")
+        want = [run_scenario(sc, "physics") for sc in scs]
+    for sc, res, ref in zip(scs, got, want, strict=True):
+        assert res.loops["physics"] == "compiled" and ref.loops["physics"] == "python"
+        assert not differences(ref.runs["physics"], res.runs["physics"]), sc.name
