@@ -114,7 +114,8 @@ def test_cache_stamp_covers_every_compiled_source() -> None:
     assert kernels.hypot._cache._impl._locator.__class__ in (
         _cache.PackageStampLocator, _cache.UserWidePackageStampLocator)
     names = {name for name, _ in _cache.sources_stamp()} - set(_cache.SHARED_SOURCES)
-    assert set(_cache.SHARED_SOURCES) == {"../ackermann.py", "../law.py", "../physics/steps.py"}
+    assert set(_cache.SHARED_SOURCES) == {"../ackermann.py", "../law.py", "../physics/steps.py",
+                                          "../physics/tyres.py", "../vehicle/tyres.py"}
     here = Path(kernels.__file__).parent
     marks = ("import numba", "from numba", "from carsim.fast.jit import",
              "from carsim.fast.plant import", "from carsim.fast.control import",

@@ -177,6 +177,9 @@ def _structure_reason(plant: MujocoPlant) -> str | None:
         return "the car does not have 4 tyres"
     if plant.config.tyre not in ("contact", "magic_formula"):
         return f"tyre = {plant.config.tyre!r} (that tyre step is not compiled)"
+    if plant.tyres is not None and len(
+            {int(plant.model.body_rootid[b]) for b in plant.tyres.constants().bodies}) != 1:
+        return "the wheels are not all on one root body (the compiled tyre step reads one)"
     names = tuple(plant.diagnostics())
     if names != DIAG_NAMES[:len(names)] or len(names) < 12:
         return f"plant diagnostics {names} differ from the compiled set"
@@ -228,9 +231,8 @@ def plant_arrays(plant: MujocoPlant) -> PlantArrays:
         loads=(loads[0], loads[1], loads[2], loads[3]), lat=c.latency_steps,
         linkage=bool(c.linkage), s6=c.column_sensor if c.linkage else c.block + 6,
         qsteer=c.column_qpos if c.linkage else 0)
-    tc = tyre_step_constants(plant.tyres.constants() if plant.tyres is not None else None,
-                             int(m.body_rootid[plant.tyres.constants().bodies[0]])
-                             if plant.tyres is not None else 0)
+    tyres = plant.tyres.constants() if plant.tyres is not None else None
+    tc = tyre_step_constants(tyres, int(m.body_rootid[tyres.bodies[0]]) if tyres else 0)
     arrays = PlantArrays(c, bind(m, plant.data), np.array(c.tyres, dtype=np.int64), chassis,
                          pc, tc)
     plant._fast_arrays = arrays  # type: ignore[attr-defined]
