@@ -118,3 +118,27 @@ def test_threads_equal_python_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     for sc, res, ref in zip(scs, got, want, strict=True):
         assert res.loops["physics"] == "compiled" and ref.loops["physics"] == "python"
         assert not differences(ref.runs["physics"], res.runs["physics"]), sc.name
+
+
+def test_body_velocity_is_mujocos() -> None:
+    """The compiled wheel velocity equals mj_objectVelocity's, bit for bit, along a run."""
+    import mujoco
+
+    from carsim.experiment import make_physics_plant
+    from carsim.plant import Command
+
+    sc = _mf(get_scenario("lane_change"), 1.0)
+    plant = make_physics_plant(sc)
+    plant.reset(sc.initial, sc.u1)
+    m, d = plant.model, plant.data
+    assert plant.tyres is not None
+    bodies = plant.tyres.constants().bodies
+    vel = np.zeros(6)
+    M = plant.params.M
+    for k in range(200):
+        plant.advance(Command(0.01 * k, 1.0, 0.0, 0.0, 0.3 * math.sin(0.05 * k), 0.0, M), 0.01)
+        for b in bodies:
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
+            got = fplant.body_velocity(d.cvel, d.subtree_com, d.xpos, b,
+                                       int(m.body_rootid[b]))
+            assert got == (vel[0], vel[1], vel[3], vel[4])

@@ -212,6 +212,19 @@ wheel_step = _jit_with(_ptyres.wheel_step, inline=True, forces_c=forces_c)
 
 
 @_jit_inline
+def body_velocity(cvel: np.ndarray, scom: np.ndarray, xpos: np.ndarray, b: int,
+                  root: int) -> tuple[float, float, float, float]:
+    """World x, y of the angular [rad/s] and linear [m/s] velocity of body ``b`` at its
+    origin: ``mj_objectVelocity(mjOBJ_BODY, b, flg_local=0)`` entries 0, 1, 3, 4, by its
+    operations (``mju_transformSpatial`` of ``cvel`` from the root's ``subtree_com``)."""
+    d0 = xpos[b, 0] - scom[root, 0]
+    d1 = xpos[b, 1] - scom[root, 1]
+    d2 = xpos[b, 2] - scom[root, 2]
+    wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
+    return wx, wy, cvel[b, 3] - (d1 * wz - d2 * wy), cvel[b, 4] - (d2 * wx - d0 * wz)
+
+
+@_jit_inline
 def tyre_step(tc: TyreStepConstants, ps: Record, sd: np.ndarray, qvel: np.ndarray,
               xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray, xfrc: np.ndarray,
               cvel: np.ndarray, scom: np.ndarray) -> None:
@@ -226,12 +239,7 @@ def tyre_step(tc: TyreStepConstants, ps: Record, sd: np.ndarray, qvel: np.ndarra
     rt = tc.root
     for i in range(4):
         b, j = tc.bodies[i], tc.joints[i]
-        d0 = xpos[b, 0] - scom[rt, 0]
-        d1 = xpos[b, 1] - scom[rt, 1]
-        d2 = xpos[b, 2] - scom[rt, 2]
-        wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
-        vx = cvel[b, 3] - (d1 * wz - d2 * wy)
-        vy = cvel[b, 4] - (d2 * wx - d0 * wz)
+        wx, wy, vx, vy = body_velocity(cvel, scom, xpos, b, rt)
         ax, ay = xaxis[j, 0], xaxis[j, 1]
         fz = sd[tc.loads[i]]
         (k, t, kappa, alpha, fx, fy, f0, f1, f2, f3, f4, f5) = wheel_step(
@@ -520,4 +528,5 @@ __all__ = ["DIAG_NAMES", "OK", "PLANT_STATE", "STATUS_TEXT", "PlantConstants", "
            "bicycle_angle", "check_contacts", "diagnostics", "drive_target", "finish",
            "linkage_targets", "make_record", "measure", "same_bits", "servo_period",
            "servo_profile", "servo_targets", "tanh_reusing", "true_state",
-           "TyreStepConstants", "forces_c", "tyre_step", "tyre_step_constants", "wheel_step"]
+           "TyreStepConstants", "body_velocity", "forces_c", "tyre_step",
+           "tyre_step_constants", "wheel_step"]
