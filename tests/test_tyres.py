@@ -135,15 +135,14 @@ def test_straight_acceleration_reproduces_the_traction_curve() -> None:
     assert plant.tyres.last[0, 1] < 0.0  # driven rear wheel: negative slip (driving)
 
 
-def test_runs_in_the_python_loop_with_its_reason() -> None:
+def test_runs_in_the_compiled_loop() -> None:
     from carsim.fast.loop import unsupported_reason
     from carsim.scenario import get_scenario
 
     sc = get_scenario("parking")
     plant = MujocoPlant(PhysicsConfig(tyre="magic_formula"), sc.params)
     ctrl = sc.controller()
-    assert unsupported_reason(ctrl, plant, sc.control_period) == (
-        "tyre = 'magic_formula' (the tyre step is not compiled)")
+    assert unsupported_reason(ctrl, plant, sc.control_period) is None
 
 
 def test_reset_repeats_a_run_bit_for_bit() -> None:
@@ -170,7 +169,7 @@ def test_closed_loop_converges(name: str) -> None:
     sc = get_scenario(name)
     sc = dataclasses.replace(sc, physics=dataclasses.replace(sc.physics, tyre="magic_formula"))
     result = run_scenario(sc, "both")
-    assert result.failure is None and result.loops["physics"] == "python"
+    assert result.failure is None and result.loops["physics"] == "compiled"
     assert result.metrics["max_trajectory_distance"].value < CLOSED_LOOP_TOL
     for key, bound in sc.tolerances.items():
         assert result.metrics[key].value <= bound, key

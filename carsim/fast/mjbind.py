@@ -10,9 +10,11 @@ function object; a symbol name is resolved again when the cache is loaded).
 
 The model and data go in as integers: ``MjModel._address`` / ``MjData._address`` of the
 bindings are the ``mjModel*`` / ``mjData*`` pointers. Everything else the loop reads or writes
-is a numpy array over MuJoCo's own memory: ``ctrl``, ``qpos``, ``sensordata`` and
-``warning.number`` come from the bindings as such views, and :func:`bind` adds two that the
-bindings only expose as scalars or per-call copies:
+is a numpy array over MuJoCo's own memory: ``ctrl``, ``qpos``, ``sensordata``,
+``warning.number`` and, for the magic-formula tyre step, ``qvel``, ``xaxis``, ``xpos``,
+``xipos``, ``cvel``, ``subtree_com`` and ``xfrc_applied`` come from the bindings as such
+views, and :func:`bind` adds two that the bindings only expose as scalars or per-call
+copies:
 
 * ``ncon`` -- an ``int32[1]`` view of ``mjData.ncon``, the ``int`` right after the
   ``timer`` array (``mjdata.h``); its address is derived from the bindings' own view of
@@ -140,6 +142,12 @@ class Binding:
         ``sizeof(mjContact)`` and ``offsetof(mjContact, geom)``, in int32 units.
     max_contacts : int
         Contacts that fit in the arena.
+    qvel : ndarray of float64, shape (nv,)
+    xaxis : ndarray of float64, shape (njnt, 3)
+    xpos, xipos : ndarray of float64, shape (nbody, 3)
+    xfrc_applied, cvel : ndarray of float64, shape (nbody, 6)
+    subtree_com : ndarray of float64, shape (nbody, 3)
+        The bindings' views (read and written by the compiled tyre step).
     """
 
     model_ptr: int
@@ -153,6 +161,13 @@ class Binding:
     con_stride: int
     con_geom: int
     max_contacts: int
+    qvel: np.ndarray
+    xaxis: np.ndarray
+    xpos: np.ndarray
+    xipos: np.ndarray
+    xfrc_applied: np.ndarray
+    cvel: np.ndarray
+    subtree_com: np.ndarray
 
 
 def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
@@ -201,8 +216,9 @@ def bind(model: mujoco.MjModel, data: mujoco.MjData) -> Binding:
         raise ConfigurationError("carsim.fast.bind: contact geoms do not match the bindings")
     warnings = data.warning.number
     return Binding(model._address, base, data.ctrl, data.qpos, data.sensordata, warnings,
-                   ncon, contacts, s, g, max_contacts)
+                   ncon, contacts, s, g, max_contacts, data.qvel, data.xaxis, data.xpos,
+                   data.xipos, data.xfrc_applied, data.cvel, data.subtree_com)
 
 
-__all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_step1", "mj_step2",
-           "mj_version", "timers_paused"]
+__all__ = ["LIB_PATH", "Binding", "bind", "library_version", "mj_step1",
+           "mj_step2", "mj_version", "timers_paused"]
