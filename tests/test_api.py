@@ -125,6 +125,7 @@ def test_load_scenario_names_the_known_ones_on_a_typo() -> None:
     with pytest.raises(ConfigurationError, match="unknown scenario 'circel'; known: parking"):
         carsim.load_scenario("circel")
 
+@pytest.mark.slow
 
 def test_run_gives_what_run_scenario_gives() -> None:
     result = carsim.run("lane_change", plant="kinematic", horizon=SHORT_HORIZON)

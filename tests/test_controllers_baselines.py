@@ -25,6 +25,7 @@ SETTLED = 10.0
 FINAL_ERROR_TOL = 1e-4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", BASELINES)
 def test_a_baseline_tracks_the_lane_change_on_the_ideal_and_the_mujoco_car(kind):
     sc = get_scenario("lane_change").with_(control=ControllerSpec(kind))
@@ -40,6 +41,7 @@ def test_a_baseline_tracks_the_lane_change_on_the_ideal_and_the_mujoco_car(kind)
 SHORT = 4.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", BASELINES)
 def test_a_baseline_runs_through_the_single_track_car_with_its_report(kind, tmp_path):
     sc = get_scenario("lane_change").with_(control=ControllerSpec(kind), horizon=SHORT)

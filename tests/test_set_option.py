@@ -96,6 +96,7 @@ def test_the_banner_and_the_plan_show_the_overrides() -> None:
     text = run_banner(plan.scenario, plan.plant, tuple(args.set))
     assert "--set: physics.latency = 0.02" in text and "latency 0.02 s" in text
 
+@pytest.mark.slow
 
 def test_metrics_json_records_the_overrides(tmp_path: Path) -> None:
     out = tmp_path / "r"
