@@ -31,6 +31,10 @@ MB_VEHICLES = {"ford_escort": 1, "bmw_320i": 2, "vw_vanagon": 3}
 #: Gain of MB's speed loop on the rear-axle speed [1/s]: the STD plant's, so that both
 #: single-track-sized models are driven alike.
 MB_SPEED_GAIN = STD_SPEED_GAIN
+#: Gain of the steering loop on the manoeuvre's angle [1/s], added to the steering-rate
+#: feed-forward: zero while MB follows the ramps, it brings the angle to the manoeuvre's
+#: when MB's steering-rate limit has cut a ramp short (time constant 20 ms).
+MB_STEER_GAIN = 50.0
 #: Time MB runs at the manoeuvre's first inputs before ``t = 0`` [s]: ``init_mb`` starts the
 #: suspension and the tyres away from their static deflections (heave and wheel-spin
 #: transients of about 0.5 s); 3 s leaves them below the integration tolerance.
@@ -77,7 +81,7 @@ def mb_parameters(vehicle: str | int, rear_drive: bool = True) -> Any:
 
 
 def drive_mb(vehicle: str | int, manoeuvre: Manoeuvre, sample: float = 0.01,
-             rear_drive: bool = True) -> ManoeuvreLog:
+             rear_drive: bool = True, params: Any = None) -> ManoeuvreLog:
     """Integrate CommonRoad's MB through ``manoeuvre``, sampled every ``sample`` [s].
 
     Parameters
@@ -85,13 +89,17 @@ def drive_mb(vehicle: str | int, manoeuvre: Manoeuvre, sample: float = 0.01,
     vehicle : str or int
         ``ford_escort``, ``bmw_320i`` or ``vw_vanagon`` (CommonRoad ids 1-3).
     manoeuvre : Manoeuvre
-        The input sequence. The steering rate is its ``steering_rate(t)`` if it has one,
-        else 0 (a :class:`~carsim.manoeuvres.SteadySteer` holds its angle); MB's own
-        steering-rate and acceleration limits apply, as in CommonRoad.
+        The input sequence. The steering rate is its ``steering_rate(t)`` if it has one
+        (else 0: a :class:`~carsim.manoeuvres.SteadySteer` holds its angle) plus
+        :data:`MB_STEER_GAIN` times the angle's error; MB's own steering-rate and
+        acceleration limits apply, as in CommonRoad (a faster ramp arrives late).
     sample : float
         Sampling period of the log [s].
     rear_drive : bool
         See :func:`mb_parameters`.
+    params : vehiclemodels VehicleParameters, optional
+        An MB parameter set to drive instead of ``vehicle``'s (e.g. :func:`mb_parameters`
+        with fields replaced by ``dataclasses.replace``), used as it is.
 
     Returns
     -------
@@ -109,7 +117,7 @@ def drive_mb(vehicle: str | int, manoeuvre: Manoeuvre, sample: float = 0.01,
     forward speed.
     """
     mb, init, _ = _vehiclemodels()
-    p = mb_parameters(vehicle, rear_drive)
+    p = mb_parameters(vehicle, rear_drive) if params is None else params
     delta0, v0 = manoeuvre.steering(0.0), manoeuvre.speed(0.0)
     L = p.a + p.b
     beta0 = math.atan(p.b * math.tan(delta0) / L)
@@ -120,9 +128,11 @@ def drive_mb(vehicle: str | int, manoeuvre: Manoeuvre, sample: float = 0.01,
 
     def f(t: float, x: np.ndarray) -> list[float]:
         if t < 0.0:  # pre-roll at the first inputs
-            dr, a = 0.0, MB_SPEED_GAIN * (v0 - x[_VX])
+            dr = MB_STEER_GAIN * (delta0 - x[_DELTA])
+            a = MB_SPEED_GAIN * (v0 - x[_VX])
         else:
-            dr = rate(t) if rate is not None else 0.0
+            dr = (rate(t) if rate is not None else 0.0) + MB_STEER_GAIN * (
+                manoeuvre.steering(t) - x[_DELTA])
             a = manoeuvre.acceleration(t) + MB_SPEED_GAIN * (manoeuvre.speed(t) - x[_VX])
         return rhs(x.tolist(), [dr, a], p)  # a list: MB clamps wheel spins in place
 
