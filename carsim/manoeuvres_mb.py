@@ -46,6 +46,8 @@ MB_MAX_STEP = 2e-3
 MB_RTOL, MB_ATOL = 1e-8, 1e-8
 #: Number of MB states.
 MB_STATES = 29
+#: Indices into MB's state: front and rear unsprung heave and roll (the wheel loads).
+_ZF, _PHIF, _ZR, _PHIR = 16, 13, 21, 18
 #: Indices into MB's state: steering angle, longitudinal and lateral velocity of the sprung
 #: mass in the body frame, yaw rate.
 _DELTA, _VX, _VY, _R = 2, 3, 10, 5
@@ -61,6 +63,31 @@ def _vehiclemodels() -> tuple[ModuleType, ModuleType, ModuleType]:
         raise ModuleNotFoundError(
             "drive_mb needs CommonRoad's vehicle models: pip install commonroad-vehicle-models"
             " (or carsim[test])") from exc
+
+
+def wheel_loads(x: np.ndarray, p: Any) -> tuple[float, float, float, float]:
+    """MB's normal loads [N] of the left front, right front, left rear and right rear tyres
+    at state ``x``, shape (29,): its tyre deflections times ``K_zt`` (negative when the
+    wheel has left the ground, which MB does not model)."""
+    out = []
+    for z, phi, track in ((x[_ZF], x[_PHIF], p.T_f), (x[_ZR], x[_PHIR], p.T_r)):
+        base = z + p.R_w * (math.cos(phi) - 1.0)
+        out += [(base - 0.5 * track * math.sin(phi)) * p.K_zt,
+                (base + 0.5 * track * math.sin(phi)) * p.K_zt]
+    return out[0], out[1], out[2], out[3]
+
+
+class _WheelLift:
+    """Terminal event of solve_ivp: the least tyre load crosses zero downwards."""
+
+    terminal = True
+    direction = -1.0
+
+    def __init__(self, p: Any) -> None:
+        self.p = p
+
+    def __call__(self, t: float, x: np.ndarray) -> float:
+        return min(wheel_loads(x, self.p))
 
 
 def mb_parameters(vehicle: str | int, rear_drive: bool = True) -> Any:
@@ -106,7 +133,10 @@ def drive_mb(vehicle: str | int, manoeuvre: Manoeuvre, sample: float = 0.01,
     ManoeuvreLog
         At the sprung mass's centre of gravity: ``v = hypot(v_x, v_y)``, ``beta =
         atan2(v_y, v_x)``, ``a_y = v yaw_rate``; shape (n + 1,) with ``n = duration /
-        sample``.
+        sample``, or shorter: the run ends when a wheel lifts off (a tyre load of
+        :func:`wheel_loads` reaches zero). MB has no lift-off: its tyre would pull the
+        wheel down with a negative load and its wheel-spin clamp make the right-hand side
+        jump, which stalls the integration.
 
     Notes
     -----
@@ -139,7 +169,7 @@ def drive_mb(vehicle: str | int, manoeuvre: Manoeuvre, sample: float = 0.01,
     n = int(round(manoeuvre.duration / sample))
     t_eval = np.arange(n + 1) * sample
     sol = solve_ivp(f, (-MB_PRE_ROLL, t_eval[-1]), x0, method="LSODA", t_eval=t_eval,
-                    rtol=MB_RTOL, atol=MB_ATOL, max_step=MB_MAX_STEP)
+                    rtol=MB_RTOL, atol=MB_ATOL, max_step=MB_MAX_STEP, events=_WheelLift(p))
     if not sol.success:
         raise RuntimeError(f"MB integration failed: {sol.message}")
     x = sol.y
@@ -147,4 +177,4 @@ def drive_mb(vehicle: str | int, manoeuvre: Manoeuvre, sample: float = 0.01,
     return ManoeuvreLog(sol.t, x[_DELTA], v, x[_R], np.arctan2(x[_VY], x[_VX]), v * x[_R])
 
 
-__all__ = ["MB_VEHICLES", "drive_mb", "mb_parameters"]
+__all__ = ["MB_VEHICLES", "drive_mb", "mb_parameters", "wheel_loads"]
