@@ -25,6 +25,7 @@ from typing import Any
 
 from tyre_validation import CASES, K_RANGE, LEVELS, Case, mujoco_car
 
+from carsim.errors import ConfigurationError
 from carsim.manoeuvres import (
     ManoeuvreLog,
     SteadyRow,
@@ -46,7 +47,6 @@ MB_CASES = {"bmw_320i": CASES["bmw_320i"], "ford_escort": CASES["bmw_320i"]}
 #: CommonRoad's camber terms of the tyre: zeroed, the tyre is the one STD and the MuJoCo
 #: car evaluate at zero camber (``sign(0) = 0`` drops the offsets).
 CAMBER_TERMS = ("p_hy1", "p_hy3", "p_vy1", "p_vy3", "p_dy3", "p_dx3", "r_vy3")
-PLANTS = ("MJ-MF", "STD", "MB")
 
 
 @dataclasses.dataclass
@@ -126,13 +126,16 @@ def main() -> None:
         case = MB_CASES[name]
         p = dataclasses.replace(preset(name), T_se=0.0, T_sb=0.0)
         mu, L = p.tyre.p_dy1, p.L
-        cp, cfg = mujoco_car(name, False)
-        plant = MujocoPlant(cfg, cp)
-        res = {
-            "MJ-MF": evaluate(lambda m, pl=plant: drive_mujoco(pl, m), case, mu, L),
-            "STD": evaluate(lambda m, sp=p: drive_std(sp, m), case, mu, L),
-            "MB": evaluate(lambda m, n=name: drive_mb(n, m), case, mu, L),
-        }
+        res: dict[str, Result] = {}
+        try:
+            cp, cfg = mujoco_car(name, False)
+        except ConfigurationError as exc:
+            print(f"\n{name}: no MuJoCo car (preset_car: {exc})")
+        else:
+            plant = MujocoPlant(cfg, cp)
+            res["MJ-MF"] = evaluate(lambda m, pl=plant: drive_mujoco(pl, m), case, mu, L)
+        res["STD"] = evaluate(lambda m, sp=p: drive_std(sp, m), case, mu, L)
+        res["MB"] = evaluate(lambda m, n=name: drive_mb(n, m), case, mu, L)
         if not args.no_camber:
             blind = camber_blind(name)
             res["MB camber-blind"] = evaluate(

@@ -37,12 +37,14 @@ MB_SPEED_GAIN = STD_SPEED_GAIN
 MB_STEER_GAIN = 50.0
 #: Time MB runs at the manoeuvre's first inputs before ``t = 0`` [s]: ``init_mb`` starts the
 #: suspension and the tyres away from their static deflections (heave and wheel-spin
-#: transients of about 0.5 s); 3 s leaves them below the integration tolerance.
+#: transients of about 0.5 s); 6 s instead moves the BMW's step-steer response time by
+#: 1e-4 s and its flat peak's time (overshoot 0.26 %) by 0.009 s.
 MB_PRE_ROLL = 3.0
 #: Largest step of the MB integration [s]: resolves the steering ramps of the step steer.
 MB_MAX_STEP = 2e-3
 #: Tolerances of the MB integration (LSODA): far below the differences being compared
-#: (the benchmark's numbers move in their last printed digit at 10x looser).
+#: (10x looser moves the BMW's steady yaw rates by < 1e-5 rad/s, its step-steer response
+#: time by 2e-4 s, its flat peak's time by 0.012 s).
 MB_RTOL, MB_ATOL = 1e-8, 1e-8
 #: Number of MB states.
 MB_STATES = 29
