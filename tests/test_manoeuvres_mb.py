@@ -12,7 +12,8 @@ pytest.importorskip("vehiclemodels")
 
 from carsim.errors import ConfigurationError  # noqa: E402
 from carsim.manoeuvres import StepSteer  # noqa: E402
-from carsim.manoeuvres_mb import drive_mb, mb_parameters  # noqa: E402
+from carsim.manoeuvres_mb import drive_mb, mb_parameters, wheel_loads  # noqa: E402
+from carsim.vehicle.single_track import G  # noqa: E402  (MB's g as well)
 
 #: Speed held in straight driving [m/s]: MB's speed loop has no load to fight there.
 SPEED_TOL = 1e-4
@@ -73,7 +74,6 @@ def test_rear_drive_sets_the_torque_split() -> None:
     assert mb_parameters("ford_escort", rear_drive=False).T_se == 1.0
 
 
-@pytest.mark.slow
 def test_a_ramp_faster_than_mbs_steering_limit_arrives_late() -> None:
     st = StepSteer(v=3.0, delta=0.05, t_step=0.5, ramp=0.05, duration=2.0)  # 1 rad/s
     log = drive_mb("bmw_320i", st)
@@ -81,3 +81,12 @@ def test_a_ramp_faster_than_mbs_steering_limit_arrives_late() -> None:
     reached = log.t[np.argmax(log.delta >= 0.999 * st.delta)]
     assert reached >= st.t_step + 0.999 * st.delta / rate_max
     assert log.delta[-1] == pytest.approx(st.delta, abs=STEER_TOL)
+
+
+def test_wheel_loads_carry_the_car_at_init_mb() -> None:
+    from vehiclemodels.init_mb import init_mb
+
+    p = mb_parameters("bmw_320i")
+    loads = wheel_loads(np.array(init_mb([0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0], p)), p)
+    assert sum(loads) == pytest.approx((p.m_s + p.m_uf + p.m_ur) * G, rel=1e-12)
+    assert loads[0] == pytest.approx(loads[1]) and loads[2] == pytest.approx(loads[3])
