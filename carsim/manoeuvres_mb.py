@@ -4,9 +4,10 @@
 its 29 states: sprung mass with roll and pitch, front and rear unsprung masses with their own
 roll and heave, four wheel spins, two compliant lateral joints) with CommonRoad's own
 parameter set of the vehicle, the same inputs as :func:`~carsim.manoeuvres.drive_std`
-(steering rate from the manoeuvre's ramps, acceleration from a speed loop on the rear-axle
-speed) and returns a :class:`~carsim.manoeuvres.ManoeuvreLog` at MB's reference point, the
-sprung mass's centre of gravity (``b`` ahead of the rear axle: the presets' ``l_r``).
+(steering rate from the manoeuvre's ramps, plus a loop on its angle; acceleration from a
+speed loop on the rear-axle speed) and returns a :class:`~carsim.manoeuvres.ManoeuvreLog`
+at MB's reference point, the sprung mass's centre of gravity (``b`` ahead of the rear axle:
+the presets' ``l_r``).
 
 MB is a benchmark and test dependency, not one of carsim's: ``vehiclemodels`` is imported
 when :func:`drive_mb` runs, with a one-line error if it is missing.
@@ -46,8 +47,6 @@ MB_MAX_STEP = 2e-3
 #: (10x looser moves the BMW's steady yaw rates by < 1e-5 rad/s, its step-steer response
 #: time by 2e-4 s, its flat peak's time by 0.012 s).
 MB_RTOL, MB_ATOL = 1e-8, 1e-8
-#: Number of MB states.
-MB_STATES = 29
 #: Indices into MB's state: front and rear unsprung heave and roll (the wheel loads).
 _ZF, _PHIF, _ZR, _PHIR = 16, 13, 21, 18
 #: Indices into MB's state: steering angle, longitudinal and lateral velocity of the sprung
