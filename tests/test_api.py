@@ -54,6 +54,7 @@ def test_every_public_name_resolves_and_is_documented() -> None:
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         carsim.nonexistent  # noqa: B018
 
+@pytest.mark.slow
 
 def test_carsim_asks_for_egl_when_it_first_imports_mujoco() -> None:
     # A physics module imports mujoco before anything renders: the default must be set then.
@@ -91,6 +92,7 @@ def _mujoco_imports(path: Path) -> list[tuple[int, str, bool]]:
                 found.append((node.lineno, name, id(node) not in nested))
     return found
 
+@pytest.mark.slow
 
 def test_carsim_imports_mujoco_only_through_mujoco_gl() -> None:
     # Submodules (mujoco.viewer, mujoco.rendering) may be imported inside functions of a

@@ -12,6 +12,9 @@ from carsim.experiment import run_scenario
 from carsim.overrides import parse_overrides, resolve_with_overrides
 from carsim.report import write_report
 
+#: four runs and their reports behind one fixture: the slow tier
+pytestmark = pytest.mark.slow
+
 #: A short lane change [s]: the kinematic plant runs it in well under a second.
 HORIZON = 2.0
 

@@ -28,6 +28,7 @@ def _short(**physics: object):
     return sc
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", ["kinematic", "physics", "single_track"])
 def test_check_env_passes(plant: str) -> None:
     from gymnasium.utils.env_checker import check_env
@@ -154,6 +155,7 @@ def test_bad_options_are_one_line_errors(kwargs: dict, message: str) -> None:
         TrackEnv(_short(), **{"plant": "kinematic", **kwargs})
 
 
+@pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("plant", ["kinematic", "physics"])
 def test_render_draws_the_car(plant: str) -> None:

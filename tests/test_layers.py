@@ -62,6 +62,7 @@ def private_imports() -> list[tuple[str, str, str, int]]:
                 found.append((importer, module, alias.name, node.lineno))
     return found
 
+@pytest.mark.slow
 
 def test_no_private_name_is_imported_across_modules() -> None:
     offenders = [f"{imp}:{line} imports {name} from {mod}"
@@ -70,6 +71,7 @@ def test_no_private_name_is_imported_across_modules() -> None:
     assert not offenders, ("private names imported across modules (make them public, or"
                            " move the code): " + "; ".join(offenders))
 
+@pytest.mark.slow
 
 def test_the_allow_list_has_no_stale_entry() -> None:
     current = {(imp, mod, name) for imp, mod, name, _ in private_imports()}

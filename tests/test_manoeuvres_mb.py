@@ -15,6 +15,9 @@ from carsim.manoeuvres import StepSteer  # noqa: E402
 from carsim.manoeuvres_mb import drive_mb, mb_parameters, wheel_loads  # noqa: E402
 from carsim.vehicle.single_track import G  # noqa: E402  (MB's g as well)
 
+#: CommonRoad's multi-body model integrated: the slow tier
+pytestmark = pytest.mark.slow
+
 #: Speed held in straight driving [m/s]: MB's speed loop has no load to fight there.
 SPEED_TOL = 1e-4
 #: Straight driving's yaw rate [rad/s] and sideslip [rad]: MB's tyres give a lateral offset

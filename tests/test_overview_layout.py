@@ -22,6 +22,9 @@ from carsim.render.scene import DEFAULT_MODEL_PATH
 from carsim.scenario import SCENARIOS, get_scenario
 from carsim.trajectory import Trajectory
 
+#: every built-in scenario projected at three frame sizes: seconds, not the quick tier
+pytestmark = pytest.mark.slow
+
 #: Samples of the reference along a run (enough that no bend is skipped between two).
 SAMPLES = 2000
 #: Frame sizes laid out: the video's default and a small and a wide one.

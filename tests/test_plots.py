@@ -61,6 +61,7 @@ def test_paper_panels_plot_the_runs_data(runs) -> None:
     finally:
         plt.close(fig)
 
+@pytest.mark.slow
 
 def test_paper_panels_mark_goal_and_waypoints_and_fit_the_path(runs) -> None:
     waypoints = np.array([[0.0, 0.0], [1.0, 0.5], [2.0, 1.0]])
@@ -148,6 +149,7 @@ def test_difference_panels_need_the_same_grid(runs, make_trajectory) -> None:
     with pytest.raises(ValueError, match="same time grid"):
         difference_panels(runs[2], other, "x")
 
+@pytest.mark.slow
 
 def test_save_figure_writes_a_png_and_closes_the_figure(runs, tmp_path: Path) -> None:
     path = save_figure(difference_panels(runs[2], runs[1], "d"), tmp_path / "d.png",

@@ -158,6 +158,7 @@ def centroid(mask: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- frames
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_frames_are_not_blank_and_show_car_and_ghost(overview: TrajectoryRenderer) -> None:
     img = overview.frame(1.0)
@@ -184,6 +185,7 @@ def test_trace_grows_with_time(overview: TrajectoryRenderer) -> None:
     assert early < MIN_CLASS_PIXELS < late
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_chase_camera_with_overlay(physics: Trajectory, ghost: Trajectory,
                                    tmp_path: Path) -> None:
@@ -512,6 +514,7 @@ def test_trace_blocks_cover_exactly_the_driven_prefix() -> None:
 SMALL_OFFSET = 0.002
 
 
+@pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("camera", ["overview", "chase"])
 def test_coinciding_cars_are_both_visible(physics: Trajectory, camera: str) -> None:
@@ -526,6 +529,7 @@ def test_coinciding_cars_are_both_visible(physics: Trajectory, camera: str) -> N
     assert ghost_pixels(img).sum() > MIN_CLASS_PIXELS
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_inset_shows_both_cars_and_its_scale(physics: Trajectory) -> None:
     from carsim.render.inset import magnification_label
@@ -583,6 +587,7 @@ def test_scale_bar_length() -> None:
     assert scale_bar(0.01, 640)[::2] == (1.0, "1 m")
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_overview_has_a_scale_bar_and_the_goal(physics: Trajectory, ghost: Trajectory) -> None:
     goal = (0.0, 0.0)  # the circle's centre, inside the view

@@ -131,6 +131,7 @@ def test_st_rhs_agrees_with_commonroad(label: str, p: VehicleParams) -> None:
     assert err <= RHS_RTOL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("label", "p"), STD_CASES, ids=[c[0] for c in STD_CASES])
 def test_std_rhs_agrees_with_commonroad(label: str, p: VehicleParams) -> None:
     cr = commonroad_params(p, "std")
@@ -196,6 +197,7 @@ TRAJECTORY_PARAMS = [pytest.param(*c, id="{}-{}-{}".format(*c),
                      for c in TRAJECTORY_CASES]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "model", "v0"), TRAJECTORY_PARAMS)
 def test_trajectories_agree_with_commonroad(name: str, model: str, v0: float) -> None:
     """4 s of random inputs (through the limits, and across the low-speed switch for the
@@ -427,6 +429,7 @@ def ramp_steering(plant: SingleTrackPlant | KinematicPlant, M: float, psi_end: f
                       0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["st", "std"])
 def test_plant_is_the_kinematic_car_at_walking_pace(model: str) -> None:
     p = preset("paper")
@@ -447,6 +450,7 @@ def test_plant_is_the_kinematic_car_at_walking_pace(model: str) -> None:
 #: 2 % kinematic share at that speed keep it within this of the limit formula [-].
 CURVATURE_RTOL = 0.01
 
+@pytest.mark.slow
 
 def test_st_turns_less_than_the_kinematic_car_at_large_steering() -> None:
     """The known small-angle limitation of CommonRoad's ST (module docstring): at 0.8 rad
