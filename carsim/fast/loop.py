@@ -154,6 +154,15 @@ def unsupported_reason(controller: object, plant: object,
     if reference_arrays(controller.reference) is None:
         return (f"reference {type(controller.reference).__name__} is not a built-in kind"
                 " (nor one rescaled)")
+    return plant_unsupported_reason(plant, period)
+
+
+def plant_unsupported_reason(plant: object, period: float | None = None) -> str | None:
+    """Why the compiled plant functions cannot step this plant (``None`` if they can)."""
+    from carsim.physics import LinkagePlant, MujocoPlant
+
+    if type(plant) is not MujocoPlant and type(plant) is not LinkagePlant:
+        return f"plant {type(plant).__name__} is not the MuJoCo plant"
     # The plant's structure is fixed at construction: checked once per plant object.
     if "_fast_structure" not in plant.__dict__:
         plant._fast_structure = _structure_reason(plant)  # type: ignore[attr-defined]
@@ -350,4 +359,5 @@ def _sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
 
 
 __all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "plant_arrays", "plant_state",
+           "plant_unsupported_reason",
            "reference_log", "run_sampled_fast", "unsupported_reason"]
