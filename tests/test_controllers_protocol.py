@@ -52,10 +52,10 @@ def test_the_default_controller_still_runs_in_the_compiled_loops():
     assert result.loops == {"kinematic-sampled": "compiled", "physics": "compiled"}
 
 
-def test_a_python_controller_runs_in_the_python_loop_and_says_so():
+def test_a_python_controller_runs_on_the_compiled_mujoco_plant():
     result = run_scenario(_lane(control=ControllerSpec("pure_pursuit")),
                           plant=["kinematic", "physics"])
-    assert result.loops == {"kinematic-sampled": "python", "physics": "python"}
+    assert result.loops == {"kinematic-sampled": "python", "physics": "compiled plant"}
 
 
 def test_the_controller_table_is_validated_at_load():

@@ -79,7 +79,7 @@ def test_dispatch_runs_python_controllers_compiled() -> None:
     notes: list[str] = []
     traj, loop = dispatch.run_sampled_auto(sc.controller(), make_physics_plant(sc), *args,
                                            note=notes.append)
-    assert loop == "compiled" and not notes
+    assert loop == dispatch.COMPILED_PLANT and not notes
     ref = run_sampled(sc.controller(), make_physics_plant(sc), *args)
     assert not _differences(ref, traj)
 

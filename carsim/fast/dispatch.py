@@ -1,9 +1,10 @@
 """Which closed loop runs a sampled-data run: compiled where it can, Python otherwise.
 
 :func:`run_sampled_auto` has :func:`carsim.simulate.run_sampled`'s signature and result.
-It runs a compiled loop (:func:`carsim.fast.loop.run_sampled_fast` for the MuJoCo plant,
-:func:`carsim.fast.kinematic.run_kinematic_fast` for the kinematic one: bit-identical
-logs, the same typed errors with the same partial log) whenever numba imports and the
+It runs a compiled loop (:func:`carsim.fast.loop.run_sampled_fast` for the DFL on the
+MuJoCo plant, :func:`carsim.fast.kinematic.run_kinematic_fast` on the kinematic one,
+:func:`carsim.fast.pyctl.run_sampled_pyctl` for a controller written in Python on the MuJoCo
+plant: bit-identical logs, the same typed errors with the same partial log) whenever numba imports and the
 loop supports the run, and the Python loop otherwise; the reason for the Python loop is one
 line through ``note`` (default: :func:`say`, on stderr, each distinct line once per
 process). Set ``CARSIM_LOOP=python`` to run the Python loop always (quietly: the choice
@@ -28,6 +29,8 @@ from carsim.trajectory import Trajectory
 #: Environment variable choosing the loop: ``auto`` (default) or ``python``.
 LOOP_ENV = "CARSIM_LOOP"
 NoteFn = Callable[[str], None]
+#: The loop of a controller written in Python whose plant steps in compiled code.
+COMPILED_PLANT = "compiled plant"
 
 _said: set[str] = set()
 
@@ -59,13 +62,21 @@ def run_sampled_auto(controller: LoopController, plant: Plant, initial: CarState
                      note: NoteFn | None = None) -> tuple[Trajectory, str]:
     """``(trajectory, loop)``: the run through the compiled loop if it supports it.
 
-    ``loop`` is ``"compiled"`` or ``"python"``. Parameters, result and errors as
+    ``loop`` is ``"compiled"``, :data:`COMPILED_PLANT` (a controller written in Python on
+    the compiled MuJoCo plant: :func:`carsim.fast.pyctl.run_sampled_pyctl`) or ``"python"``. Parameters, result and errors as
     :func:`carsim.simulate.run_sampled`; ``note`` gets the one-line reason whenever the
     Python loop runs (except when ``CARSIM_LOOP=python`` asked for it).
     """
     tell = note if note is not None else say
     why = compiled_unavailable()
     if not isinstance(controller, DFLController):
+        if why is None and not isinstance(plant, KinematicPlant):
+            from carsim.fast import pyctl
+
+            why = pyctl.unsupported_reason(controller, plant, period)
+            if why is None:
+                return pyctl.run_sampled_pyctl(controller, plant, initial, u1, p1, horizon,
+                                               period, label, progress), COMPILED_PLANT
         why = why or (f"the controller {getattr(controller, 'name', type(controller).__name__)}"
                       " is written in Python (the compiled loop runs the paper's DFL only)")
     elif why is None and isinstance(plant, KinematicPlant):
@@ -91,4 +102,4 @@ def run_sampled_auto(controller: LoopController, plant: Plant, initial: CarState
                        progress), "python"
 
 
-__all__ = ["LOOP_ENV", "compiled_unavailable", "run_sampled_auto", "say"]
+__all__ = ["COMPILED_PLANT", "LOOP_ENV", "compiled_unavailable", "run_sampled_auto", "say"]
