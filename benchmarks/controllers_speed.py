@@ -6,6 +6,8 @@ The lane change (40 s, T = 10 ms: 4 000 periods of 10 physics steps) on the MuJo
 * the DFL in the Python loop (``carsim.simulate.run_sampled``: ``MujocoPlant.advance``
   runs each period's ten steps in Python around ``mj_step``),
 * each baseline in the Python loop,
+* each baseline on the compiled plant (``carsim.fast.pyctl``: ``update`` in Python once per
+  period, the period's physics steps compiled; what ``run_sampled_auto`` runs),
 * each baseline's ``update`` alone, replayed on the logged measurements (its own cost).
 
 Best of ``--repeat`` runs (default 2).
@@ -20,7 +22,7 @@ import time
 
 from carsim.controllers import ControllerSpec, PythonController
 from carsim.experiment import make_physics_plant
-from carsim.fast.dispatch import run_sampled_auto
+from carsim.fast.dispatch import COMPILED_PLANT, run_sampled_auto
 from carsim.plant import Measurement
 from carsim.scenario import Scenario, get_scenario
 from carsim.simulate import run_sampled
@@ -63,6 +65,13 @@ def main() -> None:
         rows.append((f"{kind}, Python loop",
                      best(lambda bsc=bsc: run_sampled(bsc.controller(), make_physics_plant(bsc),
                                                       *_args(bsc)), repeat)))
+
+        def pyctl(bsc: Scenario = bsc) -> None:
+            _, loop = run_sampled_auto(bsc.controller(), make_physics_plant(bsc), *_args(bsc))
+            assert loop == COMPILED_PLANT, loop
+
+        pyctl()  # JIT warm-up
+        rows.append((f"{kind}, compiled plant", best(pyctl, repeat)))
         traj = run_sampled(bsc.controller(), make_physics_plant(bsc), *_args(bsc))
         meas = [Measurement(float(t), *map(float, m)) for t, m in zip(traj.t, traj.measured,
                                                                        strict=True)]

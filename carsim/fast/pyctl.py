@@ -16,8 +16,10 @@ raises the error with its usual message and partial log.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, cast
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, cast
 
+import numba
 import numpy as np
 
 from carsim.console import ProgressFn
@@ -58,22 +60,24 @@ def period_log(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndar
                warnings: np.ndarray, ncon: np.ndarray, contacts: np.ndarray, cst: int,
                cgeom: int, tyres: np.ndarray, chassis: np.ndarray, pc: PlantConstants,
                plant_state: np.ndarray, ring: np.ndarray, normals: np.ndarray,
-               cmd: np.ndarray, nsteps: int, k: int, state: np.ndarray, diag: np.ndarray,
-               qlog: np.ndarray, tc: TyreStepConstants, qvel: np.ndarray,
+               nsteps: int, state: np.ndarray, measured: np.ndarray, cmds: np.ndarray,
+               diag: np.ndarray, qlog: np.ndarray, tc: TyreStepConstants, qvel: np.ndarray,
                xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray, xfrc: np.ndarray,
-               cvel: np.ndarray, scom: np.ndarray,
-               meas: np.ndarray) -> int:
+               cvel: np.ndarray, scom: np.ndarray, meas: np.ndarray, u1: float, p1: float,
+               mu1: float, w: float, mu2: float, M: float, k: int) -> int:
     """Apply the command of instant ``k - 1`` for one period, then log instant ``k``; a status.
 
-    ``cmd`` (6,): ``(u1, p1, mu1, w, mu2, M)`` of the command (:class:`carsim.plant.Command`);
-    with ``k == 0`` nothing is stepped (the instant after the reset). ``meas`` (4,) gets the
-    period's measurement ``(x, y, theta, psi)``; ``state`` (N, 4), ``diag``
-    (len(DIAG_NAMES), N) and ``qlog`` (N, nq) get row / column ``k`` (as
-    :func:`carsim.fast.loop.closed_loop` logs them).
+    ``u1, p1, mu1, w, mu2, M``: the command (:class:`carsim.plant.Command`), logged into row
+    ``k - 1`` of ``cmds`` (N, 5: u1, p1, w, mu1, mu2); with ``k == 0`` nothing is stepped
+    (the instant after the reset). ``meas`` (4,) holds the measurement of instant ``k``
+    on return ``(x, y, theta, psi)`` (for ``k == 0``, the reset's, given). ``state``,
+    ``measured`` (N, 4), ``diag`` (len(DIAG_NAMES), N) and ``qlog`` (N, nq) get row /
+    column ``k`` (as :func:`carsim.fast.loop.closed_loop` logs them).
     """
     ps = plant_state[0]
     if k > 0:
-        u1, p1, mu1, w, mu2, M = cmd[0], cmd[1], cmd[2], cmd[3], cmd[4], cmd[5]
+        j = k - 1
+        cmds[j, 0], cmds[j, 1], cmds[j, 2], cmds[j, 3], cmds[j, 4] = u1, p1, w, mu1, mu2
         st = servo_period(mp, dp, ctrl, ncon, contacts, cst, cgeom, tyres, chassis, pc, ps,
                           sd, ring, u1, p1, mu1, w, mu2, M, nsteps, tc, qvel, xaxis, xpos,
                           xipos, xfrc, cvel, scom)
@@ -88,10 +92,25 @@ def period_log(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.ndar
     if not math.isfinite(x + y + th + psi):
         return ERR_STATE
     state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x, y, th, psi
+    measured[k, 0], measured[k, 1], measured[k, 2], measured[k, 3] = (meas[0], meas[1],
+                                                                      meas[2], meas[3])
     for i in range(qpos.shape[0]):
         qlog[k, i] = qpos[i]
     diagnostics(sd, pc, ps, diag, k)
     return OK
+
+
+def _entry_point(args: tuple[Any, ...]) -> Callable[..., int]:
+    """:func:`period_log`'s compiled entry for these arguments (then floats and an int).
+
+    Calling it skips the dispatcher's type resolution of some 40 arguments every period;
+    the types are those of the objects given, which every call of the run passes again.
+    """
+    full = (*args, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
+    sig = tuple(numba.typeof(a) for a in full)
+    if sig not in period_log.overloads:
+        period_log.compile(sig)
+    return period_log.overloads[sig].entry_point  # type: ignore[no-any-return]
 
 
 def unsupported_reason(controller: object, plant: object,
@@ -133,7 +152,7 @@ def run_sampled_pyctl(controller: LoopController, plant: Plant, initial: CarStat
     state, measured = np.empty((n, 4)), np.empty((n, 4))
     cmds, diag = np.empty((n, 5)), np.empty((len(DIAG_NAMES), n))
     qlog = np.empty((n, nq))
-    cmd, mbuf = np.zeros(6), np.empty(4)
+    mbuf = np.array([meas.x, meas.y, meas.theta, meas.psi], dtype=np.float64)
     nsteps = control_steps(period, mp.timestep)
     signals_of = getattr(controller, "signals", None)
     ctrl_log: list[dict[str, float]] | None = [] if callable(signals_of) else None
@@ -141,27 +160,27 @@ def run_sampled_pyctl(controller: LoopController, plant: Plant, initial: CarStat
     report_every = max(1, n // 100)
     args = (b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
             b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pc, ps, ring,
-            normals, cmd, nsteps)
-    tail = (state, diag, qlog, arr.tc, b.qvel, b.xaxis, b.xpos, b.xipos, b.xfrc_applied,
-            b.cvel, b.subtree_com, mbuf)
+            normals, nsteps, state, measured, cmds, diag, qlog, arr.tc, b.qvel, b.xaxis,
+            b.xpos, b.xipos, b.xfrc_applied, b.cvel, b.subtree_com, mbuf)
+    step = _entry_point(args)
     status, failed = OK, False
+    u1_, p1_, mu1_, w_, mu2_, M_ = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     with timers_paused(), guard.installed():
         try:
             for k in range(n):
-                status = period_log(*args, k, *tail)
+                status = step(*args, u1_, p1_, mu1_, w_, mu2_, M_, k)
                 if status != OK:
                     break
                 if k > 0:
-                    meas = Measurement(times[k], float(mbuf[0]), float(mbuf[1]),
-                                       float(mbuf[2]), float(mbuf[3]))
-                measured[k] = (meas.x, meas.y, meas.theta, meas.psi)
+                    x, y, th, psi = mbuf.tolist()
+                    meas = Measurement(times[k], x, y, th, psi)
                 c = controller.update(meas, period)
-                cmds[k] = (c.u1, c.p1, c.w, c.mu1, c.mu2)
-                cmd[:] = (c.u1, c.p1, c.mu1, c.w, c.mu2, c.M)
+                u1_, p1_, mu1_, w_, mu2_, M_ = c.u1, c.p1, c.mu1, c.w, c.mu2, c.M
                 if ctrl_log is not None:
                     ctrl_log.append(signals_of())  # type: ignore[misc]
                 if progress is not None and k % report_every == 0:
                     progress(times[k], horizon)
+            cmds[n - 1] = (u1_, p1_, w_, mu1_, mu2_)
         except Exception:  # noqa: BLE001 - the Python loop raises it with its partial log
             failed = True
     if failed or status != OK:
