@@ -19,7 +19,7 @@ from carsim.experiment import make_physics_plant  # noqa: E402
 from carsim.fast import dispatch, pyctl  # noqa: E402
 from carsim.physics import LinkagePlant  # noqa: E402
 from carsim.scenario import Scenario, get_scenario  # noqa: E402
-from carsim.simulate import run_sampled  # noqa: E402
+from carsim.simulate import run_sampled, take_partial  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
@@ -89,3 +89,31 @@ def test_refuses_dfl_and_other_plants() -> None:
     assert "compiled loop" in pyctl.unsupported_reason(sc.controller(), object())
     assert "not the MuJoCo plant" in pyctl.unsupported_reason(
         _scenario("stanley").controller(), object())
+
+
+class _UpdateError(RuntimeError):
+    """The error of a controller that fails at its ``at``-th update."""
+
+
+def test_a_controller_error_is_the_python_loops_with_its_partial_log() -> None:
+    sc = _scenario("pure_pursuit", horizon=1.0)
+    controller = sc.controller()
+    update, reset = controller.update, controller.reset
+    calls = [0]
+
+    def counting_reset(*a: object) -> None:
+        calls[0] = 0
+        reset(*a)  # type: ignore[arg-type]
+
+    def failing_update(m: object, period: float) -> object:
+        calls[0] += 1
+        if calls[0] == 40:
+            raise _UpdateError("update 40")
+        return update(m, period)  # type: ignore[arg-type]
+
+    controller.reset, controller.update = counting_reset, failing_update  # type: ignore[method-assign]
+    args = (sc.initial, sc.u1, sc.p1, sc.horizon, sc.control_period, "physics")
+    with pytest.raises(_UpdateError) as exc:
+        pyctl.run_sampled_pyctl(controller, make_physics_plant(sc), *args)
+    partial = take_partial(exc.value)
+    assert partial is not None and len(partial.t) == 40

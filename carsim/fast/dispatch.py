@@ -4,11 +4,11 @@
 It runs a compiled loop (:func:`carsim.fast.loop.run_sampled_fast` for the DFL on the
 MuJoCo plant, :func:`carsim.fast.kinematic.run_kinematic_fast` on the kinematic one,
 :func:`carsim.fast.pyctl.run_sampled_pyctl` for a controller written in Python on the MuJoCo
-plant: bit-identical logs, the same typed errors with the same partial log) whenever numba imports and the
-loop supports the run, and the Python loop otherwise; the reason for the Python loop is one
-line through ``note`` (default: :func:`say`, on stderr, each distinct line once per
-process). Set ``CARSIM_LOOP=python`` to run the Python loop always (quietly: the choice
-is the caller's). This is the one place that chooses: the compiled drivers run only what
+plant: bit-identical logs, the same typed errors with the same partial log) whenever numba
+imports and the loop supports the run, and the Python loop otherwise; the reason for the
+Python loop is one line through ``note`` (default: :func:`say`, on stderr, each distinct
+line once per process). Set ``CARSIM_LOOP=python`` to run the Python loop always (quietly:
+the choice is the caller's). This is the one place that chooses: the compiled drivers run only what
 they support and refuse anything else.
 """
 
@@ -63,9 +63,9 @@ def run_sampled_auto(controller: LoopController, plant: Plant, initial: CarState
     """``(trajectory, loop)``: the run through the compiled loop if it supports it.
 
     ``loop`` is ``"compiled"``, :data:`COMPILED_PLANT` (a controller written in Python on
-    the compiled MuJoCo plant: :func:`carsim.fast.pyctl.run_sampled_pyctl`) or ``"python"``. Parameters, result and errors as
-    :func:`carsim.simulate.run_sampled`; ``note`` gets the one-line reason whenever the
-    Python loop runs (except when ``CARSIM_LOOP=python`` asked for it).
+    the compiled MuJoCo plant: :func:`carsim.fast.pyctl.run_sampled_pyctl`) or ``"python"``.
+    Parameters, result and errors as :func:`carsim.simulate.run_sampled`; ``note`` gets the
+    one-line reason whenever the Python loop runs (except when ``CARSIM_LOOP=python`` asked for it).
     """
     tell = note if note is not None else say
     why = compiled_unavailable()
