@@ -182,7 +182,8 @@ class RunResult:
     cars : dict[str, dict]
         ``geometry()`` of every built plant that has one, by plant name.
     loops : dict[str, str]
-        Which loop ran each sampled run, by label: ``"compiled"`` or ``"python"``
+        Which loop ran each sampled run, by label: ``"compiled"``, ``"compiled plant"``
+        (a controller written in Python on the compiled MuJoCo plant) or ``"python"``
         (:mod:`carsim.fast.dispatch`; the logs are the same bit for bit).
     """
 

@@ -9,5 +9,6 @@ MuJoCo errors, :mod:`carsim.fast.kernels` the plain-float mathematics (the law's
 :mod:`carsim.law`'s, compiled), :mod:`carsim.fast.reference` the built-in references as
 arrays, :mod:`carsim.fast.plant` the plant's per-step and per-period functions,
 :mod:`carsim.fast.control` the controller, :mod:`carsim.fast.loop` the compiled loop on the
-MuJoCo plant and its driver, :mod:`carsim.fast.kinematic` the one on the kinematic plant.
+MuJoCo plant and its driver, :mod:`carsim.fast.kinematic` the one on the kinematic plant,
+:mod:`carsim.fast.pyctl` a controller written in Python on the compiled MuJoCo plant.
 """
