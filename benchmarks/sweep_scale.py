@@ -1,0 +1,132 @@
+"""Cost of a sweep's store, ``--export csv``, pictures and summary as the rows grow.
+
+Rows are synthesised (no simulation), shaped like ``carsim sweep``'s: :func:`run_row`'s
+fields and metrics (those of a stored ``both``-plant run), flattened by
+:func:`carsim.sweep.command.flatten_row` on a 2-axis sweep of ``lane_change``
+(``physics.steer_kp`` x ``physics.drive_kv``), one scenario text for every row and a
+distinct key per row. Every measurement is a fresh process; its peak RSS is the child's
+``ru_maxrss``.
+
+* insert: ``flatten_row`` + :meth:`SweepStore.insert` per row, as ``_run_points`` does;
+* export: :meth:`SweepStore.export_csv` of every stored key (what ``--export csv`` does
+  after :func:`carsim.sweep.command.prepare`, timed on its own as ``prepare``);
+* pictures: :meth:`SweepStore.rows` + :func:`draw_all` + :func:`write_summary`.
+
+    PYTHONPATH=$PWD python benchmarks/sweep_scale.py [--rows 16 1000 10000 100000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+CHILD = r"""
+import hashlib, json, random, resource, sys, time
+from pathlib import Path
+from carsim.sweep.command import flatten_row, prepare
+from carsim.sweep.spec import SweepPoint, parse_sweep
+from carsim.sweep.store import SweepStore
+
+what, n, folder = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3])
+side = max(1, round(n ** 0.5))
+other = -(-n // side)
+doc = {"name": "scale", "base": "lane_change", "plant": "both",
+       "metrics": ["physics_steady_error", "max_trajectory_distance"],
+       "axes": {"physics.steer_kp": {"logspace": [3.0, 3000.0, side]},
+                "physics.drive_kv": {"logspace": [1.0, 300.0, other]}}}
+spec = parse_sweep(doc)
+METRICS = [m + s for m in ("continuous", "kinematic", "physics")
+           for s in ("_rms_error", "_max_error", "_final_error", "_steady_error")] + [
+    "sampling_max_distance", "sampling_final_distance", "lateral_slip_rms",
+    "lateral_slip_max", "steering_error_rms", "steering_error_max", "steering_max_abs",
+    "speed_error_rms", "speed_error_max", "max_error_difference", "max_trajectory_distance",
+    "final_trajectory_distance", "max_heading_difference", "creep_pred_max",
+    "creep_pred_rms", "car_lat_accel_max", "slip_ratio"]
+VERS = {"carsim": "0.1.0", "mujoco": "4.1.0"}
+t0 = time.perf_counter()
+if what == "prepare":
+    prepare(spec)
+elif what == "insert":
+    one = SweepPoint(0, {}, prepare(parse_sweep({**doc, "axes": {
+        "physics.steer_kp": [3.0], "physics.drive_kv": [1.0]}}))[0][0].scenario)
+    text = prepare(parse_sweep({**doc, "axes": {"physics.steer_kp": [3.0],
+                                               "physics.drive_kv": [1.0]}}))[1][0]
+    ks, kv = spec.axes[0].values, spec.axes[1].values
+    rnd = random.Random(0)
+    t0 = time.perf_counter()
+    with SweepStore(folder / "sweep.sqlite") as store:
+        for i in range(n):
+            point = SweepPoint(i, {"physics.steer_kp": ks[i % len(ks)],
+                                   "physics.drive_kv": kv[i // len(ks)]}, one.scenario)
+            failed = rnd.random() < 0.02
+            row = {"status": "failed" if failed else "ok",
+                   "error_class": "SimulationError" if failed else None,
+                   "error_cause": "diverged" if failed else None,
+                   "error_time": 3.2 if failed else None,
+                   "error_plant": "physics" if failed else None,
+                   "error_message": "state not finite" if failed else None,
+                   "failed_checks": None, "wall_time": rnd.uniform(0.3, 0.6),
+                   "outcome_continuous": "converged", "outcome_kinematic": "converged",
+                   "outcome_physics": "sim_failure" if failed else "converged",
+                   "ref_speed_max": 1.29, "ref_lat_accel_max": 0.33,
+                   "ay_over_mu_g": 0.033, "mu": 1.0, "tau_c": 0.002,
+                   "physics_steps": 40000, "cpu_time": rnd.uniform(0.3, 0.6),
+                   "metrics": {m: rnd.lognormvariate(-7, 2) for m in METRICS},
+                   "versions": VERS}
+            flat = flatten_row(spec, point, row, text)
+            flat["key"] = hashlib.sha256(f"{i}".encode()).hexdigest()[:32]
+            store.insert(flat)
+elif what == "export":
+    with SweepStore(folder / "sweep.sqlite", readonly=True) as store:
+        store.export_csv(folder / "sweep.csv", sorted(store.keys()))
+elif what == "pictures":
+    from carsim.sweep.pictures import draw_all
+    from carsim.sweep.summary import write_summary
+    with SweepStore(folder / "sweep.sqlite", readonly=True) as store:
+        rows = store.rows(store.keys())
+    files = draw_all(spec, rows, folder)
+    write_summary(spec, rows, folder, files)
+print(json.dumps({"s": time.perf_counter() - t0,
+                  "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+"""
+
+
+def measure(what: str, n: int, folder: Path) -> tuple[float, float]:
+    """(seconds, peak RSS [MB]) of one measurement in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", CHILD, what, str(n), str(folder)],
+                         check=True, capture_output=True, text=True).stdout
+    doc = json.loads(out.strip().splitlines()[-1])
+    return doc["s"], doc["rss"] / 1e6
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--rows", type=int, nargs="+", default=[16, 1000, 10000, 100000],
+                   help="store sizes; export and pictures at the largest")
+    p.add_argument("--prepare", type=int, default=10000,
+                   help="points for the prepare measurement (0: skip)")
+    args = p.parse_args()
+    print(f"{'step':<10} {'rows':>8} {'s':>8} {'ms/row':>8} {'peak RSS [MB]':>14}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.rows:
+            folder = Path(tmp) / str(n)
+            folder.mkdir()
+            s, rss = measure("insert", n, folder)
+            print(f"{'insert':<10} {n:>8} {s:>8.2f} {1e3 * s / n:>8.3f} {rss:>14.0f}", flush=True)
+        n = max(args.rows)
+        folder = Path(tmp) / str(n)
+        for what in ("export", "pictures"):
+            s, rss = measure(what, n, folder)
+            print(f"{what:<10} {n:>8} {s:>8.2f} {1e3 * s / n:>8.3f} {rss:>14.0f}", flush=True)
+        if args.prepare:
+            s, rss = measure("prepare", args.prepare, Path(tmp))
+            print(f"{'prepare':<10} {args.prepare:>8} {s:>8.2f} {1e3 * s / args.prepare:>8.3f}"
+                  f" {rss:>14.0f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
