@@ -32,6 +32,7 @@ matplotlib.use("Agg")  # headless: never open a window
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.colors import LogNorm, Normalize  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import FuncFormatter  # noqa: E402
@@ -145,14 +146,14 @@ def boundary_edges(z: np.ndarray, tol: float) -> list[tuple[tuple[float, float],
     others, as segments ((x0, y0), (x1, y1)) in cell coordinates (cell ``z[j, i]`` centred
     at (i, j)): the tolerance boundary drawn so that each cell is plainly in or out."""
     inside = np.isfinite(z) & (np.nan_to_num(z, nan=np.inf) <= tol)
-    segs = []
     ny, nx = z.shape
-    for j in range(ny):
-        for i in range(nx):
-            if i + 1 < nx and inside[j, i] != inside[j, i + 1]:
-                segs.append(((i + 0.5, j - 0.5), (i + 0.5, j + 0.5)))
-            if j + 1 < ny and inside[j, i] != inside[j + 1, i]:
-                segs.append(((i - 0.5, j + 0.5), (i + 0.5, j + 0.5)))
+    change = np.zeros((ny, nx, 2), dtype=bool)  # [j, i, 0]: right edge; [j, i, 1]: top edge
+    change[:, :-1, 0] = inside[:, :-1] != inside[:, 1:]
+    change[:-1, :, 1] = inside[:-1, :] != inside[1:, :]
+    segs = []
+    for j, i, top in zip(*(a.tolist() for a in np.nonzero(change)), strict=True):
+        segs.append(((i - 0.5, j + 0.5), (i + 0.5, j + 0.5)) if top
+                    else ((i + 0.5, j - 0.5), (i + 0.5, j + 0.5)))
     return segs
 
 
@@ -322,8 +323,10 @@ def draw_2d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
                 xs, ys = _values(sub, ax_x.key), _values(sub, ax_y.key)
                 z = np.full((len(ys), len(xs)), np.nan)
                 failed = []
+                col = {v: i for i, v in enumerate(xs)}
+                line = {v: j for j, v in enumerate(ys)}
                 for r, v in zip(sub, vals, strict=True):
-                    i, j = xs.index(_hashable(r[ax_x.key])), ys.index(_hashable(r[ax_y.key]))
+                    i, j = col[_hashable(r[ax_x.key])], line[_hashable(r[ax_y.key])]
                     z[j, i] = v
                     if r["status"] == "failed":
                         failed.append((i, j))
@@ -336,9 +339,12 @@ def draw_2d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
                 ax.set_yticks(range(0, len(ys), step_y),
                               [_tick_text(ax_y, v, yfac) for v in ys[::step_y]])
                 if name in tol:
-                    for (x0, y0), (x1, y1) in boundary_edges(z, tol[name]):
-                        ax.plot([x0, x1], [y0, y1], color=BOUNDARY_COLOUR, lw=2.2,
-                                solid_capstyle="projecting")
+                    edges = boundary_edges(z, tol[name])
+                    if edges:  # one collection, not one line per edge
+                        ax.add_collection(LineCollection(edges, colors=BOUNDARY_COLOUR,
+                                                         linewidths=2.2,
+                                                         capstyle="projecting"),
+                                          autolim=False)
                 if z.size <= MAX_ANNOTATED:
                     for (j, i), v in np.ndenumerate(z):
                         if np.isfinite(v):

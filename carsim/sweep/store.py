@@ -199,11 +199,11 @@ class SweepStore:
         """Stored rows as dicts, by sweep index (only ``keys`` if given)."""
         cur = self.db.execute("SELECT * FROM runs ORDER BY idx, key")
         names = [d[0] for d in cur.description]
-        out = [dict(zip(names, r, strict=True)) for r in cur]
-        if keys is not None:
-            wanted = set(keys)
-            out = [r for r in out if r["key"] in wanted]
-        return out
+        if keys is None:
+            return [dict(zip(names, r, strict=True)) for r in cur]
+        wanted = set(keys)
+        at = names.index("key")
+        return [dict(zip(names, r, strict=True)) for r in cur if r[at] in wanted]
 
     def rows_by_keys(self, keys: Sequence[str]) -> list[dict[str, Any]]:
         """The stored rows of ``keys`` (those stored), in no particular order."""
@@ -219,11 +219,17 @@ class SweepStore:
 
     def export_csv(self, path: str | Path, keys: Sequence[str] | None = None) -> int:
         """Write the table (all columns, by index) to ``path`` atomically; rows written."""
-        rows = self.rows(keys)
-        cols = self.columns()
+        # Streamed from the cursor: one row in memory at a time.
+        cur = self.db.execute("SELECT * FROM runs ORDER BY idx, key")
+        cols = [d[0] for d in cur.description]
+        wanted = None if keys is None else set(keys)
+        at = cols.index("key")
+        n = 0
         with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(cols)
-            for r in rows:
-                w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
-        return len(rows)
+            for r in cur:
+                if wanted is None or r[at] in wanted:
+                    w.writerow(["" if v is None else v for v in r])
+                    n += 1
+        return n
