@@ -7,7 +7,8 @@ fields and metrics (those of a stored ``both``-plant run), flattened by
 distinct key per row. Every measurement is a fresh process; its peak RSS is the child's
 ``ru_maxrss``.
 
-* insert: ``flatten_row`` + :meth:`SweepStore.insert` per row, as ``_run_points`` does;
+* insert: :meth:`SweepStore.insert` per row (one transaction each), as ``_run_points``
+  does; the ``flatten_row`` before it is timed apart (its own column);
 * export: :meth:`SweepStore.export_csv` of every stored key (what ``--export csv`` does
   after :func:`carsim.sweep.command.prepare`, timed on its own as ``prepare``);
 * pictures: :meth:`SweepStore.rows` + :func:`draw_all` + :func:`write_summary`.
@@ -57,7 +58,7 @@ elif what == "insert":
                                                "physics.drive_kv": [1.0]}}))[1][0]
     ks, kv = spec.axes[0].values, spec.axes[1].values
     rnd = random.Random(0)
-    t0 = time.perf_counter()
+    spent = flatten = 0.0
     with SweepStore(folder / "sweep.sqlite") as store:
         for i in range(n):
             point = SweepPoint(i, {"physics.steer_kp": ks[i % len(ks)],
@@ -77,9 +78,14 @@ elif what == "insert":
                    "physics_steps": 40000, "cpu_time": rnd.uniform(0.3, 0.6),
                    "metrics": {m: rnd.lognormvariate(-7, 2) for m in METRICS},
                    "versions": VERS}
+            t1 = time.perf_counter()
             flat = flatten_row(spec, point, row, text)
             flat["key"] = hashlib.sha256(f"{i}".encode()).hexdigest()[:32]
+            t2 = time.perf_counter()
             store.insert(flat)
+            t3 = time.perf_counter()
+            flatten += t2 - t1
+            spent += t3 - t2
 elif what == "export":
     with SweepStore(folder / "sweep.sqlite", readonly=True) as store:
         store.export_csv(folder / "sweep.csv", sorted(store.keys()))
@@ -90,17 +96,20 @@ elif what == "pictures":
         rows = store.rows(store.keys())
     files = draw_all(spec, rows, folder)
     write_summary(spec, rows, folder, files)
-print(json.dumps({"s": time.perf_counter() - t0,
+if what != "insert":
+    spent, flatten = time.perf_counter() - t0, 0.0
+print(json.dumps({"s": spent, "flatten": flatten,
                   "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
 
-def measure(what: str, n: int, folder: Path) -> tuple[float, float]:
-    """(seconds, peak RSS [MB]) of one measurement in a fresh process."""
+def measure(what: str, n: int, folder: Path) -> tuple[float, float, float]:
+    """(seconds, seconds of flatten_row, peak RSS [MB]) of one measurement in a fresh
+    process (the flatten time only for ``insert``; not in its seconds)."""
     out = subprocess.run([sys.executable, "-c", CHILD, what, str(n), str(folder)],
                          check=True, capture_output=True, text=True).stdout
     doc = json.loads(out.strip().splitlines()[-1])
-    return doc["s"], doc["rss"] / 1e6
+    return doc["s"], doc["flatten"], doc["rss"] / 1e6
 
 
 def main() -> None:
@@ -110,20 +119,22 @@ def main() -> None:
     p.add_argument("--prepare", type=int, default=10000,
                    help="points for the prepare measurement (0: skip)")
     args = p.parse_args()
-    print(f"{'step':<10} {'rows':>8} {'s':>8} {'ms/row':>8} {'peak RSS [MB]':>14}")
+    print(f"{'step':<10} {'rows':>8} {'s':>8} {'ms/row':>8} {'peak RSS [MB]':>14}"
+          f" {'flatten_row s':>14}")
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.rows:
             folder = Path(tmp) / str(n)
             folder.mkdir()
-            s, rss = measure("insert", n, folder)
-            print(f"{'insert':<10} {n:>8} {s:>8.2f} {1e3 * s / n:>8.3f} {rss:>14.0f}", flush=True)
+            s, flat, rss = measure("insert", n, folder)
+            print(f"{'insert':<10} {n:>8} {s:>8.2f} {1e3 * s / n:>8.3f} {rss:>14.0f}"
+                  f" {flat:>14.2f}", flush=True)
         n = max(args.rows)
         folder = Path(tmp) / str(n)
         for what in ("export", "pictures"):
-            s, rss = measure(what, n, folder)
+            s, _, rss = measure(what, n, folder)
             print(f"{what:<10} {n:>8} {s:>8.2f} {1e3 * s / n:>8.3f} {rss:>14.0f}", flush=True)
         if args.prepare:
-            s, rss = measure("prepare", args.prepare, Path(tmp))
+            s, _, rss = measure("prepare", args.prepare, Path(tmp))
             print(f"{'prepare':<10} {args.prepare:>8} {s:>8.2f} {1e3 * s / args.prepare:>8.3f}"
                   f" {rss:>14.0f}", flush=True)
 

@@ -47,6 +47,8 @@ def _sql_type(value: Any) -> str:
 
 def _cell(value: Any) -> Any:
     """A Python value as SQLite stores it (lists as JSON text, non-finite floats as NULL)."""
+    if type(value) is float:  # the common case first
+        return value if math.isfinite(value) else None
     if isinstance(value, list | tuple | dict):
         return json.dumps(value, separators=(",", ":"))
     if isinstance(value, float) and not math.isfinite(value):
@@ -89,6 +91,7 @@ class SweepStore:
                 f"{self.path}: not a usable sweep database ({exc}); move it away to start"
                 " afresh") from None
         self._columns = self._read_columns()
+        self._insert_sql: dict[tuple[str, ...], str] = {}
 
     def _open_readonly(self) -> None:
         if not self.path.is_file():
@@ -106,6 +109,7 @@ class SweepStore:
             raise ConfigurationError(f"{self.path}: not a sweep database (no meta and runs"
                                      " tables); give the folder of a sweep with --out")
         self._columns = self._read_columns()
+        self._insert_sql = {}
 
     def _read_columns(self) -> set[str]:
         return {r[1] for r in self.db.execute("PRAGMA table_info(runs)")}
@@ -181,14 +185,18 @@ class SweepStore:
 
     def insert(self, row: dict[str, Any]) -> bool:
         """Store one run (one transaction); False if its key was stored already."""
-        for name, value in row.items():
-            if name not in self._columns:
-                self.db.execute(f"ALTER TABLE runs ADD COLUMN {_quote(name)} {_sql_type(value)}")
-                self._columns.add(name)
-        names = list(row)
-        sql = (f"INSERT OR IGNORE INTO runs ({', '.join(map(_quote, names))})"
-               f" VALUES ({', '.join('?' * len(names))})")
-        cur = self.db.execute(sql, [_cell(row[n]) for n in names])
+        names = tuple(row)
+        sql = self._insert_sql.get(names)
+        if sql is None:  # a new set of columns: add those missing, build its statement
+            for name, value in row.items():
+                if name not in self._columns:
+                    self.db.execute(
+                        f"ALTER TABLE runs ADD COLUMN {_quote(name)} {_sql_type(value)}")
+                    self._columns.add(name)
+            sql = (f"INSERT OR IGNORE INTO runs ({', '.join(map(_quote, names))})"
+                   f" VALUES ({', '.join('?' * len(names))})")
+            self._insert_sql[names] = sql
+        cur = self.db.execute(sql, [_cell(v) for v in row.values()])
         return cur.rowcount == 1
 
     def columns(self) -> list[str]:
