@@ -13,7 +13,12 @@ distinct key per row. Every measurement is a fresh process; its peak RSS is the 
   after :func:`carsim.sweep.command.prepare`, timed on its own as ``prepare``);
 * pictures: :meth:`SweepStore.rows` + :func:`draw_all` + :func:`write_summary`.
 
+Then the per-run overhead of ``carsim sweep``'s scheduler, store and progress
+(``_run_points``, its ``run_row`` replaced by :func:`canned_row`) from 16 to 10 000 runs,
+on processes and threads with 2 workers (points prepared before the clock starts).
+
     PYTHONPATH=$PWD python benchmarks/sweep_scale.py [--rows 16 1000 10000 100000]
+        [--runs 16 100 1000 10000] [--backends processes threads]
 """
 
 from __future__ import annotations
@@ -103,6 +108,53 @@ print(json.dumps({"s": spent, "flatten": flatten,
 """
 
 
+OVERHEAD = r"""
+import json, resource, sys, time
+from pathlib import Path
+sys.path.insert(0, sys.argv[4])
+import sweep_scale
+from carsim.sweep import command
+from carsim.sweep.spec import parse_sweep
+from carsim.sweep.store import SweepStore
+
+n, folder, backend = int(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
+side = max(1, round(n ** 0.5))
+spec = parse_sweep({"name": "overhead", "base": "lane_change", "plant": "both", "axes": {
+    "physics.steer_kp": {"logspace": [3.0, 3000.0, side]},
+    "physics.drive_kv": {"logspace": [1.0, 300.0, -(-n // side)]}}})
+points, texts, keys = command.prepare(spec)
+command.run_row = sweep_scale.canned_row
+counts = {"ran": 0, "failed": 0, "lost": 0}
+t0 = time.perf_counter()
+with open("/dev/null", "w") as sink, SweepStore(folder / "sweep.sqlite") as store:
+    command._run_points(spec, store, points, texts, range(len(points)), counts,
+                        backend=backend, workers=2, address=None, stream=sink,
+                        progress_mode="auto")
+print(json.dumps({"s": time.perf_counter() - t0, "runs": counts["ran"],
+                  "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+"""
+
+
+def canned_row(sc: object, plant: str, converge_tol: float) -> dict[str, object]:
+    """A run that does nothing: the row of a converged ``both`` run (the overhead probe)."""
+    return {"status": "ok", "error_class": None, "error_cause": None, "error_time": None,
+            "error_plant": None, "error_message": None, "failed_checks": None,
+            "outcome_continuous": "converged", "outcome_kinematic": "converged",
+            "outcome_physics": "converged", "ref_speed_max": 1.29, "ay_over_mu_g": 0.033,
+            "mu": 1.0, "tau_c": 0.002, "physics_steps": 40000, "cpu_time": 0.0,
+            "metrics": {"max_trajectory_distance": 4.7e-4, "physics_steady_error": 1.9e-4},
+            "versions": {"carsim": "0.1.0", "mujoco": "4.1.0"}, "wall_time": 0.0}
+
+
+def overhead(n: int, folder: Path, backend: str) -> tuple[float, int, float]:
+    """(seconds, runs stored, peak RSS [MB]) of ``_run_points`` over ``n`` canned runs."""
+    out = subprocess.run([sys.executable, "-c", OVERHEAD, str(n), str(folder), backend,
+                          str(Path(__file__).resolve().parent)],
+                         check=True, capture_output=True, text=True).stdout
+    doc = json.loads(out.strip().splitlines()[-1])
+    return doc["s"], doc["runs"], doc["rss"] / 1e6
+
+
 def measure(what: str, n: int, folder: Path) -> tuple[float, float, float]:
     """(seconds, seconds of flatten_row, peak RSS [MB]) of one measurement in a fresh
     process (the flatten time only for ``insert``; not in its seconds)."""
@@ -118,6 +170,10 @@ def main() -> None:
                    help="store sizes; export and pictures at the largest")
     p.add_argument("--prepare", type=int, default=10000,
                    help="points for the prepare measurement (0: skip)")
+    p.add_argument("--runs", type=int, nargs="*", default=[16, 100, 1000, 10000],
+                   help="runs of the per-run overhead table (none: skip it)")
+    p.add_argument("--backends", nargs="+", default=["processes", "threads"],
+                   choices=("processes", "threads"), help="backends of the overhead table")
     args = p.parse_args()
     print(f"{'step':<10} {'rows':>8} {'s':>8} {'ms/row':>8} {'peak RSS [MB]':>14}"
           f" {'flatten_row s':>14}")
@@ -137,6 +193,17 @@ def main() -> None:
             s, _, rss = measure("prepare", args.prepare, Path(tmp))
             print(f"{'prepare':<10} {args.prepare:>8} {s:>8.2f} {1e3 * s / args.prepare:>8.3f}"
                   f" {rss:>14.0f}", flush=True)
+        if args.runs:
+            print("\nper-run overhead: carsim.sweep.command._run_points (scheduler, store,"
+                  " progress) over a run that returns a canned row, 2 workers")
+            print(f"{'backend':<10} {'runs':>8} {'s':>8} {'ms/run':>8} {'peak RSS [MB]':>14}")
+            for backend in args.backends:
+                for n in args.runs:
+                    folder = Path(tmp) / f"{backend}{n}"
+                    folder.mkdir()
+                    s, ran, rss = overhead(n, folder, backend)
+                    print(f"{backend:<10} {ran:>8} {s:>8.2f} {1e3 * s / ran:>8.3f}"
+                          f" {rss:>14.0f}", flush=True)
 
 
 if __name__ == "__main__":
