@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import io
 import json
 import math
 import sqlite3
@@ -54,6 +55,26 @@ def _cell(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+#: Characters that make :mod:`csv` (``QUOTE_MINIMAL``, the default dialect) quote a field.
+_CSV_SPECIAL = (",", '"', "\r", "\n")
+
+
+def _csv_field(value: Any) -> str:
+    """One field as :func:`csv.writer` writes it (default dialect), without its per-field
+    overhead: the JSON columns, full of quotes, dominate a large export."""
+    if isinstance(value, str):
+        if any(c in value for c in _CSV_SPECIAL):
+            return '"' + value.replace('"', '""') + '"'
+        return value
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _csv_line(cells: Sequence[Any]) -> str:
+    buf = io.StringIO()
+    csv.writer(buf).writerow(cells)
+    return buf.getvalue()
 
 
 class SweepStore:
@@ -232,12 +253,19 @@ class SweepStore:
         cols = [d[0] for d in cur.description]
         wanted = None if keys is None else set(keys)
         at = cols.index("key")
-        n = 0
+        n, fast = 0, True
         with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(cols)
             for r in cur:
                 if wanted is None or r[at] in wanted:
-                    w.writerow(["" if v is None else v for v in r])
+                    cells = ["" if v is None else v for v in r]
+                    line = ",".join(map(_csv_field, cells)) + "\r\n" if fast else ""
+                    if n == 0 and line != _csv_line(cells):  # this csv quotes otherwise
+                        fast, line = False, ""
+                    if line:
+                        fh.write(line)
+                    else:
+                        w.writerow(cells)
                     n += 1
         return n
