@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import io
 import json
 import math
 import sqlite3
@@ -47,11 +48,33 @@ def _sql_type(value: Any) -> str:
 
 def _cell(value: Any) -> Any:
     """A Python value as SQLite stores it (lists as JSON text, non-finite floats as NULL)."""
+    if type(value) is float:  # the common case first
+        return value if math.isfinite(value) else None
     if isinstance(value, list | tuple | dict):
         return json.dumps(value, separators=(",", ":"))
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+#: Characters that make :mod:`csv` (``QUOTE_MINIMAL``, the default dialect) quote a field.
+_CSV_SPECIAL = (",", '"', "\r", "\n")
+
+
+def _csv_field(value: Any) -> str:
+    """One field as :func:`csv.writer` writes it (default dialect), without its per-field
+    overhead: the JSON columns, full of quotes, dominate a large export."""
+    if isinstance(value, str):
+        if any(c in value for c in _CSV_SPECIAL):
+            return '"' + value.replace('"', '""') + '"'
+        return value
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _csv_line(cells: Sequence[Any]) -> str:
+    buf = io.StringIO()
+    csv.writer(buf).writerow(cells)
+    return buf.getvalue()
 
 
 class SweepStore:
@@ -89,6 +112,7 @@ class SweepStore:
                 f"{self.path}: not a usable sweep database ({exc}); move it away to start"
                 " afresh") from None
         self._columns = self._read_columns()
+        self._insert_sql: dict[tuple[str, ...], str] = {}
 
     def _open_readonly(self) -> None:
         if not self.path.is_file():
@@ -106,6 +130,7 @@ class SweepStore:
             raise ConfigurationError(f"{self.path}: not a sweep database (no meta and runs"
                                      " tables); give the folder of a sweep with --out")
         self._columns = self._read_columns()
+        self._insert_sql = {}
 
     def _read_columns(self) -> set[str]:
         return {r[1] for r in self.db.execute("PRAGMA table_info(runs)")}
@@ -181,14 +206,18 @@ class SweepStore:
 
     def insert(self, row: dict[str, Any]) -> bool:
         """Store one run (one transaction); False if its key was stored already."""
-        for name, value in row.items():
-            if name not in self._columns:
-                self.db.execute(f"ALTER TABLE runs ADD COLUMN {_quote(name)} {_sql_type(value)}")
-                self._columns.add(name)
-        names = list(row)
-        sql = (f"INSERT OR IGNORE INTO runs ({', '.join(map(_quote, names))})"
-               f" VALUES ({', '.join('?' * len(names))})")
-        cur = self.db.execute(sql, [_cell(row[n]) for n in names])
+        names = tuple(row)
+        sql = self._insert_sql.get(names)
+        if sql is None:  # a new set of columns: add those missing, build its statement
+            for name, value in row.items():
+                if name not in self._columns:
+                    self.db.execute(
+                        f"ALTER TABLE runs ADD COLUMN {_quote(name)} {_sql_type(value)}")
+                    self._columns.add(name)
+            sql = (f"INSERT OR IGNORE INTO runs ({', '.join(map(_quote, names))})"
+                   f" VALUES ({', '.join('?' * len(names))})")
+            self._insert_sql[names] = sql
+        cur = self.db.execute(sql, [_cell(v) for v in row.values()])
         return cur.rowcount == 1
 
     def columns(self) -> list[str]:
@@ -199,11 +228,11 @@ class SweepStore:
         """Stored rows as dicts, by sweep index (only ``keys`` if given)."""
         cur = self.db.execute("SELECT * FROM runs ORDER BY idx, key")
         names = [d[0] for d in cur.description]
-        out = [dict(zip(names, r, strict=True)) for r in cur]
-        if keys is not None:
-            wanted = set(keys)
-            out = [r for r in out if r["key"] in wanted]
-        return out
+        if keys is None:
+            return [dict(zip(names, r, strict=True)) for r in cur]
+        wanted = set(keys)
+        at = names.index("key")
+        return [dict(zip(names, r, strict=True)) for r in cur if r[at] in wanted]
 
     def rows_by_keys(self, keys: Sequence[str]) -> list[dict[str, Any]]:
         """The stored rows of ``keys`` (those stored), in no particular order."""
@@ -219,11 +248,24 @@ class SweepStore:
 
     def export_csv(self, path: str | Path, keys: Sequence[str] | None = None) -> int:
         """Write the table (all columns, by index) to ``path`` atomically; rows written."""
-        rows = self.rows(keys)
-        cols = self.columns()
+        # Streamed from the cursor: one row in memory at a time.
+        cur = self.db.execute("SELECT * FROM runs ORDER BY idx, key")
+        cols = [d[0] for d in cur.description]
+        wanted = None if keys is None else set(keys)
+        at = cols.index("key")
+        n, fast = 0, True
         with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(cols)
-            for r in rows:
-                w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
-        return len(rows)
+            for r in cur:
+                if wanted is None or r[at] in wanted:
+                    cells = ["" if v is None else v for v in r]
+                    line = ",".join(map(_csv_field, cells)) + "\r\n" if fast else ""
+                    if n == 0 and line != _csv_line(cells):  # this csv quotes otherwise
+                        fast, line = False, ""
+                    if line:
+                        fh.write(line)
+                    else:
+                        w.writerow(cells)
+                    n += 1
+        return n
