@@ -327,19 +327,19 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
             " but the Python loop completed; please report this as a bug")
     # Hand the final state back, as after the Python loop.
     hand_back(controller, cs, ev, nev)
-    _sync_plant(mp, arr, ps, ring)
-    names = DIAG_NAMES[:_n_diag(arr)]
+    sync_plant(mp, arr, ps, ring)
+    names = DIAG_NAMES[:n_diag(arr)]
     signals = {name: diag[i] for i, name in enumerate(names)}
     ref = reference_log(controller.reference, t)
     return Trajectory(label, t, state, measured, cmds[:, :3], cmds[:, 3:], ref,
                       controller.params.M, period, signals, tuple(controller.events), qlog)
 
 
-def _n_diag(arr: PlantArrays) -> int:
+def n_diag(arr: PlantArrays) -> int:
     return 13 if arr.pc.nloads == 4 else 12
 
 
-def _sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
+def sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
                 ring: np.ndarray) -> None:
     """Write the compiled plant state back into the Python plant object."""
     r = ps[0]

@@ -26,11 +26,11 @@ from carsim.console import ProgressFn
 from carsim.fast import guard
 from carsim.fast.jit import jit_loop
 from carsim.fast.loop import (
-    _n_diag,
-    _sync_plant,
+    n_diag,
     plant_arrays,
     plant_state,
     plant_unsupported_reason,
+    sync_plant,
 )
 from carsim.fast.mjbind import timers_paused
 from carsim.fast.plant import (
@@ -189,8 +189,8 @@ def run_sampled_pyctl(controller: LoopController, plant: Plant, initial: CarStat
         raise RuntimeError(
             f"carsim.fast: the compiled plant stopped ({why}) but the Python loop completed;"
             " please report this as a bug")
-    _sync_plant(mp, arr, ps, ring)
-    names = DIAG_NAMES[:_n_diag(arr)]
+    sync_plant(mp, arr, ps, ring)
+    names = DIAG_NAMES[:n_diag(arr)]
     signals = {name: diag[i].copy() for i, name in enumerate(names)}
     if ctrl_log:
         keys = list(ctrl_log[0])
