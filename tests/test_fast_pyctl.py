@@ -58,6 +58,7 @@ def test_lane_change_bit_identical(kind: str) -> None:
     assert not _differences(ref, fast)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["pure_pursuit", "stanley"])
 def test_linkage_variant_bit_identical(kind: str) -> None:
     sc = _scenario(kind, steering="linkage")
@@ -65,6 +66,7 @@ def test_linkage_variant_bit_identical(kind: str) -> None:
     ref, fast = _both(sc)
     assert not _differences(ref, fast)
 
+@pytest.mark.slow
 
 def test_noise_latency_and_tyres_bit_identical() -> None:
     sc = _scenario("pure_pursuit", horizon=4.0, noise_std=(2e-3, 2e-3, 1e-3, 1e-3),
@@ -94,6 +96,7 @@ def test_refuses_dfl_and_other_plants() -> None:
 class _UpdateError(RuntimeError):
     """The error of a controller that fails at its ``at``-th update."""
 
+@pytest.mark.slow
 
 def test_a_controller_error_is_the_python_loops_with_its_partial_log() -> None:
     sc = _scenario("pure_pursuit", horizon=1.0)
