@@ -16,6 +16,8 @@ import pytest
 
 pytest.importorskip("numba")
 
+from log_diff import differences  # noqa: E402
+
 from carsim.controller import SingularityPolicy  # noqa: E402
 from carsim.errors import ConfigurationError, ControllerSingularityError  # noqa: E402
 from carsim.experiment import make_physics_plant  # noqa: E402
@@ -31,18 +33,7 @@ from carsim.simulate import run_sampled  # noqa: E402
 from carsim.timing import time_grid  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
-_ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
-
-
-def _differences(a: Trajectory, b: Trajectory) -> list[str]:
-    bad = [k for k in _ARRAYS if not np.array_equal(getattr(a, k), getattr(b, k))]
-    if list(a.signals) != list(b.signals):
-        bad.append("signal names")
-    bad += [f"signal {k}" for k in a.signals
-            if k in b.signals and not np.array_equal(a.signals[k], b.signals[k])]
-    if a.events != b.events:
-        bad.append("events")
-    return bad
+_differences = differences
 
 
 def _both(sc: Scenario, plant: MujocoPlant | None = None) -> tuple[Trajectory, Trajectory]:

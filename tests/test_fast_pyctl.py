@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 import pytest
 
 pytest.importorskip("numba")
+
+from log_diff import differences  # noqa: E402
 
 from carsim.controllers import ControllerSpec  # noqa: E402
 from carsim.experiment import make_physics_plant  # noqa: E402
@@ -22,18 +23,7 @@ from carsim.scenario import Scenario, get_scenario  # noqa: E402
 from carsim.simulate import run_sampled, take_partial  # noqa: E402
 from carsim.trajectory import Trajectory  # noqa: E402
 
-_ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
-
-
-def _differences(a: Trajectory, b: Trajectory) -> list[str]:
-    bad = [k for k in _ARRAYS if not np.array_equal(getattr(a, k), getattr(b, k))]
-    if list(a.signals) != list(b.signals):
-        bad.append("signal names")
-    bad += [f"signal {k}" for k in a.signals
-            if k in b.signals and not np.array_equal(a.signals[k], b.signals[k])]
-    if a.events != b.events:
-        bad.append("events")
-    return bad
+_differences = differences
 
 
 def _scenario(kind: str, horizon: float = 6.0, **physics: object) -> Scenario:
