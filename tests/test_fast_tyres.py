@@ -44,7 +44,7 @@ def _both(sc: Scenario, monkeypatch: pytest.MonkeyPatch) -> tuple[Trajectory, Tr
 def test_formulas_compiled_equal_python() -> None:
     rng = np.random.default_rng(3)
     for name in ("paper", "f1tenth", "bmw_320i"):
-        c = vtyres.coefficients(preset(name).tyre)
+        c = vtyres.forces_constants(preset(name).tyre)
         for _ in range(2000):
             kappa, alpha = rng.standard_normal(2) * 10.0 ** rng.integers(-6, 1, 2)
             fz = float(rng.uniform(0.0, 5000.0))
@@ -55,13 +55,12 @@ def test_formulas_compiled_equal_python() -> None:
 
 def test_wheel_step_compiled_equals_python() -> None:
     rng = np.random.default_rng(4)
-    c = vtyres.coefficients(preset("paper").tyre)
+    c = vtyres.forces_constants(preset("paper").tyre)
     for _ in range(2000):
-        w = rng.standard_normal(17) * 10.0 ** rng.integers(-9, 2, 17)
+        w = rng.standard_normal(16) * 10.0 ** rng.integers(-9, 2, 16)
         args = [float(x) for x in w]
         args[5], args[6] = math.cos(args[5]), math.sin(args[5])  # a unit spin axis
-        args[7] = math.hypot(args[5], args[6])
-        args[13] = abs(args[13]) * 100.0 if rng.random() < 0.9 else 0.0  # fz
+        args[12] = abs(args[12]) * 100.0 if rng.random() < 0.9 else 0.0  # fz
         assert fplant.wheel_step(*args, c) == ptyres.wheel_step(*args, c)
 
 

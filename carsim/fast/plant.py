@@ -32,7 +32,6 @@ from carsim.fast.guard import STEP_OK, guarded_step21
 from carsim.fast.jit import jit as _jit
 from carsim.fast.jit import jit_inline as _jit_inline
 from carsim.fast.jit import jit_with as _jit_with
-from carsim.fast.kernels import hypot
 from carsim.physics import steps
 from carsim.physics import tyres as _ptyres
 from carsim.vehicle import tyres as _vtyres
@@ -179,13 +178,14 @@ def tyre_step_constants(tc: _ptyres.TyreConstants | None,
                         root: int = 0) -> TyreStepConstants:
     """The compiled step's constants of a plant's tyres (``None``: contact tyres); ``root``
     the wheels' root body (``body_rootid``, the chassis)."""
-    n = len(_vtyres.COEFFICIENTS)
+    n = _vtyres.B_Y0 + 1  # the coefficients and their zero-camber constants
     if tc is None:
         z, zf = (0, 0, 0, 0), (0.0, 0.0, 0.0, 0.0)
         return TyreStepConstants(False, z, z, z, z, zf, zf, 0.0, (0.0,) * n, 0)
     if len(tc.coef) != n or any(len(v) != 4 for v in tc[:6]):
         raise ValueError(f"carsim.fast: tyre constants of {len(tc.bodies)} wheels and"
-                         f" {len(tc.coef)} coefficients; the compiled step reads 4 and {n}")
+                         f" {len(tc.coef)} coefficients; the compiled step reads 4 and {n}"
+                         " (carsim.vehicle.tyres.forces_constants)")
 
     def ints(v: tuple[int, ...]) -> tuple[int, int, int, int]:
         return int(v[0]), int(v[1]), int(v[2]), int(v[3])
@@ -200,14 +200,9 @@ def tyre_step_constants(tc: _ptyres.TyreConstants | None,
 
 # One source with the Python tyre step (MagicFormulaTyres.apply): these very functions.
 # Inlined in numba IR: one function per tyre step, no call passing the coefficient tuple.
-_sign = _jit_inline(_vtyres._sign)
-longitudinal_c = _jit_inline(_vtyres.longitudinal_c)
-lateral_c = _jit_with(_vtyres.lateral_c, inline=True, _sign=_sign)
-longitudinal_combined_c = _jit_inline(_vtyres.longitudinal_combined_c)
-lateral_combined_c = _jit_inline(_vtyres.lateral_combined_c)
-forces_c = _jit_with(_vtyres.forces_c, inline=True, longitudinal_c=longitudinal_c,
-                     lateral_c=lateral_c, longitudinal_combined_c=longitudinal_combined_c,
-                     lateral_combined_c=lateral_combined_c)
+_shape = _jit_inline(_vtyres._shape)
+_cos_atan = _jit_inline(_vtyres._cos_atan)
+forces_c = _jit_with(_vtyres.forces_c, inline=True, _shape=_shape, _cos_atan=_cos_atan)
 wheel_step = _jit_with(_ptyres.wheel_step, inline=True, forces_c=forces_c)
 
 
@@ -232,8 +227,7 @@ def tyre_step(tc: TyreStepConstants, ps: Record, sd: np.ndarray, qvel: np.ndarra
 
     The wheel's velocity is ``mj_objectVelocity(body, world frame)`` as MuJoCo computes it
     from ``cvel`` (at the root's ``subtree_com``): the angular part copied, the linear part
-    ``v - (xpos - subtree_com) x w`` (``mju_transformSpatial``, the same operations);
-    the norm of the spin axis is CPython's ``hypot`` (:func:`carsim.fast.kernels.hypot`).
+    ``v - (xpos - subtree_com) x w`` (``mju_transformSpatial``, the same operations).
     """
     slip, last = ps.tslip, ps.tlast
     rt = tc.root
@@ -243,7 +237,7 @@ def tyre_step(tc: TyreStepConstants, ps: Record, sd: np.ndarray, qvel: np.ndarra
         ax, ay = xaxis[j, 0], xaxis[j, 1]
         fz = sd[tc.loads[i]]
         (k, t, kappa, alpha, fx, fy, f0, f1, f2, f3, f4, f5) = wheel_step(
-            wx, wy, vx, vy, qvel[tc.vspin[i]], ax, ay, hypot(ax, ay), tc.radii[i], tc.hs,
+            wx, wy, vx, vy, qvel[tc.vspin[i]], ax, ay, tc.radii[i], tc.hs,
             tc.damping[i], slip[i, 0], slip[i, 1], fz, xpos[b, 0] - xipos[b, 0],
             xpos[b, 1] - xipos[b, 1], xpos[b, 2] - xipos[b, 2], tc.coef)
         slip[i, 0], slip[i, 1] = k, t

@@ -60,7 +60,7 @@ from carsim.mujoco_gl import mujoco
 from carsim.physics.config import RELAXATION_PER_RADIUS, WHEELS, PhysicsConfig
 from carsim.vehicle.params import TyreParams
 from carsim.vehicle.presets import preset
-from carsim.vehicle.tyres import Coefficients, coefficients, forces_c
+from carsim.vehicle.tyres import Coefficients, forces_c, forces_constants
 
 #: Smallest accepted stability margin of the explicit tyre step (:meth:`stability_margin`,
 #: evaluated with half the car's weight on one wheel): 1 keeps the step stable up to twice
@@ -143,7 +143,7 @@ class MagicFormulaTyres:
         self._last: list[tuple[float, ...]] = [(0.0,) * 5 for _ in WHEELS]
         self._vel = np.zeros(6)
         self._xfrc = data.xfrc_applied
-        self._coef = coefficients(self.params)
+        self._coef = forces_constants(self.params)
         margin = self.stability_margin()
         if margin < MIN_MARGIN:
             raise ConfigurationError(
@@ -215,8 +215,8 @@ class MagicFormulaTyres:
             slip = st[i]
             fz = sd[self._loads[i]].item()
             (slip[0], slip[1], kappa, alpha, fx, fy, f0, f1, f2, f3, f4, f5) = wheel_step(
-                wx, wy, vx, vy, qvel[self._vspin[i]].item(), ax, ay, math.hypot(ax, ay), r,
-                hs, self._damping_per_length[i], slip[0], slip[1], fz, ox, oy, oz, coef)
+                wx, wy, vx, vy, qvel[self._vspin[i]].item(), ax, ay, r, hs,
+                self._damping_per_length[i], slip[0], slip[1], fz, ox, oy, oz, coef)
             xfrc[b] = (f0, f1, f2, f3, f4, f5)
             rec[i] = (fz, kappa, alpha, fx, fy)
 
@@ -235,8 +235,8 @@ class TyreConstants(NamedTuple):
     """The tyre step's constants, per wheel in :data:`WHEELS` order: ``bodies`` wheel body
     ids, ``vspin`` spin dof addresses, ``joints`` their joints, ``loads`` touch-sensor
     addresses, ``radii`` hub heights [m], ``damping`` ``tau_c / sigma`` [s/m]; ``hs`` the
-    timestep over the relaxation length [s/m]; ``coef`` the formula's coefficients
-    (:func:`carsim.vehicle.tyres.coefficients`)."""
+    timestep over the relaxation length [s/m]; ``coef`` the formula's coefficients with its
+    per-preset constants (:func:`carsim.vehicle.tyres.forces_constants`)."""
 
     bodies: tuple[int, ...]
     vspin: tuple[int, ...]
@@ -249,8 +249,8 @@ class TyreConstants(NamedTuple):
 
 
 def wheel_step(wx: float, wy: float, vx: float, vy: float, spin: float, ax: float, ay: float,
-               norm: float, r: float, hs: float, c: float, k0: float, t0: float, fz: float,
-               ox: float, oy: float, oz: float, coef: Coefficients) -> tuple[float, ...]:
+               r: float, hs: float, c: float, k0: float, t0: float, fz: float, ox: float,
+               oy: float, oz: float, coef: Coefficients) -> tuple[float, ...]:
     """One wheel's tyre step on plain floats (the Python loop's and, compiled, the fast loop's).
 
     Parameters
@@ -261,8 +261,8 @@ def wheel_step(wx: float, wy: float, vx: float, vy: float, spin: float, ax: floa
     spin : float
         Spin rate of the wheel joint [rad/s].
     ax, ay : float
-        World x, y of the spin axis; ``norm`` their Euclidean norm (``math.hypot``, passed
-        in: numba's ``hypot`` is libm's, not CPython's).
+        World x, y of the spin axis (a unit vector: ``sqrt`` of the sum of squares, not
+        ``hypot``, for their norm; numba's ``hypot`` is libm's, not CPython's).
     r : float
         Hub height above the contact point [m].
     hs : float
@@ -276,6 +276,7 @@ def wheel_step(wx: float, wy: float, vx: float, vy: float, spin: float, ax: floa
     ox, oy, oz : float
         Body origin minus centre of mass, world [m].
     coef : Coefficients
+        :func:`carsim.vehicle.tyres.forces_constants` of the tyre.
 
     Returns
     -------
@@ -283,6 +284,7 @@ def wheel_step(wx: float, wy: float, vx: float, vy: float, spin: float, ax: floa
         ``k, t`` the relaxed slips after the step, ``kappa, alpha`` [-, rad], ``fx, fy``
         (wheel frame) [N], and the six ``xfrc_applied`` entries (force [N], moment [N m]).
     """
+    norm = math.sqrt(ax * ax + ay * ay)
     ex, ey = ay / norm, -ax / norm  # a x z, normalised; e_y = (-ey, ex)
     # carrier angular velocity x (-r z): (-r w_y, r w_x, 0)
     cwx, cwy = wx - spin * ax, wy - spin * ay
@@ -292,8 +294,9 @@ def wheel_step(wx: float, wy: float, vx: float, vy: float, spin: float, ax: floa
     s = u - r * spin
     speed = abs(u)
     a = speed * hs
-    decay = math.exp(-a)
-    gain = hs * ((-math.expm1(-a) / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
+    em = math.expm1(-a)
+    decay = 1.0 + em  # exp(-a) to within 1.1e-16, one libm call fewer
+    gain = hs * ((-em / a) if a > _SERIES_BELOW else 1.0 - 0.5 * a)
     k = k0 * decay + s * gain
     t = t0 * decay + v * gain
     kappa = k + c * (s - speed * k)

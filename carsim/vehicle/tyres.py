@@ -10,6 +10,14 @@ tuple of floats (:func:`coefficients`: :class:`TyreParams`' fields in :data:`COE
 order, indexed by the constants ``P_CX1`` ... ``R_VY6``), so that :mod:`carsim.fast` compiles
 these very functions with numba; the functions taking a :class:`TyreParams` call them.
 
+:func:`forces_c`, the MuJoCo car's per-step tyre (zero camber), is the same formula with two
+rearrangements that cut its libm calls from 26 to 20 and two divisions: the pure-slip
+stiffness factors ``B = K / (C D)`` at zero camber, in which the load cancels, are folded
+per preset (:func:`zero_camber`), and ``cos(atan(x))`` is ``1 / sqrt(1 + x^2)``
+(:func:`_cos_atan`). Its forces are within :data:`FORCES_ULP` ulp of the peak force
+``mu F_z`` of CommonRoad's (tests/test_tyres_formula.py), not bit for bit; the functions
+above stay CommonRoad's expression for expression (the single-track STD plant uses them).
+
 Sign conventions (CommonRoad's):
 
 * longitudinal slip ``kappa`` enters as ``s = 1 - R_w omega / u`` (positive when braking) and
@@ -40,25 +48,64 @@ if tuple(f.name for f in fields(TyreParams)) != COEFFICIENTS:  # pragma: no cove
 #: :class:`TyreParams` as a tuple of floats in :data:`COEFFICIENTS`' order.
 Coefficients = tuple[float, ...]
 
+#: Indices of the per-preset constants :func:`zero_camber` appends to a coefficient tuple:
+#: the pure-slip stiffness factors ``B_x = p_kx1 / (p_cx1 p_dx1)``, ``B_y = p_ky1 / (p_cy1
+#: p_dy1)`` at zero camber (CommonRoad's ``K / (C D)``, the load cancelled).
+B_X0, B_Y0 = len(COEFFICIENTS), len(COEFFICIENTS) + 1
+#: :func:`forces_c` differs from the composition of CommonRoad's four functions by at most
+#: this many units of ``eps * mu * F_z`` (the folded ``B`` and ``1 / sqrt(1 + x^2)`` round
+#: differently; the largest difference found over the tested slips and loads is 3.2).
+FORCES_ULP = 8.0
+
 #: Coefficient tuples of recent parameter objects, by identity (a tuple is built per object).
-_CACHE: dict[int, tuple[TyreParams, Coefficients]] = {}
+_CACHE: dict[int, tuple[TyreParams, Coefficients, Coefficients]] = {}
 _CACHE_SIZE = 64
+
+
+def _cached(p: TyreParams) -> tuple[TyreParams, Coefficients, Coefficients]:
+    hit = _CACHE.get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit
+    c = tuple(float(getattr(p, name)) for name in COEFFICIENTS)
+    if len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.clear()
+    entry = _CACHE[id(p)] = (p, c, zero_camber(c))
+    return entry
 
 
 def coefficients(p: TyreParams) -> Coefficients:
     """``p``'s fields as floats in :data:`COEFFICIENTS`' order."""
-    hit = _CACHE.get(id(p))
-    if hit is not None and hit[0] is p:
-        return hit[1]
-    c = tuple(float(getattr(p, name)) for name in COEFFICIENTS)
-    if len(_CACHE) >= _CACHE_SIZE:
-        _CACHE.clear()
-    _CACHE[id(p)] = (p, c)
-    return c
+    return _cached(p)[1]
+
+
+def forces_constants(p: TyreParams) -> Coefficients:
+    """:func:`zero_camber` of ``p``'s :func:`coefficients`: :func:`forces_c`' argument."""
+    return _cached(p)[2]
+
+
+def zero_camber(c: Coefficients) -> Coefficients:
+    """``c`` followed by the zero-camber constants at :data:`B_X0` and :data:`B_Y0` (the
+    argument of :func:`forces_c`): computed once per preset, handed to both loops."""
+    if len(c) != len(COEFFICIENTS):
+        raise ValueError(f"zero_camber takes the {len(COEFFICIENTS)} coefficients of"
+                         f" coefficients(p), got {len(c)} values")
+    return (*c, c[P_KX1] / (c[P_CX1] * c[P_DX1]), c[P_KY1] / (c[P_CY1] * c[P_DY1]))
 
 
 def _sign(x: float) -> float:
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+
+def _shape(x: float, E: float) -> float:
+    """``atan(x - E (x - atan(x)))``, the magic formula's inner term at ``x = B * slip``."""
+    return math.atan(x - E * (x - math.atan(x)))
+
+
+def _cos_atan(x: float) -> float:
+    """``cos(atan(x))`` as ``1 / sqrt(1 + x^2)``: two libm calls fewer, and within 2 ulp of
+    the exact value where ``cos(atan(x))`` itself is off by about ``|x| / 2`` ulp (the
+    rounding of ``atan`` near ``pi / 2``); ``1 / |x|`` where ``x^2`` would overflow."""
+    return 1.0 / math.sqrt(1.0 + x * x) if abs(x) < 1e150 else 1.0 / abs(x)
 
 
 def longitudinal_c(kappa: float, gamma: float, F_z: float, c: Coefficients) -> float:
@@ -86,9 +133,7 @@ def longitudinal_c(kappa: float, gamma: float, F_z: float, c: Coefficients) -> f
     K_x = F_z * c[P_KX1]
     B_x = K_x / (C_x * D_x)
     # S_vx inside the sine, as CommonRoad writes it (the handbook adds it outside)
-    return D_x * math.sin(C_x * math.atan(B_x * kappa_x - E_x * (B_x * kappa_x
-                                                                  - math.atan(B_x * kappa_x)))
-                          + S_vx)
+    return D_x * math.sin(C_x * _shape(B_x * kappa_x, E_x) + S_vx)
 
 
 def lateral_c(alpha: float, gamma: float, F_z: float, c: Coefficients) -> tuple[float, float]:
@@ -114,8 +159,7 @@ def lateral_c(alpha: float, gamma: float, F_z: float, c: Coefficients) -> tuple[
     E_y = c[P_EY1]
     K_y = F_z * c[P_KY1]
     B_y = K_y / (C_y * D_y)
-    F_y = D_y * math.sin(C_y * math.atan(B_y * alpha_y - E_y * (B_y * alpha_y
-                                                                - math.atan(B_y * alpha_y)))) + S_vy
+    F_y = D_y * math.sin(C_y * _shape(B_y * alpha_y, E_y)) + S_vy
     return F_y, mu_y
 
 
@@ -129,11 +173,8 @@ def longitudinal_combined_c(kappa: float, alpha: float, F0_x: float, c: Coeffici
     B_xalpha = c[R_BX1] * math.cos(math.atan(c[R_BX2] * kappa))
     C_xalpha = c[R_CX1]
     E_xalpha = c[R_EX1]
-    D_xalpha = F0_x / (math.cos(C_xalpha * math.atan(
-        B_xalpha * S_hxalpha
-        - E_xalpha * (B_xalpha * S_hxalpha - math.atan(B_xalpha * S_hxalpha)))))
-    return D_xalpha * math.cos(C_xalpha * math.atan(
-        B_xalpha * alpha_s - E_xalpha * (B_xalpha * alpha_s - math.atan(B_xalpha * alpha_s))))
+    D_xalpha = F0_x / math.cos(C_xalpha * _shape(B_xalpha * S_hxalpha, E_xalpha))
+    return D_xalpha * math.cos(C_xalpha * _shape(B_xalpha * alpha_s, E_xalpha))
 
 
 def lateral_combined_c(kappa: float, alpha: float, gamma: float, mu_y: float, F_z: float,
@@ -147,25 +188,39 @@ def lateral_combined_c(kappa: float, alpha: float, gamma: float, mu_y: float, F_
     B_ykappa = c[R_BY1] * math.cos(math.atan(c[R_BY2] * (alpha - c[R_BY3])))
     C_ykappa = c[R_CY1]
     E_ykappa = c[R_EY1]
-    D_ykappa = F0_y / (math.cos(C_ykappa * math.atan(
-        B_ykappa * S_hykappa
-        - E_ykappa * (B_ykappa * S_hykappa - math.atan(B_ykappa * S_hykappa)))))
+    D_ykappa = F0_y / math.cos(C_ykappa * _shape(B_ykappa * S_hykappa, E_ykappa))
     D_vykappa = mu_y * F_z * (c[R_VY1] + c[R_VY3] * gamma) * math.cos(math.atan(c[R_VY4] * alpha))
     S_vykappa = D_vykappa * math.sin(c[R_VY5] * math.atan(c[R_VY6] * kappa))
-    return D_ykappa * math.cos(C_ykappa * math.atan(
-        B_ykappa * kappa_s - E_ykappa * (B_ykappa * kappa_s - math.atan(B_ykappa * kappa_s)))
-    ) + S_vykappa
+    return D_ykappa * math.cos(C_ykappa * _shape(B_ykappa * kappa_s, E_ykappa)) + S_vykappa
 
 
-def forces_c(kappa: float, alpha: float, F_z: float, c: Coefficients) -> tuple[float, float]:
-    """Combined-slip forces ``(F_x, F_y)`` [N] of one tyre at zero camber, as CommonRoad's STD.
+def forces_c(kappa: float, alpha: float, F_z: float, z: Coefficients) -> tuple[float, float]:
+    """Combined-slip forces ``(F_x, F_y)`` [N] of one tyre at zero camber, as CommonRoad's STD
+    (within :data:`FORCES_ULP`; see the module's docstring).
 
-    ``kappa`` [-] in the braking convention, ``alpha`` [rad], ``F_z`` [N].
+    ``kappa`` [-] in the braking convention, ``alpha`` [rad], ``F_z`` [N]; ``z`` the
+    :func:`zero_camber` constants of the tyre. At ``F_z = 0`` the forces are zero (CommonRoad's
+    ``0 / 0`` gives NaN there).
     """
-    F0_x = longitudinal_c(kappa, 0.0, F_z, c)
-    F0_y, mu_y = lateral_c(alpha, 0.0, F_z, c)
-    return (longitudinal_combined_c(kappa, alpha, F0_x, c),
-            lateral_combined_c(kappa, alpha, 0.0, mu_y, F_z, F0_y, c))
+    c = z
+    # pure slip: longitudinal_c and lateral_c at gamma = 0 (mu = p_d1 exactly there)
+    D_x = c[P_DX1] * F_z
+    F0_x = D_x * math.sin(c[P_CX1] * _shape(c[B_X0] * (-kappa + c[P_HX1]), c[P_EX1])
+                          + F_z * c[P_VX1])
+    mu_y = c[P_DY1]
+    D_y = mu_y * F_z
+    F0_y = D_y * math.sin(c[P_CY1] * _shape(c[B_Y0] * alpha, c[P_EY1]))
+    # longitudinal_combined_c
+    S_h, C, E = c[R_HX1], c[R_CX1], c[R_EX1]
+    B = c[R_BX1] * _cos_atan(c[R_BX2] * kappa)
+    F_x = F0_x / math.cos(C * _shape(B * S_h, E)) * math.cos(C * _shape(B * (alpha + S_h), E))
+    # lateral_combined_c at gamma = 0
+    S_h, C, E = c[R_HY1], c[R_CY1], c[R_EY1]
+    B = c[R_BY1] * _cos_atan(c[R_BY2] * (alpha - c[R_BY3]))
+    D_v = mu_y * F_z * c[R_VY1] * _cos_atan(c[R_VY4] * alpha)
+    F_y = (F0_y / math.cos(C * _shape(B * S_h, E)) * math.cos(C * _shape(B * (kappa + S_h), E))
+           + D_v * math.sin(c[R_VY5] * math.atan(c[R_VY6] * kappa)))
+    return F_x, F_y
 
 
 def longitudinal(kappa: float, gamma: float, F_z: float, p: TyreParams) -> float:
@@ -191,4 +246,4 @@ def lateral_combined(kappa: float, alpha: float, gamma: float, mu_y: float, F_z:
 
 def forces(kappa: float, alpha: float, F_z: float, p: TyreParams) -> tuple[float, float]:
     """:func:`forces_c` of ``p``: ``(F_x, F_y)`` [N]."""
-    return forces_c(kappa, alpha, F_z, coefficients(p))
+    return forces_c(kappa, alpha, F_z, forces_constants(p))
