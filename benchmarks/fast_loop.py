@@ -34,9 +34,17 @@ with the compiled loops.
 
 Then (section ``tyres``) the compiled loop with MuJoCo's contact tyres against magic-formula
 tyres (``[physics] tyre = "magic_formula"``) on the paper car, per physics step, and the
-compiled tyre step alone (:func:`carsim.fast.plant.tyre_step`, four wheels, called
-``--tyre-calls`` times on the run's final state) as a share of a magic-formula physics step
-(target: at most 15 %); the logs of both loops are checked bit-identical.
+compiled tyre step alone (:func:`carsim.fast.plant.tyre_step`, four wheels) as a share of a
+magic-formula physics step (target: at most 15 %), timed two ways over ``--tyre-calls``
+calls: on the run's final state (the step repeated on one state), and on the states the
+step met along the Python loop's run of the same scenario (every ``TYRE_SNAPSHOT_EVERY``-th
+step's inputs after ``mj_step1``, relaxed slips included, each call reading a snapshot in
+place), the states the MF step it is divided by is the mean over. The first repeats one
+state and chains the calls through the relaxed slips, as the loop does; the second resets
+the slips per call, so consecutive calls may overlap in the CPU a little: it can read low.
+The difference of the two loop columns is not the tyre's cost: the magic-formula car's tyre
+contacts are frictionless (``condim = 1``), so its solver has fewer rows to solve. The logs
+of both loops are checked bit-identical.
 
 Then the numba compile cost (subprocesses: an empty numba cache, then a second process
 reading it), and a sweep of ``--runs`` physics runs through ``run_batch(..., "physics")``:
@@ -79,6 +87,7 @@ from carsim.batch import run_batch
 from carsim.experiment import make_physics_plant
 from carsim.fast import loop, mjbind
 from carsim.fast.kinematic import run_kinematic_fast
+from carsim.fast.jit import jit_loop
 from carsim.fast.plant import servo_profile, tyre_step
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
@@ -92,6 +101,8 @@ SECTIONS = ("loop", "compile", "sweep", "speed", "tyres")
 #: The straight-ahead start of the floor measurement (driving at 1 m/s).
 STRAIGHT = CarState(0.0, 0.0, 0.0, 0.0)
 _ARRAYS = ("t", "state", "measured", "compensator", "inputs", "reference", "qpos")
+#: Section tyres: the tyre step's inputs are kept every this many physics steps of a run.
+TYRE_SNAPSHOT_EVERY = 20
 
 
 def interleaved(fns: dict[str, Callable[[], object]], repeat: int,
@@ -491,12 +502,54 @@ def tyre_calls(tc: object, ps: np.ndarray, sd: np.ndarray, qvel: np.ndarray,
         tyre_step(tc, rec, sd, qvel, xaxis, xpos, xipos, xfrc, cvel, scom)
 
 
+@jit_loop
+def tyre_calls_along(tc: object, ps: np.ndarray, slips: np.ndarray, sd: np.ndarray,
+                     qvel: np.ndarray, xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray,
+                     xfrc: np.ndarray, cvel: np.ndarray, scom: np.ndarray, rounds: int) -> None:
+    """``rounds`` passes of compiled tyre steps over snapshots (leading axis) of their inputs,
+    each step reading its snapshot in place (views: no copy, no reference counts)."""
+    rec = ps[0]
+    slip = rec.tslip
+    for _ in range(rounds):
+        for s in range(slips.shape[0]):
+            for i in range(4):
+                slip[i, 0], slip[i, 1] = slips[s, i, 0], slips[s, i, 1]
+            tyre_step(tc, rec, sd[s], qvel[s], xaxis[s], xpos[s], xipos[s], xfrc, cvel[s],
+                      scom[s])
+
+
+_TYRE_INPUTS = ("sensordata", "qvel", "xaxis", "xpos", "xipos", "cvel", "subtree_com")
+
+
+def tyre_snapshots(sc: Scenario) -> tuple[Trajectory, dict[str, np.ndarray]]:
+    """The Python loop's run of ``sc`` and the tyre step's inputs every
+    :data:`TYRE_SNAPSHOT_EVERY` physics steps (``tslip`` and the data's arrays, stacked)."""
+    plant = make_physics_plant(sc)
+    tyres = plant.tyres
+    assert tyres is not None
+    apply, count = tyres.apply, [0]
+    snaps: dict[str, list[np.ndarray]] = {k: [] for k in ("tslip", *_TYRE_INPUTS)}
+
+    def recording() -> None:
+        if count[0] % TYRE_SNAPSHOT_EVERY == 0:
+            snaps["tslip"].append(tyres.state)
+            for k in _TYRE_INPUTS:
+                snaps[k].append(np.array(getattr(plant.data, k)))
+        count[0] += 1
+        apply()
+
+    tyres.apply = recording  # type: ignore[method-assign]
+    tr = run_sampled(sc.controller(), plant, *run_args(sc))
+    return tr, {k: np.ascontiguousarray(np.stack(v)) for k, v in snaps.items()}
+
+
 def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
     print(f"\n## magic-formula tyres in the compiled loop ({horizon:g} s runs at 100 Hz, best of"
           f" {repeat}, CPU clock; {load()})\n")
-    print("| scenario | contact [ns/step] | magic formula [ns/step] | tyre step [ns] |"
-          " tyre step / MF step | MF logs python = compiled |")
-    print("|---|---:|---:|---:|---:|---|")
+    print("| scenario | contact [ns/step] | magic formula [ns/step] | tyre step, final state"
+          " [ns] | tyre step, run's states [ns] | share of MF step, final state | share, run's"
+          " states | MF logs python = compiled |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
     for name in ("lane_change", "parking", "shuttle"):
         base = get_scenario(name).with_(horizon=horizon, control_period=0.01)
         mf = base.with_(physics=dataclasses.replace(base.physics, tyre="magic_formula"))
@@ -512,7 +565,7 @@ def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
 
         t = interleaved({k: (lambda k=k: run(k)) for k in scs}, repeat)
         steps = round(horizon / plants["mf"].timestep)
-        py = run_sampled(mf.controller(), make_physics_plant(mf), *run_args(mf))
+        py, snaps = tyre_snapshots(mf)
         same = identical(py, runs["mf"])
         plant = plants["mf"]
         arr = loop.plant_arrays(plant)
@@ -520,11 +573,19 @@ def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
         ps, _, _ = loop.plant_state(plant, arr, 2)
         args = (arr.tc, ps, b.sensordata, b.qvel, b.xaxis, b.xpos, b.xipos, b.xfrc_applied,
                 b.cvel, b.subtree_com)
-        tt = interleaved({"tyre": lambda args=args: tyre_calls(*args, calls)}, repeat)
+        along = (arr.tc, ps, snaps["tslip"], *(snaps[k] for k in _TYRE_INPUTS[:5]),
+                 b.xfrc_applied, snaps["cvel"], snaps["subtree_com"])
+        n_snap = len(snaps["tslip"])
+        rounds = max(1, calls // n_snap)
+        tt = interleaved({"final": lambda args=args: tyre_calls(*args, calls),
+                          "along": lambda along=along: tyre_calls_along(*along, rounds)},
+                         repeat)
         ns = {k: 1e9 * v[0] / steps for k, v in t.items()}
-        tyre_ns = 1e9 * tt["tyre"][0] / calls
-        print(f"| {name} | {ns['contact']:.0f} | {ns['mf']:.0f} | {tyre_ns:.0f} |"
-              f" {tyre_ns / ns['mf']:.1%} | {'yes' if same else 'NO'} |")
+        final_ns = 1e9 * tt["final"][0] / calls
+        along_ns = 1e9 * tt["along"][0] / (rounds * n_snap)
+        print(f"| {name} | {ns['contact']:.0f} | {ns['mf']:.0f} | {final_ns:.0f} |"
+              f" {along_ns:.0f} | {final_ns / ns['mf']:.1%} | {along_ns / ns['mf']:.1%} |"
+              f" {'yes' if same else 'NO'} |")
 
 
 def check_baseline(path: Path) -> int:
