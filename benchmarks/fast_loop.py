@@ -86,8 +86,8 @@ from mujoco import rollout
 from carsim.batch import run_batch
 from carsim.experiment import make_physics_plant
 from carsim.fast import loop, mjbind
-from carsim.fast.kinematic import run_kinematic_fast
 from carsim.fast.jit import jit_loop
+from carsim.fast.kinematic import run_kinematic_fast
 from carsim.fast.plant import servo_profile, tyre_step
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
@@ -578,7 +578,7 @@ def bench_tyres(horizon: float, repeat: int, calls: int) -> None:
         n_snap = len(snaps["tslip"])
         rounds = max(1, calls // n_snap)
         tt = interleaved({"final": lambda args=args: tyre_calls(*args, calls),
-                          "along": lambda along=along: tyre_calls_along(*along, rounds)},
+                          "along": lambda along=along, n=rounds: tyre_calls_along(*along, n)},
                          repeat)
         ns = {k: 1e9 * v[0] / steps for k, v in t.items()}
         final_ns = 1e9 * tt["final"][0] / calls
