@@ -14,9 +14,9 @@ these very functions with numba; the functions taking a :class:`TyreParams` call
 rearrangements that cut its libm calls from 26 to 20 and two divisions: the pure-slip
 stiffness factors ``B = K / (C D)`` at zero camber, in which the load cancels, are folded
 per preset (:func:`zero_camber`), and ``cos(atan(x))`` is ``1 / sqrt(1 + x^2)``
-(:func:`_cos_atan`). Its forces are within :data:`FORCES_ULP` ulp of the peak force
-``mu F_z`` of CommonRoad's (tests/test_tyres_formula.py), not bit for bit; the functions
-above stay CommonRoad's expression for expression (the single-track STD plant uses them).
+(:func:`_cos_atan`). Its forces are within :data:`FORCES_ULP` ``* eps * mu F_z`` of
+CommonRoad's (tests/test_tyres_formula.py), not bit for bit; the other functions stay
+CommonRoad's expression for expression, bit for bit (the single-track STD plant uses them).
 
 Sign conventions (CommonRoad's):
 
@@ -54,7 +54,8 @@ Coefficients = tuple[float, ...]
 B_X0, B_Y0 = len(COEFFICIENTS), len(COEFFICIENTS) + 1
 #: :func:`forces_c` differs from the composition of CommonRoad's four functions by at most
 #: this many units of ``eps * mu * F_z`` (the folded ``B`` and ``1 / sqrt(1 + x^2)`` round
-#: differently; the largest difference found over the tested slips and loads is 3.2).
+#: differently; the largest found, over 5 presets, |slips| up to 1.5 and loads to 8 kN, is
+#: 3.5; about two thirds of the forces are bit-equal).
 FORCES_ULP = 8.0
 
 #: Coefficient tuples of recent parameter objects, by identity (a tuple is built per object).
@@ -103,8 +104,9 @@ def _shape(x: float, E: float) -> float:
 
 def _cos_atan(x: float) -> float:
     """``cos(atan(x))`` as ``1 / sqrt(1 + x^2)``: two libm calls fewer, and within 2 ulp of
-    the exact value where ``cos(atan(x))`` itself is off by about ``|x| / 2`` ulp (the
-    rounding of ``atan`` near ``pi / 2``); ``1 / |x|`` where ``x^2`` would overflow."""
+    the exact value where ``cos(atan(x))`` itself is off by up to about ``|x|`` ulp (the
+    rounding of ``atan`` near ``pi / 2``; 18 ulp apart at ``|x| <= 20``, the range of the
+    formula's ``r_bx2 kappa`` etc.); ``1 / |x|`` where ``x^2`` would overflow."""
     return 1.0 / math.sqrt(1.0 + x * x) if abs(x) < 1e150 else 1.0 / abs(x)
 
 
