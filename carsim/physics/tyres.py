@@ -261,8 +261,8 @@ def wheel_step(wx: float, wy: float, vx: float, vy: float, spin: float, ax: floa
     spin : float
         Spin rate of the wheel joint [rad/s].
     ax, ay : float
-        World x, y of the spin axis (a unit vector: ``sqrt`` of the sum of squares, not
-        ``hypot``, for their norm; numba's ``hypot`` is libm's, not CPython's).
+        World x, y of the (unit) spin axis; their norm is ``sqrt(ax^2 + ay^2)`` in both
+        loops (within an ulp of ``hypot``, whose numba version is libm's, not CPython's).
     r : float
         Hub height above the contact point [m].
     hs : float
