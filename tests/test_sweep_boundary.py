@@ -9,7 +9,16 @@ from fractions import Fraction
 import pytest
 
 from carsim.errors import ConfigurationError
-from carsim.sweep.boundary import Lattice, Predicate, brackets, plan, predict, result_doc, search
+from carsim.sweep.boundary import (
+    Lattice,
+    Predicate,
+    brackets,
+    corners,
+    plan,
+    predict,
+    result_doc,
+    search,
+)
 from carsim.sweep.spec import parse_sweep
 
 #: A known boundary of the synthetic 1-D predicate (inside below it).
@@ -171,17 +180,137 @@ def test_the_builtin_boundary_sweeps_and_the_docs_example_load():
     from pathlib import Path
 
     from carsim.sweep.builtin import SWEEPS_DIR, sweep_path
-    from carsim.sweep.resolve import points
+    from carsim.sweep.command import boundary_point, group_coords, lattice_of
     from carsim.sweep.spec import load_sweep
 
     for name, searched in (("speed_friction_boundary", ("speed_scale",)),
                            ("parking_roa_boundary",
-                            ("initial.x", "initial.y", "initial.theta"))):
+                            ("initial.x", "initial.y", "initial.theta")),
+                           ("parking_slice_boundary", ("initial.x", "initial.y"))):
         spec = load_sweep(sweep_path(name))
         assert spec.search is not None and spec.search.axes == searched
-        assert points(spec)  # the coarse grid resolves
+        lat, groups = lattice_of(spec), group_coords(spec)
+        for cell in lat.coarse_cells()[:1] + lat.coarse_cells()[-1:]:  # the coarse grid resolves
+            for i, p in enumerate(corners(cell)):
+                assert boundary_point(spec, lat, groups, i, len(groups) - 1, p).scenario
     page = (Path(__file__).resolve().parent.parent / "docs" / "sweeps.md").read_text()
     (block,) = [b for b in re.findall(r"```toml\n(.*?)```", page, re.S)
                 if 'mode = "boundary"' in b]
     spec = parse_sweep(tomllib.loads(block), SWEEPS_DIR / "example.toml")
     assert spec.search is not None and spec.search.resolution == {"speed_scale": 0.0486}
+
+
+#: Inside (1) or not (0) at each of speed_friction's 41 speeds, per (mu, tau_c) in the
+#: boundary sweep's combination order (mu outer): measured by the dense grid
+#: (`carsim sweep speed_friction`, max_trajectory_distance <= 0.02 m; carsim 0.1.0,
+#: mujoco 4.1.0). Every combination has one crossing.
+SPEED_FRICTION_GRID = (
+    "11111111111111111111111000000000000000000", "11111111111111111111111000000000000000000",
+    "11111111111111111111111000000000000000000", "11111111111111100000000000000000000000000",
+    "11111111111111111111111111111110000000000", "11111111111111111111111111111110000000000",
+    "11111111111111111111111110000000000000000", "11111111111111100000000000000000000000000",
+    "11111111111111111111111111111111111000000", "11111111111111111111111111111111111000000",
+    "11111111111111111111111110000000000000000", "11111111111111100000000000000000000000000",
+    "11111111111111111111111111111111111111000", "11111111111111111111111111111111111111000",
+    "11111111111111111111111110000000000000000", "11111111111111100000000000000000000000000",
+)
+#: The issue's target: at least 10 times fewer runs than the grid's 656 (the docs' table).
+SPEED_FRICTION_MAX_RUNS = 65
+
+
+def grid_labeller(table):
+    """An ``evaluate`` answering from a dense grid's labels: ``table[group][index]``."""
+    def evaluate(batch):
+        return {(g, p): table[g][int(p[0])] == "1" for _, g, p in batch}
+    return evaluate
+
+
+def builtin_lattice(name):
+    from carsim.sweep.builtin import sweep_path
+    from carsim.sweep.command import group_coords, lattice_of
+    from carsim.sweep.spec import load_sweep
+
+    spec = load_sweep(sweep_path(name))
+    return spec, lattice_of(spec), group_coords(spec)
+
+
+def test_the_warm_started_speed_friction_search_finds_the_grids_onsets_in_a_tenth_the_runs():
+    spec, lat, groups = builtin_lattice("speed_friction_boundary")
+    assert lat.warm_shape == (4, 4) and len(lat.values[0]) == 41
+    s = search(lat, len(groups), grid_labeller(SPEED_FRICTION_GRID))
+    assert s.complete and not s.hidden
+    got = {f.group: (int(f.cell[0][0]), int(f.cell[0][1])) for f in s.cells}
+    assert len(s.cells) == len(got) == 16
+    for g, labels in enumerate(SPEED_FRICTION_GRID):
+        onset = labels.index("0")  # the grid's first speed beyond 2 cm
+        assert got[g] == (onset - 1, onset), groups[g]
+    assert len(s.order) == len(set(s.order)) <= SPEED_FRICTION_MAX_RUNS
+    assert len(s.order) * 10 <= 41 * 16
+
+
+def onset_table(onsets, n, inside_below=True):
+    hi, lo = ("1", "0") if inside_below else ("0", "1")
+    return [hi * k + lo * (n - k) for k in onsets]
+
+
+def warm_lattice(n, shape):
+    return Lattice(("v",), (tuple(float(i) for i in range(n)),), (False,), (1.0,), (n - 1,),
+                   shape)
+
+
+def test_a_wrong_prediction_costs_runs_never_a_wrong_onset():
+    import random
+
+    rng = random.Random(7)
+    n, shape = 33, (3, 4)
+    onsets = [rng.randrange(1, n) for _ in range(12)]  # neighbours unrelated
+    lat = warm_lattice(n, shape)
+    s = search(lat, 12, grid_labeller(onset_table(onsets, n)))
+    assert s.complete
+    assert sorted((f.group, int(f.cell[0][0])) for f in s.cells) == [
+        (g, k - 1) for g, k in enumerate(onsets)]
+    smooth = search(lat, 12, grid_labeller(onset_table([20 + g % 4 for g in range(12)], n)))
+    assert len(smooth.order) < len(s.order)  # good predictions are what the runs are saved by
+
+
+def test_a_warm_start_handles_no_crossing_and_a_reversed_one():
+    n = 17
+    table = onset_table([5, 6, 7], n) + ["1" * n, "0" * n] + onset_table([9], n, False)
+    lat = warm_lattice(n, (6,))
+    s = search(lat, 6, grid_labeller(table))
+    assert s.complete
+    cells = {f.group: (int(f.cell[0][0]), f.inside) for f in s.cells}
+    assert cells == {0: (4, (True, False)), 1: (5, (True, False)), 2: (6, (True, False)),
+                     5: (8, (False, True))}
+
+
+def test_a_warm_start_resumed_from_any_round_proposes_the_same_points():
+    _, lat, groups = builtin_lattice("speed_friction_boundary")
+    evaluate = grid_labeller(SPEED_FRICTION_GRID)
+    full = search(lat, len(groups), evaluate)
+    for stop in (7,):  # mid-search: the first combination solved, the next ones started
+        rounds = 0
+
+        def partial(batch):
+            nonlocal rounds
+            rounds += 1
+            return evaluate(batch) if rounds <= stop else {}
+
+        first = search(lat, len(groups), partial)
+        assert not first.complete
+        stored = dict(first.labels)
+        resumed = search(lat, len(groups),
+                         lambda b: {(g, p): stored[(g, p)] if (g, p) in stored
+                                    else evaluate([(0, g, p)])[(g, p)] for _, g, p in b})
+        assert resumed.order == full.order
+        assert resumed.cells == full.cells
+
+
+def test_a_coarse_stride_searches_the_axis_own_values():
+    lat = Lattice(("a",), ((0.0, 0.1, 0.25, 0.4, 0.7, 1.0, 1.3),), (False,), (0.3,), (3,))
+    assert lat.coarse_positions(0) == [0, 3, 6]
+    evaluate, calls = labeller(lat, lambda g, x: x[0] <= 0.55)
+    s = search(lat, 1, evaluate)
+    ((lo, hi),) = s.cells[0].cell
+    assert (lat.value(0, lo), lat.value(0, hi)) == (0.4, 0.7)
+    assert {lat.value(0, p[0]) for _, p in s.order} <= set(lat.values[0])

@@ -40,6 +40,12 @@ resolution = {"initial.theta" = 0.05}
 """
 #: Runs of TINY: per start x, 2 coarse runs and 3 halvings of 0.4 rad down to 0.05 rad.
 TINY_RUNS = 3 * (2 + 3)
+#: TINY on the grid its bisection reaches (9 headings 0.05 rad apart), warm-started: the
+#: first start x from the two ends, the others from its crossing.
+TINY_WARM = TINY.replace("theta = [0.0, 0.4]", "theta = {linspace = [0.0, 0.4, 9]}").replace(
+    'resolution = {"initial.theta" = 0.05}', 'coarse = {"initial.theta" = 8}\nwarm_start = true')
+#: Rows of a sweep stored before the kill: past the first combination's coarse grid.
+KILL_AFTER = {TINY: 7, TINY_WARM: 6}
 
 
 def write(path: Path, text: str) -> Path:
@@ -87,8 +93,23 @@ def test_a_boundary_sweep_finds_the_singular_heading_and_draws_it(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_boundary_sweep_killed_mid_search_resumes_to_the_same_boundary(tmp_path):
-    f = write(tmp_path / "tiny.toml", TINY)
+def test_the_warm_start_finds_the_cold_searchs_crossings_with_fewer_runs(tmp_path):
+    cold, warm = tmp_path / "cold", tmp_path / "warm"
+    run_sweep(load_sweep(write(tmp_path / "cold.toml", TINY)), cold, workers=2,
+              progress_mode="off")
+    run_sweep(load_sweep(write(tmp_path / "warm.toml", TINY_WARM)), warm, workers=2,
+              progress_mode="off")
+    found = [[(g["coords"], [pytest.approx(v) for v in c["initial.theta"]], c["inside"])
+              for c in g["cells"]] for g in boundary(cold / "sweep.sqlite")["groups"]]
+    assert [[(g["coords"], c["initial.theta"], c["inside"]) for c in g["cells"]]
+            for g in boundary(warm / "sweep.sqlite")["groups"]] == found
+    assert len(table(warm / "sweep.sqlite")) < TINY_RUNS
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("text", [TINY, TINY_WARM], ids=["cold", "warm"])
+def test_a_boundary_sweep_killed_mid_search_resumes_to_the_same_boundary(tmp_path, text):
+    f = write(tmp_path / "tiny.toml", text)
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "carsim.sweep", str(f), "--out", str(killed),
            "--workers", "2", "--no-pictures"]
@@ -103,7 +124,7 @@ def test_a_boundary_sweep_killed_mid_search_resumes_to_the_same_boundary(tmp_pat
                     stored = sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
                 except sqlite3.OperationalError:
                     stored = 0
-                if stored >= 7:  # past the coarse grid, inside the bisection
+                if stored >= KILL_AFTER[text]:  # past the coarse grid, inside the search
                     break
             time.sleep(0.05)
         assert proc.poll() is None, "the sweep finished before it could be killed"
@@ -111,13 +132,14 @@ def test_a_boundary_sweep_killed_mid_search_resumes_to_the_same_boundary(tmp_pat
     finally:
         proc.wait(timeout=SUBPROCESS_TIMEOUT)
     partial = table(db)
-    assert 7 <= len(partial) < TINY_RUNS
+    assert KILL_AFTER[text] <= len(partial)
     subprocess.run(cmd, env=_env(), check=True, timeout=SUBPROCESS_TIMEOUT, capture_output=True)
     resumed = table(db)
     fresh_dir = tmp_path / "fresh"
     run_sweep(load_sweep(f), fresh_dir, workers=1, progress_mode="off")
     fresh = table(fresh_dir / "sweep.sqlite")
-    assert len(resumed) == len({r["key"] for r in resumed}) == TINY_RUNS
+    assert len(partial) < len(resumed) == len({r["key"] for r in resumed})
+    assert text != TINY or len(resumed) == TINY_RUNS
     assert {r["key"]: r for r in partial}.items() <= {r["key"]: r for r in resumed}.items()
     assert resumed == fresh
     assert boundary(db) == boundary(fresh_dir / "sweep.sqlite")
@@ -125,15 +147,16 @@ def test_a_boundary_sweep_killed_mid_search_resumes_to_the_same_boundary(tmp_pat
 
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", ["threads", "ray"])
-def test_a_boundary_sweep_is_bit_identical_on_every_backend(tmp_path, backend):
+@pytest.mark.parametrize("text", [TINY, TINY_WARM], ids=["cold", "warm"])
+def test_a_boundary_sweep_is_bit_identical_on_every_backend(tmp_path, backend, text):
     if backend == "ray":
         pytest.importorskip("ray", reason="the Ray backend needs the ray extra (carsim[ray])")
-    spec = load_sweep(write(tmp_path / "tiny.toml", TINY))
+    spec = load_sweep(write(tmp_path / "tiny.toml", text))
     run_sweep(spec, tmp_path / "local", workers=2, progress_mode="off")
     run_sweep(spec, tmp_path / backend, backend=backend, workers=None if backend == "ray"
               else 2, progress_mode="off")
     local = table(tmp_path / "local" / "sweep.sqlite")
-    assert len(local) == TINY_RUNS
+    assert (len(local) == TINY_RUNS) if text == TINY else len(local) > 0
     assert table(tmp_path / backend / "sweep.sqlite") == local
     assert boundary(tmp_path / backend / "sweep.sqlite") == boundary(
         tmp_path / "local" / "sweep.sqlite")

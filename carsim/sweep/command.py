@@ -24,7 +24,7 @@ from carsim.outputs import RENDERS_DIRNAME, check_report_name, folder_lock
 from carsim.overrides import Override, add_set_option, cli_overrides
 from carsim.roster import PHYSICS
 from carsim.sweep import canon
-from carsim.sweep.boundary import Lattice, result_doc, search
+from carsim.sweep.boundary import Lattice, build_lattice, result_doc, search
 from carsim.sweep.builtin import builtin_sweeps, describe, sweep_path
 from carsim.sweep.execute import (
     BACKEND_ALIASES,
@@ -217,11 +217,7 @@ def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint]
 def lattice_of(spec: SweepSpec) -> Lattice:
     """The coarse grid of a boundary sweep's searched axes."""
     assert spec.search is not None
-    axes = {a.key: a for a in spec.axes}
-    keys = spec.search.axes
-    return Lattice(keys, tuple(tuple(float(v) for v in axes[k].values or ()) for k in keys),
-                   tuple(axes[k].log for k in keys),
-                   tuple(spec.search.resolution[k] for k in keys))
+    return build_lattice(spec.search, spec.axes)
 
 
 def group_coords(spec: SweepSpec) -> list[dict[str, Any]]:
@@ -339,9 +335,10 @@ def _dry_run(spec: SweepSpec, out_dir: Path, workers: int | None, out: TextIO) -
     print(f"sweep {spec.name}: {len(points)} runs ({spec.mode}, axes"
           f" {', '.join(spec.axis_keys)}), {stored} already stored in {db}", file=out)
     if spec.search is not None:
-        print("boundary search: those are its coarse grid; the refinement adds the runs it"
-              f" needs ({searched} of the search's points stored so far; the CPU time below"
-              " is the coarse grid's)", file=out)
+        print("boundary search: those are its coarse grid (with coarse = {...}: the grid it"
+              f" picks its points from); it runs the points it needs ({searched} of the"
+              " search's points stored so far; the CPU time below is for those counted)",
+              file=out)
     if state.kind == "foreign":
         print(f"note: the sweep would be refused: {state.refusal()}", file=out)
     print(f"estimated CPU time {cpu:.0f} s for all runs (~{cpu / cores:.0f} s wall on"

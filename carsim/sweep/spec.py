@@ -510,8 +510,7 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> SweepSpec:
                 ' "max_trajectory_distance", below = 0.02} (or {outcome = "physics",'
                 ' equals = "converged"})')
         predicate = parse_predicate(doc["predicate"], where, known)
-        searched, resolution = parse_search(doc.get("boundary"), where, axes)
-        search = SearchSpec(predicate, searched, resolution)
+        search = parse_search(doc.get("boundary"), where, axes, predicate)
     return SweepSpec(name, description, path, base, plant, mode, samples, seed,
                      scale_horizon, converge_tol, tuple(metrics), plot, fixed, tuple(axes),
                      start is not None, base_doc, base_docs, scale_gains=scale_gains,
