@@ -7,13 +7,15 @@ beside the grid's, the grid points whose labels it reproduces (evaluated, or ins
 refined cell whose corners agree) and any it gets wrong, and the lower bound on any search
 that reproduces every label at the grid's resolution (the grid points with a neighbour of
 the other label; docs/sweeps.md). Where a boundary sweep's own store exists, its rows are
-checked against the grid's (same keys, same columns but the wall time).
+checked against the grid's (same keys, same columns but the run times and the row's
+index and name).
 
     carsim sweep speed_friction; carsim sweep parking_roa; carsim sweep parking_slice
     python benchmarks/boundary_counts.py [--renders renders/sweeps] [--pictures DIR]
 
 ``--pictures``: each boundary drawn over its grid (``carsim.sweep.pictures.draw_boundary``
-with the grid's rows), written as ``DIR/<boundary sweep>.png``.
+with the grid's rows; a two-axis search of one combination by :func:`draw_plane`), written
+as ``DIR/<boundary sweep>.png``.
 """
 
 from __future__ import annotations
@@ -131,12 +133,55 @@ def compare_store(rep: Replay, db: Path) -> str:
             for g, p in rep.found.order}
     if set(mine) != set(want):
         return f"its store {db}: {len(mine)} rows, not the {len(want)} searched points"
-    skip = set(NONDETERMINISTIC) | {"idx", "name", "scenario_json", "params_json"}
+    # metrics_json: stores written before the creep metrics joined it hold them as columns
+    # only; every metric is a column of its own, compared there.
+    skip = set(NONDETERMINISTIC) | {"idx", "name", "metrics_json"}
     diff = [k for k, r in mine.items()
             if {c: v for c, v in r.items() if c not in skip}
             != {c: v for c, v in want[k].items() if c not in skip}]
-    return (f"its store {db}: the grid's rows at every searched point" if not diff
+    return (f"its store {db}: the grid's rows (same key and columns) at all {len(want)}"
+            " searched points" if not diff
             else f"its store {db}: {len(diff)} rows differ from the grid's")
+
+
+def draw_plane(rep: Replay, path: Path) -> Path:
+    """A two-axis search of one combination over its grid: the grid's labels as cells
+    (green inside), the search's runs as dots, its boundary cells outlined (magenta)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.patches import Rectangle
+
+    lat, s = rep.lattice, rep.found
+    xs, ys = (np.asarray(v) for v in lat.values)
+    z = np.array([[rep.labels[(0, (i, j))] for i in range(len(xs))] for j in range(len(ys))])
+    dx, dy = xs[1] - xs[0], ys[1] - ys[0]
+    fig, ax = plt.subplots(figsize=(7.0, 7.4))
+    ax.imshow(z, origin="lower", cmap=matplotlib.colors.ListedColormap(["#f4c7c3", "#b7e1b0"]),
+              extent=(xs[0] - dx / 2, xs[-1] + dx / 2, ys[0] - dy / 2, ys[-1] + dy / 2),
+              interpolation="nearest", aspect="auto")
+    for f in s.cells:
+        (x0, x1), (y0, y1) = ((lat.value(j, lo), lat.value(j, hi))
+                              for j, (lo, hi) in enumerate(f.cell))
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=1.0,
+                               ec="#e600e6"))
+    pts = np.array([[lat.value(j, x) for j, x in enumerate(p)] for _, p in s.order])
+    ax.plot(pts[:, 0], pts[:, 1], ".", ms=2.5, color="k")
+    c = check(rep)
+    ax.set_xlabel(f"{lat.keys[0]} [m]")
+    ax.set_ylabel(f"{lat.keys[1]} [m]")
+    assert rep.spec.search is not None
+    ax.set_title(f"{rep.spec.name}: {rep.spec.search.predicate.describe()}\n"
+                 f"grid {len(xs)} x {len(ys)} = {c['grid']} runs (green: inside, red: outside);"
+                 f" search {c['runs']} runs (dots) in {c['rounds']} rounds\n"
+                 f"magenta: its {len(s.cells)} boundary cells; {c['wrong']} grid labels wrong,"
+                 f" {c['unlabelled']} inside a boundary cell", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -178,8 +223,11 @@ def main(argv: list[str] | None = None) -> int:
                              group_coords(rep.spec))
             searched = [rep.rows[(g, tuple(int(x) for x in p))] for g, p in rep.found.order]
             args.pictures.mkdir(parents=True, exist_ok=True)
-            path = draw_boundary(rep.spec, doc, searched, args.pictures, grid=grid_rows,
-                                 name=f"{name}.png")
+            if len(rep.lattice.keys) == 2 and len(doc["groups"]) == 1:
+                path = draw_plane(rep, args.pictures / f"{name}.png")
+            else:
+                path = draw_boundary(rep.spec, doc, searched, args.pictures, grid=grid_rows,
+                                     name=f"{name}.png")
             print(f"  drew {path}", file=sys.stderr)
     return 0
 

@@ -3,6 +3,7 @@ sweep file's keys."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from fractions import Fraction
 
@@ -288,22 +289,21 @@ def test_a_warm_start_resumed_from_any_round_proposes_the_same_points():
     _, lat, groups = builtin_lattice("speed_friction_boundary")
     evaluate = grid_labeller(SPEED_FRICTION_GRID)
     full = search(lat, len(groups), evaluate)
-    for stop in (7,):  # mid-search: the first combination solved, the next ones started
-        rounds = 0
+    stop, rounds = 7, 0  # mid-search: the first combination solved, the next ones started
 
-        def partial(batch):
-            nonlocal rounds
-            rounds += 1
-            return evaluate(batch) if rounds <= stop else {}
+    def partial(batch):
+        nonlocal rounds
+        rounds += 1
+        return evaluate(batch) if rounds <= stop else {}
 
-        first = search(lat, len(groups), partial)
-        assert not first.complete
-        stored = dict(first.labels)
-        resumed = search(lat, len(groups),
-                         lambda b: {(g, p): stored[(g, p)] if (g, p) in stored
-                                    else evaluate([(0, g, p)])[(g, p)] for _, g, p in b})
-        assert resumed.order == full.order
-        assert resumed.cells == full.cells
+    first = search(lat, len(groups), partial)
+    assert not first.complete
+    stored = dict(first.labels)
+    resumed = search(lat, len(groups),
+                     lambda b: {(g, p): stored[(g, p)] if (g, p) in stored
+                                else evaluate([(0, g, p)])[(g, p)] for _, g, p in b})
+    assert resumed.order == full.order
+    assert resumed.cells == full.cells
 
 
 def test_a_coarse_stride_searches_the_axis_own_values():
@@ -314,3 +314,103 @@ def test_a_coarse_stride_searches_the_axis_own_values():
     ((lo, hi),) = s.cells[0].cell
     assert (lat.value(0, lo), lat.value(0, hi)) == (0.4, 0.7)
     assert {lat.value(0, p[0]) for _, p in s.order} <= set(lat.values[0])
+
+
+#: Whether the MuJoCo car converged from each of parking_roa's 8 x 8 x 8 start poses: bit
+#: 511 - (64 i + 8 j + k) for x0, y0, theta0 indices i, j, k, measured by the dense grid
+#: (`carsim sweep parking_roa`, outcome_physics == converged; carsim 0.1.0, mujoco 4.1.0).
+PARKING_ROA_GRID = int(
+    "fefefc7800000000fffffefefefefefefffefefefefefefcfefefefefefefcfcfefefefefefcfcfcfefefefe"
+    "fcfcfcfcfefefefcfcfcfcfc", 16)
+#: Its starts that converge (the docs' finding: 348 of 512 for the MuJoCo car).
+PARKING_ROA_CONVERGED = 348
+#: Its points with a neighbour (one step along one axis) of the other outcome: the lower
+#: bound on the runs of any search that reproduces every label (docs/sweeps.md).
+PARKING_ROA_ADJACENT = 201
+
+
+def cube_labels(bits, n):
+    return {(i, j, k): bool(bits >> (n ** 3 - 1 - (n * n * i + n * j + k)) & 1)
+            for i, j, k in itertools.product(range(n), repeat=3)}
+
+
+def adjacent(labels):
+    """Points with a neighbour (one step along one axis) of the other label."""
+    def neighbours(p):
+        for a, d in itertools.product(range(len(p)), (-1, 1)):
+            q = tuple(x + d if i == a else x for i, x in enumerate(p))
+            if q in labels:
+                yield q
+    return {p for p, v in labels.items() if any(labels[q] != v for q in neighbours(p))}
+
+
+def test_parking_roa_lower_bound_counted_from_the_dense_grids_labels():
+    labels = cube_labels(PARKING_ROA_GRID, 8)
+    assert sum(labels.values()) == PARKING_ROA_CONVERGED
+    assert len(adjacent(labels)) == PARKING_ROA_ADJACENT
+
+
+@pytest.mark.slow
+def test_the_parking_roa_search_runs_grid_points_and_labels_none_wrongly():
+    labels = cube_labels(PARKING_ROA_GRID, 8)
+    _, lat, _ = builtin_lattice("parking_roa_boundary")
+    s = search(lat, 1, lambda b: {(g, p): labels[tuple(int(x) for x in p)] for _, g, p in b})
+    assert s.complete and not s.hidden
+    evaluated = {tuple(int(x) for x in p) for _, p in s.order}
+    assert evaluated <= set(labels)  # every run is a point of the grid
+    for p, v in labels.items():
+        if p not in evaluated:
+            assert predict(lat, s.labels, 0, [lat.value(j, Fraction(x)) for j, x in
+                                              enumerate(p)]) in (v, None), p
+
+
+
+#: Whether the kinematic parking converged from each of parking_slice's 65 x 65 start
+#: positions (theta0 = 0.3 rad): bit 4224 - (65 i + j) for x0, y0 indices i, j, measured by
+#: the dense grid (`carsim sweep parking_slice`, outcome_kinematic == converged; carsim
+#: 0.1.0).
+PARKING_SLICE_GRID = int(
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000060000000000000003fe00000000000001fffe000000000000fffffe0000"
+    "0000007fffffff000000003fffffffff8000001fffffffff8000000fffffffffc0000007ffffffffc0000003"
+    "ffffffffc0000001ffffffffc0000000ffffffffc00000007fffffffc00000003fffffffc00000001fffffff"
+    "c00000000fffffffc000000007ffffffc000000003ffffffc000000001ffffffc000000000ffffffc0000000"
+    "007fffffc0000000003fffffc0000000001fffff80000000000fffff800000000007ffff800000000003ffff"
+    "000000000001fffe000000000000fffe0000000000007ffc0000000000003ff00000000000001fc000000000"
+    "0000080000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0", 16)
+#: Its starts that converge, and those with a neighbour of the other outcome (docs/sweeps.md).
+PARKING_SLICE_CONVERGED, PARKING_SLICE_ADJACENT = 766, 158
+
+
+def square_labels(bits, n):
+    return {(i, j): bool(bits >> (n * n - 1 - (n * i + j)) & 1)
+            for i, j in itertools.product(range(n), repeat=2)}
+
+
+def test_parking_slice_lower_bound_counted_from_the_dense_grids_labels():
+    labels = square_labels(PARKING_SLICE_GRID, 65)
+    assert sum(labels.values()) == PARKING_SLICE_CONVERGED
+    assert len(adjacent(labels)) == PARKING_SLICE_ADJACENT
+
+
+@pytest.mark.slow
+def test_the_fine_slice_search_takes_a_tenth_of_the_grids_runs_and_labels_none_wrongly():
+    labels = square_labels(PARKING_SLICE_GRID, 65)
+    _, lat, _ = builtin_lattice("parking_slice_boundary")
+    s = search(lat, 1, lambda b: {(g, p): labels[tuple(int(x) for x in p)] for _, g, p in b})
+    assert s.complete and not s.hidden
+    evaluated = {tuple(int(x) for x in p) for _, p in s.order}
+    assert evaluated <= set(labels) and len(evaluated) == len(s.order)
+    assert len(s.order) * 10 <= len(labels)
+    unlabelled = 0
+    for p, v in labels.items():
+        if p not in evaluated:
+            got = predict(lat, s.labels, 0, [lat.value(j, Fraction(x)) for j, x in enumerate(p)])
+            assert got in (v, None), p
+            unlabelled += got is None
+    assert unlabelled * 100 <= len(labels)  # the grid's labels known but for 1 % of them

@@ -28,7 +28,8 @@ coarse grid; each next one starts from what its solved neighbours found: the cro
 its solved grid neighbours, and ``a + b - c`` for every solved parallelogram of neighbours
 (the change along one other axis carried to the next), their median verified first (its two
 grid points), then the other predictions inside what is left, then galloping outwards
-(steps 1, 2, 4, ... grid steps) until the labels change, then bisection. It assumes one
+(2, 4, 8, ... grid steps: doubling with each point on that side) until the labels change,
+then bisection. It assumes one
 crossing per combination; a prediction that is wrong costs runs, never a wrong crossing,
 and labels that contradict one crossing fall back to the coarse grid and bisection.
 
@@ -552,7 +553,7 @@ def warm_group(n: int, hints: Sequence[Crossing], labels: Mapping[int, bool]) ->
         e = min(cand, key=lambda e: (abs(e + 0.5 - ref), e))
         tried.add(e)
         probe([e, e + 1])
-    while True:  # gallop outwards: 1, 2, 4, ... grid steps beyond the farthest point so far
+    while True:  # gallop outwards: doubling steps beyond the farthest point so far
         lo, hi = bracket()
         if lo is not None and hi is not None:
             break
