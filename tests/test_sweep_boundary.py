@@ -414,3 +414,26 @@ def test_the_fine_slice_search_takes_a_tenth_of_the_grids_runs_and_labels_none_w
             assert got in (v, None), p
             unlabelled += got is None
     assert unlabelled * 100 <= len(labels)  # the grid's labels known but for 1 % of them
+
+
+def test_coarse_and_warm_start_keys_parse_and_bad_ones_are_refused():
+    import tomllib
+
+    grid = SWEEP.replace('"physics.latency" = {linspace = [0.0, 0.1, 3]}',
+                         '"physics.latency" = {linspace = [0.0, 0.1, 11]}')
+    good = grid.replace('resolution = {"physics.latency" = 0.01}',
+                        'coarse = {"physics.latency" = 5}\nwarm_start = true')
+    spec = parse_sweep(tomllib.loads(good))
+    assert spec.search is not None and spec.search.coarse == {"physics.latency": 5}
+    assert spec.search.warm_start and spec.search.resolution == {}
+    for bad, says in (
+            (good.replace("= 5", "= 0"), "whole number >= 1"),
+            (good.replace("= 5", "= 2.5"), "whole number >= 1"),
+            (grid.replace('resolution = {"physics.latency" = 0.01}',
+                          'resolution = {"physics.latency" = 0.01}\nwarm_start = true'),
+             "warm_start needs one searched axis given by coarse"),
+            (good.replace("warm_start = true", 'resolution = {"physics.latency" = 0.01}'),
+             "one width per"),
+            (good.replace("warm_start = true", "warm_start = 1"), "true or false")):
+        with pytest.raises(ConfigurationError, match=says):
+            parse_sweep(tomllib.loads(bad))
