@@ -203,8 +203,10 @@ def main(argv: list[str] | None = None) -> int:
         c = check(rep)
         if len(rep.lattice.keys) == 1:
             same, groups = onsets_match(rep)
-            what = f"{same} of {groups} onsets the grid's"
-            bound = "2 per combination"
+            what = (f"{same} of {groups} onsets the grid's;"
+                    f" {c['grid'] - c['unlabelled'] - c['wrong']} of {c['grid']} labels"
+                    f" ({c['wrong']} wrong)")
+            bound = f"{2 * groups} (2 per combination)"
         else:
             what = (f"{c['grid'] - c['unlabelled'] - c['wrong']} of {c['grid']} labels"
                     f" ({c['wrong']} wrong, {c['unlabelled']} in a boundary cell)")

@@ -247,6 +247,9 @@ def test_the_warm_started_speed_friction_search_finds_the_grids_onsets_in_a_tent
         assert got[g] == (onset - 1, onset), groups[g]
     assert len(s.order) == len(set(s.order)) <= SPEED_FRICTION_MAX_RUNS
     assert len(s.order) * 10 <= 41 * 16
+    g = 6  # every speed of a combination labelled as the grid does
+    assert [predict(lat, s.labels, g, [v]) for v in lat.values[0]] == [
+        c == "1" for c in SPEED_FRICTION_GRID[g]]
 
 
 def onset_table(onsets, n, inside_below=True):

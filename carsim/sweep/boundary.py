@@ -624,7 +624,10 @@ def predict(lattice: Lattice, labels: Mapping[tuple[int, Position], bool], group
     """Whether a point of ``group`` at ``coords`` (one value per searched axis) is inside,
     as the finished search over ``labels`` says: the label of the refined cell that holds
     it when that cell's corners agree; None in a boundary cell or outside the coarse grid.
+    A warm-started search: the side of the group's one crossing it is on.
     """
+    if lattice.warm_shape is not None:
+        return _predict_warm(lattice, labels, group, coords[0])
     cell_: list[tuple[Fraction, Fraction]] = []
     for j, x in enumerate(coords):
         vals = lattice.values[j]
@@ -655,6 +658,28 @@ def predict(lattice: Lattice, labels: Mapping[tuple[int, Position], bool], group
             else:
                 nxt.append((lo, hi))
         cell = tuple(nxt)
+
+
+def _predict_warm(lattice: Lattice, labels: Mapping[tuple[int, Position], bool], group: int,
+                  x: float) -> bool | None:
+    """:func:`predict` of a warm-started search: the side of the group's one crossing (or,
+    without one, the label its evaluated points share)."""
+    assert lattice.warm_shape is not None
+    vals = lattice.values[0]
+    if not vals[0] <= x <= vals[-1]:
+        return None
+    found = [f for f in plan(lattice, math.prod(lattice.warm_shape), labels).cells
+             if f.group == group]
+    if not found:
+        own = {v for (g, _), v in labels.items() if g == group}
+        return own.pop() if len(own) == 1 else None
+    if len(found) > 1:
+        return None
+    (lo, hi), = found[0].cell
+    d = found[0].inside[0]
+    if x <= lattice.value(0, lo):
+        return d
+    return (not d) if x >= lattice.value(0, hi) else None
 
 
 @dataclass
