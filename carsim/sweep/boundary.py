@@ -12,12 +12,12 @@ A sweep with ``mode = "boundary"`` names a predicate of one run (``predicate = {
 The values of a searched axis are its coarse grid, refined by halving down to ``resolution``;
 or, with ``coarse = {AXIS = K}`` in place of its resolution, they are the grid searched (the
 boundary is found to one step of it, on its own values) and every K-th of them, with the
-last, is the coarse grid. Per combination of the other axes, every
-coarse cell (a segment between neighbouring values on one axis, a rectangle on two, a box on
-three) whose corners disagree is split in halves along each axis across which they disagree
-(some edge along it has corners on both sides) and that is still wider than its resolution,
-until none is: along one axis that is bracketing and bisection, over two a quadtree (split
-only across the boundary, so a boundary parallel to an axis costs no refinement along it).
+last, is the coarse grid. Per combination of the other axes, every coarse cell (a segment
+between neighbouring values on one axis, a rectangle on two, a box on three) whose corners
+disagree is split in halves along each axis across which they disagree (some edge along it
+has corners on both sides) and that is still wider than its resolution, until none is:
+along one axis that is bracketing and bisection, over two a quadtree (split only across the
+boundary, so a boundary parallel to an axis costs no refinement along it).
 The boundary is the set of finest cells whose corners disagree: each is at the resolution
 across the boundary, and may be wider along it.
 
@@ -29,9 +29,9 @@ its solved grid neighbours, and ``a + b - c`` for every solved parallelogram of 
 (the change along one other axis carried to the next), their median verified first (its two
 grid points), then the other predictions inside what is left, then galloping outwards
 (2, 4, 8, ... grid steps: doubling with each point on that side) until the labels change,
-then bisection. It assumes one
-crossing per combination; a prediction that is wrong costs runs, never a wrong crossing,
-and labels that contradict one crossing fall back to the coarse grid and bisection.
+then bisection. It assumes one crossing per combination; a prediction that is wrong costs
+runs, never a wrong crossing, and labels that contradict one crossing fall back to the
+coarse grid and bisection.
 
 Assumption: the boundary is connected at the coarse grid's resolution, i.e. every coarse
 cell it crosses has corners that disagree. A cell whose corners agree is not refined; where a
