@@ -3,13 +3,23 @@ sweep file's keys."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from fractions import Fraction
 
 import pytest
 
 from carsim.errors import ConfigurationError
-from carsim.sweep.boundary import Lattice, Predicate, brackets, plan, predict, result_doc, search
+from carsim.sweep.boundary import (
+    Lattice,
+    Predicate,
+    brackets,
+    corners,
+    plan,
+    predict,
+    result_doc,
+    search,
+)
 from carsim.sweep.spec import parse_sweep
 
 #: A known boundary of the synthetic 1-D predicate (inside below it).
@@ -171,17 +181,262 @@ def test_the_builtin_boundary_sweeps_and_the_docs_example_load():
     from pathlib import Path
 
     from carsim.sweep.builtin import SWEEPS_DIR, sweep_path
-    from carsim.sweep.resolve import points
+    from carsim.sweep.command import boundary_point, group_coords, lattice_of
     from carsim.sweep.spec import load_sweep
 
     for name, searched in (("speed_friction_boundary", ("speed_scale",)),
                            ("parking_roa_boundary",
-                            ("initial.x", "initial.y", "initial.theta"))):
+                            ("initial.x", "initial.y", "initial.theta")),
+                           ("parking_slice_boundary", ("initial.x", "initial.y"))):
         spec = load_sweep(sweep_path(name))
         assert spec.search is not None and spec.search.axes == searched
-        assert points(spec)  # the coarse grid resolves
+        lat, groups = lattice_of(spec), group_coords(spec)
+        for cell in lat.coarse_cells()[:1] + lat.coarse_cells()[-1:]:  # the coarse grid resolves
+            for i, p in enumerate(corners(cell)):
+                assert boundary_point(spec, lat, groups, i, len(groups) - 1, p).scenario
     page = (Path(__file__).resolve().parent.parent / "docs" / "sweeps.md").read_text()
     (block,) = [b for b in re.findall(r"```toml\n(.*?)```", page, re.S)
                 if 'mode = "boundary"' in b]
     spec = parse_sweep(tomllib.loads(block), SWEEPS_DIR / "example.toml")
     assert spec.search is not None and spec.search.resolution == {"speed_scale": 0.0486}
+
+
+#: Inside (1) or not (0) at each of speed_friction's 41 speeds, per (mu, tau_c) in the
+#: boundary sweep's combination order (mu outer): measured by the dense grid
+#: (`carsim sweep speed_friction`, max_trajectory_distance <= 0.02 m; carsim 0.1.0,
+#: mujoco 4.1.0). Every combination has one crossing.
+SPEED_FRICTION_GRID = (
+    "11111111111111111111111000000000000000000", "11111111111111111111111000000000000000000",
+    "11111111111111111111111000000000000000000", "11111111111111100000000000000000000000000",
+    "11111111111111111111111111111110000000000", "11111111111111111111111111111110000000000",
+    "11111111111111111111111110000000000000000", "11111111111111100000000000000000000000000",
+    "11111111111111111111111111111111111000000", "11111111111111111111111111111111111000000",
+    "11111111111111111111111110000000000000000", "11111111111111100000000000000000000000000",
+    "11111111111111111111111111111111111111000", "11111111111111111111111111111111111111000",
+    "11111111111111111111111110000000000000000", "11111111111111100000000000000000000000000",
+)
+#: The issue's target: at least 10 times fewer runs than the grid's 656 (the docs' table).
+SPEED_FRICTION_MAX_RUNS = 65
+
+
+def grid_labeller(table):
+    """An ``evaluate`` answering from a dense grid's labels: ``table[group][index]``."""
+    def evaluate(batch):
+        return {(g, p): table[g][int(p[0])] == "1" for _, g, p in batch}
+    return evaluate
+
+
+def builtin_lattice(name):
+    from carsim.sweep.builtin import sweep_path
+    from carsim.sweep.command import group_coords, lattice_of
+    from carsim.sweep.spec import load_sweep
+
+    spec = load_sweep(sweep_path(name))
+    return spec, lattice_of(spec), group_coords(spec)
+
+
+def test_the_warm_started_speed_friction_search_finds_the_grids_onsets_in_a_tenth_the_runs():
+    spec, lat, groups = builtin_lattice("speed_friction_boundary")
+    assert lat.warm_shape == (4, 4) and len(lat.values[0]) == 41
+    s = search(lat, len(groups), grid_labeller(SPEED_FRICTION_GRID))
+    assert s.complete and not s.hidden
+    got = {f.group: (int(f.cell[0][0]), int(f.cell[0][1])) for f in s.cells}
+    assert len(s.cells) == len(got) == 16
+    for g, labels in enumerate(SPEED_FRICTION_GRID):
+        onset = labels.index("0")  # the grid's first speed beyond 2 cm
+        assert got[g] == (onset - 1, onset), groups[g]
+    assert len(s.order) == len(set(s.order)) <= SPEED_FRICTION_MAX_RUNS
+    assert len(s.order) * 10 <= 41 * 16
+    g = 6  # every speed of a combination labelled as the grid does
+    assert [predict(lat, s.labels, g, [v]) for v in lat.values[0]] == [
+        c == "1" for c in SPEED_FRICTION_GRID[g]]
+
+
+def onset_table(onsets, n, inside_below=True):
+    hi, lo = ("1", "0") if inside_below else ("0", "1")
+    return [hi * k + lo * (n - k) for k in onsets]
+
+
+def warm_lattice(n, shape):
+    return Lattice(("v",), (tuple(float(i) for i in range(n)),), (False,), (1.0,), (n - 1,),
+                   shape)
+
+
+def test_a_wrong_prediction_costs_runs_never_a_wrong_onset():
+    import random
+
+    rng = random.Random(7)
+    n, shape = 33, (3, 4)
+    onsets = [rng.randrange(1, n) for _ in range(12)]  # neighbours unrelated
+    lat = warm_lattice(n, shape)
+    s = search(lat, 12, grid_labeller(onset_table(onsets, n)))
+    assert s.complete
+    assert sorted((f.group, int(f.cell[0][0])) for f in s.cells) == [
+        (g, k - 1) for g, k in enumerate(onsets)]
+    smooth = search(lat, 12, grid_labeller(onset_table([20 + g % 4 for g in range(12)], n)))
+    assert len(smooth.order) < len(s.order)  # good predictions are what the runs are saved by
+
+
+def test_a_warm_start_handles_no_crossing_and_a_reversed_one():
+    n = 17
+    table = onset_table([5, 6, 7], n) + ["1" * n, "0" * n] + onset_table([9], n, False)
+    lat = warm_lattice(n, (6,))
+    s = search(lat, 6, grid_labeller(table))
+    assert s.complete
+    cells = {f.group: (int(f.cell[0][0]), f.inside) for f in s.cells}
+    assert cells == {0: (4, (True, False)), 1: (5, (True, False)), 2: (6, (True, False)),
+                     5: (8, (False, True))}
+
+
+def test_a_warm_start_resumed_from_any_round_proposes_the_same_points():
+    _, lat, groups = builtin_lattice("speed_friction_boundary")
+    evaluate = grid_labeller(SPEED_FRICTION_GRID)
+    full = search(lat, len(groups), evaluate)
+    stop, rounds = 7, 0  # mid-search: the first combination solved, the next ones started
+
+    def partial(batch):
+        nonlocal rounds
+        rounds += 1
+        return evaluate(batch) if rounds <= stop else {}
+
+    first = search(lat, len(groups), partial)
+    assert not first.complete
+    stored = dict(first.labels)
+    resumed = search(lat, len(groups),
+                     lambda b: {(g, p): stored[(g, p)] if (g, p) in stored
+                                else evaluate([(0, g, p)])[(g, p)] for _, g, p in b})
+    assert resumed.order == full.order
+    assert resumed.cells == full.cells
+
+
+def test_a_coarse_stride_searches_the_axis_own_values():
+    lat = Lattice(("a",), ((0.0, 0.1, 0.25, 0.4, 0.7, 1.0, 1.3),), (False,), (0.3,), (3,))
+    assert lat.coarse_positions(0) == [0, 3, 6]
+    evaluate, calls = labeller(lat, lambda g, x: x[0] <= 0.55)
+    s = search(lat, 1, evaluate)
+    ((lo, hi),) = s.cells[0].cell
+    assert (lat.value(0, lo), lat.value(0, hi)) == (0.4, 0.7)
+    assert {lat.value(0, p[0]) for _, p in s.order} <= set(lat.values[0])
+
+
+#: Whether the MuJoCo car converged from each of parking_roa's 8 x 8 x 8 start poses: bit
+#: 511 - (64 i + 8 j + k) for x0, y0, theta0 indices i, j, k, measured by the dense grid
+#: (`carsim sweep parking_roa`, outcome_physics == converged; carsim 0.1.0, mujoco 4.1.0).
+PARKING_ROA_GRID = int(
+    "fefefc7800000000fffffefefefefefefffefefefefefefcfefefefefefefcfcfefefefefefcfcfcfefefefe"
+    "fcfcfcfcfefefefcfcfcfcfc", 16)
+#: Its starts that converge (the docs' finding: 348 of 512 for the MuJoCo car).
+PARKING_ROA_CONVERGED = 348
+#: Its points with a neighbour (one step along one axis) of the other outcome: the lower
+#: bound on the runs of any search that reproduces every label (docs/sweeps.md).
+PARKING_ROA_ADJACENT = 201
+
+
+def cube_labels(bits, n):
+    return {(i, j, k): bool(bits >> (n ** 3 - 1 - (n * n * i + n * j + k)) & 1)
+            for i, j, k in itertools.product(range(n), repeat=3)}
+
+
+def adjacent(labels):
+    """Points with a neighbour (one step along one axis) of the other label."""
+    def neighbours(p):
+        for a, d in itertools.product(range(len(p)), (-1, 1)):
+            q = tuple(x + d if i == a else x for i, x in enumerate(p))
+            if q in labels:
+                yield q
+    return {p for p, v in labels.items() if any(labels[q] != v for q in neighbours(p))}
+
+
+def test_parking_roa_lower_bound_counted_from_the_dense_grids_labels():
+    labels = cube_labels(PARKING_ROA_GRID, 8)
+    assert sum(labels.values()) == PARKING_ROA_CONVERGED
+    assert len(adjacent(labels)) == PARKING_ROA_ADJACENT
+
+
+@pytest.mark.slow
+def test_the_parking_roa_search_runs_grid_points_and_labels_none_wrongly():
+    labels = cube_labels(PARKING_ROA_GRID, 8)
+    _, lat, _ = builtin_lattice("parking_roa_boundary")
+    s = search(lat, 1, lambda b: {(g, p): labels[tuple(int(x) for x in p)] for _, g, p in b})
+    assert s.complete and not s.hidden
+    evaluated = {tuple(int(x) for x in p) for _, p in s.order}
+    assert evaluated <= set(labels)  # every run is a point of the grid
+    for p, v in labels.items():
+        if p not in evaluated:
+            assert predict(lat, s.labels, 0, [lat.value(j, Fraction(x)) for j, x in
+                                              enumerate(p)]) in (v, None), p
+
+
+
+#: Whether the kinematic parking converged from each of parking_slice's 65 x 65 start
+#: positions (theta0 = 0.3 rad): bit 4224 - (65 i + j) for x0, y0 indices i, j, measured by
+#: the dense grid (`carsim sweep parking_slice`, outcome_kinematic == converged; carsim
+#: 0.1.0).
+PARKING_SLICE_GRID = int(
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000060000000000000003fe00000000000001fffe000000000000fffffe0000"
+    "0000007fffffff000000003fffffffff8000001fffffffff8000000fffffffffc0000007ffffffffc0000003"
+    "ffffffffc0000001ffffffffc0000000ffffffffc00000007fffffffc00000003fffffffc00000001fffffff"
+    "c00000000fffffffc000000007ffffffc000000003ffffffc000000001ffffffc000000000ffffffc0000000"
+    "007fffffc0000000003fffffc0000000001fffff80000000000fffff800000000007ffff800000000003ffff"
+    "000000000001fffe000000000000fffe0000000000007ffc0000000000003ff00000000000001fc000000000"
+    "0000080000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+    "0", 16)
+#: Its starts that converge, and those with a neighbour of the other outcome (docs/sweeps.md).
+PARKING_SLICE_CONVERGED, PARKING_SLICE_ADJACENT = 766, 158
+
+
+def square_labels(bits, n):
+    return {(i, j): bool(bits >> (n * n - 1 - (n * i + j)) & 1)
+            for i, j in itertools.product(range(n), repeat=2)}
+
+
+def test_parking_slice_lower_bound_counted_from_the_dense_grids_labels():
+    labels = square_labels(PARKING_SLICE_GRID, 65)
+    assert sum(labels.values()) == PARKING_SLICE_CONVERGED
+    assert len(adjacent(labels)) == PARKING_SLICE_ADJACENT
+
+
+@pytest.mark.slow
+def test_the_fine_slice_search_takes_a_tenth_of_the_grids_runs_and_labels_none_wrongly():
+    labels = square_labels(PARKING_SLICE_GRID, 65)
+    _, lat, _ = builtin_lattice("parking_slice_boundary")
+    s = search(lat, 1, lambda b: {(g, p): labels[tuple(int(x) for x in p)] for _, g, p in b})
+    assert s.complete and not s.hidden
+    evaluated = {tuple(int(x) for x in p) for _, p in s.order}
+    assert evaluated <= set(labels) and len(evaluated) == len(s.order)
+    assert len(s.order) * 10 <= len(labels)
+    unlabelled = 0
+    for p, v in labels.items():
+        if p not in evaluated:
+            got = predict(lat, s.labels, 0, [lat.value(j, Fraction(x)) for j, x in enumerate(p)])
+            assert got in (v, None), p
+            unlabelled += got is None
+    assert unlabelled * 100 <= len(labels)  # the grid's labels known but for 1 % of them
+
+
+def test_coarse_and_warm_start_keys_parse_and_bad_ones_are_refused():
+    import tomllib
+
+    grid = SWEEP.replace('"physics.latency" = {linspace = [0.0, 0.1, 3]}',
+                         '"physics.latency" = {linspace = [0.0, 0.1, 11]}')
+    good = grid.replace('resolution = {"physics.latency" = 0.01}',
+                        'coarse = {"physics.latency" = 5}\nwarm_start = true')
+    spec = parse_sweep(tomllib.loads(good))
+    assert spec.search is not None and spec.search.coarse == {"physics.latency": 5}
+    assert spec.search.warm_start and spec.search.resolution == {}
+    for bad, says in (
+            (good.replace("= 5", "= 0"), "whole number >= 1"),
+            (good.replace("= 5", "= 2.5"), "whole number >= 1"),
+            (grid.replace('resolution = {"physics.latency" = 0.01}',
+                          'resolution = {"physics.latency" = 0.01}\nwarm_start = true'),
+             "warm_start needs one searched axis given by coarse"),
+            (good.replace("warm_start = true", 'resolution = {"physics.latency" = 0.01}'),
+             "one width per"),
+            (good.replace("warm_start = true", "warm_start = 1"), "true or false")):
+        with pytest.raises(ConfigurationError, match=says):
+            parse_sweep(tomllib.loads(bad))
