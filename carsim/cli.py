@@ -184,10 +184,13 @@ def run_banner(sc: Scenario, plant: str | Sequence[str],
     ]
     if sc.control.kind != DFL_KIND:
         lines.append(f"  controller: {sc.control.describe()}")
-    noise, latency = sc.physics.noise_std, sc.physics.latency
-    if any(noise) or latency:
-        lines.append(f"  sensing: noise std (x, y, theta, psi) = {tuple(noise)}, latency"
-                     f" {latency:g} s, seed {sc.physics.seed}")
+    sensor = sc.physics.sensor
+    if not sensor.ideal:
+        who = ("every sampled run (the continuous ideal run is noise-free)"
+               if sc.physics.sensing == "shared" else
+               "the MuJoCo car only (the ideal runs are noise-free)")
+        lines.append(f"  sensing: {sensor.describe()}; applied to {who}"
+                     f" [physics.sensing = {sc.physics.sensing!r}]")
     if overrides:
         lines.append(f"  --set: {describe_overrides(overrides)}")
     return "\n".join(lines)

@@ -25,11 +25,12 @@ from carsim.roster import (
     resolve,
 )
 from carsim.scenario import Scenario
+from carsim.sensing import SensorConfig
 from carsim.simulate import run_continuous, run_sampled, take_partial
 from carsim.trajectory import Trajectory
 
 __all__ = ["PlantChoice", "RunResult", "RunFailedError", "Failure", "run_scenario",
-           "make_kinematic_plant", "make_physics_plant", "check_plant_car"]
+           "make_kinematic_plant", "make_physics_plant", "check_plant_car", "shared_sensor"]
 
 
 #: How far the physics plant's wheelbase [m] and steering limit [rad] may differ from the
@@ -37,16 +38,29 @@ __all__ = ["PlantChoice", "RunResult", "RunFailedError", "Failure", "run_scenari
 CAR_MATCH_TOL = 1e-9
 
 
+def shared_sensor(scenario: Scenario) -> SensorConfig | None:
+    """The MuJoCo car's sensor model for the other sampled runs, or None (ideal sensors).
+
+    The scenario's ``[physics]`` noise, latency and seed when ``physics.sensing`` is
+    ``"shared"`` (:mod:`carsim.sensing`) and they are not ideal; None otherwise.
+    """
+    ph = scenario.physics
+    sensor = ph.sensor
+    return sensor if ph.sensing == "shared" and not sensor.ideal else None
+
+
 def make_kinematic_plant(scenario: Scenario) -> Plant:
-    """The ideal kinematic car of the scenario (model (2), ideal actuators)."""
-    return KinematicPlant(scenario.params)
+    """The ideal kinematic car of the scenario (model (2), ideal actuators), measuring
+    through the car's sensor model when it is shared (:func:`shared_sensor`)."""
+    return KinematicPlant(scenario.params, shared_sensor(scenario))
 
 
 def make_single_track_plant(scenario: Scenario) -> Plant:
     """The dynamic single-track car of the scenario (CommonRoad's ST or STD model).
 
     The vehicle is the scenario's (``[car] preset``), else the ``paper`` preset: the shipped
-    MuJoCo car's mass, inertia and centre of mass, with the scenario's wheelbase.
+    MuJoCo car's mass, inertia and centre of mass, with the scenario's wheelbase. It
+    measures through the car's sensor model when it is shared (:func:`shared_sensor`).
     """
     from carsim.vehicle.plant import SingleTrackPlant
     from carsim.vehicle.presets import preset
@@ -61,7 +75,7 @@ def make_single_track_plant(scenario: Scenario) -> Plant:
     cfg = scenario.single_track
     return SingleTrackPlant(scenario.params, vehicle, model=cfg.model,  # type: ignore[arg-type]
                             mode=cfg.mode, steer_gain=cfg.steer_gain,  # type: ignore[arg-type]
-                            speed_gain=cfg.speed_gain)
+                            speed_gain=cfg.speed_gain, sensor=shared_sensor(scenario))
 
 
 def physics_config(scenario: Scenario) -> PhysicsConfig:
@@ -185,6 +199,9 @@ class RunResult:
         Which loop ran each sampled run, by label: ``"compiled"``, ``"compiled plant"``
         (a controller written in Python on the compiled MuJoCo plant) or ``"python"``
         (:mod:`carsim.fast.dispatch`; the logs are the same bit for bit).
+    sensed : tuple of str
+        Labels of the runs whose measurements went through the sensor model (noise or
+        latency, :mod:`carsim.sensing`); the others measured their true state.
     """
 
     scenario: Scenario
@@ -195,6 +212,7 @@ class RunResult:
     physics_car: dict[str, dict[str, float | str]] | None = None
     loops: dict[str, str] = field(default_factory=dict)
     cars: dict[str, dict[str, dict[str, float | str]]] = field(default_factory=dict)
+    sensed: tuple[str, ...] = ()
 
     @property
     def status(self) -> str:
@@ -221,7 +239,10 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
 
     The kinematic side is run twice: in continuous time (the paper) and in the same
     sampled-data form as the other plants, so that a comparison between plants does not
-    book sampling as plant error; sampling is reported on its own.
+    book sampling as plant error; sampling is reported on its own. With
+    ``physics.sensing = "shared"`` (the default) every sampled run measures through the
+    MuJoCo car's sensor model (same noise draw for draw, same latency), so that it does not
+    book sensing as plant error either; the continuous run stays noise-free.
 
     Parameters
     ----------
@@ -271,6 +292,8 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
         if callable(geometry):
             cars[kind.name] = geometry()
     physics_car = cars.get(PHYSICS.name)
+    sensed = tuple(run.label for kind in kinds for run in kind.runs
+                   if run.sampled and not getattr(built[kind.name], "ideal_sensors", True))
 
     def timed(label: str, fn: Callable[[], Trajectory]) -> None:
         t0 = time.perf_counter()
@@ -287,7 +310,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
             done = dict(runs)
             logged = dict(done, **({label: partial} if partial is not None else {}))
             result = RunResult(sc, logged, _metrics(sc, done), wall, Failure(label, exc),
-                               physics_car, loops, cars)
+                               physics_car, loops, cars, sensed)
             raise RunFailedError(result) from exc
         wall[label] = time.perf_counter() - t0
 
@@ -317,7 +340,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
             timed(label, sampled)
 
     return RunResult(sc, runs, _metrics(sc, runs), wall, physics_car=physics_car, loops=loops,
-                     cars=cars)
+                     cars=cars, sensed=sensed)
 
 
 def _metrics(sc: Scenario, runs: dict[str, Trajectory]) -> dict[str, Metric]:

@@ -72,6 +72,19 @@ def scenario_record(result: RunResult) -> dict[str, object]:
     }
 
 
+def sensing_record(result: RunResult) -> dict[str, object]:
+    """Which runs measured through the sensor model (:mod:`carsim.sensing`), and the model.
+
+    ``mode`` is ``physics.sensing``; ``sensor_model`` the runs whose measurements had the
+    noise and latency; ``true_state`` the runs that measured their true state (always the
+    continuous-time ideal run; every run when the scenario has neither noise nor latency).
+    """
+    ph = result.scenario.physics
+    return {"mode": ph.sensing, "noise_std": list(ph.noise_std), "latency": ph.latency,
+            "seed": ph.seed, "sensor_model": list(result.sensed),
+            "true_state": [label for label in result.runs if label not in result.sensed]}
+
+
 def metrics_document(result: RunResult) -> dict[str, object]:
     """The content of metrics.json.
 
@@ -98,6 +111,7 @@ def metrics_document(result: RunResult) -> dict[str, object]:
                    for label, tr in result.runs.items()},
         "samples": {label: len(tr.t) for label, tr in result.runs.items()},
         "cars": result.cars,
+        "sensing": sensing_record(result),
         "csv_columns": {csv_name(label): {name: COLUMN_UNITS.get(name, "?")
                                            for name in tr.columns()}
                         for label, tr in result.runs.items()},

@@ -86,6 +86,7 @@ _TABLES: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
                "on_zero_speed": ((str,), "'raise' or 'coast'")},
     "physics": {"timestep": (_NUM, _NUM_NAME), "latency": (_NUM, _NUM_NAME),
                 "seed": ((int,), "an integer"),
+                "sensing": ((str,), "'shared' or 'physics_only'"),
                 "noise_std": ((list,), "a list of 4 numbers (x, y, theta, psi)"),
                 "tyre": ((str,), "'contact' or 'magic_formula'"),
                 "tyre_preset": ((str,), "a vehicle preset name (e.g. 'paper', 'f1tenth')"),

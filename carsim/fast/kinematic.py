@@ -5,8 +5,9 @@
 per instant the state (the measurement is the state: ideal sensors), the controller
 (:func:`carsim.fast.control.update`) and the plant's RK4 over the command profile, operation
 for operation as ``KinematicPlant.advance`` writes them, so that the logs are the Python
-loop's bit for bit (tests/test_fast_kinematic.py). :func:`run_kinematic_fast` is its
-Python driver; failures re-run the Python loop for its exception, as the physics driver
+loop's bit for bit (tests/test_fast_kinematic.py). A plant with a sensor model
+(:mod:`carsim.sensing`: noise or latency) runs the Python loop (``loops`` says
+``"python"``). :func:`run_kinematic_fast` is its Python driver; failures re-run the Python loop for its exception, as the physics driver
 does.
 """
 
@@ -103,6 +104,9 @@ def unsupported_reason(controller: object, plant: object) -> str | None:
         return f"plant {type(plant).__name__} is not the kinematic plant"
     if type(controller) is not DFLController:
         return f"controller {type(controller).__name__} is not DFLController"
+    if not plant.ideal_sensors:
+        return ("the plant measures through the car's sensor model (noise or latency,"
+                " physics.sensing = 'shared'); the compiled kinematic loop has ideal sensors")
     if reference_arrays(controller.reference) is None:
         return (f"reference {type(controller.reference).__name__} is not a built-in kind"
                 " (nor one rescaled)")

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 from carsim.errors import ConfigurationError, check_finite
+from carsim.sensing import DEFAULT_SENSING, SensorConfig, check_sensing, sensor_config
 from carsim.timing import control_steps
 
 if TYPE_CHECKING:
@@ -182,6 +183,12 @@ class PhysicsConfig:
     seed : int
         Seed of the noise generator, in 0 .. :data:`MAX_SEED` (re-seeded at every
         :meth:`MujocoPlant.reset`, so a run is reproducible bit for bit).
+    sensing : "shared" or "physics_only"
+        Which sampled runs measure through this sensor model (noise, latency, seed;
+        :mod:`carsim.sensing`): ``"shared"`` (default) every one — the sampled ideal run and
+        the single-track car see the MuJoCo car's noise draw for draw and its latency, so
+        that the distances between them measure physics only; ``"physics_only"`` the MuJoCo
+        car alone. The continuous-time ideal run is noise-free either way.
     rolling_radius : "contact", "geometric" or float
         Wheel radius used to convert speed to wheel angular speed: ``"contact"`` measures
         each wheel's effective radius (hub height above its contact point) in the settled
@@ -261,6 +268,7 @@ float, optional
     noise_std: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     latency: float = 0.0
     seed: int = 0
+    sensing: str = DEFAULT_SENSING
     rolling_radius: str | float = "contact"
     steering: str = "servo"
     steer_feedforward: bool = True
@@ -334,6 +342,7 @@ float, optional
                 "physics.contact_timeconst and contact_solref both set the tyre contact time"
                 " constant; give one of them")
         self._check_tyre()
+        check_sensing(self.sensing)
         if self.steering not in STEERING_MODES:
             raise ConfigurationError(
                 f"steering {self.steering!r} is not one of {STEERING_MODES}")
@@ -361,6 +370,11 @@ float, optional
             raise ConfigurationError(f"tilt_limit {self.tilt_limit!r} rad must be in (0, pi)")
         if self.airborne_limit <= 0.0 or self.settle_time < 0.0:
             raise ConfigurationError("airborne_limit must be > 0 and settle_time >= 0")
+
+    @property
+    def sensor(self) -> SensorConfig:
+        """The sensor model of ``noise_std``, ``latency`` and ``seed`` (:mod:`carsim.sensing`)."""
+        return sensor_config(self.noise_std, self.latency, self.seed)
 
     def _check_tyre(self) -> None:
         from carsim.vehicle.presets import PRESETS

@@ -3,7 +3,8 @@
 :class:`MujocoPlant` resolves the model's components by name, settles the car
 (:mod:`carsim.physics.calibration`), and per control period runs the per-step loop
 (:meth:`MujocoPlant._run`), the failure checks (:mod:`carsim.physics.checks`) and the
-sensor model (latency ring, noise, heading unwrap). The ``"linkage"`` steering variant is
+sensor model (latency ring, heading unwrap; the noise is :mod:`carsim.sensing`'s, the one
+every plant's measurement can go through). The ``"linkage"`` steering variant is
 the subclass :class:`~carsim.physics.linkage.LinkagePlant`; it overrides the steering hooks
 (``_bind_steering``, ``_place_steering``, ``_read_block``, ``_psi_of``, ``_sensor_psi``,
 ``_true_psi``) and sets ``_linkage`` (:attr:`StepViews.linkage`), which the per-step loop
@@ -43,6 +44,7 @@ from carsim.physics.model import build_model, find
 from carsim.physics.steps import drive_target, linkage_targets, servo_targets
 from carsim.physics.tyres import make_tyres
 from carsim.plant import Command, Measurement
+from carsim.sensing import Sensor
 from carsim.timing import control_steps
 
 _TWO_PI = 2.0 * math.pi
@@ -246,8 +248,10 @@ class MujocoPlant:
         self._cos_tilt = math.cos(cfg.tilt_limit)
         self._contacts = ContactWatch(m, d, self._tyres, self._chassis_geoms,
                                       cfg.airborne_limit)
-        self._noise = tuple(float(s) for s in cfg.noise_std)
-        self._noisy = any(s > 0.0 for s in self._noise)
+        #: The sensor model's noise (:mod:`carsim.sensing`); the delay is the ring below.
+        self.sensor = Sensor(cfg.sensor)
+        self._noise = self.sensor.noise_std
+        self._noisy = self.sensor.noisy
 
         self._tau_cache: dict[int, list[float]] = {}
         cal = self.calibration = settle(
@@ -361,7 +365,7 @@ class MujocoPlant:
         self._nstep = 0
         self._contacts.reset()
         self._airborne = False
-        self._rng = np.random.default_rng(self.config.seed)
+        self.sensor.reset()
         self._cmd_speed, self._cmd_psi = float(speed), float(state.psi)
         self._last_cmd: Command | None = None
         self._last_n = 0
@@ -399,6 +403,11 @@ class MujocoPlant:
         h = self._heading
         theta = h + ((yaw - h + math.pi) % _TWO_PI - math.pi)
         return _car_state(x, y, theta, self._true_psi(q))
+
+    @property
+    def ideal_sensors(self) -> bool:
+        """The measurement is the true state (no noise, no latency)."""
+        return not self._noisy and not self._latency_steps
 
     def qpos(self) -> np.ndarray:
         """Copy of the model's generalized positions, shape (nq,), logged for rendering."""
@@ -543,16 +552,9 @@ class MujocoPlant:
         return Measurement(nstep * self.timestep, blk[0], blk[1], h, self._psi_of(blk))
 
     def _measure(self, blk: Sequence[float], step: int) -> Measurement:
-        """The sensor model: a block of sensor values seen at physics step ``step``."""
-        x, y = blk[0], blk[1]
+        """The sensor model (:mod:`carsim.sensing`) on a block of sensor values seen at
+        physics step ``step``: the heading unwrapped, then the noise."""
         self._meas_theta += _wrap(math.atan2(blk[4], blk[3]) - self._meas_theta)
-        theta = self._meas_theta
-        psi = self._psi_of(blk)
-        if self._noisy:
-            e = self._rng.standard_normal(4)
-            sx, sy, st, sp = self._noise
-            x += sx * float(e[0])
-            y += sy * float(e[1])
-            theta += st * float(e[2])
-            psi += sp * float(e[3])
+        x, y, theta, psi = self.sensor.measure(blk[0], blk[1], self._meas_theta,
+                                               self._psi_of(blk))
         return Measurement(step * self.timestep, x, y, theta, psi)

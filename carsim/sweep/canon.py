@@ -19,6 +19,7 @@ import numpy as np
 
 from carsim.controllers import ControllerSpec
 from carsim.scenario import Scenario
+from carsim.sensing import DEFAULT_SENSING
 from carsim.vehicle.options import SingleTrackConfig
 
 #: Scenario fields that do not change what a run computes (``plants`` is a default of the
@@ -32,6 +33,11 @@ _ADDED_PHYSICS: dict[str, Any] = {
     "chassis_com_x": None, "chassis_yaw_inertia": None, "wheel_mass": None,
     "wheel_spin_inertia": None, "drive_speed_limit": None, "tyre": "contact",
     "tyre_preset": "paper", "tyre_relaxation": None}
+#: ``physics.sensing`` is left out at its default only on a point without noise and latency:
+#: there the sampled runs measure the true state whatever it says, so such stores' rows keep
+#: their keys; on a noisy or delayed point the default gave the sampled ideal run the car's
+#: sensor model, a different run from the one stored before the key existed.
+_SENSING_DEFAULT = DEFAULT_SENSING
 
 
 def to_plain(obj: Any) -> Any:
@@ -65,7 +71,8 @@ def scenario_json(sc: Scenario) -> str:
 
     Fields added to :class:`Scenario` and its ``PhysicsConfig`` after stores existed
     (:data:`_ADDED`, :data:`_ADDED_PHYSICS`) are left out while they hold their default, so
-    that those stores' rows keep their keys.
+    that those stores' rows keep their keys; ``physics.sensing`` only where it changes
+    nothing (:data:`_SENSING_DEFAULT`).
     """
     plain = to_plain(sc)
     for key in _LABELS:
@@ -76,6 +83,8 @@ def scenario_json(sc: Scenario) -> str:
     for key, default in _ADDED_PHYSICS.items():
         if getattr(sc.physics, key) == default:
             plain["physics"].pop(key, None)
+    if sc.physics.sensing == _SENSING_DEFAULT and sc.physics.sensor.ideal:
+        plain["physics"].pop("sensing", None)
     return json.dumps(plain, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 

@@ -21,7 +21,8 @@ Both then pass through the car's steering-rate, steering-angle and acceleration 
 :func:`~carsim.vehicle.single_track.acceleration_constraints`). The state is integrated by
 scipy's ``solve_ivp`` over each period (continuous within it). The measurement is the
 rear-axle midpoint ``(x - l_r cos psi, y - l_r sin psi)``, the heading ``psi`` and the
-steering angle ``delta``.
+steering angle ``delta``, through the sensor model (:mod:`carsim.sensing`) when one is
+given.
 """
 
 from __future__ import annotations
@@ -29,13 +30,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from carsim.errors import ConfigurationError, SimulationError
 from carsim.kinematics import CarParams, CarState
 from carsim.plant import Command, Measurement
+from carsim.sensing import DelayLine, Sensor, SensorConfig
 from carsim.vehicle.params import VehicleParams
 from carsim.vehicle.single_track import (
     Mode,
@@ -93,6 +95,11 @@ class SingleTrackPlant:
         20 ms servo lag of the MuJoCo car's steering and drive.
     method : str, optional
         ``solve_ivp`` method; :data:`METHODS` by default.
+    sensor : SensorConfig, optional
+        The sensor model its measurements go through (:mod:`carsim.sensing`; the MuJoCo
+        car's with ``physics.sensing = "shared"``). None or an ideal one: the measurement is
+        the state. With latency the state at the delayed instant is integrated from the
+        start of the period that holds it (same integrator and tolerances).
     """
 
     params: CarParams
@@ -102,6 +109,7 @@ class SingleTrackPlant:
     steer_gain: float = 50.0
     speed_gain: float = 50.0
     method: str | None = None
+    sensor: SensorConfig | None = None
     _x: list[float] = field(init=False, default_factory=list)
     _t: float = field(init=False, default=0.0)
     _diag: dict[str, float] = field(init=False, default_factory=dict)
@@ -128,6 +136,10 @@ class SingleTrackPlant:
         self._rhs = st_rhs if self.model == "st" else std_rhs
         self._method = self.method or METHODS[self.model]
         self._diag = dict.fromkeys(DIAGNOSTICS, 0.0)
+        cfg = self.sensor
+        self._sensor = Sensor(cfg) if cfg is not None and not cfg.ideal else None
+        self._delay: DelayLine[list[float]] | None = (
+            DelayLine(cfg.latency) if cfg is not None and cfg.latency > 0.0 else None)
 
     # -- the protocol -------------------------------------------------------------------
 
@@ -153,23 +165,23 @@ class SingleTrackPlant:
         self._t = 0.0
         self._diag = dict.fromkeys(DIAGNOSTICS, 0.0)
         self._update_diag(x, None, [])
+        if self._sensor is not None:
+            self._sensor.reset()
+        if self._delay is not None:
+            self._delay.reset(0.0, list(x))
         return self._measure()
 
     def advance(self, command: Command, duration: float) -> Measurement:
-        from scipy.integrate import solve_ivp  # scipy dominates carsim's import time
-
-        def rhs(tau: float, x: np.ndarray) -> list[float]:
-            xs = x.tolist()  # Python floats: math on them is faster than on numpy scalars
-            return self._rhs(xs, self._inputs(command, tau, xs)[:2], self.vehicle, self.mode)
-
-        sol = solve_ivp(rhs, (0.0, duration), self._x, method=self._method, rtol=RTOL,
-                        atol=ATOL)
+        sol = self._solve(self._x, command, duration)
         self._t = command.t + duration
         if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
             raise SimulationError(self._t, f"single-track integration failed: {sol.message}")
+        start = self._x
         self._x = sol.y[:, -1].tolist()
         steps = list(zip(sol.t.tolist(), sol.y.T.tolist(), strict=True))
         self._update_diag(self._x, command, steps, duration)
+        if self._delay is not None:
+            self._delay.push(command.t, duration, start, command, self._x)
         return self._measure()
 
     def true_state(self) -> CarState:
@@ -181,6 +193,30 @@ class SingleTrackPlant:
         return dict(self._diag)
 
     # -- helpers ------------------------------------------------------------------------
+
+    def _solve(self, x0: list[float], command: Command, duration: float) -> Any:
+        """``solve_ivp``'s solution from ``x0`` over ``duration`` [s] of ``command``."""
+        from scipy.integrate import solve_ivp  # scipy dominates carsim's import time
+
+        def rhs(tau: float, x: np.ndarray) -> list[float]:
+            xs = x.tolist()  # Python floats: math on them is faster than on numpy scalars
+            return self._rhs(xs, self._inputs(command, tau, xs)[:2], self.vehicle, self.mode)
+
+        return solve_ivp(rhs, (0.0, duration), x0, method=self._method, rtol=RTOL, atol=ATOL)
+
+    def _delayed(self, x0: list[float], command: object, tau: float) -> list[float]:
+        """The state ``tau`` [s] into a recorded period (for the delay line)."""
+        assert isinstance(command, Command)
+        sol = self._solve(x0, command, tau)
+        if not sol.success:
+            raise SimulationError(command.t + tau,
+                                  f"single-track integration failed: {sol.message}")
+        return list(sol.y[:, -1].tolist())
+
+    @property
+    def ideal_sensors(self) -> bool:
+        """The measurement is the true state (no sensor model, or an ideal one)."""
+        return self._sensor is None
 
     def state(self) -> list[float]:
         """The model's state at the CoM now, CommonRoad's order (a copy)."""
@@ -236,6 +272,18 @@ class SingleTrackPlant:
         d["yaw_rate"] = x[5]
         d["lateral_acceleration"] = lateral_acceleration(x, f)
 
+    def _rear_axle(self, x: Sequence[float]) -> tuple[float, float, float, float]:
+        """``(x, y, theta, psi)`` of the rear-axle midpoint of state ``x``."""
+        px, py, delta, _, psi = x[:5]
+        lr = self.vehicle.l_r
+        return px - lr * math.cos(psi), py - lr * math.sin(psi), psi, delta
+
     def _measure(self) -> Measurement:
-        s = self.true_state()
-        return Measurement(self._t, s.x, s.y, s.theta, s.psi)
+        if self._sensor is None:
+            s = self.true_state()
+            return Measurement(self._t, s.x, s.y, s.theta, s.psi)
+        t, x = self._t, self._x
+        if self._delay is not None:
+            t, x = self._delay.at(t, self._delayed)
+        mx, my, mth, mpsi = self._sensor.measure(*self._rear_axle(x))
+        return Measurement(t, mx, my, mth, mpsi)
