@@ -32,12 +32,12 @@ _ADDED: dict[str, Any] = {"vehicle": None, "single_track": SingleTrackConfig(),
 _ADDED_PHYSICS: dict[str, Any] = {
     "chassis_com_x": None, "chassis_yaw_inertia": None, "wheel_mass": None,
     "wheel_spin_inertia": None, "drive_speed_limit": None, "tyre": "contact",
-    "tyre_preset": "paper", "tyre_relaxation": None}
-#: ``physics.sensing`` is left out at its default only on a point without noise and latency:
-#: there the sampled runs measure the true state whatever it says, so such stores' rows keep
-#: their keys; on a noisy or delayed point the default gave the sampled ideal run the car's
-#: sensor model, a different run from the one stored before the key existed.
-_SENSING_DEFAULT = DEFAULT_SENSING
+    "tyre_preset": "paper", "tyre_relaxation": None, "sensing": DEFAULT_SENSING}
+#: Added physics fields left out at their default only on a point without noise and
+#: latency. ``sensing``: there the sampled runs measure the true state whatever it says, so
+#: such stores' rows keep their keys; on a noisy or delayed point its default gives the
+#: sampled ideal run the car's sensor model, another run than the one stored before.
+_ADDED_IF_IDEAL_SENSORS = frozenset({"sensing"})
 
 
 def to_plain(obj: Any) -> Any:
@@ -71,8 +71,8 @@ def scenario_json(sc: Scenario) -> str:
 
     Fields added to :class:`Scenario` and its ``PhysicsConfig`` after stores existed
     (:data:`_ADDED`, :data:`_ADDED_PHYSICS`) are left out while they hold their default, so
-    that those stores' rows keep their keys; ``physics.sensing`` only where it changes
-    nothing (:data:`_SENSING_DEFAULT`).
+    that those stores' rows keep their keys (those of :data:`_ADDED_IF_IDEAL_SENSORS` only
+    on a point without noise and latency, where they change nothing).
     """
     plain = to_plain(sc)
     for key in _LABELS:
@@ -80,11 +80,10 @@ def scenario_json(sc: Scenario) -> str:
     for key, default in _ADDED.items():
         if getattr(sc, key) == default:
             plain.pop(key, None)
+    ideal = sc.physics.sensor.ideal
     for key, default in _ADDED_PHYSICS.items():
-        if getattr(sc.physics, key) == default:
+        if getattr(sc.physics, key) == default and (ideal or key not in _ADDED_IF_IDEAL_SENSORS):
             plain["physics"].pop(key, None)
-    if sc.physics.sensing == _SENSING_DEFAULT and sc.physics.sensor.ideal:
-        plain["physics"].pop("sensing", None)
     return json.dumps(plain, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
