@@ -13,6 +13,10 @@ error, so the paper's design procedure -- the same poles, in 1/s -- gives the sa
 the scaled car, and the scaled closed loop is the original one magnified by ``lambda``
 (``tests/test_scaling.py`` checks both). A faster manoeuvre is a separate choice: the
 sweeps' ``speed_scale`` replays the reference faster with the gains held.
+
+A baseline controller's parameters (``[controller]``: lookahead distances, speeds, weights)
+scale by their units (:meth:`carsim.controllers.ControllerSpec.scaled`): lengths and speeds
+by ``lambda``, times unchanged, so that its scaled closed loop is the magnified one too.
 """
 
 from __future__ import annotations
@@ -44,7 +48,8 @@ def scale_geometry(sc: Scenario, length: float) -> Scenario:
                                  goal_tolerance=sc.policy.goal_tolerance * length)
     return sc.with_(reference=ScaledReference(sc.reference, length),
                     initial=CarState(s0.x * length, s0.y * length, s0.theta, s0.psi),
-                    u1=sc.u1 * length, p1=sc.p1 * length, policy=policy)
+                    u1=sc.u1 * length, p1=sc.p1 * length, policy=policy,
+                    control=sc.control.scaled(length=length))
 
 
 def scale_to_car(sc: Scenario, params: CarParams, vehicle: VehicleParams | None,

@@ -18,13 +18,14 @@ discretised with a zero-order hold over the control period (``scipy.linalg.expm`
 infinite-horizon discrete LQR gain from ``scipy.linalg.solve_discrete_are``; the car's
 yaw rate ``w = v tan(psi) / L`` gives the steering ``psi = atan(L w / v)``. The gain is
 scheduled on ``(v_r, w_r)``, rounded to :data:`SCHEDULE_STEP` (a table, not a DARE per
-call).
+call; the steps are parameters, scaled with the car like the speeds and rates they round).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -33,8 +34,8 @@ from carsim.controllers.path import ref_heading, ref_yaw_rate, wrap
 from carsim.errors import ConfigurationError, check_finite
 from carsim.plant import Measurement
 
-#: Rounding of the scheduling variables v_r [m/s] and w_r [rad/s]: one DARE solve per
-#: 0.01 of either (about 180 on the lane change, one on the circle), not one per call.
+#: Default rounding of the scheduling variables v_r [m/s] and w_r [rad/s]: one DARE solve
+#: per 0.01 of either (about 180 on the lane change, one on the circle), not one per call.
 SCHEDULE_STEP = 1e-2
 #: Speed below which the steering holds the reference's (``atan(L w / v)`` is singular) [m/s].
 MIN_SPEED = 1e-3
@@ -71,13 +72,22 @@ class KinematicLQR:
         State weights on e_x [1/m^2], e_y [1/m^2], e_th [1/rad^2], >= 0.
     r_speed, r_yaw_rate : float
         Input weights on the speed [s^2/m^2] and yaw-rate [s^2/rad^2] corrections, > 0.
+    speed_step, yaw_rate_step : float
+        Rounding of the scheduling variables ``v_r`` [m/s] and ``w_r`` [rad/s], > 0.
     """
+
+    #: Each parameter's dimension ``(a, b)``: m^a s^b (:meth:`ControllerSpec.scaled`).
+    SCALING: ClassVar[dict[str, tuple[int, int]]] = {
+        "q_along": (-2, 0), "q_lateral": (-2, 0), "r_speed": (-2, 2), "r_yaw_rate": (0, 2),
+        "speed_step": (1, -1), "yaw_rate_step": (0, -1)}
 
     q_along: float = 1.0
     q_lateral: float = 1.0
     q_heading: float = 1.0
     r_speed: float = 1.0
     r_yaw_rate: float = 1.0
+    speed_step: float = SCHEDULE_STEP
+    yaw_rate_step: float = SCHEDULE_STEP
     _scenario: ScenarioView | None = field(init=False, default=None, repr=False)
     _gains: dict[tuple[int, int], np.ndarray] = field(init=False, default_factory=dict,
                                                       repr=False)
@@ -85,10 +95,13 @@ class KinematicLQR:
 
     def __post_init__(self) -> None:
         check_finite("lqr", q_along=self.q_along, q_lateral=self.q_lateral,
-                     q_heading=self.q_heading, r_speed=self.r_speed, r_yaw_rate=self.r_yaw_rate)
+                     q_heading=self.q_heading, r_speed=self.r_speed, r_yaw_rate=self.r_yaw_rate,
+                     speed_step=self.speed_step, yaw_rate_step=self.yaw_rate_step)
         if min(self.q_along, self.q_lateral, self.q_heading) < 0 or min(
                 self.r_speed, self.r_yaw_rate) <= 0:
             raise ConfigurationError("lqr: the q weights must be >= 0 and the r weights > 0")
+        if min(self.speed_step, self.yaw_rate_step) <= 0:
+            raise ConfigurationError("lqr: speed_step and yaw_rate_step must be > 0")
 
     def reset(self, scenario: ScenarioView, first: Measurement) -> None:
         """Keep the scenario; the gain table starts empty."""
@@ -98,12 +111,13 @@ class KinematicLQR:
     def gain(self, v_r: float, w_r: float) -> np.ndarray:
         """The scheduled gain at ``(v_r, w_r)``, shape (2, 3)."""
         assert self._scenario is not None, "reset first"
-        key = (round(v_r / SCHEDULE_STEP), round(w_r / SCHEDULE_STEP))
+        dv, dw = self.speed_step, self.yaw_rate_step
+        key = (round(v_r / dv), round(w_r / dw))
         k = self._gains.get(key)
         if k is None:
             q = np.diag([self.q_along, self.q_lateral, self.q_heading])
             r = np.diag([self.r_speed, self.r_yaw_rate])
-            k = self._gains[key] = lqr_gain(key[0] * SCHEDULE_STEP, key[1] * SCHEDULE_STEP,
+            k = self._gains[key] = lqr_gain(key[0] * dv, key[1] * dw,
                                             self._scenario.control_period, q, r)
         return k
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from carsim.controllers.base import Drive, ScenarioView
 from carsim.controllers.path import PathTable, speed_command
@@ -36,6 +37,10 @@ class PurePursuit:
         The nearest path point is searched among the reference's points within this
         time of the current one [s] (a path that comes back on itself is not confused).
     """
+
+    #: Each parameter's dimension ``(a, b)``: m^a s^b (:meth:`ControllerSpec.scaled`).
+    SCALING: ClassVar[dict[str, tuple[int, int]]] = {
+        "lookahead": (1, 0), "lookahead_time": (0, 1), "speed_gain": (0, -1), "window": (0, 1)}
 
     lookahead: float = 1.5
     lookahead_time: float = 0.0

@@ -63,6 +63,16 @@ def parameter_names(cls: type) -> tuple[str, ...]:
                  if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
 
 
+def parameter_defaults(cls: type) -> dict[str, Any]:
+    """The constructor arguments of a controller class that have defaults, with them."""
+    if dataclasses.is_dataclass(cls):
+        return {f.name: f.default for f in dataclasses.fields(cls)
+                if f.init and f.default is not dataclasses.MISSING}
+    sig = inspect.signature(cls)
+    return {p.name: p.default for p in sig.parameters.values()
+            if p.default is not inspect.Parameter.empty}
+
+
 @dataclass(frozen=True)
 class ControllerSpec:
     """Which controller a scenario runs, and its parameters.
@@ -114,10 +124,35 @@ class ControllerSpec:
             raise ConfigurationError(
                 f"[controller] kind = {self.kind!r}: {type(exc).__name__}: {exc}") from None
 
+    def scaled(self, length: float = 1.0, time: float = 1.0) -> ControllerSpec:
+        """This controller for a scenario with lengths times ``length`` and times ``time``.
+
+        A parameter the class's ``SCALING`` table (``{name: (a, b)}``: its unit is
+        m^a s^b) names is multiplied by ``length**a * time**b``, given or default; a class
+        without the table (the DFL, whose gains are poles in 1/s and live in the
+        scenario's ``[gains]``, or a user class that declares none) is returned as is.
+        ``scale_geometry`` (``[car] scale_to_car``) passes ``length``; a sweep's
+        ``speed_scale = s`` with ``scale_gains`` passes ``time = 1 / s``.
+        """
+        if length == 1.0 and time == 1.0 or self.kind == DFL_KIND:
+            return self
+        cls = controller_class(self.kind)
+        table = getattr(cls, "SCALING", None)
+        if not table:
+            return self
+        given = dict(self.params)
+        defaults = parameter_defaults(cls)
+        for name, (a, b) in table.items():
+            value = given.get(name, defaults.get(name))
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                given[name] = float(value) * length**a * time**b
+        return ControllerSpec(self.kind, tuple(given.items()))
+
     def describe(self) -> str:
         """One line: the kind and its parameters."""
         args = ", ".join(f"{k}={v!r}" for k, v in self.params)
         return f"{self.kind}({args})" if args else self.kind
 
 
-__all__ = ["BUILTIN", "DFL_KIND", "ControllerSpec", "controller_class", "parameter_names"]
+__all__ = ["BUILTIN", "DFL_KIND", "ControllerSpec", "controller_class", "parameter_defaults",
+           "parameter_names"]

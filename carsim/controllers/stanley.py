@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from carsim.controllers.base import Drive, ScenarioView
 from carsim.controllers.path import PathTable, speed_command, wrap
@@ -41,6 +42,10 @@ class Stanley:
     window : float
         Time window of the nearest-point search [s] (see :class:`PurePursuit`).
     """
+
+    #: Each parameter's dimension ``(a, b)``: m^a s^b (:meth:`ControllerSpec.scaled`).
+    SCALING: ClassVar[dict[str, tuple[int, int]]] = {
+        "k": (0, -1), "k_soft": (1, -1), "speed_gain": (0, -1), "window": (0, 1)}
 
     k: float = 1.0
     k_soft: float = 1.0

@@ -130,7 +130,8 @@ def time_scaled(sc: Scenario, s: float, scale_horizon: bool,
     horizon rounded to a whole number of control periods). With ``scale_gains`` the error
     poles are ``s`` times the base's (coefficients ``c2 s, c1 s^2, c0 s^3``): the paper's
     design procedure for the faster manoeuvre, under which the ideal closed loop is the base's
-    in the clock ``s t``.
+    in the clock ``s t``; a baseline controller's times then scale by ``1 / s`` (its rates
+    and speeds by ``s``: :meth:`carsim.controllers.ControllerSpec.scaled`).
     """
     changes: dict[str, Any] = {"reference": TimeScaledReference(sc.reference, s),
                                "u1": sc.u1 * s, "p1": sc.p1 * s * s}
@@ -139,6 +140,7 @@ def time_scaled(sc: Scenario, s: float, scale_horizon: bool,
             return (c[0] * s, c[1] * s * s, c[2] * s * s * s)
 
         changes["gains"] = Gains(faster(sc.gains.x), faster(sc.gains.y))
+        changes["control"] = sc.control.scaled(time=1.0 / s)  # a baseline's times and rates
     if scale_horizon:
         periods = max(1, round(sc.horizon / s / sc.control_period))
         changes["horizon"] = periods * sc.control_period
