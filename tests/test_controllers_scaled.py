@@ -18,8 +18,8 @@ from carsim.trajectory import Trajectory
 #: the same operations up to the scale factor's rounding, over a few hundred periods).
 SCALED_RUN_RTOL = 1e-9
 #: A controller left at its unscaled parameters drives another path: at least this far
-#: from the magnified one somewhere on the run [m].
-UNSCALED_DEPARTURE = 1e-3
+#: from the magnified one somewhere on the run [m] (0.34 m for pure pursuit in 6 s).
+UNSCALED_DEPARTURE = 1e-2
 LAMBDA = 2.5
 
 
