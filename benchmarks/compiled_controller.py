@@ -109,7 +109,7 @@ def main() -> None:
     calls = 100_000
 
     def kernel_calls() -> None:
-        for i in range(calls):
+        for _ in range(calls):
             _kernel(1.0, 2.0, 0.1, 0.2, 0.5, 0.5)
 
     per_call = best(kernel_calls, args.repeat) / calls

@@ -7,8 +7,8 @@ per instant the state (the measurement is the state: ideal sensors), the control
 for operation as ``KinematicPlant.advance`` writes them, so that the logs are the Python
 loop's bit for bit (tests/test_fast_kinematic.py). A plant with a sensor model
 (:mod:`carsim.sensing`: noise or latency) runs the Python loop (``loops`` says
-``"python"``). :func:`run_kinematic_fast` is its Python driver; failures re-run the Python loop for its exception, as the physics driver
-does.
+``"python"``). :func:`run_kinematic_fast` is its Python driver; failures re-run the
+Python loop for its exception, as the physics driver does.
 """
 
 from __future__ import annotations
