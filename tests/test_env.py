@@ -74,6 +74,8 @@ def _episode_with_dfl(env: TrackEnv, seed: int | None = None):
     ("single_track", {}),
     ("physics", {}),
     ("physics", {"noise_std": (0.01, 0.01, 0.005, 0.0), "latency": 0.02, "seed": 3}),
+    # the shared sensor model (physics.sensing = "shared"): the ideal car's noise and latency
+    ("kinematic", {"noise_std": (0.01, 0.01, 0.005, 0.0), "latency": 0.015, "seed": 3}),
 ])
 def test_an_episode_of_the_papers_controller_is_carsim_run_bit_for_bit(
         plant: str, physics: dict) -> None:
