@@ -102,6 +102,17 @@ def test_run_keys_hold_sensing_only_where_it_changes_a_run() -> None:
         assert '"sensing":"shared"' in canon.scenario_json(noisy)
 
 
+def test_sensing_is_a_sweep_axis() -> None:
+    from carsim.sweep.resolve import points
+    from carsim.sweep.spec import parse_sweep
+
+    spec = parse_sweep({"base": "lane_change", "set": {"horizon": 1.0, "physics.latency": 0.02},
+                        "axes": {"physics.sensing": ["shared", "physics_only"]}})
+    shared, only = (p.scenario for p in points(spec))
+    assert (shared.physics.sensing, only.physics.sensing) == ("shared", "physics_only")
+    assert canon.scenario_json(shared) != canon.scenario_json(only)
+
+
 def test_the_banner_says_which_runs_get_the_sensor_model() -> None:
     banner = run_banner(lane(noise_std=NOISE, latency=0.02, seed=SEED), "both")
     assert "sensing: noise std (x, y, theta, psi) = (0.002, 0.003, 0.001, 0.0005), latency" \
