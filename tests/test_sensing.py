@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from carsim.cli import run_banner
 from carsim.errors import ConfigurationError
-from carsim.experiment import run_scenario
+from carsim.experiment import make_kinematic_plant, run_scenario
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarParams, CarState
 from carsim.plant import Command
@@ -19,6 +19,7 @@ from carsim.report import metrics_document
 from carsim.scenario import Scenario, get_scenario
 from carsim.scenario_file import scenario_from_dict
 from carsim.sensing import DelayLine, Sensor, SensorConfig
+from carsim.simulate import run_sampled
 from carsim.sweep import canon
 from carsim.trajectory import Trajectory
 
@@ -42,6 +43,12 @@ def noise_of(traj: Trajectory, lag: int = 0) -> np.ndarray:
     """Measurement minus the true state ``lag`` instants earlier (the initial one before)."""
     idx = np.maximum(np.arange(len(traj.t)) - lag, 0)
     return traj.measured - traj.state[idx]
+
+
+def sampled(sc: Scenario) -> Trajectory:
+    """The sampled ideal run of ``sc`` as run_scenario builds it (Python loop)."""
+    return run_sampled(sc.controller(), make_kinematic_plant(sc), sc.initial, sc.u1, sc.p1,
+                       sc.horizon, sc.control_period, "kinematic-sampled")
 
 
 def expected_noise(n: int, seed: int = SEED) -> np.ndarray:
@@ -125,14 +132,10 @@ def test_the_banner_says_which_runs_get_the_sensor_model() -> None:
 def test_kinematic_plant_measures_noise_then_the_state_a_latency_earlier() -> None:
     """Latency two periods: the measurement at t_k is the state logged at t_{k-2}, bit for
     bit, plus the seed's noise."""
-    sc = lane(horizon=1.0, noise_std=NOISE, latency=0.02, seed=SEED)
-    result = run_scenario(sc, "kinematic")
-    traj = result.runs["kinematic-sampled"]
-    assert result.loops["kinematic-sampled"] == "python"
-    assert result.sensed == ("kinematic-sampled",)
+    traj = sampled(lane(horizon=1.0, noise_std=NOISE, latency=0.02, seed=SEED))
     np.testing.assert_allclose(noise_of(traj, lag=2), expected_noise(len(traj.t)), rtol=0,
                                atol=READBACK)
-    clean = run_scenario(lane(horizon=1.0, latency=0.02), "kinematic").runs["kinematic-sampled"]
+    clean = sampled(lane(horizon=1.0, latency=0.02))
     np.testing.assert_array_equal(clean.measured[2:], clean.state[:-2])
     np.testing.assert_array_equal(clean.measured[:3], np.tile(clean.state[0], (3, 1)))
 
@@ -141,7 +144,7 @@ def test_kinematic_latency_inside_a_period_is_the_state_at_the_delayed_instant()
     """Latency 15 ms at a 10 ms period: the measurement at t_k is the car at t_k - 15 ms,
     checked against scipy integrating the logged commands."""
     sc = lane(horizon=1.0, latency=0.015)
-    traj = run_scenario(sc, "kinematic").runs["kinematic-sampled"]
+    traj = sampled(sc)
     L, T = sc.params.L, sc.control_period
 
     def rhs(tau: float, q: np.ndarray, cmd: Command) -> list[float]:
@@ -189,6 +192,7 @@ def test_the_ideal_run_and_the_car_see_the_same_noise_draw_for_draw() -> None:
     np.testing.assert_allclose(noise_of(kin, lag=3), want, rtol=0, atol=READBACK)
     np.testing.assert_allclose(noise_of(car, lag=3), want, rtol=0, atol=READBACK)
     assert result.sensed == ("kinematic-sampled", "physics")
+    assert result.loops == {"kinematic-sampled": "python", "physics": "compiled"}
     doc = metrics_document(result)
     assert doc["sensing"] == {
         "mode": "shared", "noise_std": list(NOISE), "latency": 0.03, "seed": SEED,
