@@ -199,7 +199,7 @@ def draw_noise(plant: MujocoPlant, count: int) -> np.ndarray:
 
     The same stream as ``count`` measurements taking 4 standard normals each.
     """
-    return plant.sensor.draw(count)
+    return plant._sensor.draw(count)
 
 
 __all__ = ["LoopConstants", "LoopState", "draw_noise", "loop_constants", "loop_state",

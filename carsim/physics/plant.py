@@ -248,10 +248,10 @@ class MujocoPlant:
         self._cos_tilt = math.cos(cfg.tilt_limit)
         self._contacts = ContactWatch(m, d, self._tyres, self._chassis_geoms,
                                       cfg.airborne_limit)
-        #: The sensor model's noise (:mod:`carsim.sensing`); the delay is the ring below.
-        self.sensor = Sensor(cfg.sensor)
-        self._noise = self.sensor.noise_std
-        self._noisy = self.sensor.noisy
+        # The sensor model's noise (carsim.sensing); its delay is the ring of _run.
+        self._sensor = Sensor(cfg.sensor)
+        self._noise = self._sensor.noise_std
+        self._noisy = self._sensor.noisy
 
         self._tau_cache: dict[int, list[float]] = {}
         cal = self.calibration = settle(
@@ -365,7 +365,7 @@ class MujocoPlant:
         self._nstep = 0
         self._contacts.reset()
         self._airborne = False
-        self.sensor.reset()
+        self._sensor.reset()
         self._cmd_speed, self._cmd_psi = float(speed), float(state.psi)
         self._last_cmd: Command | None = None
         self._last_n = 0
@@ -555,6 +555,6 @@ class MujocoPlant:
         """The sensor model (:mod:`carsim.sensing`) on a block of sensor values seen at
         physics step ``step``: the heading unwrapped, then the noise."""
         self._meas_theta += _wrap(math.atan2(blk[4], blk[3]) - self._meas_theta)
-        x, y, theta, psi = self.sensor.measure(blk[0], blk[1], self._meas_theta,
+        x, y, theta, psi = self._sensor.measure(blk[0], blk[1], self._meas_theta,
                                                self._psi_of(blk))
         return Measurement(step * self.timestep, x, y, theta, psi)
