@@ -124,9 +124,10 @@ class Sensor:
         self.latency = config.latency
         self.reset()
 
-    def reset(self) -> None:
-        """Re-seed the generator (a plant's reset does, so that each run repeats)."""
-        self._rng = np.random.default_rng(self.config.seed)
+    def reset(self, seed: int | None = None) -> None:
+        """Re-seed the generator with ``seed`` (default: the config's); a plant's reset
+        does, so that each run repeats."""
+        self._rng = np.random.default_rng(self.config.seed if seed is None else seed)
 
     def measure(self, x: float, y: float, theta: float,
                 psi: float) -> tuple[float, float, float, float]:

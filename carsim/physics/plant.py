@@ -365,7 +365,7 @@ class MujocoPlant:
         self._nstep = 0
         self._contacts.reset()
         self._airborne = False
-        self._sensor.reset()
+        self._sensor.reset(self.config.seed)  # read here: carsim.threads reuses plants
         self._cmd_speed, self._cmd_psi = float(speed), float(state.psi)
         self._last_cmd: Command | None = None
         self._last_n = 0
