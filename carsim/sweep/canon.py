@@ -19,6 +19,7 @@ import numpy as np
 
 from carsim.controllers import ControllerSpec
 from carsim.scenario import Scenario
+from carsim.sensing import DEFAULT_SENSING
 from carsim.vehicle.options import SingleTrackConfig
 
 #: Scenario fields that do not change what a run computes (``plants`` is a default of the
@@ -31,7 +32,12 @@ _ADDED: dict[str, Any] = {"vehicle": None, "single_track": SingleTrackConfig(),
 _ADDED_PHYSICS: dict[str, Any] = {
     "chassis_com_x": None, "chassis_yaw_inertia": None, "wheel_mass": None,
     "wheel_spin_inertia": None, "drive_speed_limit": None, "tyre": "contact",
-    "tyre_preset": "paper", "tyre_relaxation": None}
+    "tyre_preset": "paper", "tyre_relaxation": None, "sensing": DEFAULT_SENSING}
+#: Added physics fields left out at their default only on a point without noise and
+#: latency. ``sensing``: there the sampled runs measure the true state whatever it says, so
+#: such stores' rows keep their keys; on a noisy or delayed point its default gives the
+#: sampled ideal run the car's sensor model, another run than the one stored before.
+_ADDED_IF_IDEAL_SENSORS = frozenset({"sensing"})
 
 
 def to_plain(obj: Any) -> Any:
@@ -65,7 +71,8 @@ def scenario_json(sc: Scenario) -> str:
 
     Fields added to :class:`Scenario` and its ``PhysicsConfig`` after stores existed
     (:data:`_ADDED`, :data:`_ADDED_PHYSICS`) are left out while they hold their default, so
-    that those stores' rows keep their keys.
+    that those stores' rows keep their keys (those of :data:`_ADDED_IF_IDEAL_SENSORS` only
+    on a point without noise and latency, where they change nothing).
     """
     plain = to_plain(sc)
     for key in _LABELS:
@@ -73,8 +80,9 @@ def scenario_json(sc: Scenario) -> str:
     for key, default in _ADDED.items():
         if getattr(sc, key) == default:
             plain.pop(key, None)
+    ideal = sc.physics.sensor.ideal
     for key, default in _ADDED_PHYSICS.items():
-        if getattr(sc.physics, key) == default:
+        if getattr(sc.physics, key) == default and (ideal or key not in _ADDED_IF_IDEAL_SENSORS):
             plain["physics"].pop(key, None)
     return json.dumps(plain, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
