@@ -207,34 +207,26 @@ def run_sampled(controller: LoopController, plant: Plant, initial: CarState, u1:
     return log(n)
 
 
-def run_continuous(controller: LoopController, initial: CarState, u1: float, p1: float,
-                   horizon: float, period: float,
-                   label: str = KINEMATIC.runs[0].label) -> Trajectory:
-    """Integrate the ideal closed loop (11)+(17)+(27) in continuous time.
+#: What a segment solver returns: ``(status, message, t_end, y_end, steering, dense)``:
+#: ``status`` as ``solve_ivp``'s (0 reached the end, 1 stopped at a terminal event, < 0
+#: failed, with ``message``), the time [s] and state (6,) it stopped at, whether the
+#: steering event stopped it, and its dense output (callable: times (n,) -> states (6, n)).
+SegmentResult = tuple[int, str, float, np.ndarray, bool, "Callable[[np.ndarray], np.ndarray]"]
+#: ``solve(coast, t0, s0, t_bound)``: integrate the closed loop from ``(t0, s0)`` towards
+#: ``t_bound`` with the tracking law (or the coasting law if ``coast``), stopping at the
+#: speed event (``|u1|`` through ``min_speed``, downwards when tracking, upwards when
+#: coasting) or the steering event (``|tanh w|`` up to ``1 - steering_margin``).
+SegmentSolver = Callable[[bool, float, np.ndarray, float], SegmentResult]
+#: ``log(controller, segments, t_grid, horizon, label, check_finite)``: the run's log.
+ContinuousLog = Callable[[DFLController, list[Segment], np.ndarray, float, str, bool],
+                         Trajectory]
 
-    A controller other than :class:`DFLController` has no continuous-time law: its
-    "continuous" run is the sampled loop through the ideal plant (the same as its sampled
-    kinematic run, so its ``sampling_*`` metrics are zero by construction).
 
-    The law is evaluated at every integrator stage; the result is sampled (dense output) at
-    the grid ``0, period, ..., horizon``. The singularity policy acts at the instant
-    ``|u1|`` reaches ``min_speed`` (an integration event): parked runs stay put afterwards,
-    coasting runs integrate the coasting law until ``|u1|`` is back above ``min_speed``.
-
-    Parameters and returns as :func:`run_sampled` (``period`` only sets the output grid).
-    An exception raised during the integration carries the log of the segments integrated
-    until then, sampled on the grid (see :func:`take_partial`).
-    """
+def scipy_segment_solver(controller: DFLController) -> SegmentSolver:
+    """The segment solver of the reference run: scipy's DOP853 calling the Python law."""
     from scipy.integrate import solve_ivp  # only here: scipy dominates carsim's import time
 
-    if not isinstance(controller, DFLController):
-        return run_sampled(controller, KinematicPlant(controller.params), initial, u1, p1,
-                           horizon, period, label)
-    check_initial(controller, initial, u1)
-    t_grid = time_grid(horizon, period)
     params = controller.params
-    w0 = w_from_steering(initial.psi, params.M)
-    controller.reset(Measurement(0.0, initial.x, initial.y, initial.theta, initial.psi), u1, p1)
     min_speed = controller.policy.min_speed
 
     def rhs_track(t: float, s: np.ndarray) -> tuple[float, ...]:
@@ -258,6 +250,56 @@ def run_continuous(controller: LoopController, initial: CarState, u1: float, p1:
     steering_event.terminal = True  # type: ignore[attr-defined]
     steering_event.direction = -1.0  # type: ignore[attr-defined]
 
+    def solve(coast: bool, t0: float, s0: np.ndarray, t_bound: float) -> SegmentResult:
+        speed_event.direction = 1.0 if coast else -1.0  # type: ignore[attr-defined]
+        sol = solve_ivp(rhs_coast if coast else rhs_track, (t0, t_bound), s0,
+                        method="DOP853", rtol=CONTINUOUS_RTOL, atol=CONTINUOUS_ATOL,
+                        dense_output=True, events=(speed_event, steering_event))
+        return (sol.status, sol.message, float(sol.t[-1]), sol.y[:, -1].copy(),
+                bool(len(sol.t_events[1])), sol.sol)
+
+    return solve
+
+
+def run_continuous(controller: LoopController, initial: CarState, u1: float, p1: float,
+                   horizon: float, period: float,
+                   label: str = KINEMATIC.runs[0].label) -> Trajectory:
+    """Integrate the ideal closed loop (11)+(17)+(27) in continuous time.
+
+    A controller other than :class:`DFLController` has no continuous-time law: its
+    "continuous" run is the sampled loop through the ideal plant (the same as its sampled
+    kinematic run, so its ``sampling_*`` metrics are zero by construction).
+
+    The law is evaluated at every integrator stage; the result is sampled (dense output) at
+    the grid ``0, period, ..., horizon``. The singularity policy acts at the instant
+    ``|u1|`` reaches ``min_speed`` (an integration event): parked runs stay put afterwards,
+    coasting runs integrate the coasting law until ``|u1|`` is back above ``min_speed``.
+
+    This is the reference form (scipy's DOP853 calling the Python law);
+    :func:`carsim.fast.continuous.run_continuous_fast` is its compiled form.
+
+    Parameters and returns as :func:`run_sampled` (``period`` only sets the output grid).
+    An exception raised during the integration carries the log of the segments integrated
+    until then, sampled on the grid (see :func:`take_partial`).
+    """
+    if not isinstance(controller, DFLController):
+        return run_sampled(controller, KinematicPlant(controller.params), initial, u1, p1,
+                           horizon, period, label)
+    return integrate_continuous(controller, initial, u1, p1, horizon, period, label,
+                                scipy_segment_solver(controller), continuous_log)
+
+
+def integrate_continuous(controller: DFLController, initial: CarState, u1: float, p1: float,
+                         horizon: float, period: float, label: str, solve: SegmentSolver,
+                         log: ContinuousLog) -> Trajectory:
+    """:func:`run_continuous` of a :class:`DFLController` through the segment solver
+    ``solve`` and the logger ``log``: the policy between segments is applied here."""
+    check_initial(controller, initial, u1)
+    t_grid = time_grid(horizon, period)
+    params = controller.params
+    w0 = w_from_steering(initial.psi, params.M)
+    controller.reset(Measurement(0.0, initial.x, initial.y, initial.theta, initial.psi), u1, p1)
+
     segments: list[Segment] = []
     s0 = np.array([initial.x, initial.y, initial.theta, w0, u1, p1])
     t0, mode = 0.0, "track"
@@ -266,19 +308,15 @@ def run_continuous(controller: LoopController, initial: CarState, u1: float, p1:
             if mode == "stopped":
                 segments.append((t0, horizon, s0.copy()))
                 break
-            rhs = rhs_track if mode == "track" else rhs_coast
-            speed_event.direction = -1.0 if mode == "track" else 1.0  # type: ignore[attr-defined]
-            sol = solve_ivp(rhs, (t0, horizon), s0, method="DOP853", rtol=CONTINUOUS_RTOL,
-                            atol=CONTINUOUS_ATOL, dense_output=True,
-                            events=(speed_event, steering_event))
-            if sol.status < 0:
-                raise SimulationError(float(sol.t[-1]),
-                                      f"continuous integration failed: {sol.message}")
-            segments.append((t0, float(sol.t[-1]), sol.sol))
-            if sol.status == 0:
+            status, message, t_end, y_end, steering, dense = solve(mode == "coast", t0, s0,
+                                                                   horizon)
+            if status < 0:
+                raise SimulationError(t_end, f"continuous integration failed: {message}")
+            segments.append((t0, t_end, dense))
+            if status == 0:
                 break
-            t0, s0 = float(sol.t[-1]), sol.y[:, -1].copy()
-            if len(sol.t_events[1]):  # the same policy as the sampled loop: park or raise
+            t0, s0 = t_end, y_end
+            if steering:  # the same policy as the sampled loop: park or raise
                 controller.steering_limit(t0, *s0)
                 s0[4] = s0[5] = 0.0
                 mode = "stopped"
@@ -296,14 +334,14 @@ def run_continuous(controller: LoopController, initial: CarState, u1: float, p1:
     except Exception as exc:
         done_segments = segments or [(0.0, 0.0, s0.copy())]
         reached = done_segments[-1][1]
-        attach_partial(exc, lambda: _continuous_log(
+        attach_partial(exc, lambda: log(
             controller, done_segments, t_grid[t_grid <= reached + 1e-12], horizon, label,
-            check_finite=False))
+            False))
         raise
-    return _continuous_log(controller, segments, t_grid, horizon, label)
+    return log(controller, segments, t_grid, horizon, label, True)
 
 
-def _continuous_log(controller: DFLController, segments: list[Segment],
+def continuous_log(controller: DFLController, segments: list[Segment],
                     t_grid: np.ndarray, horizon: float, label: str,
                     check_finite: bool = True) -> Trajectory:
     """Sample the integrated segments on ``t_grid`` and evaluate the law there."""
@@ -341,6 +379,8 @@ def _continuous_log(controller: DFLController, segments: list[Segment],
                       inputs, ref, params.M, None, {}, tuple(controller.events))
 
 
-__all__ = ["PARTIAL_ATTRIBUTE", "SIGNAL_PREFIX", "LoopController", "attach_partial",
-           "check_initial", "run_continuous",
-           "run_sampled", "take_partial", "time_grid"]
+__all__ = ["PARTIAL_ATTRIBUTE", "SIGNAL_PREFIX", "ContinuousLog", "LoopController",
+           "SegmentResult", "SegmentSolver", "attach_partial", "check_initial",
+           "continuous_log", "integrate_continuous", "run_continuous", "run_sampled",
+           "scipy_segment_solver",
+           "take_partial", "time_grid"]
