@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from carsim.console import ProgressFn
 from carsim.errors import CarsimError, ConfigurationError, failure_fields
-from carsim.fast.dispatch import run_sampled_auto
+from carsim.fast.dispatch import run_continuous_auto, run_sampled_auto
 from carsim.kinematic_plant import KinematicPlant
 from carsim.metrics import Metric, agreement_metrics, tracking_metrics
 from carsim.physics.config import PhysicsConfig
@@ -25,7 +25,7 @@ from carsim.roster import (
     resolve,
 )
 from carsim.scenario import Scenario
-from carsim.simulate import run_continuous, run_sampled, take_partial
+from carsim.simulate import run_sampled, take_partial
 from carsim.trajectory import Trajectory
 
 __all__ = ["PlantChoice", "RunResult", "RunFailedError", "Failure", "run_scenario",
@@ -297,8 +297,8 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
             if not run.sampled:
 
                 def continuous(label: str = label) -> Trajectory:
-                    return run_continuous(sc.controller(), sc.initial, sc.u1, sc.p1,
-                                          sc.horizon, sc.control_period, label)
+                    return run_continuous_auto(sc.controller(), sc.initial, sc.u1, sc.p1,
+                                               sc.horizon, sc.control_period, label)
 
                 timed(label, continuous)
                 continue

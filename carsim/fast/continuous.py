@@ -78,7 +78,7 @@ def dense_steps_of(dense: Any) -> DenseSteps:
                       np.array([p.F for p in parts], dtype=float))
 
 
-class _Fallback(Exception):
+class _FallbackError(Exception):
     """The compiled run cannot finish this run; the reference form runs it."""
 
 
@@ -104,7 +104,7 @@ def compiled_segment_solver(controller: DFLController) -> SegmentSolver:
             1.0 if coast else -1.0, float(t0), np.ascontiguousarray(s0, dtype=float),
             float(t_bound), CONTINUOUS_RTOL, CONTINUOUS_ATOL)
         if status not in (dop853.REACHED, dop853.EVENT):
-            raise _Fallback(dop853.STATUS_TEXT[status])
+            raise _FallbackError(dop853.STATUS_TEXT[status])
         return (0 if status == dop853.REACHED else 1, "", float(t_end), y_end, bool(steering),
                 DenseSteps(ts, t_old, h, y_old, F))
 
@@ -154,7 +154,7 @@ def continuous_log_fast(controller: DFLController, segments: list[Segment],
     params = controller.params
     arrays = reference_arrays(controller.reference)
     if arrays is None:
-        raise _Fallback(f"reference {type(controller.reference).__name__} is not built-in")
+        raise _FallbackError(f"reference {type(controller.reference).__name__} is not built-in")
     kind, rp, breaks, coef, wrap = arrays
     n = len(t_grid)
     states = np.empty((n, dop853.NY))
@@ -181,7 +181,7 @@ def continuous_log_fast(controller: DFLController, segments: list[Segment],
     if not grid_inputs(kind, rp, breaks, coef, wrap, _gains(controller), params.L, params.M,
                        controller.policy.min_speed, t_c, states, float(stopped_from), inputs,
                        psi):
-        raise _Fallback("reference sampled outside its time range")
+        raise _FallbackError("reference sampled outside its time range")
     state = np.column_stack([states[:, :3], psi])
     ref = reference_log(controller.reference, t_grid)
     return Trajectory(label, t_grid, state, state.copy(), states[:, 3:6][:, [1, 2, 0]],
@@ -211,7 +211,7 @@ def run_continuous_fast(controller: DFLController, initial: CarState, u1: float,
     try:
         return integrate_continuous(controller, initial, u1, p1, horizon, period, label,
                                     compiled_segment_solver(controller), continuous_log_fast)
-    except _Fallback:
+    except _FallbackError:
         return run_continuous(controller, initial, u1, p1, horizon, period, label)
 
 

@@ -23,7 +23,7 @@ from carsim.controller import DFLController
 from carsim.kinematic_plant import KinematicPlant
 from carsim.kinematics import CarState
 from carsim.plant import Plant
-from carsim.simulate import LoopController, run_sampled
+from carsim.simulate import LoopController, run_continuous, run_sampled
 from carsim.trajectory import Trajectory
 
 #: Environment variable choosing the loop: ``auto`` (default) or ``python``.
@@ -102,4 +102,37 @@ def run_sampled_auto(controller: LoopController, plant: Plant, initial: CarState
                        progress), "python"
 
 
-__all__ = ["COMPILED_PLANT", "LOOP_ENV", "compiled_unavailable", "run_sampled_auto", "say"]
+def run_continuous_auto(controller: LoopController, initial: CarState, u1: float, p1: float,
+                        horizon: float, period: float, label: str,
+                        note: NoteFn | None = None) -> Trajectory:
+    """:func:`carsim.simulate.run_continuous`, compiled where it can be.
+
+    :func:`carsim.fast.continuous.run_continuous_fast` for the DFL on a built-in reference
+    (its solution agrees with the reference form's to the integration's rounding, not bit
+    for bit), the reference form (scipy calling the Python law) otherwise, with a one-line
+    ``note`` why, except under ``CARSIM_LOOP=python``. A controller other than the DFL has
+    no continuous-time law and keeps its sampled route, as in ``run_continuous``.
+    """
+    if not isinstance(controller, DFLController):
+        return run_continuous(controller, initial, u1, p1, horizon, period, label)
+    why: str | None
+    if os.environ.get(LOOP_ENV, "auto") == "python":
+        why = f"{LOOP_ENV}=python"
+    else:
+        try:
+            from carsim.fast import continuous
+        except ImportError as exc:
+            why = f"the compiled integrator cannot be loaded: {exc}"
+        else:
+            why = continuous.unsupported_reason(controller)
+            if why is None:
+                return continuous.run_continuous_fast(controller, initial, u1, p1, horizon,
+                                                      period, label)
+    if not why.startswith(LOOP_ENV):
+        (note if note is not None else say)(
+            f"carsim: the {label} run uses scipy's integrator: {why}")
+    return run_continuous(controller, initial, u1, p1, horizon, period, label)
+
+
+__all__ = ["COMPILED_PLANT", "LOOP_ENV", "compiled_unavailable", "run_continuous_auto",
+           "run_sampled_auto", "say"]

@@ -250,10 +250,7 @@ def integrate_segment(coast: bool, kind: int, rp: np.ndarray, breaks: np.ndarray
         for i in range(n):
             tmp[i] = f[i] / scale[i]
         d1 = _rms(tmp)
-        if d0 < 1e-5 or d1 < 1e-5:
-            h0 = 1e-6
-        else:
-            h0 = 0.01 * d0 / d1
+        h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
         h0 = min(h0, interval)
         for i in range(n):
             ytmp[i] = y[i] + h0 * f[i]

@@ -17,7 +17,7 @@ import numpy as np
 
 from carsim.errors import ControllerSingularityError, SimulationError, failure_fields
 from carsim.experiment import RunFailedError, RunResult, run_scenario
-from carsim.fast.dispatch import run_sampled_auto
+from carsim.fast.dispatch import run_continuous_auto, run_sampled_auto
 from carsim.metrics import Metric, agreement_metrics, check_tolerances, contact_of, tracking_metrics
 from carsim.roster import (
     DEFAULT_PLANTS,
@@ -32,7 +32,6 @@ from carsim.roster import (
     resolve,
 )
 from carsim.scenario import Scenario
-from carsim.simulate import run_continuous
 from carsim.sweep.timescale import lateral_acceleration
 from carsim.threads import cached_physics_plant
 from carsim.vehicle.presets import preset
@@ -89,8 +88,8 @@ def _run_alone(sc: Scenario, kind: PlantKind, run: RunKind) -> dict[str, Metric]
         traj, _ = run_sampled_auto(sc.controller(), resolve(kind.factory)(sc), sc.initial,
                                    sc.u1, sc.p1, sc.horizon, sc.control_period, run.label)
     else:
-        traj = run_continuous(sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon,
-                              sc.control_period, run.label)
+        traj = run_continuous_auto(sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon,
+                                   sc.control_period, run.label)
     metrics = tracking_metrics(traj, run.prefix, sc.steady_seconds, sc.reference.goal)
     return {m.name: m for m in metrics}
 
