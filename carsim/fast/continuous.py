@@ -164,25 +164,27 @@ def continuous_log_fast(controller: DFLController, segments: list[Segment],
         if seg is segments[-1][2]:
             idx = np.flatnonzero(~done)
         if len(idx):
+            # The grid and the segments are in time order: idx is a range of the grid.
+            i0, i1 = int(idx[0]), int(idx[-1]) + 1
+            assert i1 - i0 == len(idx)
             if isinstance(seg, np.ndarray):
-                states[idx] = seg
+                states[i0:i1] = seg
             else:
-                part = np.empty((len(idx), dop853.NY))
                 d = dense_steps_of(seg)
                 dop853.dense_log(d.ts, d.t_old, d.h, d.y_old, d.F,
-                                 np.minimum(t_grid[idx], end), part)
-                states[idx] = part
-            done[idx] = True
+                                 np.minimum(t_grid[i0:i1], end), states[i0:i1])
+            done[i0:i1] = True
     if check_finite and not np.all(np.isfinite(states)):
         raise SimulationError(horizon, "continuous closed loop produced non-finite states")
-    inputs, psi = np.empty((n, 2)), np.empty(n)
+    state = np.empty((n, 4))
+    state[:, :3] = states[:, :3]
+    inputs, psi = np.empty((n, 2)), state[:, 3]
     stopped_from = next((s for s, _, seg in segments if isinstance(seg, np.ndarray)), math.inf)
     t_c = np.ascontiguousarray(t_grid, dtype=float)
     if not grid_inputs(kind, rp, breaks, coef, wrap, _gains(controller), params.L, params.M,
                        controller.policy.min_speed, t_c, states, float(stopped_from), inputs,
                        psi):
         raise _FallbackError("reference sampled outside its time range")
-    state = np.column_stack([states[:, :3], psi])
     ref = reference_log(controller.reference, t_grid)
     return Trajectory(label, t_grid, state, state.copy(), states[:, 3:6][:, [1, 2, 0]],
                       inputs, ref, params.M, None, {}, tuple(controller.events))
