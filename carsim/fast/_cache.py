@@ -25,9 +25,9 @@ _HERE = Path(__file__).resolve().parent
 
 #: The package's modules that import numba (the compiled code and what it calls); the
 #: pure-Python one (dispatch) are left out so that editing them recompiles nothing.
-COMPILED_SOURCES = ("_cache.py", "control.py", "guard.py", "jit.py", "kernels.py",
-                    "kinematic.py", "loop.py", "mjbind.py", "plant.py", "pyctl.py",
-                    "reference.py")
+COMPILED_SOURCES = ("_cache.py", "continuous.py", "control.py", "dop853.py", "guard.py",
+                    "jit.py", "kernels.py", "kinematic.py", "loop.py", "mjbind.py", "plant.py",
+                    "pyctl.py", "reference.py")
 #: Plain-Python modules outside the package whose functions carsim.fast compiles (the one
 #: source of a formula both loops use), relative to this directory: in the stamp too, and
 #: their compiled functions cached with it.
