@@ -93,20 +93,24 @@ def compiled_segment_solver(controller: DFLController) -> SegmentSolver:
         raise ValueError(f"reference {type(controller.reference).__name__} is not a built-in"
                          " kind; check unsupported_reason first")
     kind, rp, breaks, coef, wrap = arrays
-    gains = _gains(controller)
-    L, M = controller.params.L, controller.params.M
+    law = (kind, rp, breaks, coef, wrap, _gains(controller), float(controller.params.L),
+           float(controller.params.M))
     min_speed = controller.policy.min_speed
     steer_bound = 1.0 - controller.policy.steering_margin
 
     def solve(coast: bool, t0: float, s0: np.ndarray, t_bound: float) -> SegmentResult:
-        status, t_end, y_end, steering, ts, t_old, h, y_old, F = dop853.integrate_segment(
-            coast, kind, rp, breaks, coef, wrap, gains, L, M, min_speed, steer_bound,
-            1.0 if coast else -1.0, float(t0), np.ascontiguousarray(s0, dtype=float),
-            float(t_bound), CONTINUOUS_RTOL, CONTINUOUS_ATOL)
+        status, t_end, y_end, steering, ts, steps = dop853.integrate_segment(
+            coast, law, min_speed, steer_bound, 1.0 if coast else -1.0, float(t0),
+            np.ascontiguousarray(s0, dtype=float), float(t_bound), CONTINUOUS_RTOL,
+            CONTINUOUS_ATOL)
         if status not in (dop853.REACHED, dop853.EVENT):
             raise _FallbackError(dop853.STATUS_TEXT[status])
+        m, ny = len(steps), dop853.NY
+        dense = DenseSteps(ts, steps[:, 0].copy(), steps[:, 1].copy(),
+                           np.ascontiguousarray(steps[:, 2:2 + ny]),
+                           np.ascontiguousarray(steps[:, 2 + ny:]).reshape(m, dop853.N_POWER, ny))
         return (0 if status == dop853.REACHED else 1, "", float(t_end), y_end, bool(steering),
-                DenseSteps(ts, t_old, h, y_old, F))
+                dense)
 
     return solve
 
