@@ -15,12 +15,14 @@ continuous run and the control period of the physics run), interleaved in this o
 The table gives each run's CPU time and the two ratios to the physics run (target of the
 compiled one: <= 0.1), with the largest difference between the compiled and scipy's
 states. Then (``--threads``) ``--runs`` compiled continuous runs of one scenario on 1 and
-2 threads, wall clock: the compiled run releases the GIL.
+2 threads, wall clock (the integration, dense output and law on the grid release the GIL);
+and (``--compile``) numba's compile cost of the continuous run in fresh processes.
 
 Usage (``PYTHONPATH=<repo>``)::
 
     python benchmarks/continuous_speed.py                    # full horizons, best of 3
     python benchmarks/continuous_speed.py --horizon 20 --repeat 5 --threads
+    python benchmarks/continuous_speed.py --no-ratios --compile
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -104,16 +109,49 @@ def bench_threads(name: str, runs: int) -> None:
         return run_continuous_fast(sc.controller(), *args)
 
     one(0)
-    walls = {}
+    walls, cores = {}, {}
     for n in (1, 2):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with ThreadPoolExecutor(n) as pool:
             list(pool.map(one, range(runs)))
         walls[n] = time.perf_counter() - t0
+        cores[n] = (time.process_time() - c0) / walls[n]
     print(f"\n## {runs} compiled continuous runs of {name} (wall clock,"
           f" load {os.getloadavg()[0]:.1f})\n")
     print(f"1 thread {walls[1]:.3f} s, 2 threads {walls[2]:.3f} s:"
-          f" speed-up {walls[1] / walls[2]:.2f}x")
+          f" speed-up {walls[1] / walls[2]:.2f}x (cores the process got: {cores[1]:.2f},"
+          f" {cores[2]:.2f}; the machine's other load decides the second)")
+
+
+_PROBE = """
+import time
+t0, c0 = time.perf_counter(), time.process_time()
+from carsim.fast.continuous import run_continuous_fast
+from carsim.scenario import get_scenario
+t1, c1 = time.perf_counter(), time.process_time()
+sc = get_scenario("lane_change").with_(horizon=1.0)
+run_continuous_fast(sc.controller(), sc.initial, sc.u1, sc.p1, sc.horizon, 0.01, "k")
+t2, c2 = time.perf_counter(), time.process_time()
+print(t1 - t0, c1 - c0, t2 - t1, c2 - c1)
+"""
+
+
+def bench_compile() -> None:
+    """The numba compile of the continuous run in fresh processes: an empty cache, then a
+    second process reading it (import, then the first run; wall and CPU seconds)."""
+    print(f"\n## compile cost of the compiled continuous run (fresh processes,"
+          f" load {os.getloadavg()[0]:.1f})\n")
+    print("| process | import [s wall / CPU] | first run [s wall / CPU] |")
+    print("|---|---:|---:|")
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory() as cache:
+        env["NUMBA_CACHE_DIR"] = cache
+        for what in ("empty cache (compiles, writes the cache)",
+                     "second process (reads the cache)"):
+            out = subprocess.run([sys.executable, "-c", _PROBE], env=env, check=True,
+                                 capture_output=True, text=True).stdout.split()
+            t = [float(v) for v in out]
+            print(f"| {what} | {t[0]:.2f} / {t[1]:.2f} | {t[2]:.2f} / {t[3]:.2f} |")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -124,10 +162,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--threads", action="store_true", help="also the 1- vs 2-thread sweep")
     p.add_argument("--runs", type=int, default=16, help="runs of the thread sweep")
+    p.add_argument("--compile", action="store_true",
+                   help="also the numba compile cost (fresh processes, empty cache)")
+    p.add_argument("--no-ratios", action="store_true", help="skip the ratio table")
     args = p.parse_args(argv)
-    bench_ratios(args.scenarios, args.horizon, args.repeat)
+    if not args.no_ratios:
+        bench_ratios(args.scenarios, args.horizon, args.repeat)
     if args.threads:
         bench_threads("figure_eight", args.runs)
+    if args.compile:
+        bench_compile()
 
 
 if __name__ == "__main__":
