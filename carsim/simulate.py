@@ -4,7 +4,8 @@ Two forms:
 
 * :func:`run_continuous` — the ideal model (11) with the compensator and the law (27)
   evaluated continuously, integrated by scipy's DOP853 at tight tolerances; the paper's
-  setting.
+  setting (the reference form: :mod:`carsim.fast.continuous` is its compiled form, through
+  :func:`integrate_continuous` with its own segment solver and log).
 * :func:`run_sampled` — a sampled-data loop: the controller reads a measurement every
   control period and its command profile is applied until the next one (see
   :mod:`carsim.plant`). The same function drives the kinematic plant and the MuJoCo car, so
