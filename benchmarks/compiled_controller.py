@@ -24,9 +24,9 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 
 import numba
+from controllers_speed import best  # the same timing as the per-period table
 
 from carsim.controllers import ControllerSpec, Drive, PythonController
 from carsim.experiment import make_physics_plant
@@ -50,14 +50,6 @@ def _kernel(x: float, y: float, theta: float, psi: float, rx: float,
     return x - rx + theta, y - ry + psi
 
 
-def best(fn, repeat: int) -> float:
-    """Smallest wall time of ``repeat`` calls of ``fn`` [s]."""
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return min(out)
 
 
 def run(sc: Scenario, controller: object, want: str) -> None:
