@@ -102,8 +102,8 @@ def law(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray, wrap: n
             return OK, 0.0, 0.0, nev + 1
     c, s = math.cos(theta), math.sin(theta)
     L, M = cc.L, cc.M
-    b1, b2 = kernels.demanded_cs(kind, rp, breaks, coef, wrap, gains, t, x, y, c, s,
-                                 kernels.eta1_t(tw, L, M), u1, p1)
+    b1, b2 = kernels.demanded_inline(kind, rp, breaks, coef, wrap, gains, t, x, y, c, s,
+                                     kernels.eta1_t(tw, L, M), u1, p1)
     if math.isnan(b1) and kind == kernels.REF_WAYPOINTS:
         return ERR_REFERENCE, 0.0, 0.0, nev
     if slow:

@@ -31,24 +31,30 @@ jit_loop = numba.njit(cache=True, nogil=True, **_NO_NRT)  # type: ignore[call-ov
 
 
 
-def jit_with(fn: Any, inline: bool = False, **callees: Any) -> Any:
-    """:data:`jit` (:data:`jit_inline` if ``inline``) of the plain-Python function ``fn``,
-    its globals ``callees`` (by name) replaced by their compiled versions.
+def jit_with(fn: Any, inline: bool = False, loop: bool = False, name: str | None = None,
+             **callees: Any) -> Any:
+    """:data:`jit` (:data:`jit_inline` if ``inline``, :data:`jit_loop` if ``loop``) of the
+    plain-Python function ``fn``, its globals ``callees`` (by name) replaced by their
+    compiled versions; ``name`` the compiled function's ``__qualname__`` (default ``fn``'s).
 
     One source for a chain of plain functions (the Python loop calls them as they are):
     numba cannot call a Python function from compiled code, so ``fn`` is compiled from its
     own code object over a copy of its module's globals in which each callee is compiled.
+    A variant of a function that is compiled too (another callee swapped in) needs its own
+    ``name``: numba's disk cache files a function under its qualified name and first line,
+    so two functions of one source and one name would share (and overwrite) one entry.
     """
     glob = dict(fn.__globals__)
-    for name, compiled in callees.items():
-        if name not in glob:
-            raise NameError(f"jit_with: {fn.__qualname__} has no global {name!r}")
-        glob[name] = compiled
+    for key, compiled in callees.items():
+        if key not in glob:
+            raise NameError(f"jit_with: {fn.__qualname__} has no global {key!r}")
+        glob[key] = compiled
     clone = types.FunctionType(fn.__code__, glob, fn.__name__, fn.__defaults__,
                                fn.__closure__)
-    clone.__module__, clone.__qualname__ = fn.__module__, fn.__qualname__
+    clone.__module__ = fn.__module__
+    clone.__qualname__ = name if name is not None else fn.__qualname__
     clone.__doc__ = fn.__doc__
-    return (jit_inline if inline else jit)(clone)
+    return (jit_loop if loop else jit_inline if inline else jit)(clone)
 
 
 __all__ = ["jit", "jit_inline", "jit_loop", "jit_with"]

@@ -26,6 +26,7 @@ import numpy as np
 
 from carsim import law
 from carsim.fast.jit import jit as _jit
+from carsim.fast.jit import jit_with as _jit_with
 
 #: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).
 REF_KINDS = ("parking", "circle", "figure_eight", "lane_change", "waypoints", "shuttle")
@@ -271,6 +272,20 @@ def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                           gains[0], gains[1], gains[2], gains[3], gains[4], gains[5])
 
 
-__all__ = ["REF_KINDS", "beta_t", "coast_inputs_cs", "demanded_cs", "demanded_terms",
+# The loops' per-period copy of demanded_cs: the same sources, inlined in numba IR down to
+# the reference kind's sample. A call of a compiled function passes every array as seven
+# scalars on the stack (demanded_cs takes five arrays, ref_sample four, _base_sample three):
+# inlined, the period pays none of that, and numba compiles the chain once, into the loop.
+_base_sample_inline = _jit_with(_base_sample.py_func, inline=True,
+                                name="_base_sample_inline")
+_ref_sample_inline = _jit_with(ref_sample.py_func, inline=True, name="_ref_sample_inline",
+                               _base_sample=_base_sample_inline)
+#: :func:`demanded_cs`, inlined into the caller (the compiled loops' law).
+demanded_inline = _jit_with(demanded_cs.py_func, inline=True, name="demanded_inline",
+                            ref_sample=_ref_sample_inline)
+
+
+__all__ = ["REF_KINDS", "beta_t", "coast_inputs_cs", "demanded_cs", "demanded_inline",
+           "demanded_terms",
            "drift_terms_cs", "eta1_t", "hypot", "ref_log", "ref_sample", "tracking_inputs_cs",
            "z_coordinates_cs"]

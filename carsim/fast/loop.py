@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from carsim.console import ProgressFn
 from carsim.controller import DFLController
 from carsim.fast import guard
 from carsim.fast.control import ControllerConstants, controller_arrays, hand_back, update
-from carsim.fast.jit import jit_loop
+from carsim.fast.jit import jit_loop, jit_with
 from carsim.fast.mjbind import Binding, bind, timers_paused
 from carsim.fast.plant import (
     DIAG_NAMES,
@@ -55,6 +55,7 @@ from carsim.fast.plant import (
     finish,
     make_record,
     servo_period,
+    servo_period_contact,
     true_state,
     tyre_step_constants,
 )
@@ -136,6 +137,18 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
                 return st, k, nev
     meas0[0], meas0[1], meas0[2], meas0[3] = mx, my, mth, mpsi
     return OK, k1, nev
+
+
+#: :func:`closed_loop` for MuJoCo's contact tyres (``tc.on`` unset): the same source over
+#: :func:`carsim.fast.plant.servo_period_contact`, without the magic-formula tyre step.
+#: numba compiles a variant at its first call: a run compiles only the one it needs.
+closed_loop_contact = jit_with(closed_loop.py_func, loop=True, name="closed_loop_contact",
+                               servo_period=servo_period_contact)
+
+
+def loop_of(arr: PlantArrays) -> Any:
+    """The compiled loop variant for this plant's tyres."""
+    return closed_loop if arr.tc.on else closed_loop_contact
 
 
 # --------------------------------------------------------------------------- Python glue
@@ -306,11 +319,12 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     # With a progress callback the run is made of ~100 consecutive calls (as run_sampled
     # reports), else of one.
     chunk = max(1, n // 100) if progress is not None else n
+    run = loop_of(arr)
     status, k, nev = OK, 0, 0
     while status == OK and k < n:
         k1 = min(n, k + chunk)
         with timers_paused(), guard.installed():
-            status, k, nev = closed_loop(
+            status, k, nev = run(
                 b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
                 b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pc, ps,
                 ring, normals, kind, rp, breaks, coef, wrap, gains, cc, cs, t,
@@ -358,6 +372,6 @@ def sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
         last_command=last, last_steps=int(r["last_n"]) if last is not None else 0))
 
 
-__all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "plant_arrays", "plant_state",
+__all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "closed_loop_contact", "loop_of", "plant_arrays", "plant_state",
            "plant_unsupported_reason",
            "reference_log", "run_sampled_fast", "unsupported_reason"]

@@ -339,6 +339,20 @@ def servo_period(mp: int, dp: int, ctrl: np.ndarray, ncon: np.ndarray, contacts:
     return OK
 
 
+@_jit_inline
+def _no_tyre_step(tc: TyreStepConstants, ps: Record, sd: np.ndarray, qvel: np.ndarray,
+                  xaxis: np.ndarray, xpos: np.ndarray, xipos: np.ndarray, xfrc: np.ndarray,
+                  cvel: np.ndarray, scom: np.ndarray) -> None:
+    """:func:`tyre_step` of MuJoCo's contact tyres: nothing (``tc.on`` is unset)."""
+
+
+#: :func:`servo_period` for MuJoCo's contact tyres only (``tc.on`` unset): the same source
+#: without the magic-formula tyre step compiled in. A contact-tyre run compiles (and loads)
+#: only this much: the tyre step is most of the compiled loop's code.
+servo_period_contact = _jit_with(servo_period.py_func, inline=True,
+                                 name="servo_period_contact", tyre_step=_no_tyre_step)
+
+
 @_jit
 def servo_profile(pc: PlantConstants, cmds: np.ndarray, M: float, n: int,
                   out: np.ndarray) -> None:
@@ -527,6 +541,7 @@ def diagnostics(sd: np.ndarray, pc: PlantConstants, ps: Record, out: np.ndarray,
 __all__ = ["DIAG_NAMES", "OK", "PLANT_STATE", "STATUS_TEXT", "PlantConstants", "Record",
            "bicycle_angle", "check_contacts", "diagnostics", "drive_target", "finish",
            "linkage_targets", "make_record", "measure", "same_bits", "servo_period",
+           "servo_period_contact",
            "servo_profile", "servo_targets", "tanh_reusing", "true_state",
            "TyreStepConstants", "body_velocity", "forces_c", "tyre_step",
            "tyre_step_constants", "wheel_step"]
