@@ -8,6 +8,7 @@ checkout::
     python benchmarks/render_speed.py --quick    # default and no-MSAA rows, one preset (~15 s)
     python benchmarks/render_speed.py --video-only  # only the full 3001-frame video
     python benchmarks/render_speed.py --layers   # CPU ms per frame of each 2-D layer part
+    python benchmarks/render_speed.py --overlay  # the 2-D layer against the bare frame
 
 ``--video-only`` also runs against another checkout (``PYTHONPATH=/other/checkout``), so
 that two versions of :mod:`carsim.render` can be timed in turn on a loaded machine.
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import math
 import os
 import sys
 import tempfile
@@ -203,6 +205,47 @@ def layer_costs(phys: Trajectory, ghost: Trajectory) -> str:
     return f"2-D layer, CPU ms/frame over {LAYER_FRAMES} frames: " + ", ".join(out)
 
 
+#: Rounds of ``--overlay``: each times a batch of bare frames, then the same frames with the
+#: 2-D layer, then that layer alone (interleaved); the best round of each counts.
+OVERLAY_ROUNDS = 7
+
+
+def overlay_cost(phys: Trajectory, ghost: Trajectory) -> str:
+    """Wall and CPU ms per drawn chase frame: bare (no 2-D layer), with the 2-D layer, and
+    the layer alone on a rendered frame, interleaved; the layer's share of a frame.
+
+    CPU: this process's clock (all its threads, llvmpipe's included), at the clock's full
+    resolution; the layer alone runs on the calling thread only, so its CPU time is the
+    figure least disturbed by other tenants of the machine."""
+    goal = get_scenario("parking").reference.goal
+    times = frame_times(0.0, float(phys.t[-1]), 30.0)
+    with TrajectoryRenderer(phys, ghost=ghost, camera="chase", goal=goal, reuse=False) as full, \
+            TrajectoryRenderer(phys, ghost=ghost, camera="chase", goal=goal, reuse=False,
+                               overlay=False) as bare:
+        img = bare.frame(float(times[0]))  # warm-up of both GL contexts
+        full.frame(float(times[0]))
+        best = {"bare": [math.inf, math.inf], "with layer": [math.inf, math.inf],
+                "layer alone": [math.inf, math.inf]}
+        runs = {"bare": lambda tq: bare.frame(tq), "with layer": lambda tq: full.frame(tq),
+                "layer alone": lambda tq: full._draw_2d(img, tq)}
+        for b in range(OVERLAY_ROUNDS):
+            picks = times[(b + np.arange(BATCH_FRAMES) * 97) % times.size]
+            for name, fn in runs.items():
+                w0, c0 = time.perf_counter(), time.process_time()
+                for tq in picks:
+                    fn(float(tq))
+                wall = (time.perf_counter() - w0) / BATCH_FRAMES
+                cpu = (time.process_time() - c0) / BATCH_FRAMES
+                best[name] = [min(best[name][0], wall), min(best[name][1], cpu)]
+    (bw, bc), (fw, fc), (lw, lc) = best["bare"], best["with layer"], best["layer alone"]
+    return (f"2-D layer, chase 640 x 480, best of {OVERLAY_ROUNDS} interleaved rounds of"
+            f" {BATCH_FRAMES} drawn frames (load {os.getloadavg()[0]:.1f}): bare frame"
+            f" {1e3 * bw:.2f} ms wall / {1e3 * bc:.2f} ms CPU, with the layer {1e3 * fw:.2f} /"
+            f" {1e3 * fc:.2f} ms: +{1e3 * (fw - bw):.2f} ms wall"
+            f" ({(fw - bw) / bw:.1%} of the bare frame), +{1e3 * (fc - bc):.2f} ms CPU; the"
+            f" layer alone {1e3 * lw:.2f} ms wall ({lw / bw:.1%}), {1e3 * lc:.2f} ms CPU")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-full", action="store_true", help="skip the full 3001-frame video")
@@ -216,11 +259,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the full 3001-frame parking video (wall and CPU time)")
     ap.add_argument("--layers", action="store_true",
                     help="only the CPU time per frame of each part of the 2-D layer")
+    ap.add_argument("--overlay", action="store_true",
+                    help="only the 2-D layer's cost against the bare frame (interleaved)")
     args = ap.parse_args(argv)
     lines: list[str] = []
     if args.layers:
         phys, ghost, _ = parking_runs(args.synthetic)
         print(layer_costs(phys, ghost))
+        return 0
+    if args.overlay:
+        phys, ghost, _ = parking_runs(args.synthetic)
+        print(overlay_cost(phys, ghost))
         return 0
     if args.video_only:
         phys, ghost, what = parking_runs(args.synthetic)

@@ -650,3 +650,58 @@ def test_the_same_event_of_both_cars_is_shown_once() -> None:
     c = FrameEvent(33.02, "MuJoCo", "coast_end", "|u1| = 0.02 m/s")
     assert [(e.t, e.car, e.kind) for e in merge_events([c, b, a])] == [
         (29.82, "ideal, MuJoCo", "coast_start"), (33.02, "MuJoCo", "coast_end")]
+
+
+# --------------------------------------------------------------------------- 2-D layer caches
+
+
+def test_cached_text_is_the_text_imagedraw_draws() -> None:
+    """TextCache blends each string's mask as ImageDraw.text does: the same pixels, on the
+    first (rasterising) call and on the cached ones, for every anchor and sub-pixel start."""
+    from PIL import Image, ImageDraw
+
+    from carsim.render.overlay import load_font
+    from carsim.render.text import TextCache
+
+    rng = np.random.default_rng(7)
+    background = rng.integers(0, 256, (60, 200, 3), dtype=np.uint8)
+    cache = TextCache()
+    for font in (load_font(15), load_font(12)):
+        for text, xy, anchor, fill in [("time", (8, 8), None, (190, 190, 190)),
+                                       ("12.3 s", (150, 20), "ra", (250, 250, 250)),
+                                       ("1 m", (100.5, 40), "md", (255, 255, 255)),
+                                       ("goal \u00b5m", (3.25, 30.75), "lm", (235, 235, 235))]:
+            want = Image.fromarray(background.copy())
+            ImageDraw.Draw(want).text(xy, text, font=font, fill=fill, anchor=anchor)
+            for _ in range(2):  # rasterised, then from the cache
+                got = Image.fromarray(background.copy())
+                cache.text(ImageDraw.Draw(got), xy, text, font, fill, anchor=anchor)
+                assert np.array_equal(np.asarray(got), np.asarray(want)), (text, anchor)
+
+
+def test_inset_reduces_only_its_shapes_blocks_with_the_same_pixels() -> None:
+    """The deviation inset reduces only the supersampled blocks its shapes touch: every frame
+    is the full reduction's pixel for pixel."""
+    import mujoco
+
+    from carsim.render.inset import SUPERSAMPLE, DeviationInset
+    from carsim.render.overlay import load_font
+    from carsim.render.scene import CarShape
+
+    shape = CarShape.from_model(mujoco.MjModel.from_xml_path(str(DEFAULT_MODEL_PATH)))
+    run = synthetic_run()
+    phys = np.asarray(run.state, dtype=float)
+    ghost = phys + np.array([0.004, -0.003, 0.01, 0.02]) * np.sin(run.t)[:, None]
+    inset = DeviationInset(170, shape, (40, 90, 200), run.t, phys, ghost, load_font(12))
+
+    def full(region: np.ndarray, img: object, box: list[float]) -> None:
+        region[:] = np.asarray(img.reduce(SUPERSAMPLE))  # type: ignore[attr-defined]
+
+    reference = DeviationInset(170, shape, (40, 90, 200), run.t, phys, ghost, load_font(12))
+    reference._reduce = full  # type: ignore[method-assign]
+    for k in range(0, run.t.shape[0] - 1, 20):
+        got = np.zeros((180, 180, 3), dtype=np.uint8)
+        want = got.copy()
+        inset.draw(got, (5, 5), k, 0.3)
+        reference.draw(want, (5, 5), k, 0.3)
+        assert np.array_equal(got, want), k

@@ -98,6 +98,32 @@ def _rect(center: tuple[float, float], half: tuple[float, float], yaw: float) ->
                             center[1] + s * local[:, 0] + c * local[:, 1]])
 
 
+class _Extent:
+    """A PIL ``ImageDraw`` that also records the bounding box [px] of what it draws.
+
+    Only ``polygon`` and ``line`` (all the inset draws per frame); ``margin`` [px] is added
+    around every point, for the width of lines and outlines.
+    """
+
+    def __init__(self, draw: object) -> None:
+        self.draw = draw
+        self.box = [math.inf, math.inf, -math.inf, -math.inf]
+
+    def _add(self, xy: list[tuple[float, float]], margin: float) -> None:
+        b = self.box
+        for x, y in xy:
+            b[0], b[1] = min(b[0], x - margin), min(b[1], y - margin)
+            b[2], b[3] = max(b[2], x + margin), max(b[3], y + margin)
+
+    def polygon(self, xy: list[tuple[float, float]], width: int = 1, **kw: object) -> None:
+        self._add(xy, width + 2)
+        self.draw.polygon(xy, width=width, **kw)  # type: ignore[attr-defined]
+
+    def line(self, xy: list[tuple[float, float]], width: int = 1, **kw: object) -> None:
+        self._add(xy, width + 2)
+        self.draw.line(xy, width=width, **kw)  # type: ignore[attr-defined]
+
+
 class DeviationInset:
     """The inset of one run (see the module docstring).
 
@@ -146,6 +172,8 @@ class DeviationInset:
         self.bar_px = self.bar_m * self.k * self.px_per_m
         self.bar_label = f"{format_length(self.bar_m)} offset"
         self.background = self._background()
+        #: The background at the inset's size: the pixels no shape of a frame touches.
+        self.background_small = np.asarray(self.background.reduce(SUPERSAMPLE))
 
     def _background(self) -> Image.Image:
         """The static part at SUPERSAMPLE x size: opaque panel, label, scale bar."""
@@ -223,12 +251,12 @@ class DeviationInset:
         ss = SUPERSAMPLE
         lw = ss * max(1, round(n / 170))  # line width of the 170 px inset at 480 px
         img = self.background.copy()
-        draw = self._ImageDraw.Draw(img)
+        draw = _Extent(self._ImageDraw.Draw(img))
         ghost_rgb = _rgb(GHOST_RGBA)
         gap_rgb = _rgb(GAP_RGBA)
         self._car(draw, (0.0, 0.0), 0.0, lerp(self.psi_phys), ss, self.car_rgb, None, 1)
         if not ok:  # a failed run's states: the MuJoCo car only
-            region[:] = np.asarray(img.reduce(ss))
+            self._reduce(region, img, draw.box)
             return
         # Trail of the magnified offset over the last TRAIL_SECONDS.
         tq = (1.0 - a) * self.t[k_index] + a * self.t[k1]
@@ -243,4 +271,19 @@ class DeviationInset:
         draw.line(self._to_px(np.array([[0.0, 0.0], rel]), ss), fill=gap_rgb, width=2 * lw)
         self._car(draw, (float(rel[0]), float(rel[1])), dth, lerp(self.psi_ghost), ss, None,
                   ghost_rgb, 2 * lw)
-        region[:] = np.asarray(img.reduce(ss))
+        self._reduce(region, img, draw.box)
+
+    def _reduce(self, region: np.ndarray, img: Image.Image, box: list[float]) -> None:
+        """``region[:] = img.reduce(SUPERSAMPLE)``, reducing only the blocks within ``box``
+        (x0, y0, x1, y1) [supersampled px], where the frame's shapes are: a block's
+        average depends on that block alone, so the others are the reduced background's."""
+        ss, n = SUPERSAMPLE, self.size
+        if not all(math.isfinite(v) for v in box):
+            region[:] = np.asarray(img.reduce(ss))
+            return
+        x0, y0 = max(0, math.floor(box[0] / ss)), max(0, math.floor(box[1] / ss))
+        x1, y1 = min(n, math.ceil(box[2] / ss) + 1), min(n, math.ceil(box[3] / ss) + 1)
+        region[:] = self.background_small
+        if x1 > x0 and y1 > y0:
+            region[y0:y1, x0:x1] = np.asarray(
+                img.crop((x0 * ss, y0 * ss, x1 * ss, y1 * ss)).reduce(ss))

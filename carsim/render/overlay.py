@@ -25,6 +25,7 @@ import numpy as np
 from carsim.render.inset import GAP_RGBA, nice_below
 from carsim.render.marks import MARK_RGBA
 from carsim.render.scene import GHOST_RGBA, REFERENCE_RGBA, TRACE_RGBA
+from carsim.render.text import TextCache
 from carsim.units import format_length, format_speed
 
 if TYPE_CHECKING:
@@ -179,6 +180,8 @@ class Overlay:
         from PIL import Image, ImageDraw
 
         self._Image, self._ImageDraw = Image, ImageDraw
+        self._text = TextCache()
+        self._fitted: dict[tuple[str, int, float], str] = {}
         self.width, self.height = width, height
         self.scale = scale = height / 480.0
         size = max(10, round(15 * scale))
@@ -224,6 +227,10 @@ class Overlay:
             self.events_w = min(self.events_w, self.right_edge - self.panel[2] - 2 * self.pad)
         self.legend, self.legend_alpha, self.legend_at = self._legend(
             width, height, ghost, goal, waypoints, m_per_px == 0.0)
+        # The frame-independent factors of the panel's and the legend's blends, once.
+        self._panel_keep = 1.0 - self.panel_mask
+        self._legend_keep = 1.0 - self.legend_alpha
+        self._legend_ink = self.legend * self.legend_alpha
         self.bar = scale_bar(m_per_px, width) if m_per_px > 0 else None
 
     def set_scale(self, m_per_px: float) -> None:
@@ -356,27 +363,27 @@ class Overlay:
         x0, y0, x1, y1 = self.panel
         x1, y1 = min(x1, self.width), min(y1, self.height)  # a tiny frame clips the panel
         region = frame[y0:y1, x0:x1].astype(np.float32)
-        region *= 1.0 - self.panel_mask[:y1 - y0, :x1 - x0]
+        region *= self._panel_keep[:y1 - y0, :x1 - x0]
         img = self._Image.fromarray(region.astype(np.uint8))
         draw = self._ImageDraw.Draw(img)
         row = 0
         if self.title:
-            draw.text((self.pad, self.pad), self.title, font=self.font, fill=(255, 255, 255))
+            self._text.text(draw, (self.pad, self.pad), self.title, self.font, (255, 255, 255))
             row = 1
         for label, value in panel_rows(t, error, gap if self.ghost else None, speed,
                                        self.speedup, self.video_end):
             y = self.pad + row * self.line
-            draw.text((self.pad, y), label, font=self.font, fill=(190, 190, 190))
-            draw.text((self.value_right, y), value, font=self.font, fill=(250, 250, 250),
-                      anchor="ra")
+            self._text.text(draw, (self.pad, y), label, self.font, (190, 190, 190))
+            self._text.text(draw, (self.value_right, y), value, self.font, (250, 250, 250),
+                            anchor="ra")
             row += 1
         frame[y0:y1, x0:x1] = np.asarray(img)
         lx, ly = self.legend_at
         lh, lw = self.legend.shape[:2]
         if ly >= 0:
             sub = frame[ly:ly + lh, lx:lx + lw].astype(np.float32)
-            frame[ly:ly + lh, lx:lx + lw] = (sub * (1.0 - self.legend_alpha)
-                                             + self.legend * self.legend_alpha).astype(np.uint8)
+            frame[ly:ly + lh, lx:lx + lw] = (sub * self._legend_keep
+                                             + self._legend_ink).astype(np.uint8)
         if self.bar is not None:
             self._draw_scale_bar(frame)
         if self.events:
@@ -396,18 +403,25 @@ class Overlay:
         draw = self._ImageDraw.Draw(img)
         y = round(0.4 * self.pad)
         for text, fill, font in lines:
-            draw.text((round(0.6 * self.pad), y), text, font=font, fill=fill)
+            self._text.text(draw, (round(0.6 * self.pad), y), text, font, fill)
             y += self.line if font is self.font else self.small_line
         frame[y0:y1, x0:x1] = np.asarray(img)
 
     def _fit(self, text: str, font: Font, width: float) -> str:
-        """``text``, cut with an ellipsis to ``width`` [px]."""
+        """``text``, cut with an ellipsis to ``width`` [px] (remembered: the event lines
+        are the same in every frame)."""
+        key = (text, id(font), width)
+        fitted = self._fitted.get(key)
+        if fitted is not None:
+            return fitted
         probe = self._ImageDraw.Draw(self._Image.new("RGB", (8, 8)))
-        if probe.textlength(text, font=font) <= width:  # type: ignore[arg-type]
-            return text
-        while text and probe.textlength(text + "\u2026", font=font) > width:  # type: ignore[arg-type]
-            text = text[:-1]
-        return text + "\u2026"
+        cut = text
+        if probe.textlength(cut, font=font) > width:  # type: ignore[arg-type]
+            while cut and probe.textlength(cut + "\u2026", font=font) > width:  # type: ignore[arg-type]
+                cut = cut[:-1]
+            cut += "\u2026"
+        self._fitted[key] = cut
+        return cut
 
     @staticmethod
     def _event_line(e: FrameEvent) -> str:
@@ -458,8 +472,8 @@ class Overlay:
         draw.rectangle((bx0, by - lw + 1, bx1, by), fill=(255, 255, 255))
         for x in (bx0, bx1):
             draw.line([(x, by - 3 * lw), (x, by)], fill=(255, 255, 255), width=max(1, lw // 2))
-        draw.text((0.5 * (bx0 + bx1), by - lw - 1), label, font=self.small,
-                  fill=(255, 255, 255), anchor="md")
+        self._text.text(draw, (0.5 * (bx0 + bx1), by - lw - 1), label, self.small,
+                        (255, 255, 255), anchor="md")
         region[:] = np.asarray(img)
 
 
