@@ -26,6 +26,7 @@ import numpy as np
 
 from carsim import law
 from carsim.fast.jit import jit as _jit
+from carsim.fast.jit import jit_inline as _jit_inline
 from carsim.fast.jit import jit_with as _jit_with
 
 #: Reference kinds of :func:`ref_sample` (index into ``REF_KINDS``).
@@ -133,7 +134,7 @@ def _bisect_right(a: np.ndarray, x: float) -> int:
     return lo
 
 
-@_jit
+@_jit_inline  # into ref_sample: one call per sample, not two (each passes its arrays)
 def _base_sample(kind: int, p: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                  t: float) -> tuple[float, float, float, float, float, float, float, float]:
     """``(x, y, vx, vy, ax, ay, jx, jy)`` of an unwrapped built-in reference at ``t`` [s].
@@ -272,17 +273,13 @@ def demanded_cs(kind: int, rp: np.ndarray, breaks: np.ndarray, coef: np.ndarray,
                           gains[0], gains[1], gains[2], gains[3], gains[4], gains[5])
 
 
-# The loops' per-period copy of demanded_cs: the same sources, inlined in numba IR down to
-# the reference kind's sample. A call of a compiled function passes every array as seven
-# scalars on the stack (demanded_cs takes five arrays, ref_sample four, _base_sample three):
-# inlined, the period pays none of that, and numba compiles the chain once, into the loop.
-_base_sample_inline = _jit_with(_base_sample.py_func, inline=True,
-                                name="_base_sample_inline")
-_ref_sample_inline = _jit_with(ref_sample.py_func, inline=True, name="_ref_sample_inline",
-                               _base_sample=_base_sample_inline)
+# The loops' per-period copy of demanded_cs: the same source, inlined in numba IR into the
+# loop. A call of a compiled function passes every array as seven scalars on the stack
+# (demanded_cs takes five arrays): inlined, the period pays none of that. The reference's
+# sample below it stays one compiled function (inlining all six kinds into the loop costs
+# more compile time than its call costs in a run).
 #: :func:`demanded_cs`, inlined into the caller (the compiled loops' law).
-demanded_inline = _jit_with(demanded_cs.py_func, inline=True, name="demanded_inline",
-                            ref_sample=_ref_sample_inline)
+demanded_inline = _jit_with(demanded_cs.py_func, inline=True, name="demanded_inline")
 
 
 __all__ = ["REF_KINDS", "beta_t", "coast_inputs_cs", "demanded_cs", "demanded_inline",

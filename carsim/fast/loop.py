@@ -31,6 +31,7 @@ error with its usual message: error paths are never re-implemented.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, cast
@@ -154,13 +155,20 @@ def loop_of(arr: PlantArrays) -> Any:
 # --------------------------------------------------------------------------- Python glue
 
 
+@functools.cache
+def _plant_types() -> tuple[type, type]:
+    """``(MujocoPlant, LinkagePlant)``, imported once (carsim.physics imports them lazily,
+    through its module ``__getattr__``, at every ``from carsim.physics import``)."""
+    from carsim.physics import LinkagePlant, MujocoPlant
+
+    return MujocoPlant, LinkagePlant
+
+
 def unsupported_reason(controller: object, plant: object,
                        period: float | None = None) -> str | None:
     """Why the compiled loop cannot run this pair (``None`` if it can), at ``period`` [s]."""
-    from carsim.physics import LinkagePlant, MujocoPlant
-
     # Exact types only: a subclass may override the per-step loop or a steering hook.
-    if type(plant) is not MujocoPlant and type(plant) is not LinkagePlant:
+    if type(plant) not in _plant_types():
         return f"plant {type(plant).__name__} is not the MuJoCo plant"
     if type(controller) is not DFLController:
         return f"controller {type(controller).__name__} is not DFLController"
@@ -172,9 +180,7 @@ def unsupported_reason(controller: object, plant: object,
 
 def plant_unsupported_reason(plant: object, period: float | None = None) -> str | None:
     """Why the compiled plant functions cannot step this plant (``None`` if they can)."""
-    from carsim.physics import LinkagePlant, MujocoPlant
-
-    if type(plant) is not MujocoPlant and type(plant) is not LinkagePlant:
+    if type(plant) not in _plant_types():
         return f"plant {type(plant).__name__} is not the MuJoCo plant"
     # The plant's structure is fixed at construction: checked once per plant object.
     if "_fast_structure" not in plant.__dict__:

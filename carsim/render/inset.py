@@ -89,31 +89,38 @@ def _rgb(rgba: tuple[float, ...]) -> tuple[int, int, int]:
     return (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
 
 
-def _rect(center: tuple[float, float], half: tuple[float, float], yaw: float) -> np.ndarray:
-    """Corners (4, 2) of a rectangle in the car frame."""
+def _rect(center: tuple[float, float], half: tuple[float, float],
+          yaw: float) -> list[tuple[float, float]]:
+    """Corners (4 points) of a rectangle in the car frame (plain floats: a frame draws ten)."""
     c, s = math.cos(yaw), math.sin(yaw)
     hx, hy = half
-    local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
-    return np.column_stack([center[0] + c * local[:, 0] - s * local[:, 1],
-                            center[1] + s * local[:, 0] + c * local[:, 1]])
+    cx, cy = center
+    return [(cx + c * lx - s * ly, cy + s * lx + c * ly)
+            for lx, ly in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))]
 
 
 class _Extent:
     """A PIL ``ImageDraw`` that also records the bounding box [px] of what it draws.
 
-    Only ``polygon`` and ``line`` (all the inset draws per frame); ``margin`` [px] is added
-    around every point, for the width of lines and outlines.
+    Only ``polygon`` and ``line`` (all the inset draws per frame); each point counts with a
+    margin of its shape's line width plus 2 px.
     """
 
     def __init__(self, draw: object) -> None:
         self.draw = draw
-        self.box = [math.inf, math.inf, -math.inf, -math.inf]
+        self._lo = [math.inf, math.inf]
+        self._hi = [-math.inf, -math.inf]
 
     def _add(self, xy: list[tuple[float, float]], margin: float) -> None:
-        b = self.box
-        for x, y in xy:
-            b[0], b[1] = min(b[0], x - margin), min(b[1], y - margin)
-            b[2], b[3] = max(b[2], x + margin), max(b[3], y + margin)
+        xs, ys = [p[0] for p in xy], [p[1] for p in xy]
+        lo, hi = self._lo, self._hi
+        lo[0], lo[1] = min(lo[0], min(xs) - margin), min(lo[1], min(ys) - margin)
+        hi[0], hi[1] = max(hi[0], max(xs) + margin), max(hi[1], max(ys) + margin)
+
+    @property
+    def box(self) -> list[float]:
+        """(x0, y0, x1, y1) of everything drawn so far (infinite while nothing is)."""
+        return [self._lo[0], self._lo[1], self._hi[0], self._hi[1]]
 
     def polygon(self, xy: list[tuple[float, float]], width: int = 1, **kw: object) -> None:
         self._add(xy, width + 2)
@@ -200,12 +207,16 @@ class DeviationInset:
                   anchor="ld")
         return img
 
-    def _to_px(self, pts: np.ndarray, scale: float) -> list[tuple[float, float]]:
+    def _to_px(self, pts: np.ndarray | list[tuple[float, float]],
+               scale: float) -> list[tuple[float, float]]:
         """Car-frame points (n, 2) [m] to inset pixels (heading up, left to the left)."""
         half = 0.5 * self.size * scale
         ppm = self.px_per_m * scale
-        u = half - (pts[:, 1] - self.center[1]) * ppm
-        v = half - (pts[:, 0] - self.center[0]) * ppm
+        cx, cy = self.center
+        if isinstance(pts, list):
+            return [(half - (y - cy) * ppm, half - (x - cx) * ppm) for x, y in pts]
+        u = half - (pts[:, 1] - cy) * ppm
+        v = half - (pts[:, 0] - cx) * ppm
         return list(zip(u.tolist(), v.tolist(), strict=True))
 
     def _car(self, draw: object, origin: tuple[float, float], yaw: float, psi: float,
