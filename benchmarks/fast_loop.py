@@ -38,10 +38,12 @@ compiled tyre step alone (:func:`carsim.fast.plant.tyre_step`, four wheels, call
 ``--tyre-calls`` times on the run's final state) as a share of a magic-formula physics step
 (target: at most 15 %); the logs of both loops are checked bit-identical.
 
-Then the numba compile cost (subprocesses: an empty numba cache, then a second process
-reading it), and a sweep of ``--runs`` physics runs through ``run_batch(..., "physics")``:
-threads backend on 1 and 2 threads and the process backend on 2 workers, wall clock,
-against the floor on one core (logs checked bit-identical to serial runs).
+Then the numba compile cost (subprocesses: an empty numba cache, a second process reading
+it, a magic-formula run compiling its loop variant into it; ``--compile-repeat`` empty
+caches, wall and CPU seconds), and a sweep of ``--runs`` physics runs through
+``run_batch(..., "physics")``: threads backend on 1 and 2 threads and the process backend
+on 2 workers, wall clock, against the floor on one core (logs checked bit-identical to
+serial runs).
 
 Usage (carsim as installed, or ``PYTHONPATH=<repo>``)::
 
@@ -256,34 +258,57 @@ def bench_loop(names: list[str], horizon: float, repeat: int,
 # --------------------------------------------------------------------------- compile
 
 _PROBE = """
-import time
-t0 = time.perf_counter()
+import dataclasses, sys, time
+w0, c0 = time.perf_counter(), time.process_time()
 from carsim.fast import loop
 from carsim.experiment import make_physics_plant
 from carsim.scenario import get_scenario
-t1 = time.perf_counter()
+w1, c1 = time.perf_counter(), time.process_time()
 sc = get_scenario("lane_change").with_(horizon=0.02)
+if sys.argv[1] == "magic_formula":
+    sc = sc.with_(physics=dataclasses.replace(sc.physics, tyre="magic_formula"))
 plant = make_physics_plant(sc)
-t2 = time.perf_counter()
+w2, c2 = time.perf_counter(), time.process_time()
 loop.run_sampled_fast(sc.controller(), plant, sc.initial, sc.u1, sc.p1, sc.horizon,
                       sc.control_period, "physics")
-t3 = time.perf_counter()
-print(t1 - t0, t3 - t2)
+w3, c3 = time.perf_counter(), time.process_time()
+print(w1 - w0, c1 - c0, w3 - w2, c3 - c2)
 """
+#: The processes of the compile section: (label, tyre model of the run, fresh cache).
+_COMPILE_PROCESSES = (
+    ("empty cache (compiles, writes the cache)", "contact", True),
+    ("second process (reads the cache)", "contact", False),
+    ("magic-formula tyres, same cache (compiles their variant)", "magic_formula", False),
+)
 
 
-def bench_compile() -> None:
-    print(f"\n## compile cost (fresh processes, wall clock; {load()})\n")
-    print("| process | import carsim.fast [s] | first run_sampled_fast [s] |")
-    print("|---|---:|---:|")
+def bench_compile(repeat: int) -> None:
+    """Fresh processes, each cache made empty ``repeat`` times: wall and CPU seconds."""
+    print(f"\n## compile cost (fresh processes, {repeat} empty caches; {load()} at start)\n")
+    print("Each row: min-max over the repeats; CPU = the process's own CPU time (less"
+          " disturbed by other tenants than the wall clock).\n")
+    print("| process | import carsim.fast wall [s] | first run_sampled_fast wall [s] |"
+          " first run CPU [s] |")
+    print("|---|---:|---:|---:|")
     env = dict(os.environ)
-    with tempfile.TemporaryDirectory() as cache:
-        env["NUMBA_CACHE_DIR"] = cache
-        for what in ("empty cache (compiles, writes the cache)",
-                     "second process (reads the cache)"):
-            out = subprocess.run([sys.executable, "-c", _PROBE], env=env, check=True,
-                                 capture_output=True, text=True).stdout.split()
-            print(f"| {what} | {float(out[0]):.2f} | {float(out[1]):.2f} |")
+    got: dict[str, list[list[float]]] = {label: [] for label, _, _ in _COMPILE_PROCESSES}
+    for _ in range(max(1, repeat)):
+        with tempfile.TemporaryDirectory() as cache:
+            env["NUMBA_CACHE_DIR"] = cache
+            for label, tyre, _ in _COMPILE_PROCESSES:
+                out = subprocess.run([sys.executable, "-c", _PROBE, tyre], env=env,
+                                     check=True, capture_output=True, text=True).stdout
+                got[label].append([float(v) for v in out.split()])
+
+    def span(values: list[float]) -> str:
+        lo, hi = min(values), max(values)
+        return f"{lo:.2f}" if f"{lo:.2f}" == f"{hi:.2f}" else f"{lo:.2f}-{hi:.2f}"
+
+    for label, rows in got.items():
+        cols = list(zip(*rows, strict=True))
+        print(f"| {label} | {span(list(cols[0]))} | {span(list(cols[2]))} |"
+              f" {span(list(cols[3]))} |")
+    print(f"\n({load()} at the end)")
 
 
 # --------------------------------------------------------------------------- sweep
@@ -558,6 +583,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="speed_scale of the speed sweep point (section speed)")
     p.add_argument("--tyre-calls", type=int, default=200_000,
                    help="compiled tyre steps timed (section tyres)")
+    p.add_argument("--compile-repeat", type=int, default=3,
+                   help="empty caches of the compile section")
     p.add_argument("--only", default=",".join(SECTIONS))
     p.add_argument("--check-baseline", type=Path, metavar="JSON",
                    help="only compare the compiled physics runs of every built-in scenario"
@@ -572,7 +599,7 @@ def main(argv: list[str] | None = None) -> int:
         bench_loop(args.scenarios.split(","), args.horizon, args.repeat,
                    tuple(float(r) for r in args.rates.split(",")))
     if "compile" in only:
-        bench_compile()
+        bench_compile(args.compile_repeat)
     if "sweep" in only:
         bench_sweep(args.sweep_horizon, args.runs, args.repeat)
     if "speed" in only:

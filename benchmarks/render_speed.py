@@ -211,8 +211,9 @@ OVERLAY_ROUNDS = 7
 
 
 def overlay_cost(phys: Trajectory, ghost: Trajectory) -> str:
-    """Wall and CPU ms per drawn chase frame: bare (no 2-D layer), with the 2-D layer, and
-    the layer alone on a rendered frame, interleaved; the layer's share of a frame.
+    """Wall and CPU ms per drawn chase frame: bare (no 2-D layer), with the 2-D layer, the
+    layer alone on a rendered frame, and bare without the ideal car (its wire boxes),
+    interleaved; the layer's share of a frame.
 
     CPU: this process's clock (all its threads, llvmpipe's included), at the clock's full
     resolution; the layer alone runs on the calling thread only, so its CPU time is the
@@ -221,13 +222,16 @@ def overlay_cost(phys: Trajectory, ghost: Trajectory) -> str:
     times = frame_times(0.0, float(phys.t[-1]), 30.0)
     with TrajectoryRenderer(phys, ghost=ghost, camera="chase", goal=goal, reuse=False) as full, \
             TrajectoryRenderer(phys, ghost=ghost, camera="chase", goal=goal, reuse=False,
-                               overlay=False) as bare:
-        img = bare.frame(float(times[0]))  # warm-up of both GL contexts
+                               overlay=False) as bare, \
+            TrajectoryRenderer(phys, camera="chase", goal=goal, reuse=False,
+                               overlay=False) as alone:
+        img = bare.frame(float(times[0]))  # warm-up of the GL contexts
         full.frame(float(times[0]))
-        best = {"bare": [math.inf, math.inf], "with layer": [math.inf, math.inf],
-                "layer alone": [math.inf, math.inf]}
+        alone.frame(float(times[0]))
         runs = {"bare": lambda tq: bare.frame(tq), "with layer": lambda tq: full.frame(tq),
-                "layer alone": lambda tq: full._draw_2d(img, tq)}
+                "layer alone": lambda tq: full._draw_2d(img, tq),
+                "bare, no ideal car": lambda tq: alone.frame(tq)}
+        best = {name: [math.inf, math.inf] for name in runs}
         for b in range(OVERLAY_ROUNDS):
             picks = times[(b + np.arange(BATCH_FRAMES) * 97) % times.size]
             for name, fn in runs.items():
@@ -238,12 +242,16 @@ def overlay_cost(phys: Trajectory, ghost: Trajectory) -> str:
                 cpu = (time.process_time() - c0) / BATCH_FRAMES
                 best[name] = [min(best[name][0], wall), min(best[name][1], cpu)]
     (bw, bc), (fw, fc), (lw, lc) = best["bare"], best["with layer"], best["layer alone"]
+    gw, gc = best["bare, no ideal car"]
     return (f"2-D layer, chase 640 x 480, best of {OVERLAY_ROUNDS} interleaved rounds of"
             f" {BATCH_FRAMES} drawn frames (load {os.getloadavg()[0]:.1f}): bare frame"
             f" {1e3 * bw:.2f} ms wall / {1e3 * bc:.2f} ms CPU, with the layer {1e3 * fw:.2f} /"
             f" {1e3 * fc:.2f} ms: +{1e3 * (fw - bw):.2f} ms wall"
             f" ({(fw - bw) / bw:.1%} of the bare frame), +{1e3 * (fc - bc):.2f} ms CPU; the"
-            f" layer alone {1e3 * lw:.2f} ms wall ({lw / bw:.1%}), {1e3 * lc:.2f} ms CPU")
+            f" layer alone {1e3 * lw:.2f} ms wall ({lw / bw:.1%}), {1e3 * lc:.2f} ms CPU"
+            f" ({lc / bc:.1%}); the ideal car's wire boxes {1e3 * (bw - gw):.2f} ms wall,"
+            f" {1e3 * (bc - gc):.2f} ms CPU (bare frame without it: {1e3 * gw:.2f} /"
+            f" {1e3 * gc:.2f} ms)")
 
 
 def main(argv: list[str] | None = None) -> int:

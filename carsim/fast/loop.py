@@ -182,14 +182,15 @@ def plant_unsupported_reason(plant: object, period: float | None = None) -> str 
     """Why the compiled plant functions cannot step this plant (``None`` if they can)."""
     if type(plant) not in _plant_types():
         return f"plant {type(plant).__name__} is not the MuJoCo plant"
+    mp = cast("MujocoPlant", plant)  # exactly MujocoPlant or LinkagePlant
     # The plant's structure is fixed at construction: checked once per plant object.
-    if "_fast_structure" not in plant.__dict__:
-        plant._fast_structure = _structure_reason(plant)  # type: ignore[attr-defined]
-    if plant._fast_structure is not None:  # type: ignore[attr-defined]
-        return plant._fast_structure  # type: ignore[attr-defined,no-any-return]
+    if "_fast_structure" not in mp.__dict__:
+        mp._fast_structure = _structure_reason(mp)  # type: ignore[attr-defined]
+    if mp._fast_structure is not None:  # type: ignore[attr-defined]
+        return mp._fast_structure  # type: ignore[attr-defined,no-any-return]
     if period is not None:
         try:
-            control_steps(period, plant.timestep)
+            control_steps(period, mp.timestep)
         except Exception:  # noqa: BLE001 - the Python loop raises the proper error
             return "the control period is not a multiple of the timestep"
     return None
@@ -378,6 +379,6 @@ def sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
         last_command=last, last_steps=int(r["last_n"]) if last is not None else 0))
 
 
-__all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "closed_loop_contact", "loop_of", "plant_arrays", "plant_state",
-           "plant_unsupported_reason",
-           "reference_log", "run_sampled_fast", "unsupported_reason"]
+__all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "closed_loop_contact", "loop_of",
+           "plant_arrays", "plant_state", "plant_unsupported_reason", "reference_log",
+           "run_sampled_fast", "unsupported_reason"]
