@@ -380,10 +380,11 @@ class Overlay:
         frame[y0:y1, x0:x1] = np.asarray(img)
         lx, ly = self.legend_at
         lh, lw = self.legend.shape[:2]
-        if ly >= 0:
+        if ly >= 0:  # sub * (1 - alpha) + legend * alpha, in place
             sub = frame[ly:ly + lh, lx:lx + lw].astype(np.float32)
-            frame[ly:ly + lh, lx:lx + lw] = (sub * self._legend_keep
-                                             + self._legend_ink).astype(np.uint8)
+            sub *= self._legend_keep
+            sub += self._legend_ink
+            frame[ly:ly + lh, lx:lx + lw] = sub
         if self.bar is not None:
             self._draw_scale_bar(frame)
         if self.events:
