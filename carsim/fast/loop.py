@@ -31,9 +31,10 @@ error with its usual message: error paths are never re-implemented.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -41,7 +42,7 @@ from carsim.console import ProgressFn
 from carsim.controller import DFLController
 from carsim.fast import guard
 from carsim.fast.control import ControllerConstants, controller_arrays, hand_back, update
-from carsim.fast.jit import jit_loop
+from carsim.fast.jit import jit_loop, jit_with
 from carsim.fast.mjbind import Binding, bind, timers_paused
 from carsim.fast.plant import (
     DIAG_NAMES,
@@ -55,6 +56,7 @@ from carsim.fast.plant import (
     finish,
     make_record,
     servo_period,
+    servo_period_contact,
     true_state,
     tyre_step_constants,
 )
@@ -138,16 +140,35 @@ def closed_loop(mp: int, dp: int, ctrl: np.ndarray, qpos: np.ndarray, sd: np.nda
     return OK, k1, nev
 
 
+#: :func:`closed_loop` for MuJoCo's contact tyres (``tc.on`` unset): the same source over
+#: :func:`carsim.fast.plant.servo_period_contact`, without the magic-formula tyre step.
+#: numba compiles a variant at its first call: a run compiles only the one it needs.
+closed_loop_contact = jit_with(closed_loop.py_func, loop=True, name="closed_loop_contact",
+                               servo_period=servo_period_contact)
+
+
+def loop_of(arr: PlantArrays) -> Any:
+    """The compiled loop variant for this plant's tyres."""
+    return closed_loop if arr.tc.on else closed_loop_contact
+
+
 # --------------------------------------------------------------------------- Python glue
+
+
+@functools.cache
+def _plant_types() -> tuple[type, type]:
+    """``(MujocoPlant, LinkagePlant)``, imported once (carsim.physics imports them lazily,
+    through its module ``__getattr__``, at every ``from carsim.physics import``)."""
+    from carsim.physics import LinkagePlant, MujocoPlant
+
+    return MujocoPlant, LinkagePlant
 
 
 def unsupported_reason(controller: object, plant: object,
                        period: float | None = None) -> str | None:
     """Why the compiled loop cannot run this pair (``None`` if it can), at ``period`` [s]."""
-    from carsim.physics import LinkagePlant, MujocoPlant
-
     # Exact types only: a subclass may override the per-step loop or a steering hook.
-    if type(plant) is not MujocoPlant and type(plant) is not LinkagePlant:
+    if type(plant) not in _plant_types():
         return f"plant {type(plant).__name__} is not the MuJoCo plant"
     if type(controller) is not DFLController:
         return f"controller {type(controller).__name__} is not DFLController"
@@ -159,18 +180,17 @@ def unsupported_reason(controller: object, plant: object,
 
 def plant_unsupported_reason(plant: object, period: float | None = None) -> str | None:
     """Why the compiled plant functions cannot step this plant (``None`` if they can)."""
-    from carsim.physics import LinkagePlant, MujocoPlant
-
-    if type(plant) is not MujocoPlant and type(plant) is not LinkagePlant:
+    if type(plant) not in _plant_types():
         return f"plant {type(plant).__name__} is not the MuJoCo plant"
+    mp = cast("MujocoPlant", plant)  # exactly MujocoPlant or LinkagePlant
     # The plant's structure is fixed at construction: checked once per plant object.
-    if "_fast_structure" not in plant.__dict__:
-        plant._fast_structure = _structure_reason(plant)  # type: ignore[attr-defined]
-    if plant._fast_structure is not None:  # type: ignore[attr-defined]
-        return plant._fast_structure  # type: ignore[attr-defined,no-any-return]
+    if "_fast_structure" not in mp.__dict__:
+        mp._fast_structure = _structure_reason(mp)  # type: ignore[attr-defined]
+    if mp._fast_structure is not None:  # type: ignore[attr-defined]
+        return mp._fast_structure  # type: ignore[attr-defined,no-any-return]
     if period is not None:
         try:
-            control_steps(period, plant.timestep)
+            control_steps(period, mp.timestep)
         except Exception:  # noqa: BLE001 - the Python loop raises the proper error
             return "the control period is not a multiple of the timestep"
     return None
@@ -306,11 +326,12 @@ def run_sampled_fast(controller: DFLController, plant: Plant, initial: CarState,
     # With a progress callback the run is made of ~100 consecutive calls (as run_sampled
     # reports), else of one.
     chunk = max(1, n // 100) if progress is not None else n
+    run = loop_of(arr)
     status, k, nev = OK, 0, 0
     while status == OK and k < n:
         k1 = min(n, k + chunk)
         with timers_paused(), guard.installed():
-            status, k, nev = closed_loop(
+            status, k, nev = run(
                 b.model_ptr, b.data_ptr, b.ctrl, b.qpos, b.sensordata, b.warnings, b.ncon,
                 b.contacts, b.con_stride, b.con_geom, arr.tyres, arr.chassis, arr.pc, ps,
                 ring, normals, kind, rp, breaks, coef, wrap, gains, cc, cs, t,
@@ -358,6 +379,6 @@ def sync_plant(plant: MujocoPlant, arr: PlantArrays, ps: np.ndarray,
         last_command=last, last_steps=int(r["last_n"]) if last is not None else 0))
 
 
-__all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "plant_arrays", "plant_state",
-           "plant_unsupported_reason",
-           "reference_log", "run_sampled_fast", "unsupported_reason"]
+__all__ = ["DIAG_NAMES", "PlantArrays", "closed_loop", "closed_loop_contact", "loop_of",
+           "plant_arrays", "plant_state", "plant_unsupported_reason", "reference_log",
+           "run_sampled_fast", "unsupported_reason"]

@@ -89,13 +89,46 @@ def _rgb(rgba: tuple[float, ...]) -> tuple[int, int, int]:
     return (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
 
 
-def _rect(center: tuple[float, float], half: tuple[float, float], yaw: float) -> np.ndarray:
-    """Corners (4, 2) of a rectangle in the car frame."""
+def _rect(center: tuple[float, float], half: tuple[float, float],
+          yaw: float) -> list[tuple[float, float]]:
+    """Corners (4 points) of a rectangle in the car frame (plain floats: a frame draws ten)."""
     c, s = math.cos(yaw), math.sin(yaw)
     hx, hy = half
-    local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
-    return np.column_stack([center[0] + c * local[:, 0] - s * local[:, 1],
-                            center[1] + s * local[:, 0] + c * local[:, 1]])
+    cx, cy = center
+    return [(cx + c * lx - s * ly, cy + s * lx + c * ly)
+            for lx, ly in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))]
+
+
+class _Extent:
+    """A PIL ``ImageDraw`` that also records the bounding box [px] of what it draws.
+
+    Only ``polygon`` and ``line`` (all the inset draws per frame); each point counts with a
+    margin of its shape's line width plus 2 px.
+    """
+
+    def __init__(self, draw: object) -> None:
+        self.draw = draw
+        self._lo = [math.inf, math.inf]
+        self._hi = [-math.inf, -math.inf]
+
+    def _add(self, xy: list[tuple[float, float]], margin: float) -> None:
+        xs, ys = [p[0] for p in xy], [p[1] for p in xy]
+        lo, hi = self._lo, self._hi
+        lo[0], lo[1] = min(lo[0], min(xs) - margin), min(lo[1], min(ys) - margin)
+        hi[0], hi[1] = max(hi[0], max(xs) + margin), max(hi[1], max(ys) + margin)
+
+    @property
+    def box(self) -> list[float]:
+        """(x0, y0, x1, y1) of everything drawn so far (infinite while nothing is)."""
+        return [self._lo[0], self._lo[1], self._hi[0], self._hi[1]]
+
+    def polygon(self, xy: list[tuple[float, float]], width: int = 1, **kw: object) -> None:
+        self._add(xy, width + 2)
+        self.draw.polygon(xy, width=width, **kw)  # type: ignore[attr-defined]
+
+    def line(self, xy: list[tuple[float, float]], width: int = 1, **kw: object) -> None:
+        self._add(xy, width + 2)
+        self.draw.line(xy, width=width, **kw)  # type: ignore[attr-defined]
 
 
 class DeviationInset:
@@ -146,6 +179,8 @@ class DeviationInset:
         self.bar_px = self.bar_m * self.k * self.px_per_m
         self.bar_label = f"{format_length(self.bar_m)} offset"
         self.background = self._background()
+        #: The background at the inset's size: the pixels no shape of a frame touches.
+        self.background_small = np.asarray(self.background.reduce(SUPERSAMPLE))
 
     def _background(self) -> Image.Image:
         """The static part at SUPERSAMPLE x size: opaque panel, label, scale bar."""
@@ -172,12 +207,16 @@ class DeviationInset:
                   anchor="ld")
         return img
 
-    def _to_px(self, pts: np.ndarray, scale: float) -> list[tuple[float, float]]:
+    def _to_px(self, pts: np.ndarray | list[tuple[float, float]],
+               scale: float) -> list[tuple[float, float]]:
         """Car-frame points (n, 2) [m] to inset pixels (heading up, left to the left)."""
         half = 0.5 * self.size * scale
         ppm = self.px_per_m * scale
-        u = half - (pts[:, 1] - self.center[1]) * ppm
-        v = half - (pts[:, 0] - self.center[0]) * ppm
+        cx, cy = self.center
+        if isinstance(pts, list):
+            return [(half - (y - cy) * ppm, half - (x - cx) * ppm) for x, y in pts]
+        u = half - (pts[:, 1] - cy) * ppm
+        v = half - (pts[:, 0] - cx) * ppm
         return list(zip(u.tolist(), v.tolist(), strict=True))
 
     def _car(self, draw: object, origin: tuple[float, float], yaw: float, psi: float,
@@ -223,12 +262,12 @@ class DeviationInset:
         ss = SUPERSAMPLE
         lw = ss * max(1, round(n / 170))  # line width of the 170 px inset at 480 px
         img = self.background.copy()
-        draw = self._ImageDraw.Draw(img)
+        draw = _Extent(self._ImageDraw.Draw(img))
         ghost_rgb = _rgb(GHOST_RGBA)
         gap_rgb = _rgb(GAP_RGBA)
         self._car(draw, (0.0, 0.0), 0.0, lerp(self.psi_phys), ss, self.car_rgb, None, 1)
         if not ok:  # a failed run's states: the MuJoCo car only
-            region[:] = np.asarray(img.reduce(ss))
+            self._reduce(region, img, draw.box)
             return
         # Trail of the magnified offset over the last TRAIL_SECONDS.
         tq = (1.0 - a) * self.t[k_index] + a * self.t[k1]
@@ -243,4 +282,19 @@ class DeviationInset:
         draw.line(self._to_px(np.array([[0.0, 0.0], rel]), ss), fill=gap_rgb, width=2 * lw)
         self._car(draw, (float(rel[0]), float(rel[1])), dth, lerp(self.psi_ghost), ss, None,
                   ghost_rgb, 2 * lw)
-        region[:] = np.asarray(img.reduce(ss))
+        self._reduce(region, img, draw.box)
+
+    def _reduce(self, region: np.ndarray, img: Image.Image, box: list[float]) -> None:
+        """``region[:] = img.reduce(SUPERSAMPLE)``, reducing only the blocks within ``box``
+        (x0, y0, x1, y1) [supersampled px], where the frame's shapes are: a block's
+        average depends on that block alone, so the others are the reduced background's."""
+        ss, n = SUPERSAMPLE, self.size
+        if not all(math.isfinite(v) for v in box):
+            region[:] = np.asarray(img.reduce(ss))
+            return
+        x0, y0 = max(0, math.floor(box[0] / ss)), max(0, math.floor(box[1] / ss))
+        x1, y1 = min(n, math.ceil(box[2] / ss) + 1), min(n, math.ceil(box[3] / ss) + 1)
+        region[:] = self.background_small
+        if x1 > x0 and y1 > y0:
+            region[y0:y1, x0:x1] = np.asarray(
+                img.crop((x0 * ss, y0 * ss, x1 * ss, y1 * ss)).reduce(ss))
