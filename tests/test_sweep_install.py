@@ -21,8 +21,8 @@ from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.spec import load_sweep, parse_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
-BUILTIN = ("actuators", "control_rate", "departure", "departure_tyres", "latency_noise",
-           "parking_roa", "parking_roa_boundary", "parking_slice", "parking_slice_boundary",
+BUILTIN = ("actuators", "control_rate", "departure", "departure_boundary", "departure_tyres",
+           "departure_tyres_boundary", "latency_noise", "parking_roa", "parking_roa_boundary", "parking_slice", "parking_slice_boundary",
            "speed", "speed_friction", "speed_friction_boundary")
 
 
