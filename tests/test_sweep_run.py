@@ -254,3 +254,34 @@ def test_a_check_on_a_metric_the_plants_do_not_report_is_skipped_not_failed():
     failed = (row["failed_checks"] or "").split(",")
     assert not any(name.startswith("physics_") or name == "max_trajectory_distance"
                    for name in failed)
+
+
+def test_a_stored_sweep_reruns_exports_and_draws_without_resolving_a_point(tmp_path,
+                                                                           monkeypatch):
+    from carsim.sweep import command
+
+    f = write(tmp_path / "s.toml", """
+base = "lane_change"
+plant = "kinematic"
+[set]
+horizon = 1.0
+[axes]
+"u1" = [0.4, 0.5, 0.6]
+""")
+    out = tmp_path / "o"
+    assert main([str(f), "--out", str(out), "--workers", "1", "--no-pictures"]) == 0
+    resolved: list[int] = []
+    real = command.resolve_point
+    monkeypatch.setattr(command, "resolve_point",
+                        lambda spec, i, coords: resolved.append(i) or real(spec, i, coords))
+    monkeypatch.setattr(command, "prepare", lambda spec: pytest.fail("resolved every point"))
+    assert main([str(f), "--out", str(out), "--workers", "1"]) == 0
+    assert main([str(f), "--out", str(out), "--export", "csv"]) == 0
+    assert set(resolved) == {0, 2}  # the first and last, for the digest of the sweep
+    assert len((out / "sweep.csv").read_text().splitlines()) == 1 + 3
+    assert (out / "summary.md").is_file()
+    monkeypatch.undo()
+    g = write(tmp_path / "s.toml", f.read_text().replace("0.6]", "0.6, 0.7]"))
+    assert main([str(g), "--out", str(out), "--workers", "1", "--no-pictures"]) == 0
+    with SweepStore(out / "sweep.sqlite") as st:
+        assert len(st.keys()) == 4  # another sweep's digest: its points resolved and run

@@ -30,3 +30,33 @@ def test_rows_are_keyed_and_columns_grow(tmp_path):
     assert table[0]["u1"] == "0.5" and table[1]["error_class"] == "ControllerSingularityError"
     db = sqlite3.connect(tmp_path / "s.sqlite")  # closed: readable without -wal/-shm files
     assert db.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+
+
+def test_report_rows_keep_what_the_pictures_read_and_drop_the_rest(tmp_path):
+    import json
+
+    m = 0.6981317007977318  # 40 degrees: 16 digits, which SQLite's own REAL text would round
+    full = json.dumps({"params": {"M": m, "L": 0.256}, "tolerances": {"max_error": 0.1},
+                       "horizon": 10.0})
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        st.insert({"key": "a", "idx": 0, "status": "ok", "scenario_json": full,
+                   "metrics_json": "{}", "params_json": '{"u1":0.5}', "u1": 0.5})
+        st.insert({"key": "b", "idx": 1, "status": "ok", "scenario_json": '{"params":{}}',
+                   "metrics_json": "{}", "params_json": '{"u1":0.6}', "u1": 0.6})
+        st.insert({"key": "c", "idx": 2, "status": "ok"})
+        rows = st.report_rows(["a", "b"])
+        assert [r["key"] for r in st.report_rows()] == ["a", "b", "c"]
+    assert [r["key"] for r in rows] == ["a", "b"]
+    assert "metrics_json" not in rows[0] and rows[0]["params_json"] == '{"u1":0.5}'
+    assert json.loads(rows[0]["scenario_json"]) == {"params": {"M": m},
+                                                   "tolerances": {"max_error": 0.1}}
+    assert json.loads(rows[1]["scenario_json"]) == {"params": {"M": None}, "tolerances": {}}
+
+
+def test_point_keys_are_remembered_under_their_digest(tmp_path):
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        assert st.point_keys("d1") is None
+        st.set_point_keys("d1", ["a", "b"])
+        assert st.point_keys("d1") == ["a", "b"] and st.point_keys("d2") is None
+        st.set_point_keys("d2", ["c"])
+        assert st.point_keys("d1") is None and st.point_keys("d2") == ["c"]

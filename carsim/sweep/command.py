@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import functools
+import hashlib
 import itertools
 import json
 import sqlite3
@@ -84,6 +86,30 @@ def prepare(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
     return points, texts, keys
 
 
+def points_digest(spec: SweepSpec) -> str:
+    """What the keys of ``spec``'s points are computed from, as one hash.
+
+    The whole sweep (every axis value, the bases, the ``[set]`` table; not its file's
+    path), the versions that key a run, and the canonical texts of its first and last points
+    (resolved here: a change of carsim's that changes the scenarios changes them too).
+    """
+    coords = spec.coordinates()
+    ends = sorted({0, len(coords) - 1}) if coords else []
+    texts = [canon.scenario_json(resolve_point(spec, i, coords[i])) for i in ends]
+    doc = {"spec": canon.to_plain(dataclasses.replace(spec, path=None)),
+           "versions": _versions(), "points": len(coords), "ends": texts}
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def cached_keys(spec: SweepSpec, store: SweepStore) -> list[str] | None:
+    """The keys of ``spec``'s points as the store remembers them from the last run of this
+    very sweep (:meth:`SweepStore.set_point_keys`), or None: no point resolved."""
+    if spec.search is not None:
+        return None
+    return store.point_keys(points_digest(spec))
+
+
 def definition(spec: SweepSpec) -> dict[str, Any]:
     """What makes a store one sweep's: its name and what decides the meaning of its rows.
 
@@ -101,6 +127,23 @@ def definition(spec: SweepSpec) -> dict[str, Any]:
 def runs_physics(spec: SweepSpec) -> bool:
     """Whether the sweep's runs include the MuJoCo car."""
     return PHYSICS.name in spec.plants
+
+
+def all_stored(spec: SweepSpec, out_dir: Path) -> bool:
+    """Whether every point of ``spec`` is stored in ``out_dir``'s store, as far as the keys
+    it remembers (:func:`cached_keys`) tell: False when unsure."""
+    if spec.search is not None:
+        return False
+    state = inspect(out_dir)
+    db = state.path / STORE_NAME
+    if state.kind != "sweep" or not db.is_file():
+        return False
+    try:
+        with SweepStore(db, readonly=True) as store:
+            keys = cached_keys(spec, store)
+            return keys is not None and set(keys) <= store.keys()
+    except (CarsimError, sqlite3.DatabaseError, ValueError, KeyError):
+        return False
 
 
 def validate(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
@@ -140,10 +183,15 @@ def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
 def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "processes",
               workers: int | None = None, address: str | None = None,
               stream: TextIO | None = None, progress_mode: str = "auto",
-              append: bool = False) -> dict[str, int]:
+              append: bool = False,
+              prepared: tuple[list[SweepPoint], list[str], list[str]] | None = None,
+              ) -> dict[str, int]:
     """Run every point of ``spec`` not yet stored in ``out_dir/sweep.sqlite``.
 
     The store must belong to ``spec``'s definition (:func:`definition`), unless ``append``.
+    ``prepared``: :func:`prepare`'s result if the caller has it. The keys of the points are
+    remembered in the store (:meth:`SweepStore.set_point_keys`): when every one is stored
+    already, a rerun, ``--export`` and the pictures resolve no point.
     Returns counts: ``total``, ``stored`` (before this call), ``ran``, ``failed`` and
     ``lost`` (runs whose worker died or was lost: not stored, so a rerun retries them).
     A boundary sweep (``mode = "boundary"``) runs its proposals round by round
@@ -161,8 +209,14 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "processes",
             return search_boundary(spec, store, backend=backend, workers=workers,
                                    address=address, stream=stream,
                                    progress_mode=progress_mode)[0]
-        points, texts, keys = prepare(spec)
         have = store.keys()
+        if prepared is None:
+            known = cached_keys(spec, store)
+            if known is not None and set(known) <= have:
+                return {"total": len(known), "stored": len(known), "ran": 0, "failed": 0,
+                        "lost": 0}
+        points, texts, keys = prepared if prepared is not None else prepare(spec)
+        store.set_point_keys(points_digest(spec), keys)
         todo = [i for i, k in enumerate(keys) if k not in have]
         counts = {"total": len(points), "stored": len(points) - len(todo), "ran": 0,
                   "failed": 0, "lost": 0}
@@ -299,7 +353,8 @@ def stored_keys(spec: SweepSpec, store: SweepStore) -> tuple[list[str], dict[str
     """The keys of the sweep's stored points, and its boundary (None unless a boundary
     sweep: replayed from the store, nothing run)."""
     if spec.search is None:
-        return prepare(spec)[2], None
+        known = cached_keys(spec, store)
+        return (known if known is not None else prepare(spec)[2]), None
     _, doc = search_boundary(spec, store, run=False, progress_mode="off")
     return list(doc["keys"]), doc
 
@@ -450,7 +505,9 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
     if args.export:
         return _export(spec, out_dir, args.append, out)
     t0 = time.perf_counter()
-    validate(spec)
+    # Every point stored already (the keys the store remembers say so): nothing runs, so
+    # nothing to check, and no point is resolved.
+    prepared = None if all_stored(spec, out_dir) else validate(spec)
     if args.backend == "ray" and args.address:
         check_ray_address(args.address)  # before anything is created
     _warn_workers(args.workers, args.backend)
@@ -460,7 +517,8 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
         db = folder / STORE_NAME
         try:
             counts = run_sweep(spec, folder, backend=args.backend, workers=args.workers,
-                               address=args.address, append=args.append)
+                               address=args.address, append=args.append,
+                               prepared=prepared)
         except KeyboardInterrupt:
             print(f"interrupted: the runs stored so far are kept in {db}; run the same"
                   " command again to resume", file=sys.stderr)
@@ -477,7 +535,7 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
 
             with SweepStore(db) as store:
                 keys, found = stored_keys(spec, store)
-                rows = store.rows(keys)
+                rows = store.report_rows(keys)
             files = draw_all(spec, rows, folder, found)
             summary = write_summary(spec, rows, folder, files, found)
             print(f"pictures: {', '.join(str(f.name) for f in files)}; summary: {summary}",

@@ -32,6 +32,17 @@ FIXED = ("key", "idx", "name", "status", "error_class", "error_cause", "error_ti
 NONDETERMINISTIC = ("wall_time", "cpu_time")
 #: Keys per query of :meth:`SweepStore.rows_by_keys` (below SQLite's 999 host parameters).
 _CHUNK = 500
+#: Columns :meth:`SweepStore.report_rows` leaves out: the pictures and the summary read
+#: neither (they are most of a row's size).
+REPORT_DROPPED = ("metrics_json",)
+#: The part of a row's ``scenario_json`` the pictures and the summary read, cut out by
+#: SQLite (``->`` keeps the numbers' text, so they read back exactly): the steering limit
+#: ``params.M`` and the tolerances.
+REPORT_SCENARIO_SQL = ("""'{"params":{"M":' || coalesce(scenario_json -> '$.params.M', 'null')"""
+                       """ || '},"tolerances":' || coalesce(scenario_json -> '$.tolerances',"""
+                       """ '{}') || '}'""")
+#: Meta entry of the keys of a sweep's points (:meth:`SweepStore.set_point_keys`).
+POINT_KEYS = "point_keys"
 
 
 def _quote(name: str) -> str:
@@ -233,6 +244,37 @@ class SweepStore:
         wanted = set(keys)
         at = names.index("key")
         return [dict(zip(names, r, strict=True)) for r in cur if r[at] in wanted]
+
+    def report_rows(self, keys: Iterable[str] | None = None) -> list[dict[str, Any]]:
+        """The rows as :meth:`rows`, cut to what the pictures and the summary read.
+
+        Without :data:`REPORT_DROPPED`, and ``scenario_json`` holds only the steering limit
+        and the tolerances (:data:`REPORT_SCENARIO_SQL`): a 100 000-row sweep's rows fit in a
+        fraction of the memory the full scenario texts take.
+        """
+        names = [c for c in self.columns() if c not in REPORT_DROPPED]
+        cols = ", ".join(REPORT_SCENARIO_SQL + " AS scenario_json" if c == "scenario_json"
+                         else _quote(c) for c in names)
+        cur = self.db.execute(f"SELECT {cols} FROM runs ORDER BY idx, key")
+        if keys is None:
+            return [dict(zip(names, r, strict=True)) for r in cur]
+        wanted = set(keys)
+        at = names.index("key")
+        return [dict(zip(names, r, strict=True)) for r in cur if r[at] in wanted]
+
+    def set_point_keys(self, digest: str, keys: Sequence[str]) -> None:
+        """Remember the keys of a sweep's points under ``digest`` (what they were computed
+        from: :func:`carsim.sweep.command.points_digest`); replaces what was there."""
+        self.set_meta(POINT_KEYS, json.dumps({"digest": digest, "keys": list(keys)},
+                                             separators=(",", ":")))
+
+    def point_keys(self, digest: str) -> list[str] | None:
+        """The keys remembered under ``digest`` by :meth:`set_point_keys`, or None."""
+        text = self.meta(POINT_KEYS)
+        if text is None:
+            return None
+        doc = json.loads(text)
+        return list(doc["keys"]) if doc.get("digest") == digest else None
 
     def rows_by_keys(self, keys: Sequence[str]) -> list[dict[str, Any]]:
         """The stored rows of ``keys`` (those stored), in no particular order."""
