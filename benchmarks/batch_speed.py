@@ -2,8 +2,11 @@
 
 The batch is ``--count`` lane changes of ``--horizon`` seconds with measurement noise, one
 seed each, through both plants. Every round times, in this order: the serial runs, a
-``run_batch`` that starts its own pool, and a ``run_batch`` on a reused ``BatchPool`` (wall
-clock); the first ``run_batch`` of the process (fork server start and imports included) is
+``run_batch`` that starts its own pool, a ``run_batch`` on a reused ``BatchPool`` (wall
+clock; each worker keeps its MuJoCo model and resets it between runs), and the same pool
+building the model for every run (``model per run``: what ``run_batch`` did before its
+workers kept their plants; :func:`carsim.batch.iter_batch` with ``run_scenario`` as its
+run); the first ``run_batch`` of the process (fork server start and imports included) is
 timed once on its own. Every batch is checked bit for bit against the serial results.
 Prints the best and the median of the rounds, and the speed-up ``serial / batch`` of each.
 
@@ -19,10 +22,11 @@ import statistics
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
-from carsim.batch import BatchPool, run_batch
+from carsim.batch import BatchPool, iter_batch, run_batch
 from carsim.experiment import RunResult, run_scenario
 from carsim.scenario import Scenario, get_scenario
 
@@ -62,7 +66,13 @@ def main() -> None:
     w = args.workers
 
     t_cold, cold = timed(lambda: run_batch(scs, workers=w))
-    rows: dict[str, list[float]] = {"serial": [], "new pool": [], "reused pool": []}
+    rows: dict[str, list[float]] = {"serial": [], "new pool": [], "reused pool": [],
+                                    "model per run": []}
+
+    def rebuilt(pool: BatchPool) -> list[RunResult]:
+        done = dict(iter_batch(scs, pool=pool, run=partial(run_scenario, plant=None)))
+        return [done[i] for i in range(len(scs))]
+
     with BatchPool(w) as pool:
         run_batch(scs[:w], pool=pool)  # start the workers
         for _ in range(args.rounds):
@@ -74,6 +84,9 @@ def main() -> None:
             t, out = timed(lambda: run_batch(scs, pool=pool))
             same(serial, out)
             rows["reused pool"].append(t)
+            t, out = timed(lambda: rebuilt(pool))
+            same(serial, out)
+            rows["model per run"].append(t)
     same(serial, cold)
 
     ser = statistics.median(rows["serial"])

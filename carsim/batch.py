@@ -21,6 +21,10 @@ How it works
   of a process. Plain ``fork`` is not used: it copies the caller's threads and GL contexts.
 * The run function and the scenarios are pickled up front (one that does not pickle fails
   at once, named); MuJoCo models never cross a process boundary.
+* A worker keeps the MuJoCo plants it built (:func:`worker_physics_plant`: the last
+  :data:`WORKER_PLANTS` car configurations) and resets one for the next run of the same
+  car instead of building its model again, as a sweep's workers do; the logs are those
+  of a fresh plant (tests/test_batch.py).
 * Runs are submitted longest first (so that a long run does not start last and leave a
   core idle), one per worker at a time: closing leaves no queue behind, and a dying worker
   is told apart from the runs beside it. ``workers=1`` runs in this process, in order.
@@ -33,13 +37,14 @@ How it works
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import os
 import pickle
 import threading
 import time
 import traceback
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Callable, Generator, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -48,7 +53,8 @@ from functools import partial
 from typing import Any, Literal, TypeVar, overload
 
 from carsim.errors import CarsimError, ConfigurationError
-from carsim.experiment import RunResult, run_scenario
+from carsim.experiment import RunResult, make_physics_plant, run_scenario
+from carsim.plant import Plant
 from carsim.roster import PlantChoice, parse_plants
 from carsim.scenario import Scenario
 
@@ -65,6 +71,38 @@ BatchProgress = Callable[[int, int, Scenario], None]
 #: skipped by the fork server if numba is missing).
 _PRELOAD = ["carsim.experiment", "carsim.physics.plant", "carsim.physics.linkage",
             "carsim.batch", "scipy.integrate", "carsim.fast.loop", "carsim.fast.kinematic"]
+
+
+#: Car configurations whose MuJoCo plant a worker process keeps (the least recently used
+#: is dropped): a batch over many cars must not hold a model for each.
+WORKER_PLANTS = 4
+_worker_plants: OrderedDict[object, Plant] = OrderedDict()
+
+
+def worker_physics_plant(scenario: Scenario) -> Plant:
+    """The scenario's MuJoCo plant, built once per process and car configuration, reused.
+
+    The ``physics_factory`` of the process backend's runs: the key is the car parameters,
+    the vehicle and the :class:`~carsim.physics.PhysicsConfig` without its noise seed
+    (read only at reset, so set on the kept plant), as
+    :func:`carsim.threads.cached_physics_plant` keys its per-thread plants; at most
+    :data:`WORKER_PLANTS` are kept. An unhashable configuration gets a fresh plant.
+    """
+    config = scenario.physics
+    try:
+        key = (dataclasses.replace(config, seed=0), scenario.params, scenario.vehicle)
+        hash(key)
+    except TypeError:
+        return make_physics_plant(scenario)
+    plant = _worker_plants.pop(key, None)
+    if plant is None:
+        plant = make_physics_plant(scenario)
+    _worker_plants[key] = plant
+    while len(_worker_plants) > WORKER_PLANTS:
+        _worker_plants.popitem(last=False)
+    kept = plant.config  # type: ignore[attr-defined]
+    plant.config = dataclasses.replace(kept, seed=config.seed)  # type: ignore[attr-defined]
+    return plant
 
 
 #: How often a worker checks that the driver that started it is still alive [s].
@@ -301,7 +339,8 @@ def iter_batch(scenarios: Iterable[Scenario], plant: PlantChoice | None = None, 
                                                  physics_factory=cached_physics_plant)
         n = max(1, min(_check_workers(workers), len(scs)))
         return iter_threads(scs, fn, n, _cost, _failure)
-    fn = run if run is not None else partial(run_scenario, plant=plant)
+    fn = run if run is not None else partial(run_scenario, plant=plant,
+                                             physics_factory=worker_physics_plant)
     n = min(_check_workers(workers), len(scs)) if pool is None else pool.workers
     if pool is None and n <= 1:
         return _in_process(scs, fn)
@@ -427,4 +466,4 @@ def run_batch(scenarios: Sequence[Scenario], plant: PlantChoice | None = None,
 
 
 __all__ = ["BACKENDS", "BatchError", "BatchPool", "RunFailure", "available_cores", "iter_batch",
-           "run_batch"]
+           "run_batch", "worker_physics_plant"]

@@ -216,6 +216,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
                  physics_factory: Callable[[Scenario], Plant] | None = None,
                  keep_partial: bool = False,
                  factories: Mapping[str, Callable[[Scenario], Plant]] | None = None,
+                 note: Callable[[str], None] | None = None,
                  ) -> RunResult:
     """Run ``scenario`` through the chosen plants on one time grid and compute metrics.
 
@@ -241,6 +242,9 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
         Plant builders replacing the roster's (tests substitute variants here); every plant
         is built before any run, and one whose ``params`` differ from the scenario's is
         refused (:func:`check_plant_car`).
+    note : callable(str), optional
+        Gets the one-line reason of each run that falls back to the Python loop
+        (:func:`carsim.fast.dispatch.run_sampled_auto`; default: printed on stderr).
 
     Returns
     -------
@@ -311,7 +315,7 @@ def run_scenario(scenario: Scenario, plant: PlantChoice | None = None,
                 if not compiled:  # the roster says no compiled loop exists: no fallback note
                     loops[label] = "python"
                     return run_sampled(*args)
-                traj, loops[label] = run_sampled_auto(*args)
+                traj, loops[label] = run_sampled_auto(*args, note=note)
                 return traj
 
             timed(label, sampled)

@@ -378,3 +378,20 @@ def test_closing_early_cancels_pending_runs(tmp_path, pool) -> None:
     assert dict(iter_batch(scs[:2], pool=pool, run=_name)) == {0: "s0", 1: "s1"}
     iter_batch(scs, workers=2, run=run).close()
     assert {p.name for p in tmp_path.iterdir()} == started
+
+
+def test_a_worker_keeps_the_plants_of_its_last_cars() -> None:
+    from carsim import batch as batch_module
+
+    batch_module._worker_plants.clear()
+    lane = get_scenario("lane_change")
+    first = batch_module.worker_physics_plant(lane)
+    again = batch_module.worker_physics_plant(lane.with_(physics=replace(lane.physics, seed=7)))
+    assert again is first and again.config.seed == 7  # the seed is read at reset
+    cars = [lane.with_(physics=replace(lane.physics, latency=0.01 * k))
+            for k in range(1, batch_module.WORKER_PLANTS + 1)]
+    for sc in cars:
+        assert batch_module.worker_physics_plant(sc) is not first
+    assert len(batch_module._worker_plants) == batch_module.WORKER_PLANTS
+    assert batch_module.worker_physics_plant(lane) is not first  # the oldest was dropped
+    batch_module._worker_plants.clear()

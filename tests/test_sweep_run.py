@@ -256,6 +256,7 @@ def test_a_check_on_a_metric_the_plants_do_not_report_is_skipped_not_failed():
                    for name in failed)
 
 
+@pytest.mark.slow
 def test_a_stored_sweep_reruns_exports_and_draws_without_resolving_a_point(tmp_path,
                                                                            monkeypatch):
     from carsim.sweep import command
@@ -285,3 +286,37 @@ horizon = 1.0
     assert main([str(g), "--out", str(out), "--workers", "1", "--no-pictures"]) == 0
     with SweepStore(out / "sweep.sqlite") as st:
         assert len(st.keys()) == 4  # another sweep's digest: its points resolved and run
+
+
+@pytest.mark.slow
+def test_the_banner_counts_the_points_that_fall_back_to_the_python_loop(tmp_path, capsys):
+    f = write(tmp_path / "fb.toml", """
+base = "lane_change"
+plant = "kinematic"
+[set]
+horizon = 0.5
+"controller.kind" = "pure_pursuit"
+[axes]
+u1 = [0.4, 0.5]
+""")
+    assert main([str(f), "--out", str(tmp_path / "o"), "--workers", "1", "--no-pictures"]) == 0
+    err = capsys.readouterr().err
+    assert ("2 of 2 points run the Python loop: the controller PurePursuit is written in"
+            " Python") in err and "(the kinematic-sampled run)" in err
+    assert "uses the Python loop" not in err  # said once, in the banner, not per run
+    with SweepStore(tmp_path / "o" / "sweep.sqlite") as st:
+        assert "python_loop" not in st.columns()
+
+
+@pytest.mark.slow
+def test_a_compiled_sweep_says_nothing_of_the_python_loop(tmp_path, capsys):
+    f = write(tmp_path / "c.toml", """
+base = "lane_change"
+plant = "kinematic"
+[set]
+horizon = 0.5
+[axes]
+u1 = [0.4, 0.5]
+""")
+    assert main([str(f), "--out", str(tmp_path / "o"), "--workers", "1", "--no-pictures"]) == 0
+    assert "Python loop" not in capsys.readouterr().err

@@ -60,3 +60,25 @@ def test_point_keys_are_remembered_under_their_digest(tmp_path):
         assert st.point_keys("d1") == ["a", "b"] and st.point_keys("d2") is None
         st.set_point_keys("d2", ["c"])
         assert st.point_keys("d1") is None and st.point_keys("d2") == ["c"]
+
+
+def test_export_is_byte_for_byte_what_csv_writes(tmp_path):
+    rows = [{"key": "a", "idx": 0, "status": "ok", "u1": 0.1 + 0.2, "n": 3,
+             "scenario_json": '{"name":"x","v":[1,2]}', "note": "plain"},
+            {"key": "b", "idx": 1, "status": "failed", "u1": None, "n": None,
+             "scenario_json": "{}", "note": 'with, comma "quoted"\r\nand lines\n'},
+            {"key": "c", "idx": 2, "status": "ok", "u1": 1e-300, "n": -7,
+             "scenario_json": None, "note": ""}]
+    with SweepStore(tmp_path / "s.sqlite") as st:
+        for r in rows:
+            st.insert(r)
+        assert st.export_csv(tmp_path / "all.csv") == 3
+        assert st.export_csv(tmp_path / "two.csv", ["c", "a"]) == 2
+        cols = st.columns()
+        table = [list(r) for r in st.db.execute("SELECT * FROM runs ORDER BY idx")]
+    for name, keep in (("all.csv", {"a", "b", "c"}), ("two.csv", {"a", "c"})):
+        with (tmp_path / f"ref_{name}").open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            w.writerows(["" if v is None else v for v in r] for r in table if r[0] in keep)
+        assert (tmp_path / name).read_bytes() == (tmp_path / f"ref_{name}").read_bytes()

@@ -13,6 +13,7 @@ import functools
 import hashlib
 import itertools
 import json
+import re
 import sqlite3
 import sys
 import time
@@ -40,7 +41,7 @@ from carsim.sweep.execute import (
 from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
 from carsim.sweep.resolve import check_points, resolve_point
 from carsim.sweep.resolve import points as sweep_points
-from carsim.sweep.runrow import run_row, versions
+from carsim.sweep.runrow import PYTHON_LOOP, run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep, parse_sweep, read_toml
 from carsim.sweep.store import SweepStore
 
@@ -49,6 +50,9 @@ from carsim.sweep.store import SweepStore
 SWEEPS_DIRNAME = "sweeps"
 #: Longest horizon of the dry run's calibration run [s] (enough to time the steps).
 CALIBRATION_HORIZON = 2.0
+#: The note of a run that fell back to the Python loop (carsim.fast.dispatch).
+_FALLBACK_NOTE = re.compile(r"(?:carsim: )?the (?P<label>.+?) run uses the Python loop: (?P<why>.*)",
+                            re.DOTALL)
 
 
 @functools.cache
@@ -60,6 +64,7 @@ def flatten_row(spec: SweepSpec, point: SweepPoint, row: dict[str, Any],
                 scenario_text: str) -> dict[str, Any]:
     """The stored row of one run: fixed columns, swept parameters, metrics, derived values."""
     row = dict(row)
+    row.pop(PYTHON_LOOP, None)  # the banner's, not the store's
     metrics = row.pop("metrics", {}) or {}
     vers = row.pop("versions", None) or _versions()
     out: dict[str, Any] = {
@@ -244,10 +249,13 @@ def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint]
     it = (run_ray(scs, run, address) if backend == "ray"
           else run_local(scs, run, spec.plant, workers, threads=backend == "threads"))
     done = 0
+    python_loop: dict[str, int] = {}  # points that ran the Python loop, by reason
     try:
         for j, row in it:
             i = todo[j]
             done += 1
+            for why in (row.get(PYTHON_LOOP) or "").splitlines():
+                python_loop[why] = python_loop.get(why, 0) + 1
             if row.get("error_cause") == LOST:  # not the run's outcome: rerun next time
                 counts["lost"] += 1
                 print(f"\n{points[i].scenario.name}: the worker was lost"
@@ -265,7 +273,17 @@ def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint]
         close = getattr(it, "close", None)
         if close is not None:
             close()
+        for why, n in python_loop.items():
+            print(f"sweep {spec.name}{label}: {fallback_line(n, done, why)}", file=stream)
     return stored
+
+
+def fallback_line(n: int, total: int, note: str) -> str:
+    """``"3 of 64 points run the Python loop: <reason> (the physics run)"``, from the note
+    of :func:`carsim.fast.dispatch.run_sampled_auto`."""
+    found = _FALLBACK_NOTE.fullmatch(note)
+    why = f"{found['why']} (the {found['label']} run)" if found else note
+    return f"{n} of {total} points run the Python loop: {why}"
 
 
 def lattice_of(spec: SweepSpec) -> Lattice:

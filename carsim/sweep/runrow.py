@@ -41,6 +41,10 @@ from carsim.version import __version__
 #: Standard gravity [m/s^2], MuJoCo's default ``gravity="0 0 -9.81"`` (the scene keeps it).
 GRAVITY = 9.81
 
+#: Key of the row's Python-loop notes (the reasons, one a line; None when every sampled run
+#: was compiled): the driver reports them in the sweep's banner and does not store them.
+PYTHON_LOOP = "python_loop"
+
 #: Outcomes of one plant's run, in the order the maps list them.
 OUTCOMES = ("converged", "not_converged", "singular", "sim_failure", "error", "not_run")
 
@@ -141,6 +145,7 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
     results: dict[str, RunResult] = {}
     errors: dict[str, BaseException] = {}
     outcomes: dict[str, str] = {}
+    fallbacks: list[str] = []  # why a run fell back to the Python loop, one line each
     for name in plants:
         kind = ROSTER[name]
         label = [kind.runs[0].label]
@@ -153,7 +158,7 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
         factories = {PHYSICS.name: cached_physics_plant}
         try:
             results[name] = run_scenario(sc, (name,), progress=note, factories=factories,
-                                         keep_partial=True)
+                                         keep_partial=True, note=fallbacks.append)
         except Exception as raised:
             exc = (raised.__cause__ if isinstance(raised, RunFailedError)
                    and raised.__cause__ is not None else raised)
@@ -205,6 +210,7 @@ def run_row(scenario: Scenario, plant: PlantChoice = DEFAULT_PLANTS,
                 if PHYSICS.name in plants else 0})
     row["metrics"] = metrics
     row["versions"] = versions()
+    row[PYTHON_LOOP] = "\n".join(dict.fromkeys(fallbacks)) or None
     row["wall_time"] = time.perf_counter() - t_start
     row["cpu_time"] = time.process_time() - cpu_start
     return row

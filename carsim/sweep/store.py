@@ -17,9 +17,9 @@ import io
 import json
 import math
 import sqlite3
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from carsim.atomic import atomic_path
 from carsim.errors import ConfigurationError
@@ -68,24 +68,48 @@ def _cell(value: Any) -> Any:
     return value
 
 
-#: Characters that make :mod:`csv` (``QUOTE_MINIMAL``, the default dialect) quote a field.
-_CSV_SPECIAL = (",", '"', "\r", "\n")
-
-
-def _csv_field(value: Any) -> str:
-    """One field as :func:`csv.writer` writes it (default dialect), without its per-field
-    overhead: the JSON columns, full of quotes, dominate a large export."""
-    if isinstance(value, str):
-        if any(c in value for c in _CSV_SPECIAL):
-            return '"' + value.replace('"', '""') + '"'
-        return value
-    return repr(value) if isinstance(value, float) else str(value)
+#: One column as :func:`csv.writer` writes it (default dialect), formatted by SQLite: NULL as
+#: an empty field, a text quoted when it holds a comma, a quote or a line break (its quotes
+#: doubled), anything else as it is (Python's ``str`` of the number then matches ``csv``'s).
+_CSV_SQL = ("CASE typeof({c}) WHEN 'null' THEN '' WHEN 'text' THEN CASE WHEN instr({c}, '\"')"
+            " OR instr({c}, ',') OR instr({c}, char(13)) OR instr({c}, char(10))"
+            " THEN '\"' || replace({c}, '\"', '\"\"') || '\"' ELSE {c} END ELSE {c} END")
 
 
 def _csv_line(cells: Sequence[Any]) -> str:
     buf = io.StringIO()
     csv.writer(buf).writerow(cells)
     return buf.getvalue()
+
+
+class ReportRow(Mapping[str, Any]):
+    """One row of :meth:`SweepStore.report_rows`: a read-only mapping over a tuple, the
+    column names shared by every row of the read (a dict per row costs twice the memory)."""
+
+    __slots__ = ("_at", "_values")
+
+    def __init__(self, at: dict[str, int], values: tuple[Any, ...]) -> None:
+        self._at = at
+        self._values = values
+
+    def __getitem__(self, name: str) -> Any:
+        return self._values[self._at[name]]
+
+    def get(self, name: str, default: Any = None) -> Any:
+        i = self._at.get(name)
+        return default if i is None else self._values[i]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._at
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._at)
+
+    def __len__(self) -> int:
+        return len(self._at)
+
+    def __repr__(self) -> str:
+        return f"ReportRow({dict(self)!r})"
 
 
 class SweepStore:
@@ -245,22 +269,38 @@ class SweepStore:
         at = names.index("key")
         return [dict(zip(names, r, strict=True)) for r in cur if r[at] in wanted]
 
-    def report_rows(self, keys: Iterable[str] | None = None) -> list[dict[str, Any]]:
-        """The rows as :meth:`rows`, cut to what the pictures and the summary read.
+    def report_rows(self, keys: Iterable[str] | None = None) -> list[ReportRow]:
+        """The rows as :meth:`rows` (read-only mappings), cut to what the pictures and the
+        summary read.
 
         Without :data:`REPORT_DROPPED`, and ``scenario_json`` holds only the steering limit
-        and the tolerances (:data:`REPORT_SCENARIO_SQL`): a 100 000-row sweep's rows fit in a
-        fraction of the memory the full scenario texts take.
+        and the tolerances (:data:`REPORT_SCENARIO_SQL`); the rows share their column
+        names, and equal texts (statuses, outcomes, versions) are one object: a 100 000-row
+        sweep's rows take a fraction of the memory of :meth:`rows`.
         """
         names = [c for c in self.columns() if c not in REPORT_DROPPED]
         cols = ", ".join(REPORT_SCENARIO_SQL + " AS scenario_json" if c == "scenario_json"
                          else _quote(c) for c in names)
         cur = self.db.execute(f"SELECT {cols} FROM runs ORDER BY idx, key")
-        if keys is None:
-            return [dict(zip(names, r, strict=True)) for r in cur]
-        wanted = set(keys)
-        at = names.index("key")
-        return [dict(zip(names, r, strict=True)) for r in cur if r[at] in wanted]
+        at = {name: i for i, name in enumerate(names)}
+        wanted = None if keys is None else set(keys)
+        key_at = at["key"]
+        texts: dict[str, str] = {}
+        text_columns = {r[1] for r in self.db.execute("PRAGMA table_info(runs)")
+                        if r[2] == "TEXT"}
+        shared = [at[c] for c in names if c in text_columns  # repeated texts: one object
+                  and c not in ("key", "name", "params_json", "scenario_json")]
+        out: list[ReportRow] = []
+        for r in cur:
+            if wanted is not None and r[key_at] not in wanted:
+                continue
+            values = list(r)
+            for i in shared:
+                v = values[i]
+                if type(v) is str:
+                    values[i] = texts.setdefault(v, v)
+            out.append(ReportRow(at, tuple(values)))
+        return out
 
     def set_point_keys(self, digest: str, keys: Sequence[str]) -> None:
         """Remember the keys of a sweep's points under ``digest`` (what they were computed
@@ -289,25 +329,46 @@ class SweepStore:
         return out
 
     def export_csv(self, path: str | Path, keys: Sequence[str] | None = None) -> int:
-        """Write the table (all columns, by index) to ``path`` atomically; rows written."""
-        # Streamed from the cursor: one row in memory at a time.
-        cur = self.db.execute("SELECT * FROM runs ORDER BY idx, key")
-        cols = [d[0] for d in cur.description]
+        """Write the table (all columns, by index) to ``path`` atomically; rows written.
+
+        Byte for byte what :func:`csv.writer` writes (checked on the first row; the whole
+        file by it should a row differ there), streamed from the cursor, the quoting done by
+        SQLite (:data:`_CSV_SQL`): the scenario texts, full of quotes, are most of a row.
+        """
+        cols = self.columns()
+        fields = ", ".join(_CSV_SQL.format(c=_quote(c)) for c in cols)
         wanted = None if keys is None else set(keys)
-        at = cols.index("key")
-        n, fast = 0, True
+        n = 0
         with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(cols)
+            fh.write(_csv_line(cols))
+            cur = self.db.execute(f"SELECT key, {fields} FROM runs ORDER BY idx, key")
             for r in cur:
-                if wanted is None or r[at] in wanted:
-                    cells = ["" if v is None else v for v in r]
-                    line = ",".join(map(_csv_field, cells)) + "\r\n" if fast else ""
-                    if n == 0 and line != _csv_line(cells):  # this csv quotes otherwise
-                        fast, line = False, ""
-                    if line:
-                        fh.write(line)
-                    else:
-                        w.writerow(cells)
-                    n += 1
+                if wanted is not None and r[0] not in wanted:
+                    continue
+                line = ",".join(map(str, r[1:])) + "\r\n"
+                if n == 0 and line != self._csv_row(r[0]):  # this csv quotes otherwise
+                    cur.close()
+                    fh.seek(0)
+                    fh.truncate()
+                    return self._export_csv_module(fh, cols, wanted)
+                fh.write(line)
+                n += 1
+        return n
+
+    def _csv_row(self, key: str) -> str:
+        """The row of ``key`` as :func:`csv.writer` writes it."""
+        row = self.db.execute("SELECT * FROM runs WHERE key = ?", (key,)).fetchone()
+        return _csv_line(["" if v is None else v for v in row])
+
+    def _export_csv_module(self, fh: TextIO, cols: list[str], wanted: set[str] | None) -> int:
+        """:meth:`export_csv` through :func:`csv.writer`, row by row."""
+        w = csv.writer(fh)
+        w.writerow(cols)
+        cur = self.db.execute("SELECT * FROM runs ORDER BY idx, key")
+        at = cols.index("key")
+        n = 0
+        for r in cur:
+            if wanted is None or r[at] in wanted:
+                w.writerow(["" if v is None else v for v in r])
+                n += 1
         return n
