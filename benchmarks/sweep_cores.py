@@ -9,7 +9,8 @@ noise, one noise seed per point (``physics.seed``): one car, so one MuJoCo model
   process (start-up, imports, numba's cache, pool start, the runs, the store), for
   ``--backend threads`` and ``processes`` at ``--workers 1`` and ``2``; the rounds are
   interleaved (t1, t2, p1, p2, t1, ...), best and median quoted, and the speed-up is
-  workers 1 over workers 2 of the medians;
+  workers 1 over workers 2 of the medians; ``start-up alone``: the same command on a sweep
+  of 2 runs of 0.1 s (what the whole command pays besides its runs), in the same rounds;
 * ``in process``: the same runs in this process, warm (model built, loop compiled): one
   after the other through the compiled loop, and on 2 threads
   (:func:`carsim.batch.iter_batch` with ``backend="threads"``): the runs without start-up;
@@ -119,13 +120,18 @@ def main() -> None:
     args = p.parse_args()
     variants = [(b, w) for b in ("threads", "processes") for w in (1, 2)]
     wall: dict[tuple[str, int], list[float]] = {v: [] for v in variants}
+    start: dict[tuple[str, int], list[float]] = {v: [] for v in variants}
     with tempfile.TemporaryDirectory() as tmp:
         sweep = Path(tmp) / "cores.toml"
         sweep.write_text(sweep_text(args.runs, args.horizon))
+        tiny = Path(tmp) / "start.toml"  # the start-up alone: 2 runs of 10 control periods
+        tiny.write_text(sweep_text(2, 0.1))
         for r in range(args.rounds):
             for backend, workers in variants:
                 out = Path(tmp) / f"{backend}{workers}_{r}"
                 wall[(backend, workers)].append(command(sweep, out, backend, workers))
+                out = Path(tmp) / f"start_{backend}{workers}_{r}"
+                start[(backend, workers)].append(command(tiny, out, backend, workers))
         load_commands = os.getloadavg()[0]
         scs = [pt.scenario for pt in prepare(load_sweep(sweep))[0]]
 
@@ -169,14 +175,18 @@ def main() -> None:
     print(f"{args.runs} x lane_change {args.horizon:g} s, plant physics, noise seeds;"
           f" {steps} physics steps in all; {args.rounds} rounds; load {load_commands:.1f}"
           f" during the commands, {os.getloadavg()[0]:.1f} now; {os.cpu_count()} CPUs\n")
-    print(f"| what | 1 core best [s] | 1 core median [s] | 2 cores best [s] |"
-          f" 2 cores median [s] | **2 cores / 1 core** (medians) |")
+    print("| what | 1 core best [s] | 1 core median [s] | 2 cores best [s] |"
+          " 2 cores median [s] | **1 core / 2 cores** (medians) |")
     print("|---|---:|---:|---:|---:|---:|")
     for backend in ("threads", "processes"):
         one, two = wall[(backend, 1)], wall[(backend, 2)]
         print(f"| carsim sweep --backend {backend} | {min(one):.2f} |"
               f" {statistics.median(one):.2f} | {min(two):.2f} | {statistics.median(two):.2f}"
               f" | **{statistics.median(one) / statistics.median(two):.2f}x** |")
+        one, two = start[(backend, 1)], start[(backend, 2)]
+        print(f"| start-up alone (2 runs of 0.1 s), {backend} | {min(one):.2f} |"
+              f" {statistics.median(one):.2f} | {min(two):.2f} | {statistics.median(two):.2f}"
+              " | |")
     (sb, sm), (tb, tm) = in_process["serial"], in_process["2 threads"]
     print(f"| in process, warm (serial / 2 threads) | {sb:.2f} | {sm:.2f} | {tb:.2f} | {tm:.2f}"
           f" | {sm / tm:.2f}x |")

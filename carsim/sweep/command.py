@@ -51,8 +51,8 @@ SWEEPS_DIRNAME = "sweeps"
 #: Longest horizon of the dry run's calibration run [s] (enough to time the steps).
 CALIBRATION_HORIZON = 2.0
 #: The note of a run that fell back to the Python loop (carsim.fast.dispatch).
-_FALLBACK_NOTE = re.compile(r"(?:carsim: )?the (?P<label>.+?) run uses the Python loop: (?P<why>.*)",
-                            re.DOTALL)
+_FALLBACK_NOTE = re.compile(
+    r"(?:carsim: )?the (?P<label>.+?) run uses the Python loop: (?P<why>.*)", re.DOTALL)
 
 
 @functools.cache

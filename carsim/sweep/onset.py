@@ -10,7 +10,7 @@ a run where another plant failed does not. The bracket is as fine as the sweep's
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +57,7 @@ def _number(v: object) -> float | None:
     return float(v)
 
 
-def onsets(rows: Sequence[dict[str, Any]], metric: str, tolerance: float,
+def onsets(rows: Sequence[Mapping[str, Any]], metric: str, tolerance: float,
            coordinate: str = "ay_over_mu_g", by: Sequence[str] = ()) -> list[Onset]:
     """The onset of ``metric > tolerance`` along ``coordinate``, per group of ``by`` axes.
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -81,14 +81,14 @@ BOUNDARY_COLOUR = "#ff00ff"
 _START = ("initial.x", "initial.y", "initial.theta")
 
 
-def _tolerances(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+def _tolerances(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     try:
         return dict(json.loads(rows[0]["scenario_json"]).get("tolerances", {}))
     except (KeyError, ValueError, IndexError, TypeError):
         return {}
 
 
-def _metrics(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+def _metrics(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     wanted = spec.metrics or DEFAULT_METRICS
     return [m for m in wanted if any(_num(r.get(m)) is not None for r in rows)]
 
@@ -105,7 +105,7 @@ def _label(axis: Axis, values: Sequence[Any] = ()) -> tuple[str, float]:
     return axis_label(axis.key, nums)
 
 
-def _metric_label(name: str, rows: Sequence[dict[str, Any]],
+def _metric_label(name: str, rows: Sequence[Mapping[str, Any]],
                   tol: float | None = None) -> tuple[str, str, float]:
     """(human name, unit shown, factor) of metric ``name`` over ``rows``: in the unit of its
     tolerance where it has one (the boundary reads in round numbers), else of its median."""
@@ -178,12 +178,12 @@ def _fmt(v: Any, key: str = "") -> str:
 # --------------------------------------------------------------------------- 1-D
 
 
-def _failed_count(rows: Sequence[dict[str, Any]]) -> str:
+def _failed_count(rows: Sequence[Mapping[str, Any]]) -> str:
     n = sum(r["status"] == "failed" for r in rows)
     return f"{n} {'run' if n == 1 else 'runs'} failed"
 
 
-def draw_1d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
+def draw_1d(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path) -> Path:
     """Each metric against the single axis; failures marked, tolerances dashed."""
     axis = spec.axes[0]
     metrics = _metrics(spec, rows) or ["wall_time"]
@@ -194,7 +194,7 @@ def draw_1d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
     cats = sorted({r[xkey] for r in rows}) if categorical else []
     xlabel, xfac = axis_label(xkey, [] if categorical else [float(r[xkey]) for r in rows])
 
-    def xval(r: dict[str, Any]) -> float:
+    def xval(r: Mapping[str, Any]) -> float:
         return float(cats.index(r[xkey])) if categorical else float(r[xkey]) * xfac
 
     panels = [metrics] if spec.plot == "overlay" else [[m] for m in metrics]
@@ -268,7 +268,7 @@ def draw_1d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> P
 # --------------------------------------------------------------------------- 2-D
 
 
-def _values(rows: Sequence[dict[str, Any]], key: str) -> list[Any]:
+def _values(rows: Sequence[Mapping[str, Any]], key: str) -> list[Any]:
     vals = {_hashable(r[key]) for r in rows}
     return sorted(vals, key=lambda v: (isinstance(v, str), v))
 
@@ -292,7 +292,7 @@ def _tick_text(axis: Axis, v: Any, factor: float) -> str:
     return _fmt(v, axis.key)
 
 
-def draw_2d(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
+def draw_2d(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path) -> Path:
     """Heat maps over the first two axes, one row per combination of the other axes; the
     tolerance boundary along cell edges."""
     ax_x, ax_y = spec.axes[0], spec.axes[1]
@@ -393,7 +393,7 @@ _STYLES = ("-", "--", ":", "-.")
 _MARKERS = ("o", "s", "^", "v", "D", "P")
 
 
-def draw_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
+def draw_lines(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path) -> Path:
     """Each metric against the first axis (a speed axis: against a_y/(mu g)), one line per
     combination of the other axes: colour by the second axis, line style by the rest; the
     legend says once which colour and which style is which."""
@@ -489,12 +489,12 @@ def draw_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -
 # --------------------------------------------------------------------------- start poses
 
 
-def _final(r: dict[str, Any], prefix: str) -> float | None:
+def _final(r: Mapping[str, Any], prefix: str) -> float | None:
     v = _num(r.get(f"{prefix}_final_goal_distance"))
     return v if v is not None else _num(r.get(f"{prefix}_final_error"))
 
 
-def _roa_maps(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str, str, str | None]]:
+def _roa_maps(rows: Sequence[Mapping[str, Any]]) -> list[tuple[str, str, str, str | None]]:
     """The maps of a region of attraction: (title, outcome column, metric prefix, column
     compared with) — each plant's compared run (the same sampled loop for all), then each
     other run of a plant against its compared run (continuous vs sampled) as its own map."""
@@ -512,7 +512,7 @@ def _roa_maps(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str, str, str |
     return maps
 
 
-def draw_roa(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
+def draw_roa(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path) -> Path:
     """Region of attraction: start position maps per start heading, one row per run compared
     like with like (every plant in the same sampled loop), and continuous vs sampled."""
     keys = [a.key for a in spec.axes]
@@ -611,8 +611,8 @@ def _scale(log: bool, ax: Any, which: str) -> None:
         getattr(ax, f"{which}axis").set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
 
 
-def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[str, Any]],
-                  out_dir: Path, grid: Sequence[dict[str, Any]] = (),
+def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[Mapping[str, Any]],
+                  out_dir: Path, grid: Sequence[Mapping[str, Any]] = (),
                   name: str = "boundary.png") -> Path:
     """``boundary.png``: the boundary a search found, over the points it evaluated.
 
@@ -628,7 +628,7 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
     predicate = spec.search.predicate if spec.search is not None else None
     groups = found["groups"]
 
-    def group_of(r: dict[str, Any]) -> int | None:
+    def group_of(r: Mapping[str, Any]) -> int | None:
         for g, grp in enumerate(groups):
             if all(r.get(k) == v for k, v in grp["coords"].items()):
                 return g
@@ -760,7 +760,7 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[dict[st
     return save_figure(fig, out_dir / name)
 
 
-def draw_all(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path,
+def draw_all(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path,
              found: dict[str, Any] | None = None) -> list[Path]:
     """Every picture that fits the sweep's axes; the paths written.
 

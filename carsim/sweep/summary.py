@@ -18,7 +18,7 @@ import json
 import math
 import statistics
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -71,7 +71,7 @@ def _runs(n: int) -> str:
     return f"{n} run" if n == 1 else f"{n} runs"
 
 
-def _coord(r: dict[str, Any]) -> str:
+def _coord(r: Mapping[str, Any]) -> str:
     try:
         coords = json.loads(r["params_json"])
     except (KeyError, ValueError, TypeError):
@@ -79,7 +79,7 @@ def _coord(r: dict[str, Any]) -> str:
     return ", ".join(f"{quantity(k).name} = {format_value(k, v)}" for k, v in coords.items())
 
 
-def _steer_limit(r: dict[str, Any]) -> float:
+def _steer_limit(r: Mapping[str, Any]) -> float:
     """The steering limit ``car.M`` [rad] of the row's resolved scenario."""
     try:
         m = _num(json.loads(r["scenario_json"])["params"]["M"])
@@ -88,7 +88,7 @@ def _steer_limit(r: dict[str, Any]) -> float:
     return _DEFAULT_M if m is None else m
 
 
-def _tolerance(rows: Sequence[dict[str, Any]]) -> float:
+def _tolerance(rows: Sequence[Mapping[str, Any]]) -> float:
     try:
         tol = json.loads(rows[0]["scenario_json"]).get("tolerances", {})
         return float(tol.get(ENVELOPE_METRIC, DEFAULT_DISTANCE_TOL))
@@ -96,7 +96,7 @@ def _tolerance(rows: Sequence[dict[str, Any]]) -> float:
         return DEFAULT_DISTANCE_TOL
 
 
-def _within(r: dict[str, Any], tol: float) -> bool:
+def _within(r: Mapping[str, Any], tol: float) -> bool:
     d = _num(r.get(ENVELOPE_METRIC))
     return r["status"] != "failed" and d is not None and d <= tol
 
@@ -106,7 +106,7 @@ def _ay(v: float | None) -> str:
     return f"a_y = {_g(v)} μ·g"
 
 
-def _ay_envelope(ay: Sequence[tuple[float, dict[str, Any]]], tol: float) -> str:
+def _ay_envelope(ay: Sequence[tuple[float, Mapping[str, Any]]], tol: float) -> str:
     """Up to which a_y/(mu g) the runs ``ay`` (sorted by it) stay within ``tol``."""
     first_out = next((a for a, r in ay if not _within(r, tol)), None)
     if first_out is None:
@@ -124,8 +124,8 @@ def _envelope_name() -> str:
     return quantity(ENVELOPE_METRIC).name
 
 
-def _marginal(rows: Sequence[dict[str, Any]], key: str,
-              hit: Callable[[dict[str, Any]], bool]) -> list[tuple[Any, float, int]]:
+def _marginal(rows: Sequence[Mapping[str, Any]], key: str,
+              hit: Callable[[Mapping[str, Any]], bool]) -> list[tuple[Any, float, int]]:
     """(value, fraction of its runs where ``hit``, run count) per value of axis ``key``."""
     by: dict[Any, list[bool]] = {}
     for r in rows:
@@ -144,8 +144,8 @@ def _effect(marg: Sequence[tuple[Any, float, int]]) -> float:
     return max(fr) - min(fr) if fr else 0.0
 
 
-def _driver(spec: SweepSpec, rows: Sequence[dict[str, Any]],
-            hit: Callable[[dict[str, Any]], bool]) -> tuple[str, list[tuple[Any, float, int]],
+def _driver(spec: SweepSpec, rows: Sequence[Mapping[str, Any]],
+            hit: Callable[[Mapping[str, Any]], bool]) -> tuple[str, list[tuple[Any, float, int]],
                                                           float] | None:
     """The axis whose values change the fraction of ``hit`` runs most, its marginal, and the
     largest effect of any other axis; None without axes that vary."""
@@ -199,7 +199,7 @@ def _side(key: str, marg: Sequence[tuple[Any, float, int]], what: str) -> str:
     return f"the share {what} by {name} is {', '.join(parts)}"
 
 
-def _crossings(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float) -> list[str]:
+def _crossings(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], tol: float) -> list[str]:
     """Along a single numeric axis: where the sampling error overtakes the physics error,
     and where each distance metric first exceeds ``tol``."""
     if len(spec.axes) != 1:
@@ -229,7 +229,7 @@ def _crossings(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float) -> l
     return out
 
 
-def headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
+def headline(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> str:
     """The finding in one or two sentences: which factor sets the envelope, where its
     boundary lies (with units), and what causes the failed runs."""
     if not rows:
@@ -275,10 +275,10 @@ def headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
     return " ".join(out) or "No run reports the agreement metric; see the sections below."
 
 
-def _speed_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float) -> str:
+def _speed_headline(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], tol: float) -> str:
     """Where, in a_y/(μ g), the MuJoCo car leaves the ideal model, over all other axes."""
     others = [a.key for a in spec.axes if a.key != SPEED_KEY]
-    groups: dict[str, list[tuple[float, dict[str, Any]]]] = {}
+    groups: dict[str, list[tuple[float, Mapping[str, Any]]]] = {}
     for r in rows:
         a = _num(r.get("ay_over_mu_g"))
         if a is not None:
@@ -344,7 +344,7 @@ def _speed_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]], tol: float)
     return text
 
 
-def _failure_cause(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
+def _failure_cause(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> str:
     """The failed runs attributed to the axis whose values change their share most."""
     failed = [r for r in rows if r["status"] == "failed"]
     classes = Counter(str(r.get("error_class")) for r in failed)
@@ -372,7 +372,7 @@ def _failure_cause(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
 ONSET_TOLERANCES = (0.02, 0.10)
 
 
-def onset_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+def onset_lines(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """For a speed sweep: the a_y / (mu g) at which each pair of plants first parts by more
     than each of :data:`ONSET_TOLERANCES`, per combination of the other axes
     (:func:`carsim.sweep.onset.onsets`: bracketed by neighbouring runs; a failed run counts
@@ -394,7 +394,7 @@ def onset_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
-def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+def envelope_lines(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Where physics stays within the distance tolerance of the ideal model."""
     tol = _tolerance(rows)
     have = [r for r in rows if _num(r.get(ENVELOPE_METRIC)) is not None
@@ -417,7 +417,7 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
         out.append("- " + overall[0].upper() + overall[1:])
         others = [a.key for a in spec.axes if a.key != SPEED_KEY]
         if others and spec.mode == "grid" and not spec.start_pose:
-            groups: dict[str, list[tuple[float, dict[str, Any]]]] = {}
+            groups: dict[str, list[tuple[float, Mapping[str, Any]]]] = {}
             for a, r in ay:
                 groups.setdefault(json.dumps([r.get(k) for k in others]), []).append((a, r))
             if len(groups) > 1:
@@ -449,7 +449,7 @@ def envelope_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]
     return out
 
 
-def failure_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
+def failure_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Failed runs by class and cause, with the first one's coordinates."""
     failed = [r for r in rows if r["status"] == "failed"]
     if not failed:
@@ -479,7 +479,7 @@ def _run_columns() -> list[tuple[str, str]]:
     return cols
 
 
-def _roa_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
+def _roa_headline(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> str:
     cols = [(c, t) for c, t in _run_columns() if any(r.get(c) for r in rows)]
     parts = [f"{t} from {sum(r.get(c) == 'converged' for r in rows)}" for c, t in cols]
     text = (f"Of {len(rows)} start poses, the car converges (within"
@@ -516,7 +516,7 @@ def _roa_headline(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> str:
     return text
 
 
-def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+def roa_lines(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Region of attraction: converged fraction per run and per start heading."""
     if not spec.start_pose:
         return []
@@ -547,7 +547,7 @@ def roa_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     return out
 
 
-def creep_lines(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+def creep_lines(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """The error budget: measured slip against the creep prediction a_c (tau_c - h) / 2."""
     judged = [(r, q) for r in rows
               if (_num(r.get("creep_pred_rms")) or 0) > CREEP_FLOOR
@@ -592,7 +592,7 @@ def _span(key: str, lo: float, hi: float) -> str:
 
 
 def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None,
-                   rows: Sequence[dict[str, Any]] = ()) -> list[str]:
+                   rows: Sequence[Mapping[str, Any]] = ()) -> list[str]:
     """The boundary a search found, with its resolution and coarse grid, in words (along a
     speed axis also in a_y/(μ g), from the ``rows`` at the bracket's ends)."""
     if found is None:
@@ -656,7 +656,7 @@ def boundary_lines(spec: SweepSpec, found: dict[str, Any] | None,
     return out
 
 
-def write_summary(spec: SweepSpec, rows: Sequence[dict[str, Any]], out_dir: Path,
+def write_summary(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path,
                   pictures: Sequence[Path] = (), found: dict[str, Any] | None = None) -> Path:
     """Write ``summary.md`` atomically; returns its path (``found``: a boundary search's
     boundary, stated in its own section)."""
