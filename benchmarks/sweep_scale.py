@@ -19,8 +19,8 @@ child's ``ru_maxrss``.
   point stored, so nothing runs; the pictures and ``summary.md`` are drawn;
 * prepare: resolving ``--prepare`` points (what a sweep pays before its first run).
 
-``s`` is wall clock, ``CPU s`` the CPU time of the step (insert: prepare and flatten_row
-included; the cli rows: the whole process, start-up included): on a shared machine the
+``s`` is wall clock, ``CPU s`` the CPU time of the step (insert: of the inserts alone; the
+cli rows: the whole process, start-up included): on a shared machine the
 wall clock stretches with the load (printed), the CPU time much less.
 
 Then the per-run overhead of ``carsim sweep``'s scheduler, store and progress
@@ -80,7 +80,7 @@ elif what == "insert":
     points, texts, keys = prepare(spec)
     prep = time.perf_counter() - t0
     rnd = random.Random(0)
-    spent = flatten = 0.0
+    spent = flatten = cpu = 0.0
     with claim_sweep_folder(folder, spec.name) as (out, _), \
             SweepStore(out / "sweep.sqlite") as store:
         (out / "scale.toml").write_text(TOML)
@@ -105,11 +105,12 @@ elif what == "insert":
                    "versions": VERS}
             t1 = time.perf_counter()
             flat = flatten_row(spec, point, row, texts[i])
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             store.insert(flat)
             t3 = time.perf_counter()
             flatten += t2 - t1
             spent += t3 - t2
+            cpu += time.process_time() - c2
 elif what == "export":
     with SweepStore(folder / "sweep.sqlite", readonly=True) as store:
         store.export_csv(folder / "sweep.csv", sorted(store.keys()))
@@ -122,8 +123,8 @@ elif what == "pictures":
     write_summary(spec, rows, folder, files)
 if what != "insert":
     spent, flatten, prep = time.perf_counter() - t0, 0.0, 0.0
-print(json.dumps({"s": spent, "flatten": flatten, "prepare": prep,
-                  "cpu": time.process_time() - c0,
+    cpu = time.process_time() - c0
+print(json.dumps({"s": spent, "flatten": flatten, "prepare": prep, "cpu": cpu,
                   "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
