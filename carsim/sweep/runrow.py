@@ -10,6 +10,7 @@ and ``cpu_time`` differ between two runs of the same scenario.
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Any
 
@@ -51,13 +52,20 @@ OUTCOMES = ("converged", "not_converged", "singular", "sim_failure", "error", "n
 
 def versions() -> dict[str, str]:
     """Versions that key a run: carsim and mujoco (read without importing mujoco)."""
+    return dict(_installed_versions())
+
+
+@functools.cache
+def _installed_versions() -> tuple[tuple[str, str], ...]:
+    # Read once per process: the installed metadata is parsed on every read (ms, holding
+    # the GIL in every run of a thread sweep), and it does not change under a process.
     from importlib.metadata import PackageNotFoundError, version
 
     try:
         mj = version("mujoco")
     except PackageNotFoundError:
         mj = "absent"
-    return {"carsim": __version__, "mujoco": mj}
+    return (("carsim", __version__), ("mujoco", mj))
 
 
 def _error_fields(plant: str, exc: BaseException) -> dict[str, Any]:
