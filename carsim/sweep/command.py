@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import functools
+import hashlib
 import itertools
 import json
+import re
 import sqlite3
 import sys
 import time
@@ -38,7 +41,7 @@ from carsim.sweep.execute import (
 from carsim.sweep.folder import STORE_NAME, claim_sweep_folder, inspect
 from carsim.sweep.resolve import check_points, resolve_point
 from carsim.sweep.resolve import points as sweep_points
-from carsim.sweep.runrow import run_row, versions
+from carsim.sweep.runrow import PYTHON_LOOP, run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep, parse_sweep, read_toml
 from carsim.sweep.store import SweepStore
 
@@ -47,6 +50,9 @@ from carsim.sweep.store import SweepStore
 SWEEPS_DIRNAME = "sweeps"
 #: Longest horizon of the dry run's calibration run [s] (enough to time the steps).
 CALIBRATION_HORIZON = 2.0
+#: The note of a run that fell back to the Python loop (carsim.fast.dispatch).
+_FALLBACK_NOTE = re.compile(
+    r"(?:carsim: )?the (?P<label>.+?) run uses the Python loop: (?P<why>.*)", re.DOTALL)
 
 
 @functools.cache
@@ -58,6 +64,7 @@ def flatten_row(spec: SweepSpec, point: SweepPoint, row: dict[str, Any],
                 scenario_text: str) -> dict[str, Any]:
     """The stored row of one run: fixed columns, swept parameters, metrics, derived values."""
     row = dict(row)
+    row.pop(PYTHON_LOOP, None)  # the banner's, not the store's
     metrics = row.pop("metrics", {}) or {}
     vers = row.pop("versions", None) or _versions()
     out: dict[str, Any] = {
@@ -84,6 +91,30 @@ def prepare(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
     return points, texts, keys
 
 
+def points_digest(spec: SweepSpec) -> str:
+    """What the keys of ``spec``'s points are computed from, as one hash.
+
+    The whole sweep (every axis value, the bases, the ``[set]`` table; not its file's
+    path), the versions that key a run, and the canonical texts of its first and last points
+    (resolved here: a change of carsim's that changes the scenarios changes them too).
+    """
+    coords = spec.coordinates()
+    ends = sorted({0, len(coords) - 1}) if coords else []
+    texts = [canon.scenario_json(resolve_point(spec, i, coords[i])) for i in ends]
+    doc = {"spec": canon.to_plain(dataclasses.replace(spec, path=None)),
+           "versions": _versions(), "points": len(coords), "ends": texts}
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def cached_keys(spec: SweepSpec, store: SweepStore) -> list[str] | None:
+    """The keys of ``spec``'s points as the store remembers them from the last run of this
+    very sweep (:meth:`SweepStore.set_point_keys`), or None: no point resolved."""
+    if spec.search is not None:
+        return None
+    return store.point_keys(points_digest(spec))
+
+
 def definition(spec: SweepSpec) -> dict[str, Any]:
     """What makes a store one sweep's: its name and what decides the meaning of its rows.
 
@@ -101,6 +132,23 @@ def definition(spec: SweepSpec) -> dict[str, Any]:
 def runs_physics(spec: SweepSpec) -> bool:
     """Whether the sweep's runs include the MuJoCo car."""
     return PHYSICS.name in spec.plants
+
+
+def all_stored(spec: SweepSpec, out_dir: Path) -> bool:
+    """Whether every point of ``spec`` is stored in ``out_dir``'s store, as far as the keys
+    it remembers (:func:`cached_keys`) tell: False when unsure."""
+    if spec.search is not None:
+        return False
+    state = inspect(out_dir)
+    db = state.path / STORE_NAME
+    if state.kind != "sweep" or not db.is_file():
+        return False
+    try:
+        with SweepStore(db, readonly=True) as store:
+            keys = cached_keys(spec, store)
+            return keys is not None and set(keys) <= store.keys()
+    except (CarsimError, sqlite3.DatabaseError, ValueError, KeyError):
+        return False
 
 
 def validate(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
@@ -140,10 +188,15 @@ def estimate_cpu(spec: SweepSpec, points: Sequence[SweepPoint]) -> float:
 def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "processes",
               workers: int | None = None, address: str | None = None,
               stream: TextIO | None = None, progress_mode: str = "auto",
-              append: bool = False) -> dict[str, int]:
+              append: bool = False,
+              prepared: tuple[list[SweepPoint], list[str], list[str]] | None = None,
+              ) -> dict[str, int]:
     """Run every point of ``spec`` not yet stored in ``out_dir/sweep.sqlite``.
 
     The store must belong to ``spec``'s definition (:func:`definition`), unless ``append``.
+    ``prepared``: :func:`prepare`'s result if the caller has it. The keys of the points are
+    remembered in the store (:meth:`SweepStore.set_point_keys`): when every one is stored
+    already, a rerun, ``--export`` and the pictures resolve no point.
     Returns counts: ``total``, ``stored`` (before this call), ``ran``, ``failed`` and
     ``lost`` (runs whose worker died or was lost: not stored, so a rerun retries them).
     A boundary sweep (``mode = "boundary"``) runs its proposals round by round
@@ -161,8 +214,14 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "processes",
             return search_boundary(spec, store, backend=backend, workers=workers,
                                    address=address, stream=stream,
                                    progress_mode=progress_mode)[0]
-        points, texts, keys = prepare(spec)
         have = store.keys()
+        if prepared is None:
+            known = cached_keys(spec, store)
+            if known is not None and set(known) <= have:
+                return {"total": len(known), "stored": len(known), "ran": 0, "failed": 0,
+                        "lost": 0}
+        points, texts, keys = prepared if prepared is not None else prepare(spec)
+        store.set_point_keys(points_digest(spec), keys)
         todo = [i for i, k in enumerate(keys) if k not in have]
         counts = {"total": len(points), "stored": len(points) - len(todo), "ran": 0,
                   "failed": 0, "lost": 0}
@@ -190,10 +249,13 @@ def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint]
     it = (run_ray(scs, run, address) if backend == "ray"
           else run_local(scs, run, spec.plant, workers, threads=backend == "threads"))
     done = 0
+    python_loop: dict[str, int] = {}  # points that ran the Python loop, by reason
     try:
         for j, row in it:
             i = todo[j]
             done += 1
+            for why in (row.get(PYTHON_LOOP) or "").splitlines():
+                python_loop[why] = python_loop.get(why, 0) + 1
             if row.get("error_cause") == LOST:  # not the run's outcome: rerun next time
                 counts["lost"] += 1
                 print(f"\n{points[i].scenario.name}: the worker was lost"
@@ -211,7 +273,17 @@ def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint]
         close = getattr(it, "close", None)
         if close is not None:
             close()
+        for why, n in python_loop.items():
+            print(f"sweep {spec.name}{label}: {fallback_line(n, done, why)}", file=stream)
     return stored
+
+
+def fallback_line(n: int, total: int, note: str) -> str:
+    """``"3 of 64 points run the Python loop: <reason> (the physics run)"``, from the note
+    of :func:`carsim.fast.dispatch.run_sampled_auto`."""
+    found = _FALLBACK_NOTE.fullmatch(note)
+    why = f"{found['why']} (the {found['label']} run)" if found else note
+    return f"{n} of {total} points run the Python loop: {why}"
 
 
 def lattice_of(spec: SweepSpec) -> Lattice:
@@ -295,7 +367,8 @@ def stored_keys(spec: SweepSpec, store: SweepStore) -> tuple[list[str], dict[str
     """The keys of the sweep's stored points, and its boundary (None unless a boundary
     sweep: replayed from the store, nothing run)."""
     if spec.search is None:
-        return prepare(spec)[2], None
+        known = cached_keys(spec, store)
+        return (known if known is not None else prepare(spec)[2]), None
     _, doc = search_boundary(spec, store, run=False, progress_mode="off")
     return list(doc["keys"]), doc
 
@@ -447,7 +520,9 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
     if args.export:
         return _export(spec, out_dir, args.append, out)
     t0 = time.perf_counter()
-    validate(spec)
+    # Every point stored already (the keys the store remembers say so): nothing runs, so
+    # nothing to check, and no point is resolved.
+    prepared = None if all_stored(spec, out_dir) else validate(spec)
     if args.backend == "ray" and args.address:
         check_ray_address(args.address)  # before anything is created
     _warn_workers(args.workers, args.backend)
@@ -457,7 +532,8 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
         db = folder / STORE_NAME
         try:
             counts = run_sweep(spec, folder, backend=args.backend, workers=args.workers,
-                               address=args.address, append=args.append)
+                               address=args.address, append=args.append,
+                               prepared=prepared)
         except KeyboardInterrupt:
             print(f"interrupted: the runs stored so far are kept in {db}; run the same"
                   " command again to resume", file=sys.stderr)
@@ -474,7 +550,7 @@ def _handle(args: argparse.Namespace, out: TextIO) -> int:
 
             with SweepStore(db) as store:
                 keys, found = stored_keys(spec, store)
-                rows = store.rows(keys)
+                rows = store.report_rows(keys)
             files = draw_all(spec, rows, folder, found)
             summary = write_summary(spec, rows, folder, files, found)
             print(f"pictures: {', '.join(str(f.name) for f in files)}; summary: {summary}",
