@@ -19,7 +19,7 @@ import sys
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from carsim.console import Progress
 from carsim.errors import CarsimError, ConfigurationError
@@ -35,6 +35,7 @@ from carsim.sweep.execute import (
     LOST,
     check_backend,
     check_ray_address,
+    ray_session,
     run_local,
     run_ray,
 )
@@ -44,6 +45,9 @@ from carsim.sweep.resolve import points as sweep_points
 from carsim.sweep.runrow import PYTHON_LOOP, run_row, versions
 from carsim.sweep.spec import SweepPoint, SweepSpec, load_sweep, parse_sweep, read_toml
 from carsim.sweep.store import SweepStore
+
+if TYPE_CHECKING:
+    from carsim.batch import BatchPool
 
 #: Folder under ``renders/`` (in the working directory, as run reports) that holds one folder
 #: per sweep: renders/sweeps/<name>/, apart from the reports of runs (renders/<scenario>/).
@@ -234,10 +238,12 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, backend: str = "processes",
 def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint],
                 texts: Sequence[str], todo: Sequence[int], counts: dict[str, int], *,
                 backend: str, workers: int | None, address: str | None, stream: TextIO,
-                progress_mode: str, label: str = "") -> dict[int, dict[str, Any]]:
+                progress_mode: str, label: str = "",
+                pool: BatchPool | None = None) -> dict[int, dict[str, Any]]:
     """Run ``points[i]`` for ``i`` in ``todo`` and store their rows; the rows by ``i``.
 
-    ``counts`` (``ran``, ``failed``, ``lost``) is updated in place.
+    ``counts`` (``ran``, ``failed``, ``lost``) is updated in place; ``pool``: the worker
+    processes to run on (processes backend), kept by the caller across calls.
     """
     stored: dict[int, dict[str, Any]] = {}
     if not todo:
@@ -247,7 +253,8 @@ def _run_points(spec: SweepSpec, store: SweepStore, points: Sequence[SweepPoint]
     bar = Progress(f"sweep {spec.name}{label}", len(todo), "runs", stream=stream,
                    mode=progress_mode)
     it = (run_ray(scs, run, address) if backend == "ray"
-          else run_local(scs, run, spec.plant, workers, threads=backend == "threads"))
+          else run_local(scs, run, spec.plant, workers, threads=backend == "threads",
+                         pool=pool))
     done = 0
     python_loop: dict[str, int] = {}  # points that ran the Python loop, by reason
     try:
@@ -344,7 +351,7 @@ def search_boundary(spec: SweepSpec, store: SweepStore, *, backend: str = "proce
             ran = _run_points(spec, store, pts, texts, todo, counts, backend=backend,
                               workers=workers, address=address, stream=stream,
                               progress_mode=progress_mode,
-                              label=f" (boundary round {counts['rounds']})")
+                              label=f" (boundary round {counts['rounds']})", pool=pool)
             have.update({keys[j]: row for j, row in ran.items()})
         out = {}
         for (_, g, p), k in zip(batch, keys, strict=True):
@@ -353,7 +360,15 @@ def search_boundary(spec: SweepSpec, store: SweepStore, *, backend: str = "proce
                 keys_seen[k] = None
         return out
 
-    found = search(lattice, len(groups), evaluate)
+    with contextlib.ExitStack() as rounds:  # one pool or Ray session for every round
+        pool = None
+        if run and backend == "processes" and (workers is None or workers > 1):
+            from carsim.batch import BatchPool  # the sweep's points import it anyway
+
+            pool = rounds.enter_context(BatchPool(workers))
+        elif run and backend == "ray":
+            rounds.enter_context(ray_session(address))
+        found = search(lattice, len(groups), evaluate)
     counts["total"] = len(found.order)
     counts["stored"] = counts["total"] - counts["ran"] - counts["lost"]
     doc = result_doc(lattice, found, predicate, groups)

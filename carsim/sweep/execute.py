@@ -9,13 +9,17 @@ imported only when the Ray backend is used.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import socket
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from carsim.errors import ConfigurationError
 from carsim.roster import PlantChoice
 from carsim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from carsim.batch import BatchPool
 
 #: ``processes``: worker processes on this machine (``carsim.batch``'s name too); ``threads``:
 #: threads over the compiled loop in this process (the compiled runs release the GIL; best
@@ -96,12 +100,15 @@ def failure_row(exc: BaseException) -> dict[str, Any]:
 
 def run_local(scenarios: Sequence[Scenario], run: Callable[[Scenario], dict[str, Any]],
               plant: PlantChoice, workers: int | None,
-              threads: bool = False) -> Iterator[tuple[int, dict[str, Any]]]:
-    """Every core of this machine (``workers`` runs at a time), on processes or threads."""
+              threads: bool = False, pool: BatchPool | None = None,
+              ) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Every core of this machine (``workers`` runs at a time), on processes or threads;
+    ``pool``: worker processes kept across calls (a boundary search's rounds)."""
     from carsim.batch import RunFailure, iter_batch
 
     backend: Any = "threads" if threads else "processes"
-    for i, out in iter_batch(scenarios, plant, workers=workers, run=run, backend=backend):
+    for i, out in iter_batch(scenarios, plant, workers=workers, run=run, backend=backend,
+                             pool=pool):
         yield i, failure_row(out.error) if isinstance(out, RunFailure) else out
 
 
@@ -124,12 +131,7 @@ def run_ray(scenarios: Sequence[Scenario], run: Callable[[Scenario], dict[str, A
     CPUs), so an interrupted driver loses only those.
     """
     ray = _ray()
-    started_here = False
-    if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 configure_logging=False)
-        started_here = True
-    try:
+    with ray_session(address):
         task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
         limit = max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
         run_ref = ray.put(run)
@@ -153,6 +155,21 @@ def run_ray(scenarios: Sequence[Scenario], run: Callable[[Scenario], dict[str, A
                 except Exception as exc:  # the task or its worker died
                     yield i, failure_row(exc)
             fill()
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None) -> Iterator[None]:
+    """Ray connected (``address`` None: a local Ray started) for the block; shut down after
+    it only if it was started here, so nested sessions (a boundary search's rounds) share
+    one."""
+    ray = _ray()
+    started_here = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 configure_logging=False)
+        started_here = True
+    try:
+        yield
     finally:
         if started_here:
             ray.shutdown()
