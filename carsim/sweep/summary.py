@@ -391,6 +391,10 @@ def onset_lines(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[str]
                                   for k, v in o.group)
                 out.append(f"- {a.title} vs {b.title}, {format_length(tol)}"
                            + (f", {group}" if group else "") + f": {o.describe()}.")
+    if out and spec.search is not None:
+        out.insert(0, "From the evaluated runs only: a boundary search runs the points its"
+                      " predicate needs, so a bracket of another pair or tolerance spans the"
+                      " runs around it, not the grid's neighbours.")
     return out
 
 
