@@ -62,6 +62,7 @@ def test_circle_tracks_after_200_s_at_speed_r_omega(circle: Trajectory) -> None:
     ("parking", 1), pytest.param("circle", 1, marks=pytest.mark.slow),
     ("circle", EQ28_QUICK_STRIDE),
 ])
+@pytest.mark.slow
 def test_errors_follow_the_closed_form_of_eq_28(name: str, stride: int, request) -> None:
     """At every ``stride``-th instant (the circle's every instant is in the slow tier)."""
     full: Trajectory = request.getfixturevalue(name)
@@ -111,6 +112,7 @@ def test_same_scenario_gives_bit_identical_results() -> None:
     np.testing.assert_array_equal(runs[0].inputs, runs[1].inputs)
 
 
+@pytest.mark.slow
 def test_one_rk4_step_per_period_matches_fine_substeps(monkeypatch) -> None:
     """The fast path (one RK4 step per 10 ms period) beside a 0.1 ms reference."""
     import carsim.kinematic_plant as kp

@@ -77,6 +77,7 @@ def _episode_with_dfl(env: TrackEnv, seed: int | None = None):
     # the shared sensor model (physics.sensing = "shared"): the ideal car's noise and latency
     ("kinematic", {"noise_std": (0.01, 0.01, 0.005, 0.0), "latency": 0.015, "seed": 3}),
 ])
+@pytest.mark.slow
 def test_an_episode_of_the_papers_controller_is_carsim_run_bit_for_bit(
         plant: str, physics: dict) -> None:
     sc = _short(**physics)

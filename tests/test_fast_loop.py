@@ -84,6 +84,7 @@ def test_linkage_variant_is_compiled() -> None:
 
 @pytest.mark.parametrize("period", [0.01, 0.001])
 @pytest.mark.parametrize("name", ["lane_change", "parking"])
+@pytest.mark.slow
 def test_linkage_variant_bit_identical(name: str, period: float) -> None:
     sc = _linkage(get_scenario(name).with_(horizon=3.0, control_period=period))
     ref, fast = _both(sc)
@@ -91,6 +92,7 @@ def test_linkage_variant_bit_identical(name: str, period: float) -> None:
 
 
 @pytest.mark.parametrize(("period", "latency"), [(0.01, 0.0), (0.01, 0.025), (0.001, 0.004)])
+@pytest.mark.slow
 def test_linkage_noise_and_latency_bit_identical(period: float, latency: float) -> None:
     sc = _linkage(get_scenario("figure_eight").with_(horizon=4.0, control_period=period),
                   noise_std=(2e-3, 2e-3, 1e-3, 1e-3), latency=latency, seed=5)

@@ -43,6 +43,7 @@ def _both(sc: Scenario) -> tuple[Trajectory, Trajectory]:
 
 
 @pytest.mark.parametrize("kind", ["pure_pursuit", "stanley", "lqr"])
+@pytest.mark.slow
 def test_lane_change_bit_identical(kind: str) -> None:
     ref, fast = _both(_scenario(kind))
     assert not _differences(ref, fast)

@@ -66,6 +66,7 @@ def test_wheel_step_compiled_equals_python() -> None:
 
 @pytest.mark.parametrize(("name", "horizon"), [("lane_change", 2.0), ("parking", 4.0),
                                                ("shuttle", 4.0)])
+@pytest.mark.slow
 def test_paper_car_runs_bit_identical(name: str, horizon: float,
                                       monkeypatch: pytest.MonkeyPatch) -> None:
     ref, fast = _both(_mf(get_scenario(name), horizon), monkeypatch)

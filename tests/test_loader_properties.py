@@ -144,6 +144,7 @@ def test_any_document_is_a_scenario_or_a_carsim_error(doc: dict) -> None:
                                            "[tolerances]", "max_trajectory_distance = nan",
                                            'name = "../x"', "latency = 1e-320"]),
                           max_size=8).map("\n".join)))
+@pytest.mark.slow
 def test_any_text_is_a_scenario_or_a_carsim_error(text: str) -> None:
     result = _ends_well(scenario_from_toml, text, "generated.toml")
     assert result is None or isinstance(result, Scenario)

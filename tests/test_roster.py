@@ -155,6 +155,7 @@ def test_a_sweep_over_a_registered_plant(delayed, tmp_path) -> None:
     assert "kinematic,delayed" in write_summary(spec, rows, tmp_path, pictures).read_text()
 
 
+@pytest.mark.slow
 def test_no_plant_label_literal_outside_the_roster() -> None:
     """Only the roster names the built-in plants and runs; other modules iterate it.
 

@@ -22,8 +22,9 @@ from carsim.sweep.spec import load_sweep, parse_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILTIN = ("actuators", "control_rate", "departure", "departure_boundary", "departure_tyres",
-           "departure_tyres_boundary", "latency_noise", "parking_roa", "parking_roa_boundary", "parking_slice", "parking_slice_boundary",
-           "speed", "speed_friction", "speed_friction_boundary")
+           "departure_tyres_boundary", "latency_noise", "parking_roa", "parking_roa_boundary",
+           "parking_slice", "parking_slice_boundary", "speed", "speed_friction",
+           "speed_friction_boundary")
 
 
 def test_the_builtin_sweeps_live_in_the_package_and_resolve_by_name():

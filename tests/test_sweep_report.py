@@ -108,6 +108,7 @@ def test_one_axis_picture_is_written(tmp_path):
     assert h > 200 and w > 200
 
 
+@pytest.mark.slow
 def test_speed_with_other_axes_lines_picture_and_envelope_per_combination(tmp_path):
     spec = parse_sweep({"base": "circle", "plot": "lines", "axes": {
         "speed_scale": [1.0, 2.0, 3.0, 4.0], "physics.friction": [0.5, 1.0]}})

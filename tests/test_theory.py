@@ -110,6 +110,7 @@ def test_prop1_full_rank_with_min_singular_value(params: CarParams) -> None:
 
 
 @pytest.mark.parametrize("params", PARAM_SETS, ids=PARAM_IDS)
+@pytest.mark.slow
 def test_prop1_brackets_match_finite_differences(params: CarParams) -> None:
     rng = np.random.default_rng(7)
     qs = _random_configurations(rng, N_STATES, params.M)
@@ -231,6 +232,7 @@ def test_prop3_extended_rhs_matches_independent_fields() -> None:
                                    rtol=1e-14, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_prop3_relative_degree_and_linearizing_terms() -> None:
     """Nested FD Lie derivatives of x, y (from the model alone) vs (20), (23), (24)."""
     rng = np.random.default_rng(17)

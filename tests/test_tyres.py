@@ -112,6 +112,7 @@ def test_contact_tyres_are_untouched() -> None:
 
 
 @pytest.mark.parametrize(("speed", "psi"), [(2.0, 0.3), (4.0, 0.3), (5.0, 0.25)])
+@pytest.mark.slow
 def test_steady_circle_reproduces_the_tyre_curve(speed: float, psi: float) -> None:
     """The formula at the slips MuJoCo's sensors show = mass x centripetal acceleration."""
     plant = MujocoPlant(PhysicsConfig(tyre="magic_formula"))

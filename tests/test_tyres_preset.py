@@ -16,6 +16,7 @@ MASS_TOL = 1e-9
 
 
 @pytest.mark.parametrize("name", ["bmw_320i", "f1tenth", "paper"])
+@pytest.mark.slow
 def test_mass_properties_are_the_presets(name: str) -> None:
     p = preset(name)
     params, config = preset_car(p)
