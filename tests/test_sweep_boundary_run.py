@@ -65,8 +65,25 @@ def boundary(db: Path) -> dict:
     return doc
 
 
-def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT)}
+def _env(*extra: Path) -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, extra), str(ROOT)])}
+
+
+#: Each stored row held this long [s] in the sweep the test kills, so that the kill lands
+#: inside the search whatever the machine's speed (the tiny runs take milliseconds).
+ROW_DELAY = 0.2
+#: A sitecustomize for that sweep's processes: the driver (the one writer of the store)
+#: sleeps after each insert; nothing else changes.
+SLOW_STORE = f"""
+import time
+from carsim.sweep.store import SweepStore
+_insert = SweepStore.insert
+def insert(self, row):
+    stored = _insert(self, row)
+    time.sleep({ROW_DELAY})
+    return stored
+SweepStore.insert = insert
+"""
 
 
 @pytest.mark.slow
@@ -113,7 +130,10 @@ def test_a_boundary_sweep_killed_mid_search_resumes_to_the_same_boundary(tmp_pat
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "carsim.sweep", str(f), "--out", str(killed),
            "--workers", "2", "--no-pictures"]
-    proc = subprocess.Popen(cmd, env=_env(), start_new_session=True,
+    slow = tmp_path / "slow"
+    slow.mkdir()
+    write(slow / "sitecustomize.py", SLOW_STORE)
+    proc = subprocess.Popen(cmd, env=_env(slow), start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     db = killed / "sweep.sqlite"
     deadline = time.monotonic() + SUBPROCESS_TIMEOUT
