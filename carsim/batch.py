@@ -37,7 +37,6 @@ How it works
 
 from __future__ import annotations
 
-import dataclasses
 import multiprocessing
 import os
 import pickle
@@ -82,17 +81,15 @@ _worker_plants: OrderedDict[object, Plant] = OrderedDict()
 def worker_physics_plant(scenario: Scenario) -> Plant:
     """The scenario's MuJoCo plant, built once per process and car configuration, reused.
 
-    The ``physics_factory`` of the process backend's runs: the key is the car parameters,
-    the vehicle and the :class:`~carsim.physics.PhysicsConfig` without its noise seed
-    (read only at reset, so set on the kept plant), as
-    :func:`carsim.threads.cached_physics_plant` keys its per-thread plants; at most
-    :data:`WORKER_PLANTS` are kept. An unhashable configuration gets a fresh plant.
+    The ``physics_factory`` of the process backend's runs, keyed as
+    :func:`carsim.threads.cached_physics_plant` keys its per-thread plants
+    (:func:`carsim.threads.plant_key`); at most :data:`WORKER_PLANTS` are kept. An
+    unhashable configuration gets a fresh plant.
     """
-    config = scenario.physics
-    try:
-        key = (dataclasses.replace(config, seed=0), scenario.params, scenario.vehicle)
-        hash(key)
-    except TypeError:
+    from carsim.threads import plant_key, reseeded
+
+    key = plant_key(scenario)
+    if key is None:
         return make_physics_plant(scenario)
     plant = _worker_plants.pop(key, None)
     if plant is None:
@@ -100,9 +97,7 @@ def worker_physics_plant(scenario: Scenario) -> Plant:
     _worker_plants[key] = plant
     while len(_worker_plants) > WORKER_PLANTS:
         _worker_plants.popitem(last=False)
-    kept = plant.config  # type: ignore[attr-defined]
-    plant.config = dataclasses.replace(kept, seed=config.seed)  # type: ignore[attr-defined]
-    return plant
+    return reseeded(plant, scenario)
 
 
 #: How often a worker checks that the driver that started it is still alive [s].

@@ -27,31 +27,42 @@ from carsim.scenario import Scenario
 _local = threading.local()
 
 
+def plant_key(scenario: Scenario) -> object | None:
+    """The key under which a scenario's MuJoCo plant can be kept and reused: its car
+    parameters, its vehicle and :class:`~carsim.physics.PhysicsConfig` without the noise
+    seed (read only at :meth:`~carsim.physics.MujocoPlant.reset`); None if unhashable."""
+    key = (dataclasses.replace(scenario.physics, seed=0), scenario.params, scenario.vehicle)
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def reseeded(plant: Plant, scenario: Scenario) -> Plant:
+    """A kept plant given ``scenario``'s noise seed (its own configuration otherwise)."""
+    kept = plant.config  # type: ignore[attr-defined]
+    plant.config = dataclasses.replace(  # type: ignore[attr-defined]
+        kept, seed=scenario.physics.seed)
+    return plant
+
+
 def cached_physics_plant(scenario: Scenario) -> Plant:
     """The scenario's MuJoCo plant, built once per thread and car configuration, then reused.
 
-    A ``physics_factory`` for :func:`carsim.experiment.run_scenario`. The cache key is the
-    scenario's car parameters, its vehicle and :class:`~carsim.physics.PhysicsConfig`
-    without its noise seed (the seed is read only at
-    :meth:`~carsim.physics.MujocoPlant.reset`, so it is set on
-    the cached plant); an unhashable configuration gets a fresh plant.
+    A ``physics_factory`` for :func:`carsim.experiment.run_scenario`, keyed by
+    :func:`plant_key`; an unhashable configuration gets a fresh plant.
     """
     from carsim.experiment import make_physics_plant
 
-    config = scenario.physics
-    try:
-        key = (dataclasses.replace(config, seed=0), scenario.params, scenario.vehicle)
-        hash(key)
-    except TypeError:
+    key = plant_key(scenario)
+    if key is None:
         return make_physics_plant(scenario)
     cache: dict[object, Plant] = _local.__dict__.setdefault("plants", {})
     plant = cache.get(key)
     if plant is None:
         plant = cache[key] = make_physics_plant(scenario)
-    # The seed is read only at reset: the cached plant's own configuration with this seed.
-    cached = plant.config  # type: ignore[attr-defined]
-    plant.config = dataclasses.replace(cached, seed=config.seed)  # type: ignore[attr-defined]
-    return plant
+    return reseeded(plant, scenario)
 
 
 def iter_threads(scs: Sequence[Scenario], fn: Callable[[Scenario], Any], workers: int,
