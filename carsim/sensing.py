@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -214,11 +214,5 @@ class DelayLine(Generic[State]):
         return self._t_reset, self._reset_state
 
 
-def sensor_config(noise_std: Sequence[float], latency: float, seed: int) -> SensorConfig:
-    """:class:`SensorConfig` of ``[physics]`` values."""
-    n = tuple(float(s) for s in noise_std)
-    return SensorConfig((n[0], n[1], n[2], n[3]), float(latency), seed)
-
-
 __all__ = ["DEFAULT_SENSING", "DelayLine", "MAX_SEED", "SAME_INSTANT", "SENSING_MODES",
-           "Sensor", "SensorConfig", "check_sensing", "sensor_config"]
+           "Sensor", "SensorConfig", "check_sensing"]

@@ -4,6 +4,7 @@ each function gives what the machinery under it gives."""
 from __future__ import annotations
 
 import ast
+import importlib
 import json
 import os
 import subprocess
@@ -51,6 +52,9 @@ def test_every_public_name_resolves_and_is_documented() -> None:
         if name != "__version__":
             assert (value.__doc__ or "").strip(), f"carsim.{name} has no docstring"
     assert set(carsim.__all__) <= set(dir(carsim))
+    # the package's lazy list is written out (import carsim stays cheap): it must be the API's
+    api = importlib.import_module("carsim.api")
+    assert set(carsim.__all__) == {*api.__all__, "__version__"}
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         carsim.nonexistent  # noqa: B018
 

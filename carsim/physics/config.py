@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 from carsim.errors import ConfigurationError, check_finite
-from carsim.sensing import DEFAULT_SENSING, SensorConfig, check_sensing, sensor_config
+from carsim.sensing import DEFAULT_SENSING, SensorConfig, check_sensing
 from carsim.timing import control_steps
 
 if TYPE_CHECKING:
@@ -54,8 +54,6 @@ SHIPPED_TIMESTEP = 1e-3
 MIN_TIMESTEP = 1e-6
 #: Coarsest physics timestep [s]: the contact model is unstable long before this.
 MAX_TIMESTEP = 0.1
-#: Largest seed of the noise generator (numpy seeds are non-negative; 64 bits is plenty).
-MAX_SEED = 2**64 - 1
 
 
 class Bound(NamedTuple):
@@ -181,7 +179,7 @@ class PhysicsConfig:
         returned at time ``t`` holds the sensor values of ``t - latency`` (its ``t`` field
         says so).
     seed : int
-        Seed of the noise generator, in 0 .. :data:`MAX_SEED` (re-seeded at every
+        Seed of the noise generator, in 0 .. :data:`carsim.sensing.MAX_SEED` (re-seeded at every
         :meth:`MujocoPlant.reset`, so a run is reproducible bit for bit).
     sensing : "shared" or "physics_only"
         Which sampled runs measure through this sensor model (noise, latency, seed;
@@ -305,14 +303,6 @@ float, optional
     def __post_init__(self) -> None:
         if isinstance(self.model_path, Path):  # a plain string in JSON records
             object.__setattr__(self, "model_path", str(self.model_path))
-        noise = self.noise_std
-        if (not isinstance(noise, tuple | list) or len(noise) != 4
-                or any(isinstance(s, bool) or not isinstance(s, int | float)
-                       or not (math.isfinite(s) and s >= 0.0) for s in noise)):
-            raise ConfigurationError(
-                f"noise_std must be four finite non-negative standard deviations (x, y, theta,"
-                f" psi), got {self.noise_std!r}"
-            )
         check_finite("PhysicsConfig", timestep=self.timestep, latency=self.latency,
                      settle_time=self.settle_time, airborne_limit=self.airborne_limit,
                      tilt_limit=self.tilt_limit, tyre_width=self.tyre_width)
@@ -322,10 +312,7 @@ float, optional
             raise ConfigurationError(
                 f"physics timestep {self.timestep!r} s must lie in [{MIN_TIMESTEP:g},"
                 f" {MAX_TIMESTEP:g}] s (the default is 0.001 s)")
-        if (isinstance(self.seed, bool) or not isinstance(self.seed, int)
-                or not 0 <= self.seed <= MAX_SEED):
-            raise ConfigurationError(
-                f"seed {self.seed!r} must be an integer in 0..2**64 - 1")
+        SensorConfig(self.noise_std, self.latency, self.seed)  # checks noise_std and seed
         for table in (PHYSICAL, BODY):
             for key, bound in table.items():
                 value = getattr(self, key)
@@ -374,7 +361,7 @@ float, optional
     @property
     def sensor(self) -> SensorConfig:
         """The sensor model of ``noise_std``, ``latency`` and ``seed`` (:mod:`carsim.sensing`)."""
-        return sensor_config(self.noise_std, self.latency, self.seed)
+        return SensorConfig(self.noise_std, self.latency, self.seed)
 
     def _check_tyre(self) -> None:
         from carsim.vehicle.presets import PRESETS

@@ -151,12 +151,12 @@ def loop_constants(plant: MujocoPlant) -> LoopConstants:
     p = plant
     iv, ifv, ig, idiff, idrive, _, _ = p._diag_idx
     linkage = p.config.steering == "linkage"
-    noise = p._noise
+    noise = p._sensor.noise_std
     return LoopConstants(
         timestep=p.timestep, inv_drive_radius=p._inv_r, drive_radius=p.drive_radius,
         half_track_ratio=p._c, steer_feedforward=p._ff, drive_feedforward=p._tff,
         drive_lead=p._lead, steer_limit=p.params.M, cos_tilt_limit=p._cos_tilt,
-        noise_std=(noise[0], noise[1], noise[2], noise[3]), noisy=p._noisy,
+        noise_std=(noise[0], noise[1], noise[2], noise[3]), noisy=p._sensor.noisy,
         latency_steps=p._latency_steps, drive_actuator=p._drive,
         steer_actuators=tuple(p._steer_acts), tyres=tuple(p._tyres),
         chassis_geoms=tuple(sorted(p._chassis_geoms)),

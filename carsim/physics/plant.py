@@ -250,8 +250,6 @@ class MujocoPlant:
                                       cfg.airborne_limit)
         # The sensor model's noise (carsim.sensing); its delay is the ring of _run.
         self._sensor = Sensor(cfg.sensor)
-        self._noise = self._sensor.noise_std
-        self._noisy = self._sensor.noisy
 
         self._tau_cache: dict[int, list[float]] = {}
         cal = self.calibration = settle(
@@ -407,7 +405,7 @@ class MujocoPlant:
     @property
     def ideal_sensors(self) -> bool:
         """The measurement is the true state (no noise, no latency)."""
-        return not self._noisy and not self._latency_steps
+        return not self._sensor.noisy and not self._latency_steps
 
     def qpos(self) -> np.ndarray:
         """Copy of the model's generalized positions, shape (nq,), logged for rendering."""
@@ -545,7 +543,7 @@ class MujocoPlant:
             if s <= 0:
                 return self._measure(self._ring[0].tolist(), 0)
             return self._measure(self._ring[s % (k + 1)].tolist(), s)
-        if self._noisy:
+        if self._sensor.noisy:
             return self._measure(blk, nstep)
         # Fast path of _measure (no noise, no latency): the measured heading is the heading.
         self._meas_theta = h

@@ -59,18 +59,13 @@ _FALLBACK_NOTE = re.compile(
     r"(?:carsim: )?the (?P<label>.+?) run uses the Python loop: (?P<why>.*)", re.DOTALL)
 
 
-@functools.cache
-def _versions() -> dict[str, str]:
-    return versions()
-
-
 def flatten_row(spec: SweepSpec, point: SweepPoint, row: dict[str, Any],
                 scenario_text: str) -> dict[str, Any]:
     """The stored row of one run: fixed columns, swept parameters, metrics, derived values."""
     row = dict(row)
     row.pop(PYTHON_LOOP, None)  # the banner's, not the store's
     metrics = row.pop("metrics", {}) or {}
-    vers = row.pop("versions", None) or _versions()
+    vers = row.pop("versions", None) or versions()
     out: dict[str, Any] = {
         "key": canon.run_key(scenario_text, spec.plant, vers), "idx": point.index,
         "name": point.scenario.name, "plant": spec.plant,
@@ -91,7 +86,8 @@ def prepare(spec: SweepSpec) -> tuple[list[SweepPoint], list[str], list[str]]:
     """Points, their canonical scenario texts and their keys (this process's versions)."""
     points = sweep_points(spec)
     texts = [canon.scenario_json(p.scenario) for p in points]
-    keys = [canon.run_key(t, spec.plant, _versions()) for t in texts]
+    vers = versions()
+    keys = [canon.run_key(t, spec.plant, vers) for t in texts]
     return points, texts, keys
 
 
@@ -106,7 +102,7 @@ def points_digest(spec: SweepSpec) -> str:
     ends = sorted({0, len(coords) - 1}) if coords else []
     texts = [canon.scenario_json(resolve_point(spec, i, coords[i])) for i in ends]
     doc = {"spec": canon.to_plain(dataclasses.replace(spec, path=None)),
-           "versions": _versions(), "points": len(coords), "ends": texts}
+           "versions": versions(), "points": len(coords), "ends": texts}
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -342,7 +338,8 @@ def search_boundary(spec: SweepSpec, store: SweepStore, *, backend: str = "proce
     def evaluate(batch: list[tuple[int, int, tuple[Any, ...]]]) -> dict[Any, bool]:
         pts = [boundary_point(spec, lattice, groups, i, g, p) for i, g, p in batch]
         texts = [canon.scenario_json(p.scenario) for p in pts]
-        keys = [canon.run_key(t, spec.plant, _versions()) for t in texts]
+        vers = versions()
+        keys = [canon.run_key(t, spec.plant, vers) for t in texts]
         have = {r["key"]: r for r in store.rows_by_keys(keys)}
         todo = [j for j, k in enumerate(keys) if k not in have]
         counts["stored"] += len(keys) - len(todo)

@@ -697,24 +697,18 @@ def draw_boundary(spec: SweepSpec, found: dict[str, Any], rows: Sequence[Mapping
         for n, (g, z) in enumerate(shown):
             grp = groups[g]
             ax = axs[n // cols][n % cols]
-            for r in grid:
-                if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
-                    continue
-                x, y = _num(r.get(kx)), _num(r.get(ky))
-                if x is None or y is None:
-                    continue
-                ins = predicate.inside(r)
-                ax.plot([x], [y], "s", ms=6, alpha=0.45, color=inside_col if ins else outside_col,
-                        mfc=inside_col if ins else "none")
-            for r in rows:
-                if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
-                    continue
-                x, y = _num(r.get(kx)), _num(r.get(ky))
-                if x is None or y is None:
-                    continue
-                ins = predicate.inside(r)
-                ax.plot([x], [y], "o", ms=3.5, color=inside_col if ins else outside_col,
-                        mfc=inside_col if ins else "none")
+            # the grid's runs (faint squares), then the search's own (dots)
+            for source, marker, ms, alpha in ((grid, "s", 6, 0.45), (rows, "o", 3.5, None)):
+                for r in source:
+                    if group_of(r) != g or predicate is None or (kz and r.get(kz) != z):
+                        continue
+                    x, y = _num(r.get(kx)), _num(r.get(ky))
+                    if x is None or y is None:
+                        continue
+                    ins = predicate.inside(r)
+                    ax.plot([x], [y], marker, ms=ms, alpha=alpha,
+                            color=inside_col if ins else outside_col,
+                            mfc=inside_col if ins else "none")
             for cells, ec, hatch, lw in ((grp["cells"], BOUNDARY_COLOUR, None, 1.2),
                                          (grp["hidden"], "k", "//", 0.8)):
                 for c in cells:
