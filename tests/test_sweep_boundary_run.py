@@ -12,14 +12,13 @@ import time
 from pathlib import Path
 
 import pytest
+from sweep_helpers import SUBPROCESS_TIMEOUT, table, write
 
 from carsim.sweep.command import main, run_sweep
 from carsim.sweep.spec import load_sweep
-from carsim.sweep.store import NONDETERMINISTIC, SweepStore
+from carsim.sweep.store import SweepStore
 
 ROOT = Path(__file__).resolve().parent.parent
-#: Longest wait for a killed sweep's first rows or for a subprocess to finish [s].
-SUBPROCESS_TIMEOUT = 240.0
 
 #: The heading at which the kinematic parking from three start positions hits its steering
 #: limit within 2 s (inside: the run ends, not converged, without a singular controller).
@@ -48,14 +47,8 @@ TINY_WARM = TINY.replace("theta = [0.0, 0.4]", "theta = {linspace = [0.0, 0.4, 9
 KILL_AFTER = {TINY: 7, TINY_WARM: 6}
 
 
-def write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
 
 
-def table(db: Path) -> list[dict]:
-    with SweepStore(db) as st:
-        return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC} for r in st.rows()]
 
 
 def boundary(db: Path) -> dict:

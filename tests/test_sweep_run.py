@@ -11,27 +11,20 @@ import time
 from pathlib import Path
 
 import pytest
+from sweep_helpers import SUBPROCESS_TIMEOUT, table, write
 
 from carsim.kinematics import CarState
 from carsim.scenario import get_scenario
 from carsim.sweep.command import main, run_sweep
 from carsim.sweep.runrow import run_row
 from carsim.sweep.spec import load_sweep
-from carsim.sweep.store import NONDETERMINISTIC, SweepStore
+from carsim.sweep.store import SweepStore
 
 ROOT = Path(__file__).resolve().parent.parent
-#: Longest wait for a killed sweep's first rows or for a subprocess to finish [s].
-SUBPROCESS_TIMEOUT = 240.0
 
 
-def write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
 
 
-def table(db: Path) -> list[dict]:
-    with SweepStore(db) as st:
-        return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC} for r in st.rows()]
 
 
 def test_a_singular_run_is_stored_as_a_failed_row():
